@@ -1,0 +1,303 @@
+//! The typed environment config, read from the `[env]` table of a garla TOML file, with its
+//! defaults and its validation in one place.
+
+use serde::{Deserialize, Serialize};
+
+use crate::EnvError;
+
+/// Which manipulation task to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TaskKind {
+    /// Turn a latched door handle, then pull the door open.
+    #[default]
+    Door,
+    /// Rotate a hinged lever upwards.
+    Switch,
+}
+
+impl TaskKind {
+    /// The lower-case name used in configs and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Door => "door",
+            TaskKind::Switch => "switch",
+        }
+    }
+}
+
+impl std::str::FromStr for TaskKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "door" => Ok(TaskKind::Door),
+            "switch" => Ok(TaskKind::Switch),
+            other => Err(format!(
+                "unknown task `{other}`: expected `door` or `switch`"
+            )),
+        }
+    }
+}
+
+/// Gains of the operational-space (impedance) controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// Translational stiffness, 1/s² (multiplied by the task-space inertia).
+    pub kp_position: f64,
+    /// Rotational stiffness, 1/s².
+    pub kp_orientation: f64,
+    /// Damping ratio of the task-space impedance (1 = critical).
+    pub damping_ratio: f64,
+    /// Stiffness of the null-space pull towards the home posture, N·m/rad.
+    pub kp_null: f64,
+    /// Largest distance the controller's target may lead the end effector, metres.
+    pub max_lead_position: f64,
+    /// Largest angle the controller's target may lead the end effector, radians.
+    pub max_lead_orientation: f64,
+    /// Closing command held on the fingers while the policy acts, in [-1, 1].
+    pub gripper_command: f64,
+    /// Add MuJoCo's `qfrc_bias` (gravity and Coriolis forces) to the arm torques. Turn off
+    /// only to see what it does.
+    pub gravity_compensation: bool,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            kp_position: 400.0,
+            kp_orientation: 300.0,
+            damping_ratio: 1.0,
+            kp_null: 2.0,
+            max_lead_position: 0.05,
+            max_lead_orientation: 0.3,
+            gripper_command: 1.0,
+            gravity_compensation: true,
+        }
+    }
+}
+
+/// Everything that defines a task environment. Every field has a default, so a config file
+/// names only what it changes; unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// The task.
+    pub task: TaskKind,
+    /// An MJCF file to load instead of the embedded model of the task (it must define the
+    /// same arm, object joints and sites). Empty: the embedded model.
+    pub model_path: String,
+    /// Physics timestep, seconds (overrides the model's).
+    pub timestep: f64,
+    /// Physics steps per control step (the control rate is 1 / (timestep · frame_skip)).
+    pub frame_skip: usize,
+    /// Control steps after which an episode is truncated.
+    pub max_episode_steps: usize,
+    /// Largest end-effector translation per control step, metres (action 1.0 maps to it).
+    pub max_delta_position: f64,
+    /// Largest end-effector rotation per control step per Euler angle, radians.
+    pub max_delta_orientation: f64,
+    /// Door: angle the door must open to, radians.
+    pub door_open_angle: f64,
+    /// Door: handle angle (either way) beyond which the latch releases, radians.
+    pub latch_angle: f64,
+    /// Switch: angle the lever must turn upwards, radians.
+    pub switch_angle: f64,
+    /// Uniform noise added to the arm joints at reset, radians (drawn from the reset seed).
+    pub reset_noise: f64,
+    /// Operational-space controller gains.
+    pub controller: ControllerConfig,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            task: TaskKind::Door,
+            model_path: String::new(),
+            timestep: 0.002,
+            frame_skip: 10,
+            max_episode_steps: 200,
+            max_delta_position: 0.02,
+            max_delta_orientation: 0.1,
+            door_open_angle: 0.5,
+            latch_angle: 1.4,
+            switch_angle: 3.0,
+            reset_noise: 0.0,
+            controller: ControllerConfig::default(),
+        }
+    }
+}
+
+fn out_of_range(key: &'static str, value: impl ToString, expected: &'static str) -> EnvError {
+    EnvError::ConfigOutOfRange {
+        key,
+        value: value.to_string(),
+        expected,
+    }
+}
+
+impl EnvConfig {
+    /// The default config of a task.
+    pub fn for_task(task: TaskKind) -> Self {
+        EnvConfig {
+            task,
+            ..EnvConfig::default()
+        }
+    }
+
+    /// Parses an `[env]`-less TOML text (the table's contents) and validates it. `origin`
+    /// names the text in errors (usually the file path).
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, EnvError> {
+        let config: EnvConfig = toml::from_str(text).map_err(|e| EnvError::ConfigParse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every value against its range; the error names the first bad key.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let positive = |key, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(out_of_range(key, v, "a finite number > 0"))
+            }
+        };
+        positive("env.timestep", self.timestep)?;
+        if self.timestep > 0.02 {
+            return Err(out_of_range(
+                "env.timestep",
+                self.timestep,
+                "at most 0.02 s",
+            ));
+        }
+        if !(1..=1000).contains(&self.frame_skip) {
+            return Err(out_of_range("env.frame_skip", self.frame_skip, "1 to 1000"));
+        }
+        if self.max_episode_steps == 0 {
+            return Err(out_of_range("env.max_episode_steps", 0, "at least 1"));
+        }
+        positive("env.max_delta_position", self.max_delta_position)?;
+        if self.max_delta_position > 0.2 {
+            return Err(out_of_range(
+                "env.max_delta_position",
+                self.max_delta_position,
+                "at most 0.2 m per control step",
+            ));
+        }
+        positive("env.max_delta_orientation", self.max_delta_orientation)?;
+        if self.max_delta_orientation > 1.0 {
+            return Err(out_of_range(
+                "env.max_delta_orientation",
+                self.max_delta_orientation,
+                "at most 1 rad per control step",
+            ));
+        }
+        if !(self.door_open_angle > 0.0 && self.door_open_angle < 1.6) {
+            return Err(out_of_range(
+                "env.door_open_angle",
+                self.door_open_angle,
+                "between 0 and 1.6 rad (the hinge's range)",
+            ));
+        }
+        if !(self.latch_angle > 0.0 && self.latch_angle < 1.7) {
+            return Err(out_of_range(
+                "env.latch_angle",
+                self.latch_angle,
+                "between 0 and 1.7 rad (the handle's range)",
+            ));
+        }
+        if !(self.switch_angle > 0.0 && self.switch_angle < 3.3) {
+            return Err(out_of_range(
+                "env.switch_angle",
+                self.switch_angle,
+                "between 0 and 3.3 rad (the lever's range)",
+            ));
+        }
+        if !(self.reset_noise >= 0.0 && self.reset_noise <= 0.5) {
+            return Err(out_of_range(
+                "env.reset_noise",
+                self.reset_noise,
+                "0 to 0.5 rad",
+            ));
+        }
+        let c = &self.controller;
+        positive("env.controller.kp_position", c.kp_position)?;
+        positive("env.controller.kp_orientation", c.kp_orientation)?;
+        positive("env.controller.damping_ratio", c.damping_ratio)?;
+        if !(c.kp_null >= 0.0 && c.kp_null.is_finite()) {
+            return Err(out_of_range(
+                "env.controller.kp_null",
+                c.kp_null,
+                "a finite number >= 0",
+            ));
+        }
+        positive("env.controller.max_lead_position", c.max_lead_position)?;
+        positive(
+            "env.controller.max_lead_orientation",
+            c.max_lead_orientation,
+        )?;
+        if !(-1.0..=1.0).contains(&c.gripper_command) {
+            return Err(out_of_range(
+                "env.controller.gripper_command",
+                c.gripper_command,
+                "-1 (open) to 1 (closed)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Control steps per second.
+    pub fn control_hz(&self) -> f64 {
+        1.0 / (self.timestep * self.frame_skip as f64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate() {
+        EnvConfig::default().validate().unwrap();
+        EnvConfig::for_task(TaskKind::Switch).validate().unwrap();
+    }
+
+    #[test]
+    fn partial_toml_keeps_defaults() {
+        let c = EnvConfig::from_toml_str("task = \"switch\"\nframe_skip = 5\n", "test").unwrap();
+        assert_eq!(c.task, TaskKind::Switch);
+        assert_eq!(c.frame_skip, 5);
+        assert_eq!(c.max_episode_steps, EnvConfig::default().max_episode_steps);
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let err = EnvConfig::from_toml_str("frame_skp = 5\n", "door.toml").unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("frame_skp"), "{msg}");
+        assert!(msg.contains("door.toml"), "{msg}");
+    }
+
+    #[test]
+    fn unknown_nested_key_is_named() {
+        let err = EnvConfig::from_toml_str("[controller]\nkp = 1.0\n", "x").unwrap_err();
+        assert!(err.to_string().contains("`kp`"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_value_is_named() {
+        let err = EnvConfig::from_toml_str("frame_skip = 0\n", "x").unwrap_err();
+        assert!(err.to_string().contains("env.frame_skip"), "{err}");
+        let err =
+            EnvConfig::from_toml_str("[controller]\ngripper_command = 2.0\n", "x").unwrap_err();
+        assert!(
+            err.to_string().contains("env.controller.gripper_command"),
+            "{err}"
+        );
+        let err = EnvConfig::from_toml_str("timestep = -1.0\n", "x").unwrap_err();
+        assert!(err.to_string().contains("env.timestep"), "{err}");
+    }
+}

@@ -1,0 +1,93 @@
+//! Errors of the environments crate. Each message says what was wrong and how to fix it.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong building or stepping a task environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// A config file could not be read.
+    #[error("cannot read config file {path}: {source}; check the path passed with --config")]
+    ConfigRead {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// A config file is not valid TOML for this schema (unknown key, wrong type, ...).
+    #[error("invalid config {origin}: {message}")]
+    ConfigParse {
+        /// The file or other origin of the text.
+        origin: String,
+        /// toml's message, which names the key and the line.
+        message: String,
+    },
+    /// A config value is outside its allowed range.
+    #[error("config key `{key}` = {value} is out of range: {expected}")]
+    ConfigOutOfRange {
+        /// The dotted key, e.g. `env.frame_skip`.
+        key: &'static str,
+        /// The value found.
+        value: String,
+        /// What would be accepted.
+        expected: &'static str,
+    },
+    /// MuJoCo refused the model file.
+    #[error("MuJoCo could not load model {path}: {message}")]
+    ModelLoad {
+        /// The MJCF file (or the embedded asset's name).
+        path: PathBuf,
+        /// MuJoCo's own error text.
+        message: String,
+    },
+    /// The model lacks an element garla needs (a joint, site, sensor or actuator of the arm).
+    #[error("model {model} has no {kind} named `{name}`: the robot and task MJCF must define it")]
+    MissingElement {
+        /// Model name.
+        model: String,
+        /// Kind of element (joint, site, ...).
+        kind: &'static str,
+        /// The expected name.
+        name: String,
+    },
+    /// An action has a NaN or infinite entry.
+    #[error("action[{index}] is {value}: actions must be finite; the policy produced a NaN or inf")]
+    NonFiniteAction {
+        /// Index into the action vector.
+        index: usize,
+        /// The offending value.
+        value: f32,
+    },
+    /// A vector has the wrong length.
+    #[error("{what} has length {got}, expected {expected}")]
+    WrongLength {
+        /// What the vector is.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Length given.
+        got: usize,
+    },
+    /// The simulation became numerically unstable (MuJoCo reset the state).
+    #[error(
+        "simulation became unstable at step {step} (MuJoCo warning: {warning}); lower the controller gains or the timestep"
+    )]
+    Unstable {
+        /// Control step of the episode.
+        step: usize,
+        /// Which MuJoCo warning fired.
+        warning: &'static str,
+    },
+    /// Inverse kinematics found no joint configuration for a pose.
+    #[error(
+        "inverse kinematics did not reach the pose (position error {position_error:.4} m, orientation error {orientation_error:.4} rad)"
+    )]
+    IkFailed {
+        /// Remaining position error.
+        position_error: f64,
+        /// Remaining orientation error.
+        orientation_error: f64,
+    },
+    /// `step` was called after the episode ended, or before a reset.
+    #[error("step called on a finished episode: call reset first")]
+    EpisodeOver,
+}

@@ -1,0 +1,120 @@
+//! Inverse kinematics of the arm by damped least squares on MuJoCo's site Jacobian:
+//! `Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e`, clamped to the joint limits.
+
+use mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics, mjData, mjModel};
+use nalgebra::{Matrix6, Vector6};
+
+use crate::EnvError;
+use crate::model::RobotIndex;
+use crate::osc::Pose;
+
+/// Settings of the solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IkOptions {
+    /// Iterations before giving up.
+    pub max_iterations: usize,
+    /// Damping λ.
+    pub damping: f64,
+    /// Accepted position error, metres.
+    pub position_tolerance: f64,
+    /// Accepted orientation error, radians.
+    pub orientation_tolerance: f64,
+    /// Largest joint change per iteration, radians.
+    pub max_step: f64,
+}
+
+impl Default for IkOptions {
+    fn default() -> Self {
+        IkOptions {
+            max_iterations: 300,
+            damping: 0.05,
+            position_tolerance: 5e-4,
+            orientation_tolerance: 5e-3,
+            max_step: 0.2,
+        }
+    }
+}
+
+/// Finds arm joint positions that put the end-effector site at `target`, starting from
+/// `initial`. Overwrites the arm's `qpos` and the kinematics in `data`; the other joints keep
+/// their positions. Returns the joint positions, within the joint limits.
+pub fn solve(
+    model: &mjModel,
+    data: &mut mjData,
+    robot: &RobotIndex,
+    target: &Pose,
+    initial: [f64; 6],
+    options: &IkOptions,
+) -> Result<[f64; 6], EnvError> {
+    let nv = robot.nv;
+    let mut jacp = vec![0.0; 3 * nv];
+    let mut jacr = vec![0.0; 3 * nv];
+    let mut q = Vector6::from_column_slice(&initial);
+    let mut limits = [(f64::NEG_INFINITY, f64::INFINITY); 6];
+    // SAFETY: joint ids come from this model; jnt_range holds 2 values per joint.
+    unsafe {
+        for (limit, arm) in limits.iter_mut().zip(&robot.arm) {
+            if *model.jnt_limited.add(arm.id) {
+                *limit = (
+                    *model.jnt_range.add(2 * arm.id),
+                    *model.jnt_range.add(2 * arm.id + 1),
+                );
+            }
+        }
+    }
+    let mut error = Vector6::zeros();
+    for _ in 0..options.max_iterations {
+        // SAFETY: as above; the buffers hold 3·nv values each.
+        unsafe {
+            for (i, arm) in robot.arm.iter().enumerate() {
+                *data.qpos.add(arm.qpos) = q[i];
+            }
+            mj_kinematics(model, data);
+            mj_comPos(model, data);
+        }
+        error = Pose::of_site(data, robot.ee_site).error_to(target);
+        let position_error = error.fixed_rows::<3>(0).norm();
+        let orientation_error = error.fixed_rows::<3>(3).norm();
+        if position_error < options.position_tolerance
+            && orientation_error < options.orientation_tolerance
+        {
+            let mut out = [0.0; 6];
+            out.copy_from_slice(q.as_slice());
+            return Ok(out);
+        }
+        // SAFETY: as above.
+        unsafe {
+            mj_jacSite(
+                model,
+                data,
+                jacp.as_mut_ptr(),
+                jacr.as_mut_ptr(),
+                robot.ee_site as i32,
+            )
+        };
+        let mut jac = Matrix6::zeros();
+        for (c, arm) in robot.arm.iter().enumerate() {
+            for r in 0..3 {
+                jac[(r, c)] = jacp[r * nv + arm.dof];
+                jac[(r + 3, c)] = jacr[r * nv + arm.dof];
+            }
+        }
+        let damped = jac * jac.transpose() + Matrix6::identity() * options.damping.powi(2);
+        let Some(solved) = damped.cholesky().map(|c| c.solve(&error)) else {
+            break;
+        };
+        let mut dq = jac.transpose() * solved;
+        let norm = dq.amax();
+        if norm > options.max_step {
+            dq *= options.max_step / norm;
+        }
+        q += dq;
+        for (i, (lo, hi)) in limits.iter().enumerate() {
+            q[i] = q[i].clamp(*lo, *hi);
+        }
+    }
+    Err(EnvError::IkFailed {
+        position_error: error.fixed_rows::<3>(0).norm(),
+        orientation_error: error.fixed_rows::<3>(3).norm(),
+    })
+}

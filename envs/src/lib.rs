@@ -1,0 +1,19 @@
+//! MuJoCo environments of garla: a Kinova-Jaco-like arm with a 3-finger gripper, driven in
+//! end-effector space by an operational-space controller, on the door and switch tasks of
+//! the dissertation's chapter 5. Every task implements [`garla_types::GoalEnv`].
+
+mod config;
+mod env;
+mod error;
+pub mod ik;
+pub mod model;
+pub mod osc;
+pub mod scripted;
+mod task;
+
+pub use config::{ControllerConfig, EnvConfig, TaskKind};
+pub use env::{
+    ACTION_DIM, ArmStart, HOME_ARM_QPOS, ManipulationEnv, OPEN_FINGER_QPOS, PhysicsInputLog,
+};
+pub use error::EnvError;
+pub use task::{GoalRule, Latch, TaskObjects, desired_goal};

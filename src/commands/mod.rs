@@ -1,0 +1,4 @@
+//! The subcommands of the `garla` binary, one module each.
+
+pub mod bench_env;
+pub mod env_check;

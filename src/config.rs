@@ -1,0 +1,115 @@
+//! The garla config file: one TOML file per experiment, one table per role. Each role's
+//! crate owns its table's schema, defaults and validation; this type only assembles them
+//! and refuses unknown tables.
+
+use std::path::Path;
+
+use anyhow::Context;
+use garla_envs::{EnvConfig, TaskKind};
+use serde::{Deserialize, Serialize};
+
+/// A whole garla config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct GarlaConfig {
+    /// The `[env]` table: task, physics and control.
+    pub env: EnvConfig,
+}
+
+impl GarlaConfig {
+    /// Reads and validates a config file; errors name the file and the bad key.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read config file {}", path.display()))?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates config text; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
+        let config: GarlaConfig =
+            toml::from_str(text).map_err(|e| garla_envs::EnvError::ConfigParse {
+                origin: origin.to_string(),
+                message: e.to_string(),
+            })?;
+        config.env.validate()?;
+        Ok(config)
+    }
+
+    /// The config of a task: the file if given, else the task's defaults. A task named on
+    /// the command line must agree with the file's.
+    pub fn for_task(path: Option<&Path>, task: Option<TaskKind>) -> anyhow::Result<Self> {
+        let mut config = match path {
+            Some(p) => Self::load(p)?,
+            None => GarlaConfig::default(),
+        };
+        if let Some(task) = task {
+            if path.is_some() && config.env.task != task {
+                anyhow::bail!(
+                    "--env {} contradicts env.task = \"{}\" in the config file; drop one of them",
+                    task.name(),
+                    config.env.task.name()
+                );
+            }
+            config.env.task = task;
+        }
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_configs_parse_and_name_their_task() {
+        let door =
+            GarlaConfig::parse(include_str!("../configs/door.toml"), "configs/door.toml").unwrap();
+        assert_eq!(door.env.task, TaskKind::Door);
+        let switch = GarlaConfig::parse(
+            include_str!("../configs/switch.toml"),
+            "configs/switch.toml",
+        )
+        .unwrap();
+        assert_eq!(switch.env.task, TaskKind::Switch);
+        assert_eq!(switch.env.switch_angle, 3.0);
+    }
+
+    #[test]
+    fn an_unknown_table_or_key_is_refused_by_name() {
+        let err = GarlaConfig::parse("[learner]\nlr = 1.0\n", "x.toml").unwrap_err();
+        assert!(err.to_string().contains("learner"), "{err}");
+        let err = GarlaConfig::parse("[env]\nframe_skp = 3\n", "x.toml").unwrap_err();
+        assert!(
+            err.to_string().contains("frame_skp") && err.to_string().contains("x.toml"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn an_out_of_range_value_is_refused_by_key() {
+        let err = GarlaConfig::parse("[env]\nmax_delta_position = 5.0\n", "x.toml").unwrap_err();
+        assert!(err.to_string().contains("env.max_delta_position"), "{err}");
+    }
+
+    #[test]
+    fn the_command_line_task_must_agree_with_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("door.toml");
+        std::fs::write(&path, "[env]\ntask = \"door\"\n").unwrap();
+        assert!(GarlaConfig::for_task(Some(&path), Some(TaskKind::Switch)).is_err());
+        assert_eq!(
+            GarlaConfig::for_task(Some(&path), None).unwrap().env.task,
+            TaskKind::Door
+        );
+        assert_eq!(
+            GarlaConfig::for_task(None, Some(TaskKind::Switch))
+                .unwrap()
+                .env
+                .task,
+            TaskKind::Switch
+        );
+        let missing = dir.path().join("nope.toml");
+        let err = GarlaConfig::for_task(Some(&missing), None).unwrap_err();
+        assert!(format!("{err:#}").contains("nope.toml"), "{err:#}");
+    }
+}
