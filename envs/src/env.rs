@@ -196,11 +196,59 @@ impl ManipulationEnv {
         control_steps: usize,
         gripper_command: f64,
     ) -> Result<GoalObs, EnvError> {
-        self.gripper_command = gripper_command;
         for _ in 0..control_steps {
-            self.simulate(Vector3::zeros(), Vector3::zeros())?;
+            self.act_untimed(&[0.0; ACTION_DIM], gripper_command)?;
         }
         Ok(self.observe())
+    }
+
+    /// One control step of `action` with the fingers at `gripper_command`, not counted as an
+    /// episode step (the grasp controller acts this way before the policy takes over). The
+    /// command stays for the episode.
+    pub fn act_untimed(&mut self, action: &[f32], gripper_command: f64) -> Result<(), EnvError> {
+        let (delta_position, delta_euler) = self.decode_action(action)?;
+        self.gripper_command = gripper_command.clamp(-1.0, 1.0);
+        self.simulate(delta_position, delta_euler)
+    }
+
+    /// Number of contacts between the robot and the task objects if the arm and fingers were
+    /// at these positions, with the object at its current state. Leaves the episode ended.
+    pub fn contacts_at(&mut self, arm_qpos: &[f64; 6], finger_qpos: &[f64; 6]) -> usize {
+        self.episode_over = true;
+        let (model, data) = self.model_and_data();
+        // SAFETY: addresses from this model; mj_forward runs collision detection.
+        unsafe {
+            for (i, arm) in self.robot.arm.iter().enumerate() {
+                *data.qpos.add(arm.qpos) = arm_qpos[i];
+            }
+            for (i, finger) in self.robot.fingers.iter().enumerate() {
+                *data.qpos.add(finger.qpos) = finger_qpos[i];
+            }
+            mj_forward(model, data);
+        }
+        data.ncon as usize
+    }
+
+    /// Touch readings of the 6 finger links now, newtons.
+    pub fn touch(&self) -> [f64; 6] {
+        let d = self.data.ffi();
+        // SAFETY: sensor addresses from this model.
+        self.robot
+            .touch_adr
+            .map(|a| unsafe { *d.sensordata.add(a) })
+    }
+
+    /// Number of fingers (of 3) with either link in contact now.
+    pub fn fingers_in_contact(&self) -> usize {
+        self.touch()
+            .chunks(2)
+            .filter(|links| links.iter().any(|&t| t > 0.0))
+            .count()
+    }
+
+    /// Mutable MuJoCo data, for sensing calls (ray casting) that need scratch space.
+    pub(crate) fn data_mut_for_sensing(&mut self) -> &mut MjData<Arc<MjModel>> {
+        &mut self.data
     }
 
     /// The observation now.

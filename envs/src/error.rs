@@ -87,6 +87,24 @@ pub enum EnvError {
         /// Remaining orientation error.
         orientation_error: f64,
     },
+    /// The model has no geom in the graspable group, so there is nothing to grasp.
+    #[error(
+        "no geom is in the graspable group {group}: put the handle or lever geoms in that group (MJCF group=\"{group}\") or set grasps.perception.graspable_group"
+    )]
+    NoGraspablePart {
+        /// The configured group.
+        group: usize,
+    },
+    /// A depth camera's rays hit no graspable geom.
+    #[error(
+        "depth camera {camera} sees nothing of graspable group {group}: move it (grasps.perception.cameras[{camera}].offset) or widen its field of view"
+    )]
+    CameraSeesNothing {
+        /// Camera index in the config.
+        camera: usize,
+        /// The graspable group.
+        group: usize,
+    },
     /// `step` was called after the episode ended, or before a reset.
     #[error("step called on a finished episode: call reset first")]
     EpisodeOver,

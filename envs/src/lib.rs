@@ -5,9 +5,11 @@
 mod config;
 mod env;
 mod error;
+pub mod grasp;
 pub mod ik;
 pub mod model;
 pub mod osc;
+pub mod perception;
 pub mod scripted;
 mod task;
 
