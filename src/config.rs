@@ -5,7 +5,10 @@
 use std::path::Path;
 
 use anyhow::Context;
+use garla_envs::grasp::GraspControllerConfig;
+use garla_envs::perception::PerceptionConfig;
 use garla_envs::{EnvConfig, TaskKind};
+use garla_grasps::GenConfig;
 use serde::{Deserialize, Serialize};
 
 /// A whole garla config file.
@@ -14,6 +17,53 @@ use serde::{Deserialize, Serialize};
 pub struct GarlaConfig {
     /// The `[env]` table: task, physics and control.
     pub env: EnvConfig,
+    /// The `[grasps]` table: depth views, GEN, the grasp controller.
+    pub grasps: GraspsConfig,
+}
+
+/// The `[grasps]` table: how the fixed candidate set is made and executed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GraspsConfig {
+    /// Simulated depth views of the graspable part.
+    pub perception: PerceptionConfig,
+    /// GEN: centroid sampling, normals, gripper model and geometric pruning.
+    pub generator: GenConfig,
+    /// The grasp controller (pre-grasp distance, closing).
+    pub controller: GraspControllerConfig,
+    /// Seed of GEN's centroid sampling (the candidate set is fixed by config and seed).
+    pub seed: u64,
+    /// Folder of the candidate caches, relative to the working directory.
+    pub cache_dir: String,
+}
+
+impl Default for GraspsConfig {
+    fn default() -> Self {
+        GraspsConfig {
+            perception: PerceptionConfig::default(),
+            generator: GenConfig::default(),
+            controller: GraspControllerConfig::default(),
+            seed: 0,
+            cache_dir: ".garla-cache".to_string(),
+        }
+    }
+}
+
+impl GraspsConfig {
+    /// Checks every value; the error names the first bad key.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.perception.validate()?;
+        self.generator.validate().map_err(|e| {
+            anyhow::anyhow!("config key `grasps.generator.{}`: {}", e.key, e.reason)
+        })?;
+        self.controller.validate()?;
+        if self.cache_dir.is_empty() {
+            anyhow::bail!(
+                "config key `grasps.cache_dir` is empty: name a folder for the candidate caches"
+            );
+        }
+        Ok(())
+    }
 }
 
 impl GarlaConfig {
@@ -32,6 +82,7 @@ impl GarlaConfig {
                 message: e.to_string(),
             })?;
         config.env.validate()?;
+        config.grasps.validate()?;
         Ok(config)
     }
 

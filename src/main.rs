@@ -29,6 +29,24 @@ enum Command {
         #[command(subcommand)]
         command: EnvCommand,
     },
+    /// The fixed grasp candidates of a task: depth views, GEN, reachability; optionally a
+    /// label per candidate from the grasp controller and the scripted policy.
+    Grasps {
+        #[command(flatten)]
+        task: TaskArgs,
+        /// Execute every feasible candidate and record whether the task succeeds.
+        #[arg(long)]
+        label: bool,
+        /// Draw the label map (cloud and candidates coloured by label) to this PNG.
+        #[arg(long)]
+        png: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Candidate cache file (default: one file per config under grasps.cache_dir).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+    },
     /// Throughput benchmarks.
     Bench {
         #[command(subcommand)]
@@ -96,6 +114,21 @@ fn main() -> anyhow::Result<()> {
             command: EnvCommand::Check { task, seed, json },
         } => {
             commands::env_check::run(&task.load()?, seed, json)?;
+        }
+        Command::Grasps {
+            task,
+            label,
+            png,
+            json,
+            cache,
+        } => {
+            let options = commands::grasps::GraspsOptions {
+                label,
+                png,
+                json,
+                cache,
+            };
+            commands::grasps::run(&task.load()?, &options)?;
         }
         Command::Bench {
             command:

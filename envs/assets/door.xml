@@ -22,7 +22,7 @@
       <joint name="door_hinge" type="hinge" axis="0 0 1" range="0 1.6" damping="2" frictionloss="1"/>
       <geom name="door_panel" type="box" size="0.02 0.28 0.35" pos="0 0.29 0" mass="5"/>
       <body name="handle" pos="-0.09 0.50 0">
-        <joint name="handle_hinge" type="hinge" axis="1 0 0" range="-1.7 1.7" damping="0.05" stiffness="0.3" springref="0"/>
+        <joint name="handle_hinge" type="hinge" axis="1 0 0" range="-1.7 1.7" damping="0.05" stiffness="1.0" springref="0"/>
         <geom name="handle_hub" type="cylinder" fromto="0.07 0 0 0 0 0" size="0.016" mass="0.1" rgba="0.6 0.6 0.6 1"/>
         <geom name="handle_bar" type="capsule" fromto="0 0 0 0 -0.13 0" size="0.012" mass="0.15" group="1" rgba="0.75 0.75 0.8 1"/>
       </body>

@@ -41,13 +41,13 @@
             <joint name="j3" axis="0 1 0" range="-2.6 2.6"/>
             <geom name="link3" fromto="0 0 0 0 0 0.2" size="0.035"/>
             <body name="link4" pos="0 0 0.2">
-              <joint name="j4" axis="0 0 1" range="-6.28 6.28"/>
+              <joint name="j4" axis="0 0 1" range="-2.9 2.9"/>
               <geom name="link4" fromto="0 0 0 0 0 0.15" size="0.032"/>
               <body name="link5" pos="0 0 0.15">
                 <joint name="j5" axis="0 1 0" range="-2.3 2.3"/>
                 <geom name="link5" fromto="0 0 0 0 0 0.08" size="0.03"/>
                 <body name="hand" pos="0 0 0.08">
-                  <joint name="j6" axis="0 0 1" range="-6.28 6.28"/>
+                  <joint name="j6" axis="0 0 1" range="-2.9 2.9"/>
                   <geom name="wrist" type="cylinder" size="0.035 0.015" pos="0 0 0.015"/>
                   <geom name="palm" type="box" size="0.045 0.04 0.012" pos="0 0 0.042"/>
                   <site name="ee" pos="0 0 0.09" size="0.005" group="4" rgba="0 1 0 1"/>

@@ -37,7 +37,7 @@ impl Default for GraspControllerConfig {
             approach_steps: 40,
             approach_tolerance: 0.004,
             close_steps: 40,
-            extra_close_steps: 10,
+            extra_close_steps: 20,
             min_fingers_in_contact: 2,
         }
     }
@@ -213,5 +213,44 @@ pub fn execute(
         fingers_in_contact,
         approach_error,
         s_g: env.observe(),
+    })
+}
+
+/// What happened when a candidate was tried with the grasp controller and a task policy.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "outcome", content = "reason")]
+pub enum TrialOutcome {
+    /// The candidate cannot be executed.
+    Unreachable(Unreachable),
+    /// The hand closed but did not hold the part.
+    NoHold,
+    /// The grasp held but the policy did not complete the task.
+    Failure,
+    /// The policy completed the task from this grasp.
+    Success,
+}
+
+/// Plans and executes the grasp at `grasp` (world frame), then runs `policy` until the
+/// episode ends; the label of the candidate for that policy.
+pub fn trial(
+    env: &mut ManipulationEnv,
+    grasp: &Pose,
+    seed: u64,
+    config: &GraspControllerConfig,
+    policy: &crate::scripted::ScriptedTaskPolicy,
+) -> Result<TrialOutcome, EnvError> {
+    let plan = match plan(env, grasp, config)? {
+        Ok(plan) => plan,
+        Err(reason) => return Ok(TrialOutcome::Unreachable(reason)),
+    };
+    let execution = execute(env, &plan, grasp, seed, config)?;
+    if !execution.holds {
+        return Ok(TrialOutcome::NoHold);
+    }
+    let outcome = crate::scripted::run_episode(env, policy)?;
+    Ok(if outcome.success {
+        TrialOutcome::Success
+    } else {
+        TrialOutcome::Failure
     })
 }

@@ -45,8 +45,8 @@ impl Default for PerceptionConfig {
     fn default() -> Self {
         let camera = |y: f64| CameraConfig {
             offset: [-0.35, y, 0.15],
-            width: 96,
-            height: 72,
+            width: 160,
+            height: 120,
             fov_y_deg: 30.0,
         };
         PerceptionConfig {

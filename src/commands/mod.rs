@@ -2,3 +2,4 @@
 
 pub mod bench_env;
 pub mod env_check;
+pub mod grasps;

@@ -1,0 +1,133 @@
+//! Cross-process tests of `garla grasps`: real MuJoCo depth views, GEN, IK pruning, the grasp
+//! controller and the scripted policy, run as the user runs them.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn garla(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_garla"))
+        .args(args)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("the garla binary runs")
+}
+
+fn config(task: &str) -> String {
+    format!("{}/configs/{task}.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+fn report(output: &Output) -> serde_json::Value {
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    serde_json::from_slice(&output.stdout).expect("one JSON object")
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let reader = decoder.read_info().expect("a valid PNG");
+    (reader.info().width, reader.info().height)
+}
+
+#[test]
+fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    for task in ["door", "switch"] {
+        let cache = dir.path().join(format!("{task}.json"));
+        let png = dir.path().join(format!("{task}.png"));
+        let out = garla(&[
+            "grasps",
+            "--config",
+            &config(task),
+            "--cache",
+            cache.to_str().unwrap(),
+            "--label",
+            "--png",
+            png.to_str().unwrap(),
+            "--json",
+        ]);
+        let r = report(&out);
+        let feasible = r["candidates_feasible"].as_u64().unwrap();
+        assert!(feasible >= 200, "{task}: {feasible} feasible");
+        assert!(r["candidates_generated"].as_u64().unwrap() > feasible);
+        let hold = r["hold_fraction"].as_f64().unwrap();
+        assert!(hold >= 0.8, "{task}: the grasp controller held {hold}");
+        let positive = r["positive_fraction"].as_f64().unwrap();
+        assert!(
+            (0.2..=0.8).contains(&positive),
+            "{task}: positive fraction {positive}"
+        );
+        assert_eq!(png_size(&png), (800, 600));
+        assert_eq!(r["from_cache"], false);
+    }
+}
+
+#[test]
+fn the_candidate_set_is_the_same_every_time_and_is_cached() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = dir.path().join("a.json");
+    let second = dir.path().join("b.json");
+    let a = report(&garla(&[
+        "grasps",
+        "--config",
+        &config("switch"),
+        "--cache",
+        first.to_str().unwrap(),
+        "--json",
+    ]));
+    let b = report(&garla(&[
+        "grasps",
+        "--config",
+        &config("switch"),
+        "--cache",
+        second.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(a["candidates_feasible"], b["candidates_feasible"]);
+    assert_eq!(
+        std::fs::read(&first).unwrap(),
+        std::fs::read(&second).unwrap(),
+        "two runs, two identical sets"
+    );
+    let again = report(&garla(&[
+        "grasps",
+        "--config",
+        &config("switch"),
+        "--cache",
+        first.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(again["from_cache"], true);
+    assert_eq!(again["candidates_feasible"], a["candidates_feasible"]);
+}
+
+#[test]
+fn a_cache_from_another_config_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("cache.json");
+    report(&garla(&[
+        "grasps",
+        "--config",
+        &config("switch"),
+        "--cache",
+        cache.to_str().unwrap(),
+        "--json",
+    ]));
+    let out = garla(&[
+        "grasps",
+        "--config",
+        &config("door"),
+        "--cache",
+        cache.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("another config") && stderr.contains("cache.json"),
+        "{stderr}"
+    );
+    assert!(out.stdout.is_empty());
+}
