@@ -128,14 +128,6 @@ impl Default for EnvConfig {
     }
 }
 
-fn out_of_range(key: &'static str, value: impl ToString, expected: &'static str) -> EnvError {
-    EnvError::ConfigOutOfRange {
-        key,
-        value: value.to_string(),
-        expected,
-    }
-}
-
 impl EnvConfig {
     /// The default config of a task.
     pub fn for_task(task: TaskKind) -> Self {
@@ -162,26 +154,34 @@ impl EnvConfig {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(out_of_range(key, v, "a finite number > 0"))
+                Err(EnvError::out_of_range(key, v, "a finite number > 0"))
             }
         };
         positive("env.timestep", self.timestep)?;
         if self.timestep > 0.02 {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.timestep",
                 self.timestep,
                 "at most 0.02 s",
             ));
         }
         if !(1..=1000).contains(&self.frame_skip) {
-            return Err(out_of_range("env.frame_skip", self.frame_skip, "1 to 1000"));
+            return Err(EnvError::out_of_range(
+                "env.frame_skip",
+                self.frame_skip,
+                "1 to 1000",
+            ));
         }
         if self.max_episode_steps == 0 {
-            return Err(out_of_range("env.max_episode_steps", 0, "at least 1"));
+            return Err(EnvError::out_of_range(
+                "env.max_episode_steps",
+                0,
+                "at least 1",
+            ));
         }
         positive("env.max_delta_position", self.max_delta_position)?;
         if self.max_delta_position > 0.2 {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.max_delta_position",
                 self.max_delta_position,
                 "at most 0.2 m per control step",
@@ -189,35 +189,35 @@ impl EnvConfig {
         }
         positive("env.max_delta_orientation", self.max_delta_orientation)?;
         if self.max_delta_orientation > 1.0 {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.max_delta_orientation",
                 self.max_delta_orientation,
                 "at most 1 rad per control step",
             ));
         }
         if !(self.door_open_angle > 0.0 && self.door_open_angle < 1.6) {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.door_open_angle",
                 self.door_open_angle,
                 "between 0 and 1.6 rad (the hinge's range)",
             ));
         }
         if !(self.latch_angle > 0.0 && self.latch_angle < 1.7) {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.latch_angle",
                 self.latch_angle,
                 "between 0 and 1.7 rad (the handle's range)",
             ));
         }
         if !(self.switch_angle > 0.0 && self.switch_angle < 3.3) {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.switch_angle",
                 self.switch_angle,
                 "between 0 and 3.3 rad (the lever's range)",
             ));
         }
         if !(self.reset_noise >= 0.0 && self.reset_noise <= 0.5) {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.reset_noise",
                 self.reset_noise,
                 "0 to 0.5 rad",
@@ -228,7 +228,7 @@ impl EnvConfig {
         positive("env.controller.kp_orientation", c.kp_orientation)?;
         positive("env.controller.damping_ratio", c.damping_ratio)?;
         if !(c.kp_null >= 0.0 && c.kp_null.is_finite()) {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.controller.kp_null",
                 c.kp_null,
                 "a finite number >= 0",
@@ -240,7 +240,7 @@ impl EnvConfig {
             c.max_lead_orientation,
         )?;
         if !(-1.0..=1.0).contains(&c.gripper_command) {
-            return Err(out_of_range(
+            return Err(EnvError::out_of_range(
                 "env.controller.gripper_command",
                 c.gripper_command,
                 "-1 (open) to 1 (closed)",

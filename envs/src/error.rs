@@ -109,3 +109,14 @@ pub enum EnvError {
     #[error("step called on a finished episode: call reset first")]
     EpisodeOver,
 }
+
+impl EnvError {
+    /// The error for config key `key` holding `value` where `expected` was required.
+    pub fn out_of_range(key: &'static str, value: impl ToString, expected: &'static str) -> Self {
+        EnvError::ConfigOutOfRange {
+            key,
+            value: value.to_string(),
+            expected,
+        }
+    }
+}

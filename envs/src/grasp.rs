@@ -46,13 +46,7 @@ impl Default for GraspControllerConfig {
 impl GraspControllerConfig {
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let bad = |key, value: String, expected| {
-            Err(EnvError::ConfigOutOfRange {
-                key,
-                value,
-                expected,
-            })
-        };
+        let bad = |key, value: String, expected| Err(EnvError::out_of_range(key, value, expected));
         if !(self.pregrasp_distance > 0.0 && self.pregrasp_distance <= 0.3) {
             return bad(
                 "grasps.controller.pregrasp_distance",

@@ -62,13 +62,7 @@ impl Default for PerceptionConfig {
 impl PerceptionConfig {
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let bad = |key, value: String, expected| {
-            Err(EnvError::ConfigOutOfRange {
-                key,
-                value,
-                expected,
-            })
-        };
+        let bad = |key, value: String, expected| Err(EnvError::out_of_range(key, value, expected));
         if self.cameras.is_empty() {
             return bad(
                 "grasps.perception.cameras",
