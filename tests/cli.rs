@@ -1,41 +1,14 @@
 //! Cross-process tests of the `garla` binary: real processes, real exit codes, real output.
 
-use std::process::{Command, Output};
+mod common;
 
-fn garla(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_garla"))
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("the garla binary runs")
-}
-
-fn json(output: &Output) -> serde_json::Value {
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    serde_json::from_str(stdout.trim())
-        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {stdout}"))
-}
+use common::{garla, json_report, shipped_config};
 
 #[test]
 fn env_check_completes_both_tasks_from_the_shipped_configs() {
-    let root = env!("CARGO_MANIFEST_DIR");
-    for (task, config) in [
-        ("door", "configs/door.toml"),
-        ("switch", "configs/switch.toml"),
-    ] {
-        let out = garla(&[
-            "env",
-            "check",
-            "--config",
-            &format!("{root}/{config}"),
-            "--json",
-        ]);
-        assert!(
-            out.status.success(),
-            "{task}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let report = json(&out);
+    for task in ["door", "switch"] {
+        let out = garla(&["env", "check", "--config", &shipped_config(task), "--json"]);
+        let report = json_report(&out);
         assert_eq!(report["task"], task);
         assert_eq!(report["success"], true);
         let steps = report["steps"].as_u64().unwrap();
@@ -54,12 +27,7 @@ fn bench_env_prints_the_documented_figures() {
         "0.3",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report = json(&out);
+    let report = json_report(&out);
     let control = report["control_steps_per_s"].as_f64().unwrap();
     let physics = report["physics_steps_per_s"].as_f64().unwrap();
     let frame_skip = report["frame_skip"].as_f64().unwrap();

@@ -1,29 +1,10 @@
 //! Cross-process tests of `garla grasps`: real MuJoCo depth views, GEN, IK pruning, the grasp
 //! controller and the scripted policy, run as the user runs them.
 
+mod common;
+
+use common::{garla, json_report as report, shipped_config as config};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn garla(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_garla"))
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("the garla binary runs")
-}
-
-fn config(task: &str) -> String {
-    format!("{}/configs/{task}.toml", env!("CARGO_MANIFEST_DIR"))
-}
-
-fn report(output: &Output) -> serde_json::Value {
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    serde_json::from_slice(&output.stdout).expect("one JSON object")
-}
 
 fn png_size(path: &Path) -> (u32, u32) {
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
