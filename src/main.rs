@@ -88,6 +88,19 @@ enum EnvCommand {
 
 #[derive(Debug, Subcommand)]
 enum BenchCommand {
+    /// Full TD3 updates/s (both critics; the delayed actor and target updates amortised) at
+    /// the seed's network sizes for the door policy input.
+    Learner {
+        /// Transitions per update.
+        #[arg(long, default_value_t = 256)]
+        batch: usize,
+        /// Seconds to time.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Env control steps/s against raw physics steps/s of the same model.
     Env {
         #[command(flatten)]
@@ -129,6 +142,16 @@ fn main() -> anyhow::Result<()> {
                 cache,
             };
             commands::grasps::run(&task.load()?, &options)?;
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Learner {
+                    batch,
+                    seconds,
+                    json,
+                },
+        } => {
+            commands::bench_learner::run(batch, seconds, json)?;
         }
         Command::Bench {
             command:

@@ -1,0 +1,118 @@
+//! The learner throughput benchmark behind `garla bench learner`.
+
+use std::time::Instant;
+
+use burn::tensor::Device;
+use garla_replay::Batch;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+use tracing::info;
+
+use crate::{Td3, Td3Config};
+
+/// Result of [`bench_updates`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchReport {
+    /// Full TD3 updates per second (critic update every call; actor and targets every
+    /// `policy_delay` calls, amortised).
+    pub updates_per_s: f64,
+    /// Updates timed.
+    pub updates: u64,
+    /// Seconds timed.
+    pub seconds: f64,
+    /// Policy input width (observation + goal; 36 for the door).
+    pub obs_dim: usize,
+    /// Action width.
+    pub action_dim: usize,
+    /// Transitions per update.
+    pub batch: usize,
+    /// Hidden layer widths of actor and critics.
+    pub hidden: [usize; 2],
+    /// The burn backend used (see [`backend_from_env`]).
+    pub backend: String,
+    /// Worker threads of the backend's matmuls (`RAYON_NUM_THREADS`, or all cores when unset).
+    pub threads: String,
+    /// Data-parallel shards of one update (`Td3Config::threads`; `GARLA_LEARNER_THREADS`).
+    pub update_threads: usize,
+}
+
+/// The burn device named by `GARLA_BURN_BACKEND`: `flex` (the default), or `ndarray` when
+/// the crate's `ndarray` feature is on (kept only to measure it against flex).
+pub fn backend_from_env() -> (Device, String) {
+    #[cfg(feature = "ndarray")]
+    if std::env::var("GARLA_BURN_BACKEND").as_deref() == Ok("ndarray") {
+        #[allow(deprecated)] // measured side by side with flex, see docs/benchmarks
+        let device = Device::ndarray();
+        return (device, "ndarray".into());
+    }
+    (Device::flex(), "flex".into())
+}
+
+/// A random batch of the given sizes (uniform observations, actions in [-1, 1], ~10 %
+/// rewards and terminations).
+pub fn random_batch(batch: usize, obs_dim: usize, action_dim: usize, seed: u64) -> Batch {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut u = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let obs = u(batch * obs_dim);
+    let next_obs = u(batch * obs_dim);
+    let action = u(batch * action_dim);
+    let reward: Vec<f32> = u(batch).iter().map(|v| f32::from(*v > 0.8)).collect();
+    Batch {
+        size: batch,
+        obs_width: obs_dim,
+        action_width: action_dim,
+        obs,
+        action,
+        terminated: reward.clone(),
+        reward,
+        next_obs,
+    }
+}
+
+/// Times full TD3 updates at the seed's network sizes (256-256, twin critics, policy delay 2)
+/// for about `seconds` after a short warm-up.
+pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usize) -> BenchReport {
+    let (device, backend) = backend_from_env();
+    let threads = std::env::var("GARLA_LEARNER_THREADS")
+        .ok()
+        .and_then(|t| t.parse().ok())
+        .unwrap_or(Td3Config::default().threads);
+    let config = Td3Config {
+        batch_size: batch,
+        threads,
+        ..Td3Config::default()
+    };
+    let hidden = config.hidden;
+    let mut td3 = Td3::new(config, obs_dim, action_dim, &device).expect("default config is valid");
+    let batches: Vec<Batch> = (0..8)
+        .map(|i| random_batch(batch, obs_dim, action_dim, i))
+        .collect();
+    for b in batches.iter().take(4) {
+        td3.update(b).expect("batch matches the learner");
+    }
+    let start = Instant::now();
+    let mut updates = 0u64;
+    while start.elapsed().as_secs_f64() < seconds || !updates.is_multiple_of(2) {
+        td3.update(&batches[updates as usize % batches.len()])
+            .expect("batch matches the learner");
+        updates += 1;
+    }
+    // Make sure the work is done (flex is eager; a read also syncs lazy backends).
+    let _ = td3.last_losses();
+    let elapsed = start.elapsed().as_secs_f64();
+    let report = BenchReport {
+        updates_per_s: updates as f64 / elapsed,
+        updates,
+        seconds: elapsed,
+        obs_dim,
+        action_dim,
+        batch,
+        hidden,
+        backend,
+        threads: std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all".into()),
+        update_threads: threads,
+    };
+    info!(updates_per_s = report.updates_per_s, "learner bench");
+    report
+}

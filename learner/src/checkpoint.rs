@@ -1,0 +1,302 @@
+//! Checkpoints of the learning state: TD3's actor, both critics, their targets, both Adam
+//! states, counters and noise RNG; the TOGC's network, Adam state, dataset and RNG; and any
+//! named counters of the caller. Written atomically: a temporary file in the same directory,
+//! synced, then renamed over the target.
+
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+
+use burn::optim::ModuleOptimizer;
+use burn::tensor::{Bytes, Device};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::codec::{Reader, Writer};
+use crate::policy::{load_bytes, record_bytes};
+use crate::togc::GraspExample;
+use crate::{LearnerError, Td3, Td3Config, Togc, TogcConfig};
+
+const MAGIC: &[u8; 8] = b"GARLACK1";
+
+#[derive(Debug, Serialize, Deserialize)]
+struct RngState {
+    seed: [u8; 32],
+    stream: u64,
+    word_pos: String,
+}
+
+impl RngState {
+    fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    fn restore(&self) -> Result<ChaCha8Rng, String> {
+        let mut rng = ChaCha8Rng::from_seed(self.seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(self.word_pos.parse::<u128>().map_err(|e| e.to_string())?);
+        Ok(rng)
+    }
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct TogcMeta {
+    config: TogcConfig,
+    dataset: Vec<(u64, GraspExample)>,
+    times_trained: u64,
+    rng: RngState,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct Meta {
+    td3_config: Td3Config,
+    obs_dim: usize,
+    action_dim: usize,
+    updates: u64,
+    actor_updates: u64,
+    td3_rng: RngState,
+    togc: Option<TogcMeta>,
+    counters: BTreeMap<String, u64>,
+}
+
+/// What [`load_checkpoint`] gives back.
+#[derive(Debug)]
+pub struct Restored {
+    /// The TD3 learner, ready to continue training.
+    pub td3: Td3,
+    /// The TOGC with its dataset, if one was saved.
+    pub togc: Option<Togc>,
+    /// The caller's named counters (episodes, environment steps, ...).
+    pub counters: BTreeMap<String, u64>,
+}
+
+fn optim_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>, LearnerError> {
+    Ok(optim
+        .into_bytes()
+        .map_err(|e| LearnerError::Record(e.to_string()))?
+        .to_vec())
+}
+
+fn optim_load(optim: ModuleOptimizer, bytes: &[u8]) -> Result<ModuleOptimizer, LearnerError> {
+    optim
+        .from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| LearnerError::Record(e.to_string()))
+}
+
+/// Encodes the learning state (see the module docs) as bytes.
+pub fn checkpoint_bytes(
+    td3: &Td3,
+    togc: Option<&Togc>,
+    counters: &BTreeMap<String, u64>,
+) -> Result<Vec<u8>, LearnerError> {
+    let meta = Meta {
+        td3_config: td3.config.clone(),
+        obs_dim: td3.obs_dim,
+        action_dim: td3.action_dim,
+        updates: td3.updates,
+        actor_updates: td3.actor_updates,
+        td3_rng: RngState::of(&td3.rng),
+        togc: togc.map(|t| TogcMeta {
+            config: t.config.clone(),
+            dataset: t.dataset.iter().map(|(k, v)| (*k, v.clone())).collect(),
+            times_trained: t.times_trained,
+            rng: RngState::of(&t.rng),
+        }),
+        counters: counters.clone(),
+    };
+    let mut w = Writer::new(MAGIC);
+    w.bytes(&serde_json::to_vec(&meta).map_err(|e| LearnerError::Record(e.to_string()))?);
+    w.bytes(&record_bytes(td3.actor.clone())?);
+    w.bytes(&record_bytes(td3.actor_target.clone())?);
+    w.bytes(&record_bytes(td3.qf.clone())?);
+    w.bytes(&record_bytes(td3.qf_target.clone())?);
+    w.bytes(&optim_bytes(&td3.actor_optimizer)?);
+    w.bytes(&optim_bytes(&td3.q_optimizer)?);
+    if let Some(t) = togc {
+        w.bytes(&record_bytes(t.net.clone())?);
+        w.bytes(&optim_bytes(&t.optimizer)?);
+    }
+    Ok(w.finish())
+}
+
+/// Decodes [`checkpoint_bytes`] output onto `device` (e.g. `Device::flex()`).
+pub fn restore_bytes(bytes: &[u8], device: &Device) -> Result<Restored, LearnerError> {
+    restore(bytes, device).map_err(|problem| LearnerError::BadCheckpoint {
+        path: "(bytes)".into(),
+        problem,
+    })
+}
+
+fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
+    let mut r = Reader::new(bytes, MAGIC)?;
+    let meta: Meta = serde_json::from_slice(r.bytes()?).map_err(|e| e.to_string())?;
+    let e = |e: LearnerError| e.to_string();
+    let mut td3 = Td3::new(meta.td3_config, meta.obs_dim, meta.action_dim, device).map_err(e)?;
+    td3.actor = load_bytes(td3.actor, r.bytes()?).map_err(e)?;
+    td3.actor_target = load_bytes(td3.actor_target, r.bytes()?).map_err(e)?;
+    td3.qf = load_bytes(td3.qf, r.bytes()?).map_err(e)?;
+    td3.qf_target = load_bytes(td3.qf_target, r.bytes()?).map_err(e)?;
+    td3.actor_optimizer = optim_load(td3.actor_optimizer, r.bytes()?).map_err(e)?;
+    td3.q_optimizer = optim_load(td3.q_optimizer, r.bytes()?).map_err(e)?;
+    td3.updates = meta.updates;
+    td3.actor_updates = meta.actor_updates;
+    td3.rng = meta.td3_rng.restore()?;
+    let togc = match meta.togc {
+        None => None,
+        Some(tm) => {
+            let mut t = Togc::new(tm.config, device).map_err(e)?;
+            t.net = load_bytes(t.net, r.bytes()?).map_err(e)?;
+            t.optimizer = optim_load(t.optimizer, r.bytes()?).map_err(e)?;
+            t.dataset = tm.dataset.into_iter().collect();
+            t.times_trained = tm.times_trained;
+            t.rng = tm.rng.restore()?;
+            Some(t)
+        }
+    };
+    Ok(Restored {
+        td3,
+        togc,
+        counters: meta.counters,
+    })
+}
+
+/// Writes a checkpoint to `path` atomically (temporary file in the same directory, fsync,
+/// rename), so a crash leaves either the old or the new checkpoint, never a torn one.
+pub fn save_checkpoint(
+    path: &Path,
+    td3: &Td3,
+    togc: Option<&Togc>,
+    counters: &BTreeMap<String, u64>,
+) -> Result<(), LearnerError> {
+    let bytes = checkpoint_bytes(td3, togc, counters)?;
+    let io = |source| LearnerError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "checkpoint".into());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let mut file = std::fs::File::create(&tmp).map_err(io)?;
+    file.write_all(&bytes).map_err(io)?;
+    file.sync_all().map_err(io)?;
+    drop(file);
+    std::fs::rename(&tmp, path).map_err(io)?;
+    tracing::info!(path = %path.display(), bytes = bytes.len(), "checkpoint saved");
+    Ok(())
+}
+
+/// Reads a checkpoint written by [`save_checkpoint`].
+pub fn load_checkpoint(path: &Path, device: &Device) -> Result<Restored, LearnerError> {
+    let bytes = std::fs::read(path).map_err(|source| LearnerError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    restore(&bytes, device).map_err(|problem| LearnerError::BadCheckpoint {
+        path: path.display().to_string(),
+        problem,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bench::random_batch;
+
+    fn small_td3() -> Td3 {
+        let config = Td3Config {
+            hidden: [32, 32],
+            batch_size: 16,
+            actor_lr: 1e-3,
+            critic_lr: 1e-3,
+            ..Td3Config::default()
+        };
+        Td3::new(config, 5, 2, &Device::flex()).expect("valid")
+    }
+
+    #[test]
+    fn save_and_load_give_bit_identical_actions_q_values_and_training() {
+        let mut td3 = small_td3();
+        for i in 0..5 {
+            td3.update(&random_batch(16, 5, 2, i)).expect("dims");
+        }
+        let mut togc = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+        for id in 0..24 {
+            let x = id as f32 / 24.0;
+            togc.record(
+                id,
+                [x, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                vec![x; 5],
+                id % 2 == 0,
+            );
+        }
+        togc.train_epochs(2, &[1.0; 24]).expect("ready");
+        let counters: BTreeMap<String, u64> = [("episodes".to_string(), 42)].into();
+
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("learner.ckpt");
+        save_checkpoint(&path, &td3, Some(&togc), &counters).expect("saves");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).expect("dir").count(),
+            1,
+            "no temp left"
+        );
+        let restored = load_checkpoint(&path, &Device::flex()).expect("loads");
+        let (mut td3b, togcb) = (restored.td3, restored.togc.expect("togc saved"));
+        assert_eq!(restored.counters, counters);
+
+        let states: Vec<Vec<f32>> = (0..7).map(|i| vec![i as f32 * 0.1 - 0.3; 5]).collect();
+        let actions: Vec<Vec<f32>> = (0..7).map(|i| vec![0.1 * i as f32 - 0.3, 0.2]).collect();
+        let bits =
+            |v: Vec<Vec<f32>>| -> Vec<u32> { v.iter().flatten().map(|x| x.to_bits()).collect() };
+        assert_eq!(
+            bits(td3.policy().act_batch(&states).expect("dims")),
+            bits(td3b.policy().act_batch(&states).expect("dims"))
+        );
+        assert_eq!(
+            bits(td3.q_values(&states, &actions).expect("dims")),
+            bits(td3b.q_values(&states, &actions).expect("dims"))
+        );
+        assert_eq!(td3b.updates(), 5);
+        assert_eq!(td3b.policy_version(), td3.policy_version());
+        let poses: Vec<[f32; 7]> = (0..5)
+            .map(|i| [i as f32 * 0.2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+            .collect();
+        assert_eq!(togc.predict_success(&poses), togcb.predict_success(&poses));
+        assert_eq!(togc.dataset(), togcb.dataset());
+
+        // Optimizer states, targets and noise RNG came back too: training continues identically.
+        for i in 10..14 {
+            td3.update(&random_batch(16, 5, 2, i)).expect("dims");
+            td3b.update(&random_batch(16, 5, 2, i)).expect("dims");
+        }
+        assert_eq!(
+            bits(td3.q_values(&states, &actions).expect("dims")),
+            bits(td3b.q_values(&states, &actions).expect("dims"))
+        );
+        assert_eq!(
+            bits(td3.policy().act_batch(&states).expect("dims")),
+            bits(td3b.policy().act_batch(&states).expect("dims"))
+        );
+    }
+
+    #[test]
+    fn a_foreign_file_is_a_clear_error() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("x.ckpt");
+        std::fs::write(&path, b"not a checkpoint").expect("write");
+        let err = load_checkpoint(&path, &Device::flex()).expect_err("garbage");
+        assert!(err.to_string().contains("not written by"), "{err}");
+        assert!(load_checkpoint(&dir.path().join("missing"), &Device::flex()).is_err());
+    }
+}

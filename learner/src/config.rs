@@ -1,0 +1,70 @@
+//! The learner's whole configuration, as one TOML document (see `configs/learner.toml`).
+
+use garla_replay::{RateLimiterConfig, ReplayConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::{GraspSelector, LearnerError, Td3Config, TogcConfig, WeightGraspConfig};
+
+/// Every learning setting; each table and key has a default, unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnerConfig {
+    /// `[td3]`.
+    pub td3: Td3Config,
+    /// `[replay]` (with `[replay.her]`).
+    pub replay: ReplayConfig,
+    /// `[rate_limiter]`.
+    pub rate_limiter: RateLimiterConfig,
+    /// `[togc]`.
+    pub togc: TogcConfig,
+    /// `[weight_grasp]`.
+    pub weight_grasp: WeightGraspConfig,
+    /// `[selector]`.
+    pub selector: GraspSelector,
+}
+
+impl LearnerConfig {
+    /// Parses a TOML document; errors name the offending key.
+    pub fn from_toml(text: &str) -> Result<Self, LearnerError> {
+        let config: Self = toml::from_str(text).map_err(|e| LearnerError::InvalidConfig {
+            key: "(toml)",
+            problem: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every table's value ranges.
+    pub fn validate(&self) -> Result<(), LearnerError> {
+        self.td3.validate()?;
+        self.togc.validate()?;
+        self.weight_grasp.validate()?;
+        let replay = |e: garla_replay::ReplayError| LearnerError::InvalidConfig {
+            key: "replay",
+            problem: e.to_string(),
+        };
+        self.replay.validate().map_err(replay)?;
+        self.rate_limiter.validate().map_err(replay)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_example_config_parses_and_matches_the_defaults() {
+        let text = include_str!("../../configs/learner.toml");
+        let config = LearnerConfig::from_toml(text).expect("example config is valid");
+        assert_eq!(config, LearnerConfig::default());
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_by_name() {
+        let err = LearnerConfig::from_toml("[td3]\nactor_rl = 1e-3").expect_err("typo");
+        assert!(err.to_string().contains("actor_rl"), "{err}");
+        let err = LearnerConfig::from_toml("[td3]\ngamma = 2.0").expect_err("range");
+        assert!(err.to_string().contains("td3.gamma"), "{err}");
+    }
+}

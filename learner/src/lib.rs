@@ -1,0 +1,35 @@
+//! The learning core of garla: TD3 (+ HER through `garla-replay`), the task-oriented grasp
+//! classifier (TOGC), WeightGrasp's flipping-mass weights, the grasp selectors, checkpoints,
+//! and the learner throughput benchmark.
+//!
+//! Everything trains with burn's autodiff on a CPU device (`burn::tensor::Device::flex()` by
+//! default; see docs/benchmarks for why).
+
+#![warn(missing_docs)]
+
+pub mod bench;
+mod codec;
+mod error;
+pub mod nets;
+mod policy;
+mod shard;
+pub mod td3;
+
+pub use bench::{BenchReport, bench_updates};
+pub use burn::tensor::Device;
+pub use error::LearnerError;
+pub use policy::Policy;
+pub use td3::{Losses, Td3, Td3Config};
+pub mod togc;
+pub mod weight_grasp;
+pub use togc::{GraspExample, POSE_DIM, Togc, TogcConfig, canonical_pose};
+pub use weight_grasp::{
+    GraspWeights, QValues, WeightGraspConfig, Weighting, flipping_weights, weigh_grasps,
+};
+pub mod checkpoint;
+pub mod selector;
+pub mod testenvs;
+pub use checkpoint::{Restored, load_checkpoint, save_checkpoint};
+pub use selector::{GraspSelector, Selector};
+pub mod config;
+pub use config::LearnerConfig;

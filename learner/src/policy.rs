@@ -1,0 +1,222 @@
+//! A frozen, versioned snapshot of the TD3 actor and critics: what rollout actors act with and
+//! what the classifier needs for WeightGrasp. It round-trips through bytes for broadcasting.
+
+use burn::module::Module;
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device, Tensor};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::LearnerError;
+use crate::codec::{Reader, Writer};
+use crate::nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
+
+const MAGIC: &[u8; 8] = b"GARLAPO1";
+
+/// Actor `π` and twin critics `[Q1, Q2]` without autodiff.
+#[derive(Debug, Clone)]
+pub struct Policy {
+    actor: Mlp3,
+    qf: EnsembleMlp3,
+    obs_dim: usize,
+    action_dim: usize,
+    hidden: [usize; 2],
+    exploration_noise: f32,
+    version: u64,
+}
+
+/// `clip(π(s) + N(0, noise), −1, 1)` for one state with an actor on a plain device.
+pub(crate) fn act_with(
+    actor: &Mlp3,
+    obs_input: &[f32],
+    noise: f32,
+    device: &Device,
+    rng: &mut impl Rng,
+) -> Vec<f32> {
+    let x = matrix(obs_input.to_vec(), 1, obs_input.len(), device);
+    let mut action = to_vec(actor.forward(x).tanh());
+    if noise > 0.0 {
+        let normal = Normal::new(0.0, noise).expect("std validated ≥ 0");
+        for a in &mut action {
+            *a = (*a + normal.sample(rng)).clamp(-1.0, 1.0);
+        }
+    }
+    action
+}
+
+pub(crate) fn record_bytes<M: Module>(module: M) -> Result<Vec<u8>, LearnerError> {
+    let bytes = module
+        .into_record()
+        .into_bytes()
+        .map_err(|e| LearnerError::Record(e.to_string()))?;
+    Ok(bytes.to_vec())
+}
+
+pub(crate) fn load_bytes<M: Module>(module: M, bytes: &[u8]) -> Result<M, LearnerError> {
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| LearnerError::Record(e.to_string()))?;
+    module
+        .try_load_record(record)
+        .map_err(|e| LearnerError::Record(e.to_string()))
+}
+
+impl Policy {
+    pub(crate) fn from_parts(
+        actor: Mlp3,
+        qf: EnsembleMlp3,
+        obs_dim: usize,
+        action_dim: usize,
+        hidden: [usize; 2],
+        exploration_noise: f32,
+        version: u64,
+    ) -> Self {
+        Self {
+            actor,
+            qf,
+            obs_dim,
+            action_dim,
+            hidden,
+            exploration_noise,
+            version,
+        }
+    }
+
+    /// The policy version (actor updates of the learner that made it).
+    pub fn version(&self) -> u64 {
+        self.version
+    }
+
+    /// Policy input width (observation + goal).
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Action width.
+    pub fn action_dim(&self) -> usize {
+        self.action_dim
+    }
+
+    fn check(&self, what: &'static str, got: usize, expected: usize) -> Result<(), LearnerError> {
+        if got == expected {
+            Ok(())
+        } else {
+            Err(LearnerError::Dimension {
+                what,
+                expected,
+                got,
+                hint: "pass `GoalObs::policy_input()` (observation ++ desired goal)",
+            })
+        }
+    }
+
+    fn device(&self) -> Device {
+        self.actor
+            .devices()
+            .first()
+            .cloned()
+            .unwrap_or_else(Device::flex)
+    }
+
+    /// `π(s)`, plus Gaussian exploration noise clipped to `[-1, 1]` when `explore` is set.
+    pub fn act(
+        &self,
+        obs_input: &[f32],
+        explore: bool,
+        rng: &mut impl Rng,
+    ) -> Result<Vec<f32>, LearnerError> {
+        self.check("obs_input", obs_input.len(), self.obs_dim)?;
+        let noise = if explore { self.exploration_noise } else { 0.0 };
+        Ok(act_with(&self.actor, obs_input, noise, &self.device(), rng))
+    }
+
+    /// `π(s)` for many states, row by row, without noise.
+    pub fn act_batch(&self, states: &[Vec<f32>]) -> Result<Vec<Vec<f32>>, LearnerError> {
+        let x = self.stack(states, self.obs_dim, "state")?;
+        let a = to_vec(self.actor.forward(x).tanh());
+        Ok(a.chunks(self.action_dim).map(<[f32]>::to_vec).collect())
+    }
+
+    fn stack(
+        &self,
+        rows: &[Vec<f32>],
+        width: usize,
+        what: &'static str,
+    ) -> Result<Tensor<2>, LearnerError> {
+        let mut flat = Vec::with_capacity(rows.len() * width);
+        for row in rows {
+            self.check(what, row.len(), width)?;
+            flat.extend_from_slice(row);
+        }
+        Ok(matrix(flat, rows.len(), width, &self.device()))
+    }
+
+    /// `[Q1(s, a), Q2(s, a)]` for each pair.
+    pub fn q_values(
+        &self,
+        states: &[Vec<f32>],
+        actions: &[Vec<f32>],
+    ) -> Result<Vec<Vec<f32>>, LearnerError> {
+        self.check("actions (count)", actions.len(), states.len())?;
+        if states.is_empty() {
+            return Ok(Vec::new());
+        }
+        let s = self.stack(states, self.obs_dim, "state")?;
+        let a = self.stack(actions, self.action_dim, "action")?;
+        Ok(self.q_of(s, a, states.len()))
+    }
+
+    fn q_of(&self, s: Tensor<2>, a: Tensor<2>, n: usize) -> Vec<Vec<f32>> {
+        let q = to_vec(self.qf.forward(Tensor::cat(vec![s, a], 1)));
+        // q is [2, n, 1]: member-major.
+        (0..n).map(|i| vec![q[i], q[n + i]]).collect()
+    }
+
+    /// WeightGrasp's `q_g = [Q1(s_g, π(s_g)), Q2(s_g, π(s_g))]` for each state (eqs. 5.12–5.13).
+    pub fn q_values_of_policy(&self, states: &[Vec<f32>]) -> Result<Vec<Vec<f32>>, LearnerError> {
+        if states.is_empty() {
+            return Ok(Vec::new());
+        }
+        let s = self.stack(states, self.obs_dim, "state")?;
+        let a = self.actor.forward(s.clone()).tanh();
+        Ok(self.q_of(s, a, states.len()))
+    }
+
+    /// Serialises the snapshot (sizes, version, actor and critic records).
+    pub fn to_bytes(&self) -> Result<Vec<u8>, LearnerError> {
+        let mut w = Writer::new(MAGIC);
+        w.u64(self.version);
+        w.u64(self.obs_dim as u64);
+        w.u64(self.action_dim as u64);
+        w.u64(self.hidden[0] as u64);
+        w.u64(self.hidden[1] as u64);
+        w.f32(self.exploration_noise);
+        w.bytes(&record_bytes(self.actor.clone())?);
+        w.bytes(&record_bytes(self.qf.clone())?);
+        Ok(w.finish())
+    }
+
+    /// Reads a snapshot written by [`Policy::to_bytes`] onto `device` (e.g. `Device::flex()`).
+    pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<Self, LearnerError> {
+        let mut r = Reader::new(bytes, MAGIC).map_err(LearnerError::Record)?;
+        let version = r.u64().map_err(LearnerError::Record)?;
+        let mut dim = || r.u64().map(|v| v as usize).map_err(LearnerError::Record);
+        let (obs_dim, action_dim, h1, h2) = (dim()?, dim()?, dim()?, dim()?);
+        let exploration_noise = r.f32().map_err(LearnerError::Record)?;
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let device = device.clone().inner();
+        let actor = Mlp3::new(obs_dim, [h1, h2], action_dim, &mut rng, &device);
+        let qf = EnsembleMlp3::new(2, obs_dim + action_dim, [h1, h2], 1, &mut rng, &device);
+        let actor = load_bytes(actor, r.bytes().map_err(LearnerError::Record)?)?;
+        let qf = load_bytes(qf, r.bytes().map_err(LearnerError::Record)?)?;
+        Ok(Self::from_parts(
+            actor,
+            qf,
+            obs_dim,
+            action_dim,
+            [h1, h2],
+            exploration_noise,
+            version,
+        ))
+    }
+}

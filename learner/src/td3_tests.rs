@@ -1,0 +1,180 @@
+use burn::tensor::{Device, Tensor, TensorData};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use super::*;
+use crate::bench::random_batch;
+use crate::nets::to_vec;
+
+fn col(values: &[f32]) -> Tensor<2> {
+    Tensor::from_data(
+        TensorData::new(values.to_vec(), [values.len(), 1]),
+        &Device::flex(),
+    )
+}
+
+#[test]
+fn td3_target_by_hand() {
+    // Three transitions: an ordinary one, a terminated one, a truncated one (truncation is
+    // not in the mask, so it bootstraps like the first).
+    let reward = col(&[0.0, 1.0, 0.0]);
+    let terminated = col(&[0.0, 1.0, 0.0]);
+    // qf1_target(s', ã) = [1, 2, 3], qf2_target(s', ã) = [2, 1, -1].
+    let q = Tensor::<3>::from_data(
+        TensorData::new(vec![1.0, 2.0, 3.0, 2.0, 1.0, -1.0], [2, 3, 1]),
+        &Device::flex(),
+    );
+    let y = to_vec(clipped_double_q_target(reward, terminated, q, 0.9));
+    // min = [1, 1, -1]; y = [0 + 0.9·1, 1 (no bootstrap), 0 + 0.9·(−1)].
+    let expected = [0.9, 1.0, -0.9];
+    for (got, want) in y.iter().zip(expected) {
+        assert!((got - want).abs() < 1e-6, "{y:?}");
+    }
+}
+
+#[test]
+fn smoothing_noise_is_clipped() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let noise = clipped_noise(10_000, 0.2, 0.5, &mut rng);
+    assert!(noise.iter().all(|n| n.abs() <= 0.5));
+    assert!(
+        noise.iter().any(|n| n.abs() == 0.5),
+        "σ 0.2 reaches the clip sometimes"
+    );
+    assert_eq!(clipped_noise(3, 0.0, 0.5, &mut rng), vec![0.0; 3]);
+}
+
+fn small() -> Td3 {
+    let config = Td3Config {
+        hidden: [16, 16],
+        batch_size: 8,
+        actor_lr: 1e-2,
+        critic_lr: 1e-2,
+        ..Td3Config::default()
+    };
+    Td3::new(config, 4, 2, &Device::flex()).expect("valid")
+}
+
+#[test]
+fn actor_and_targets_move_only_every_policy_delay_updates() {
+    let mut td3 = small();
+    let batch = random_batch(8, 4, 2, 3);
+    let s = vec![vec![0.1, -0.2, 0.3, 0.4]];
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let a0 = td3.act(&s[0], false, &mut rng).expect("dims");
+    let target0 = to_vec(pi(
+        &td3.actor_target,
+        crate::nets::matrix(s[0].clone(), 1, 4, &Device::flex()),
+    ));
+    let q0 = td3.q_values(&s, std::slice::from_ref(&a0)).expect("dims");
+    td3.update(&batch).expect("dims");
+    assert_eq!(
+        td3.act(&s[0], false, &mut rng).expect("dims"),
+        a0,
+        "actor waits"
+    );
+    assert_ne!(
+        td3.q_values(&s, std::slice::from_ref(&a0)).expect("dims"),
+        q0,
+        "critics moved"
+    );
+    assert_eq!(td3.policy_version(), 0);
+    td3.update(&batch).expect("dims");
+    assert_ne!(
+        td3.act(&s[0], false, &mut rng).expect("dims"),
+        a0,
+        "actor moved"
+    );
+    let target1 = to_vec(pi(
+        &td3.actor_target,
+        crate::nets::matrix(s[0].clone(), 1, 4, &Device::flex()),
+    ));
+    assert_ne!(target0, target1, "targets moved");
+    assert_eq!(td3.policy_version(), 1);
+    assert_eq!(td3.updates(), 2);
+    let losses = td3.last_losses().expect("updated");
+    assert!(losses.qf_loss.is_finite() && losses.actor_loss.is_finite());
+}
+
+#[test]
+fn explored_actions_stay_in_bounds() {
+    let td3 = small();
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    for _ in 0..100 {
+        let a = td3
+            .act(&[5.0, -5.0, 5.0, 5.0], true, &mut rng)
+            .expect("dims");
+        assert!(a.iter().all(|v| (-1.0..=1.0).contains(v)));
+    }
+    assert!(matches!(
+        td3.act(&[1.0], false, &mut rng),
+        Err(LearnerError::Dimension { .. })
+    ));
+}
+
+#[test]
+fn policy_bytes_round_trip_bit_identically() {
+    let mut td3 = small();
+    td3.update(&random_batch(8, 4, 2, 5)).expect("dims");
+    td3.update(&random_batch(8, 4, 2, 6)).expect("dims");
+    let bytes = td3.export_policy().expect("encodes");
+    let policy = Policy::from_bytes(&bytes, &Device::flex()).expect("decodes");
+    let states = vec![vec![0.3, 0.1, -0.7, 0.2], vec![1.0, 0.0, 0.5, -0.5]];
+    assert_eq!(
+        policy.act_batch(&states).expect("dims"),
+        td3.policy().act_batch(&states).expect("dims")
+    );
+    assert_eq!(
+        policy.q_values_of_policy(&states).expect("dims"),
+        td3.q_values_of_policy(&states).expect("dims")
+    );
+    assert_eq!(policy.version(), 1);
+}
+
+#[test]
+fn config_defaults_and_errors_name_the_key() {
+    let c: Td3Config = toml::from_str("actor_lr = 3e-6\ncritic_lr = 3e-6").expect("valid");
+    assert_eq!(c.batch_size, 256);
+    assert_eq!(c.policy_delay, 2);
+    assert!(toml::from_str::<Td3Config>("polcy_delay = 2").is_err());
+    let err = Td3Config {
+        tau: 0.0,
+        ..Td3Config::default()
+    }
+    .validate()
+    .expect_err("tau 0");
+    assert!(err.to_string().contains("td3.tau"));
+}
+
+#[test]
+fn two_shard_updates_match_one_shard_updates() {
+    let make = |threads| {
+        let config = Td3Config {
+            hidden: [16, 16],
+            batch_size: 9,
+            threads,
+            ..Td3Config::default()
+        };
+        Td3::new(config, 4, 2, &Device::flex()).expect("valid")
+    };
+    let (mut one, mut two) = (make(1), make(2));
+    for i in 0..4 {
+        let batch = random_batch(9, 4, 2, 20 + i);
+        one.update(&batch).expect("dims");
+        two.update(&batch).expect("dims");
+    }
+    let s = vec![vec![0.2, -0.1, 0.5, 0.3], vec![-0.4, 0.4, 0.0, 0.9]];
+    let a = vec![vec![0.1, -0.3], vec![0.7, 0.2]];
+    let (q1, q2) = (
+        one.q_values(&s, &a).expect("dims"),
+        two.q_values(&s, &a).expect("dims"),
+    );
+    for (x, y) in q1.iter().flatten().zip(q2.iter().flatten()) {
+        assert!((x - y).abs() < 1e-5, "{q1:?} vs {q2:?}");
+    }
+    let (l1, l2) = (
+        one.last_losses().expect("ran"),
+        two.last_losses().expect("ran"),
+    );
+    assert!((l1.qf_loss - l2.qf_loss).abs() < 1e-5 && (l1.actor_loss - l2.actor_loss).abs() < 1e-5);
+}

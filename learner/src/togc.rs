@@ -1,0 +1,274 @@
+//! The task-oriented grasp classifier (TOGC, seed §5.3.3): a grasp pose (position + canonical
+//! quaternion, 7 values) → three fully connected layers → 2 logits (fail, success), trained with
+//! Adam on a weighted cross-entropy (eq. 5.11).
+//!
+//! Weighted loss, chosen form: `L = (1/N) Σ_i w_i · CE_i` over a minibatch of `N` — eq. 5.11
+//! scaled by the constant `1/N`. With every `w_i = 1` it is the plain mean cross-entropy, and
+//! the gradient of example `i` scales linearly with `w_i`.
+
+use std::collections::BTreeMap;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::activation::{log_softmax, softmax};
+use burn::tensor::{Device, Tensor};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::LearnerError;
+use crate::nets::{Mlp3, matrix, to_vec};
+
+/// Width of a grasp pose: position (3) + unit quaternion `(w, x, y, z)` with `w ≥ 0` (4).
+pub const POSE_DIM: usize = 7;
+
+/// A grasp pose in the object frame with a canonical quaternion: normalised, and negated if
+/// `w < 0` (`q` and `−q` are the same rotation; ties at `w = 0` take the first non-zero
+/// component positive).
+pub fn canonical_pose(position: [f32; 3], quaternion_wxyz: [f32; 4]) -> [f32; POSE_DIM] {
+    let norm = quaternion_wxyz.iter().map(|v| v * v).sum::<f32>().sqrt();
+    let mut q = quaternion_wxyz.map(|v| v / norm.max(f32::MIN_POSITIVE));
+    let first = q.iter().copied().find(|v| *v != 0.0).unwrap_or(1.0);
+    if first < 0.0 {
+        q = q.map(|v| -v);
+    }
+    [
+        position[0],
+        position[1],
+        position[2],
+        q[0],
+        q[1],
+        q[2],
+        q[3],
+    ]
+}
+
+/// TOGC hyper-parameters (TOML table `[togc]`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TogcConfig {
+    /// Widths of the two hidden layers (the third layer outputs the 2 logits).
+    pub hidden: [usize; 2],
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Minibatch size of an epoch's pass over the dataset.
+    pub batch_size: usize,
+    /// Epochs of retraining after each episode (seed: 10).
+    pub epochs: usize,
+    /// Positives and negatives each needed before training (seed: 10).
+    pub min_per_class: usize,
+    /// Seed of the initial weights and of the minibatch shuffling.
+    pub seed: u64,
+}
+
+impl Default for TogcConfig {
+    fn default() -> Self {
+        Self {
+            hidden: [64, 64],
+            lr: 1e-3,
+            batch_size: 32,
+            epochs: 10,
+            min_per_class: 10,
+            seed: 0,
+        }
+    }
+}
+
+impl TogcConfig {
+    /// Checks value ranges; the error names the offending key.
+    pub fn validate(&self) -> Result<(), LearnerError> {
+        let bad = |key, problem: String| Err(LearnerError::InvalidConfig { key, problem });
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("togc.lr", format!("is {}; it must be > 0", self.lr));
+        }
+        if self.batch_size == 0 {
+            return bad("togc.batch_size", "is 0; it must be ≥ 1".into());
+        }
+        if self.hidden.contains(&0) {
+            return bad("togc.hidden", "has a 0 width; use e.g. [64, 64]".into());
+        }
+        Ok(())
+    }
+}
+
+/// One grasp of the training set: its latest label and post-grasp RL state `s_g`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspExample {
+    /// Canonical pose (see [`canonical_pose`]).
+    pub pose: [f32; POSE_DIM],
+    /// The policy input right after the grasp, before the RL policy acts (`s_g`).
+    pub state: Vec<f32>,
+    /// Latest label: the task succeeded from this grasp.
+    pub label: bool,
+}
+
+/// Weighted cross-entropy (see the module docs): `logits [N, 2]`, `labels [N]` in {0, 1},
+/// `weights [N]` → `(1/N) Σ w_i · CE_i`.
+pub fn weighted_cross_entropy(logits: Tensor<2>, labels: &[bool], weights: &[f32]) -> Tensor<1> {
+    let device = logits.device();
+    let n = labels.len();
+    let one_hot: Vec<f32> = labels
+        .iter()
+        .flat_map(|&l| if l { [0.0, 1.0] } else { [1.0, 0.0] })
+        .collect();
+    let one_hot = matrix(one_hot, n, 2, &device);
+    let w = matrix(weights.to_vec(), n, 1, &device);
+    let ce = (log_softmax(logits, 1) * one_hot).sum_dim(1).neg();
+    (ce * w).mean()
+}
+
+/// The classifier with its dataset keyed by grasp id.
+pub struct Togc {
+    pub(crate) config: TogcConfig,
+    pub(crate) device: Device,
+    pub(crate) net: Mlp3,
+    pub(crate) optimizer: ModuleOptimizer,
+    pub(crate) dataset: BTreeMap<u64, GraspExample>,
+    pub(crate) rng: ChaCha8Rng,
+    pub(crate) times_trained: u64,
+}
+
+impl std::fmt::Debug for Togc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Togc")
+            .field("config", &self.config)
+            .field("examples", &self.dataset.len())
+            .field("times_trained", &self.times_trained)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Togc {
+    /// An untrained classifier with an empty dataset, training with autodiff on `device`.
+    pub fn new(config: TogcConfig, device: &Device) -> Result<Self, LearnerError> {
+        config.validate()?;
+        let device = device.clone().autodiff();
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let net = Mlp3::new(POSE_DIM, config.hidden, 2, &mut rng, &device);
+        Ok(Self {
+            optimizer: AdamConfig::new().with_epsilon(1e-8).init(),
+            config,
+            device,
+            net,
+            dataset: BTreeMap::new(),
+            rng,
+            times_trained: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TogcConfig {
+        &self.config
+    }
+
+    /// Stores the outcome of an episode begun from grasp `grasp_id`; a repeated grasp
+    /// overwrites its old label and state.
+    pub fn record(&mut self, grasp_id: u64, pose: [f32; POSE_DIM], state: Vec<f32>, label: bool) {
+        self.dataset
+            .insert(grasp_id, GraspExample { pose, state, label });
+    }
+
+    /// The training set in grasp-id order.
+    pub fn dataset(&self) -> &BTreeMap<u64, GraspExample> {
+        &self.dataset
+    }
+
+    /// `(positives, negatives)` held.
+    pub fn class_counts(&self) -> (usize, usize) {
+        let pos = self.dataset.values().filter(|e| e.label).count();
+        (pos, self.dataset.len() - pos)
+    }
+
+    /// Whether the dataset holds at least `min_per_class` positives and negatives.
+    pub fn ready(&self) -> bool {
+        let (p, n) = self.class_counts();
+        p >= self.config.min_per_class && n >= self.config.min_per_class
+    }
+
+    /// Whether it has been trained at least once (the selector then follows its predictions).
+    pub fn trained_once(&self) -> bool {
+        self.times_trained > 0
+    }
+
+    /// Post-grasp states `s_g` and labels `l_g` in grasp-id order (WeightGrasp's input).
+    pub fn states_and_labels(&self) -> (Vec<Vec<f32>>, Vec<bool>) {
+        self.dataset
+            .values()
+            .map(|e| (e.state.clone(), e.label))
+            .unzip()
+    }
+
+    /// Trains `epochs` passes over the dataset with per-grasp `weights` in grasp-id order
+    /// (all 1 for the unweighted ablation); returns the last epoch's mean loss.
+    pub fn train_epochs(&mut self, epochs: usize, weights: &[f32]) -> Result<f32, LearnerError> {
+        if !self.ready() {
+            let (positives, negatives) = self.class_counts();
+            return Err(LearnerError::NotReady {
+                positives,
+                negatives,
+                min: self.config.min_per_class,
+            });
+        }
+        if weights.len() != self.dataset.len() {
+            return Err(LearnerError::Dimension {
+                what: "weights (count)",
+                expected: self.dataset.len(),
+                got: weights.len(),
+                hint: "pass one weight per dataset grasp, in grasp-id order",
+            });
+        }
+        let examples: Vec<&GraspExample> = self.dataset.values().collect();
+        let mut order: Vec<usize> = (0..examples.len()).collect();
+        let mut last = f32::NAN;
+        for _ in 0..epochs {
+            order.shuffle(&mut self.rng);
+            let mut losses = Vec::new();
+            for chunk in order.chunks(self.config.batch_size) {
+                let poses: Vec<f32> = chunk.iter().flat_map(|&i| examples[i].pose).collect();
+                let labels: Vec<bool> = chunk.iter().map(|&i| examples[i].label).collect();
+                let w: Vec<f32> = chunk.iter().map(|&i| weights[i]).collect();
+                let logits = self
+                    .net
+                    .forward(matrix(poses, chunk.len(), POSE_DIM, &self.device));
+                let loss = weighted_cross_entropy(logits, &labels, &w);
+                let grads = GradientsParams::from_grads(loss.backward(), &self.net);
+                self.net = self.optimizer.step(self.config.lr, self.net.clone(), grads);
+                losses.push(loss.inner());
+            }
+            let total: f32 = losses.into_iter().map(|l| to_vec(l)[0]).sum();
+            last = total / order.len().div_ceil(self.config.batch_size) as f32;
+        }
+        self.times_trained += 1;
+        Ok(last)
+    }
+
+    /// The network's weights as bytes (for broadcasting the TOGC to rollout actors).
+    pub fn weights_bytes(&self) -> Result<Vec<u8>, LearnerError> {
+        crate::policy::record_bytes(self.net.clone())
+    }
+
+    /// Replaces the network's weights with bytes from [`Togc::weights_bytes`] and marks it as
+    /// trained (a rollout actor's copy then selects by its predictions).
+    pub fn load_weights(&mut self, bytes: &[u8]) -> Result<(), LearnerError> {
+        self.net = crate::policy::load_bytes(self.net.clone(), bytes)?;
+        self.times_trained = self.times_trained.max(1);
+        Ok(())
+    }
+
+    /// Predicted task-success probability (softmax of the success logit) for each pose.
+    pub fn predict_success(&self, poses: &[[f32; POSE_DIM]]) -> Vec<f32> {
+        if poses.is_empty() {
+            return Vec::new();
+        }
+        let net = self.net.valid();
+        let flat: Vec<f32> = poses.iter().flatten().copied().collect();
+        let x = matrix(flat, poses.len(), POSE_DIM, &self.device.clone().inner());
+        let p = to_vec(softmax(net.forward(x), 1));
+        p.chunks(2).map(|c| c[1]).collect()
+    }
+}
+
+#[cfg(test)]
+#[path = "togc_tests.rs"]
+mod tests;

@@ -1,0 +1,23 @@
+//! Replay for garla's TD3 learner: an episode-aware ring buffer with hindsight experience
+//! replay (HER) and a samples-per-insert rate limiter.
+//!
+//! - [`ReplayBuffer`] stores whole [`garla_types::Episode`]s in struct-of-arrays `f32`
+//!   storage; the next observation of a step is the following row of the same episode, so
+//!   each state is stored once.
+//! - [`GoalStrategy`] chooses HER relabeling ("final", the seed's, or "future" with `k`).
+//! - [`SampleToInsertRatio`] keeps the learner's sampling rate tied to the actors' insert rate,
+//!   as Reverb's rate limiter of the same name does.
+
+#![warn(missing_docs)]
+
+mod batch;
+mod buffer;
+mod error;
+mod her;
+mod rate_limiter;
+
+pub use batch::Batch;
+pub use buffer::{ReplayBuffer, ReplayDims};
+pub use error::ReplayError;
+pub use her::{GoalStrategy, ReplayConfig};
+pub use rate_limiter::{RateLimiterConfig, SampleToInsertRatio};
