@@ -1,0 +1,269 @@
+//! The Prometheus metrics of a garla process, with conventional names and base units
+//! (`_total` for counters, seconds and plain counts, no prefixes of scale).
+
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
+use prometheus::{Gauge, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
+
+/// Episodes the success rate is computed over (the seed's §5.4 smoothing window).
+pub const SUCCESS_WINDOW: usize = 200;
+
+/// The success of the last `capacity` episodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuccessWindow {
+    capacity: usize,
+    outcomes: VecDeque<bool>,
+    successes: usize,
+}
+
+impl SuccessWindow {
+    /// An empty window over `capacity` episodes (at least 1).
+    pub fn new(capacity: usize) -> Self {
+        let capacity = capacity.max(1);
+        SuccessWindow {
+            capacity,
+            outcomes: VecDeque::with_capacity(capacity),
+            successes: 0,
+        }
+    }
+
+    /// Records one episode's outcome.
+    pub fn push(&mut self, success: bool) {
+        if self.outcomes.len() == self.capacity && self.outcomes.pop_front() == Some(true) {
+            self.successes -= 1;
+        }
+        self.outcomes.push_back(success);
+        self.successes += usize::from(success);
+    }
+
+    /// Fraction of successes among the episodes held (0 when empty).
+    pub fn rate(&self) -> f64 {
+        if self.outcomes.is_empty() {
+            0.0
+        } else {
+            self.successes as f64 / self.outcomes.len() as f64
+        }
+    }
+
+    /// Episodes held (at most the capacity).
+    pub fn len(&self) -> usize {
+        self.outcomes.len()
+    }
+
+    /// Whether no episode was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.outcomes.is_empty()
+    }
+}
+
+/// Every metric of a garla process, registered in one registry. Cloning is cheap: clones
+/// share the same metrics.
+#[derive(Clone)]
+pub struct Metrics {
+    registry: Registry,
+    /// Environment control steps taken by the rollout actors.
+    pub env_steps: IntCounter,
+    /// Finished episodes by `result` (`success` or `failure`).
+    pub episodes: IntCounterVec,
+    /// Success over the last 200 episodes.
+    pub success_rate: Gauge,
+    /// Transitions held by the replay buffer.
+    pub replay_transitions: IntGauge,
+    /// TD3 updates done by the learner.
+    pub learner_updates: IntCounter,
+    /// The last critic loss (mean squared Bellman error).
+    pub critic_loss: Gauge,
+    /// The last actor loss (−Q of the policy's actions).
+    pub actor_loss: Gauge,
+    /// Version of the newest policy.
+    pub policy_version: IntGauge,
+    /// Policy versions between the newest policy and the one that produced the last episode.
+    pub policy_staleness_versions: IntGauge,
+    /// Times the grasp classifier was trained.
+    pub classifier_trainings: IntCounter,
+    /// Mean WeightGrasp weight over the classifier's dataset.
+    pub grasp_weight_mean: Gauge,
+    /// Messages dropped by `reason` (decode, schema, run_id, dimension, non_finite, ...).
+    pub messages_dropped: IntCounterVec,
+    /// Rollout actors restarted by their supervisor after a panic.
+    pub actor_restarts: IntCounter,
+    /// Rollout actors currently sending episodes.
+    pub connected_actors: IntGauge,
+    window: Arc<Mutex<SuccessWindow>>,
+}
+
+impl std::fmt::Debug for Metrics {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Metrics").finish_non_exhaustive()
+    }
+}
+
+fn register<C: prometheus::core::Collector + Clone + 'static>(
+    registry: &Registry,
+    collector: C,
+) -> C {
+    registry
+        .register(Box::new(collector.clone()))
+        .expect("every garla metric has a unique name");
+    collector
+}
+
+impl Metrics {
+    /// A fresh registry with every garla metric at zero.
+    pub fn new() -> Self {
+        let registry = Registry::new();
+        let counter = |name: &str, help: &str| {
+            register(
+                &registry,
+                IntCounter::with_opts(Opts::new(name, help)).expect("valid metric name"),
+            )
+        };
+        let gauge = |name: &str, help: &str| {
+            register(
+                &registry,
+                Gauge::with_opts(Opts::new(name, help)).expect("valid metric name"),
+            )
+        };
+        let int_gauge = |name: &str, help: &str| {
+            register(
+                &registry,
+                IntGauge::with_opts(Opts::new(name, help)).expect("valid metric name"),
+            )
+        };
+        let counter_vec = |name: &str, help: &str, label: &str| {
+            register(
+                &registry,
+                IntCounterVec::new(Opts::new(name, help), &[label]).expect("valid metric name"),
+            )
+        };
+        let episodes = counter_vec(
+            "garla_episodes_total",
+            "Finished episodes by result.",
+            "result",
+        );
+        // Both results exist from the start, so a scrape sees them at zero.
+        episodes.with_label_values(&["success"]);
+        episodes.with_label_values(&["failure"]);
+        Metrics {
+            env_steps: counter("garla_env_steps_total", "Environment control steps taken."),
+            episodes,
+            success_rate: gauge("garla_success_rate", "Success over the last 200 episodes."),
+            replay_transitions: int_gauge(
+                "garla_replay_transitions",
+                "Transitions in the replay buffer.",
+            ),
+            learner_updates: counter(
+                "garla_learner_updates_total",
+                "TD3 updates done by the learner.",
+            ),
+            critic_loss: gauge(
+                "garla_critic_loss",
+                "Last critic loss (mean squared Bellman error).",
+            ),
+            actor_loss: gauge("garla_actor_loss", "Last actor loss."),
+            policy_version: int_gauge("garla_policy_version", "Version of the newest policy."),
+            policy_staleness_versions: int_gauge(
+                "garla_policy_staleness_versions",
+                "Policy versions between the newest policy and the one that produced the last episode.",
+            ),
+            classifier_trainings: counter(
+                "garla_classifier_trainings_total",
+                "Times the grasp classifier was trained.",
+            ),
+            grasp_weight_mean: gauge(
+                "garla_grasp_weight_mean",
+                "Mean WeightGrasp weight of the classifier's dataset.",
+            ),
+            messages_dropped: counter_vec(
+                "garla_messages_dropped_total",
+                "Messages dropped by reason.",
+                "reason",
+            ),
+            actor_restarts: counter(
+                "garla_actor_restarts_total",
+                "Rollout actors restarted after a panic.",
+            ),
+            connected_actors: int_gauge(
+                "garla_connected_actors",
+                "Rollout actors currently sending episodes.",
+            ),
+            window: Arc::new(Mutex::new(SuccessWindow::new(SUCCESS_WINDOW))),
+            registry,
+        }
+    }
+
+    /// Records a finished episode: its result, its steps, the success rate over the window
+    /// and the staleness of the policy that produced it.
+    pub fn record_episode(&self, success: bool, steps: u64, policy_version_used: u64) {
+        let result = if success { "success" } else { "failure" };
+        self.episodes.with_label_values(&[result]).inc();
+        self.env_steps.inc_by(steps);
+        let rate = {
+            let mut window = self
+                .window
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            window.push(success);
+            window.rate()
+        };
+        self.success_rate.set(rate);
+        let newest = self.policy_version.get().max(0) as u64;
+        self.policy_staleness_versions
+            .set(newest.saturating_sub(policy_version_used) as i64);
+    }
+
+    /// Counts one dropped message.
+    pub fn record_drop(&self, reason: &str) {
+        self.messages_dropped.with_label_values(&[reason]).inc();
+    }
+
+    /// The text exposition of every metric, as `/metrics` serves it.
+    pub fn render(&self) -> String {
+        TextEncoder::new()
+            .encode_to_string(&self.registry.gather())
+            .expect("text encoding of gathered metrics cannot fail")
+    }
+}
+
+impl Default for Metrics {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_success_window_forgets_the_oldest_episode() {
+        let mut window = SuccessWindow::new(3);
+        assert_eq!(window.rate(), 0.0);
+        window.push(true);
+        window.push(false);
+        assert_eq!(window.rate(), 0.5);
+        window.push(true);
+        window.push(false); // drops the first `true`
+        assert!((window.rate() - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(window.len(), 3);
+    }
+
+    #[test]
+    fn an_episode_updates_counts_rate_and_staleness() {
+        let metrics = Metrics::new();
+        metrics.policy_version.set(7);
+        metrics.record_episode(true, 40, 5);
+        metrics.record_episode(false, 200, 7);
+        assert_eq!(metrics.env_steps.get(), 240);
+        assert_eq!(metrics.episodes.with_label_values(&["success"]).get(), 1);
+        assert_eq!(metrics.episodes.with_label_values(&["failure"]).get(), 1);
+        assert_eq!(metrics.success_rate.get(), 0.5);
+        assert_eq!(metrics.policy_staleness_versions.get(), 0);
+        let text = metrics.render();
+        assert!(
+            text.contains("garla_episodes_total{result=\"success\"} 1"),
+            "{text}"
+        );
+    }
+}
