@@ -52,6 +52,9 @@ impl ArmStart {
 #[derive(Debug)]
 pub struct ManipulationEnv {
     config: EnvConfig,
+    /// The model, shared with `data`; held apart so the FFI calls can borrow it alongside a
+    /// mutable `data`.
+    model: Arc<MjModel>,
     data: MjData<Arc<MjModel>>,
     robot: RobotIndex,
     objects: TaskObjects,
@@ -85,8 +88,9 @@ impl ManipulationEnv {
         let objects = TaskObjects::new(&model, &config)?;
         let controller =
             OperationalSpaceController::new(&config.controller, robot.nv, HOME_ARM_QPOS);
-        let data = MjData::new(model);
+        let data = MjData::new(model.clone());
         Ok(ManipulationEnv {
+            model,
             rule: GoalRule::for_task(config.task),
             desired_goal: desired_goal(&config),
             gripper_command: config.controller.gripper_command,
@@ -109,7 +113,7 @@ impl ManipulationEnv {
 
     /// The MuJoCo model.
     pub fn model(&self) -> &MjModel {
-        self.data.model()
+        &self.model
     }
 
     /// The MuJoCo data (read-only: change the state through the environment's methods).
@@ -162,7 +166,9 @@ impl ManipulationEnv {
     pub fn reset_to(&mut self, start: &ArmStart, seed: u64) -> Result<GoalObs, EnvError> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let noise = self.config.reset_noise;
-        let (model, data) = self.model_and_data();
+        let model = self.model.ffi();
+        // SAFETY: `data` is this env's own mjData, borrowed only for this method.
+        let data = unsafe { self.data.ffi_mut() };
         // SAFETY: model and data belong together; all addresses were looked up in this model.
         unsafe {
             mj_resetData(model, data);
@@ -215,7 +221,9 @@ impl ManipulationEnv {
     /// at these positions, with the object at its current state. Leaves the episode ended.
     pub fn contacts_at(&mut self, arm_qpos: &[f64; 6], finger_qpos: &[f64; 6]) -> usize {
         self.episode_over = true;
-        let (model, data) = self.model_and_data();
+        let model = self.model.ffi();
+        // SAFETY: `data` is this env's own mjData, borrowed only for this method.
+        let data = unsafe { self.data.ffi_mut() };
         // SAFETY: addresses from this model; mj_forward runs collision detection.
         unsafe {
             for (i, arm) in self.robot.arm.iter().enumerate() {
@@ -317,7 +325,9 @@ impl ManipulationEnv {
         let delta_rotation = euler_delta(&delta_euler);
         let frame_skip = self.config.frame_skip;
         let gripper = self.gripper_command;
-        let (model, data) = self.model_and_data();
+        let model = self.model.ffi();
+        // SAFETY: `data` is this env's own mjData, borrowed only for this method.
+        let data = unsafe { self.data.ffi_mut() };
         for sub in 0..frame_skip {
             self.objects.update_latch(data);
             // SAFETY: model and data belong together; actuator ids come from this model.
@@ -366,22 +376,6 @@ impl ManipulationEnv {
             }
         }
         Ok(())
-    }
-
-    /// Raw model and data pointers for FFI calls.
-    fn model_and_data(
-        &mut self,
-    ) -> (
-        &'static mujoco_rs::mujoco_c::mjModel,
-        &'static mut mujoco_rs::mujoco_c::mjData,
-    ) {
-        // SAFETY: the model is kept alive by the Arc inside `self.data` for as long as `self`;
-        // the references are used only within the calling method, while `self` is borrowed.
-        unsafe {
-            let model = &*(self.data.model().ffi() as *const _);
-            let data = &mut *(self.data.ffi_mut() as *mut _);
-            (model, data)
-        }
     }
 }
 
@@ -449,7 +443,9 @@ impl ManipulationEnv {
         options: &crate::ik::IkOptions,
     ) -> Result<[f64; 6], EnvError> {
         self.episode_over = true;
-        let (model, data) = self.model_and_data();
+        let model = self.model.ffi();
+        // SAFETY: `data` is this env's own mjData, borrowed only for this method.
+        let data = unsafe { self.data.ffi_mut() };
         crate::ik::solve(model, data, &self.robot, target, initial, options)
     }
 }
