@@ -6,6 +6,18 @@ mod common;
 use common::{garla, json_report as report, shipped_config as config};
 use std::path::Path;
 
+/// `garla grasps --config <task> --cache <cache> --json`, run to completion.
+fn grasps_output(task: &str, cache: &Path) -> std::process::Output {
+    garla(&[
+        "grasps",
+        "--config",
+        &config(task),
+        "--cache",
+        cache.to_str().unwrap(),
+        "--json",
+    ])
+}
+
 fn png_size(path: &Path) -> (u32, u32) {
     let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
     let reader = decoder.read_info().expect("a valid PNG");
@@ -50,36 +62,15 @@ fn the_candidate_set_is_the_same_every_time_and_is_cached() {
     let dir = tempfile::tempdir().unwrap();
     let first = dir.path().join("a.json");
     let second = dir.path().join("b.json");
-    let a = report(&garla(&[
-        "grasps",
-        "--config",
-        &config("switch"),
-        "--cache",
-        first.to_str().unwrap(),
-        "--json",
-    ]));
-    let b = report(&garla(&[
-        "grasps",
-        "--config",
-        &config("switch"),
-        "--cache",
-        second.to_str().unwrap(),
-        "--json",
-    ]));
+    let a = report(&grasps_output("switch", &first));
+    let b = report(&grasps_output("switch", &second));
     assert_eq!(a["candidates_feasible"], b["candidates_feasible"]);
     assert_eq!(
         std::fs::read(&first).unwrap(),
         std::fs::read(&second).unwrap(),
         "two runs, two identical sets"
     );
-    let again = report(&garla(&[
-        "grasps",
-        "--config",
-        &config("switch"),
-        "--cache",
-        first.to_str().unwrap(),
-        "--json",
-    ]));
+    let again = report(&grasps_output("switch", &first));
     assert_eq!(again["from_cache"], true);
     assert_eq!(again["candidates_feasible"], a["candidates_feasible"]);
 }
@@ -88,22 +79,8 @@ fn the_candidate_set_is_the_same_every_time_and_is_cached() {
 fn a_cache_from_another_config_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let cache = dir.path().join("cache.json");
-    report(&garla(&[
-        "grasps",
-        "--config",
-        &config("switch"),
-        "--cache",
-        cache.to_str().unwrap(),
-        "--json",
-    ]));
-    let out = garla(&[
-        "grasps",
-        "--config",
-        &config("door"),
-        "--cache",
-        cache.to_str().unwrap(),
-        "--json",
-    ]);
+    report(&grasps_output("switch", &cache));
+    let out = grasps_output("door", &cache);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(

@@ -1,0 +1,204 @@
+//! The messages of the distributed runtime, each a named struct.
+
+use garla_types::Episode;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Everything one role sends another. The envelope's kind tag ([`MessageKind`]) names the
+/// variant, so a receiver can route or reject a payload before decoding its body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Message {
+    /// A finished episode and the grasp it started from (rollout actor → replay, classifier).
+    EpisodeReport(EpisodeReport),
+    /// New actor weights (learner → rollout actors, classifier).
+    PolicyWeights(PolicyWeights),
+    /// New critic weights (learner → classifier, for the flipping-mass reweighting).
+    CriticWeights(CriticWeights),
+    /// New task-oriented grasp classifier weights (classifier → rollout actors).
+    ClassifierWeights(ClassifierWeights),
+    /// A run-wide command such as stop.
+    Control(Control),
+    /// A process announcing itself, for example an actor process joining a running experiment.
+    Hello(Hello),
+}
+
+impl Message {
+    /// The kind tag the envelope carries for this message.
+    pub fn kind(&self) -> MessageKind {
+        match self {
+            Message::EpisodeReport(_) => MessageKind::EpisodeReport,
+            Message::PolicyWeights(_) => MessageKind::PolicyWeights,
+            Message::CriticWeights(_) => MessageKind::CriticWeights,
+            Message::ClassifierWeights(_) => MessageKind::ClassifierWeights,
+            Message::Control(_) => MessageKind::Control,
+            Message::Hello(_) => MessageKind::Hello,
+        }
+    }
+}
+
+/// A finished episode with everything the replay and the classifier need from it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeReport {
+    /// The episode's transitions, first to last.
+    pub episode: Episode,
+    /// The grasp the episode started from and whether the task then succeeded.
+    pub grasp: GraspOutcome,
+    /// Version of the policy the actor ran (staleness = learner version − this).
+    pub policy_version: u64,
+    /// Version of the grasp classifier the actor's grasp selector used.
+    pub classifier_version: u64,
+    /// The actor's total environment steps so far, this episode included.
+    pub env_steps: u64,
+}
+
+/// One labelled grasp for the classifier's dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspOutcome {
+    /// Index of the grasp among the task's candidates.
+    pub grasp_id: u32,
+    /// The post-grasp policy input `observation ++ desired_goal` (length obs_dim + goal_dim).
+    pub s_g: Vec<f32>,
+    /// Whether the episode started from this grasp succeeded.
+    pub label: bool,
+}
+
+/// Serialized actor (policy) network, as the learner publishes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PolicyWeights {
+    /// Monotonic version: the learner's update count or publication count.
+    pub version: u64,
+    /// The network's parameters in the learner's own record format.
+    #[serde(with = "crate::bytes")]
+    pub bytes: Vec<u8>,
+}
+
+/// Serialized critic networks, as the learner publishes them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CriticWeights {
+    /// Version, in step with the [`PolicyWeights`] published with it.
+    pub version: u64,
+    /// The critics' parameters in the learner's own record format.
+    #[serde(with = "crate::bytes")]
+    pub bytes: Vec<u8>,
+}
+
+/// Serialized task-oriented grasp classifier, as the classifier role publishes it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassifierWeights {
+    /// Monotonic version: the number of trainings so far.
+    pub version: u64,
+    /// The classifier's parameters in its own record format.
+    #[serde(with = "crate::bytes")]
+    pub bytes: Vec<u8>,
+}
+
+/// A run-wide command.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Control {
+    /// What every process should do.
+    pub command: ControlCommand,
+}
+
+/// The commands of [`Control`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ControlCommand {
+    /// Finish cleanly: actors stop after their current episode, the learner checkpoints and
+    /// every process exits.
+    Stop,
+    /// The learner writes a checkpoint now, without stopping.
+    Checkpoint,
+}
+
+/// A process announcing itself to the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    /// What the process does.
+    pub role: Role,
+    /// How many rollout actors the process runs (0 for other roles).
+    pub actors: u32,
+}
+
+/// The roles of a garla process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Role {
+    /// Runs rollout actors.
+    Rollout,
+    /// Holds the replay buffer.
+    Replay,
+    /// Runs the TD3 learner.
+    Learner,
+    /// Trains the grasp classifier.
+    Classifier,
+}
+
+/// The envelope's one-byte kind tag. The numeric values are part of the wire format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum MessageKind {
+    /// [`Message::EpisodeReport`].
+    EpisodeReport = 1,
+    /// [`Message::PolicyWeights`].
+    PolicyWeights = 2,
+    /// [`Message::CriticWeights`].
+    CriticWeights = 3,
+    /// [`Message::ClassifierWeights`].
+    ClassifierWeights = 4,
+    /// [`Message::Control`].
+    Control = 5,
+    /// [`Message::Hello`].
+    Hello = 6,
+}
+
+impl MessageKind {
+    /// Every kind, in tag order.
+    pub const ALL: [MessageKind; 6] = [
+        MessageKind::EpisodeReport,
+        MessageKind::PolicyWeights,
+        MessageKind::CriticWeights,
+        MessageKind::ClassifierWeights,
+        MessageKind::Control,
+        MessageKind::Hello,
+    ];
+
+    /// The wire tag.
+    pub fn tag(self) -> u8 {
+        self as u8
+    }
+
+    /// The kind with wire tag `tag`, if any.
+    pub fn from_tag(tag: u8) -> Option<MessageKind> {
+        Self::ALL.into_iter().find(|k| k.tag() == tag)
+    }
+
+    /// A stable lowercase name, usable as a metric label.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MessageKind::EpisodeReport => "episode_report",
+            MessageKind::PolicyWeights => "policy_weights",
+            MessageKind::CriticWeights => "critic_weights",
+            MessageKind::ClassifierWeights => "classifier_weights",
+            MessageKind::Control => "control",
+            MessageKind::Hello => "hello",
+        }
+    }
+}
+
+impl fmt::Display for MessageKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kind_tags_round_trip_and_reject_unknown() {
+        for kind in MessageKind::ALL {
+            assert_eq!(MessageKind::from_tag(kind.tag()), Some(kind));
+        }
+        assert_eq!(MessageKind::from_tag(0), None);
+        assert_eq!(MessageKind::from_tag(7), None);
+    }
+}

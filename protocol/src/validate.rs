@@ -1,0 +1,120 @@
+//! What a receiver accepts: the run it serves and its environment's dimensions.
+
+use crate::drop::DropReason;
+use crate::message::{EpisodeReport, Message};
+use garla_types::Transition;
+
+/// The receiver's side of the contract: [`crate::decode`] drops anything that does not fit.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Expectation {
+    /// The run this process serves; messages of other runs are dropped.
+    pub run_id: String,
+    /// Length of an observation.
+    pub obs_dim: usize,
+    /// Length of a goal (achieved and desired).
+    pub goal_dim: usize,
+    /// Length of an action.
+    pub action_dim: usize,
+}
+
+impl Expectation {
+    /// The expectation of a process serving `run_id` with the given environment dimensions.
+    pub fn new(
+        run_id: impl Into<String>,
+        obs_dim: usize,
+        goal_dim: usize,
+        action_dim: usize,
+    ) -> Self {
+        Self {
+            run_id: run_id.into(),
+            obs_dim,
+            goal_dim,
+            action_dim,
+        }
+    }
+
+    /// Length of a grasp outcome's `s_g`, the policy input `observation ++ desired_goal`.
+    pub fn policy_input_dim(&self) -> usize {
+        self.obs_dim + self.goal_dim
+    }
+}
+
+/// Checks a message's dimensions and that every float in it is finite. [`crate::decode`]
+/// runs this on every message; senders may call it to catch their own bugs before sending.
+pub fn validate(message: &Message, expect: &Expectation) -> Result<(), DropReason> {
+    match message {
+        Message::EpisodeReport(report) => validate_report(report, expect),
+        Message::PolicyWeights(w) => non_empty("policy weights", &w.bytes),
+        Message::CriticWeights(w) => non_empty("critic weights", &w.bytes),
+        Message::ClassifierWeights(w) => non_empty("classifier weights", &w.bytes),
+        Message::Control(_) | Message::Hello(_) => Ok(()),
+    }
+}
+
+fn non_empty(field: &str, bytes: &[u8]) -> Result<(), DropReason> {
+    if bytes.is_empty() {
+        return Err(DropReason::Empty {
+            field: field.to_owned(),
+        });
+    }
+    Ok(())
+}
+
+fn validate_report(report: &EpisodeReport, expect: &Expectation) -> Result<(), DropReason> {
+    if report.episode.transitions.is_empty() {
+        return Err(DropReason::Empty {
+            field: "episode".to_owned(),
+        });
+    }
+    for (i, t) in report.episode.transitions.iter().enumerate() {
+        validate_transition(i, t, expect)?;
+    }
+    check_vector(
+        || "grasp s_g".to_owned(),
+        &report.grasp.s_g,
+        expect.policy_input_dim(),
+    )
+}
+
+fn validate_transition(i: usize, t: &Transition, expect: &Expectation) -> Result<(), DropReason> {
+    let vectors: [(&str, &[f32], usize); 6] = [
+        ("observation", &t.observation, expect.obs_dim),
+        ("achieved_goal", &t.achieved_goal, expect.goal_dim),
+        ("desired_goal", &t.desired_goal, expect.goal_dim),
+        ("action", &t.action, expect.action_dim),
+        ("next_observation", &t.next_observation, expect.obs_dim),
+        ("next_achieved_goal", &t.next_achieved_goal, expect.goal_dim),
+    ];
+    for (name, values, dim) in vectors {
+        check_vector(|| format!("transition {i}: {name}"), values, dim)?;
+    }
+    if !t.reward.is_finite() {
+        return Err(DropReason::NonFinite {
+            field: format!("transition {i}: reward"),
+            value: t.reward,
+        });
+    }
+    Ok(())
+}
+
+/// Length, then finiteness; `field` is only built when something is wrong.
+fn check_vector(
+    field: impl Fn() -> String,
+    values: &[f32],
+    expected: usize,
+) -> Result<(), DropReason> {
+    if values.len() != expected {
+        return Err(DropReason::Dimension {
+            field: field(),
+            found: values.len(),
+            expected,
+        });
+    }
+    if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(DropReason::NonFinite {
+            field: format!("{}[{index}]", field()),
+            value,
+        });
+    }
+    Ok(())
+}
