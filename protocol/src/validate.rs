@@ -2,7 +2,7 @@
 
 use crate::drop::DropReason;
 use crate::message::{EpisodeReport, Message};
-use garla_types::Transition;
+use garla_types::{Transition, TransitionDims, TransitionFault};
 
 /// The receiver's side of the contract: [`crate::decode`] drops anything that does not fit.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -77,24 +77,38 @@ fn validate_report(report: &EpisodeReport, expect: &Expectation) -> Result<(), D
 }
 
 fn validate_transition(i: usize, t: &Transition, expect: &Expectation) -> Result<(), DropReason> {
-    let vectors: [(&str, &[f32], usize); 6] = [
-        ("observation", &t.observation, expect.obs_dim),
-        ("achieved_goal", &t.achieved_goal, expect.goal_dim),
-        ("desired_goal", &t.desired_goal, expect.goal_dim),
-        ("action", &t.action, expect.action_dim),
-        ("next_observation", &t.next_observation, expect.obs_dim),
-        ("next_achieved_goal", &t.next_achieved_goal, expect.goal_dim),
-    ];
-    for (name, values, dim) in vectors {
-        check_vector(|| format!("transition {i}: {name}"), values, dim)?;
-    }
-    if !t.reward.is_finite() {
-        return Err(DropReason::NonFinite {
-            field: format!("transition {i}: reward"),
-            value: t.reward,
-        });
-    }
-    Ok(())
+    let dims = TransitionDims {
+        obs_dim: expect.obs_dim,
+        goal_dim: expect.goal_dim,
+        action_dim: expect.action_dim,
+    };
+    t.check(&dims).map_err(|fault| match fault {
+        TransitionFault::WrongLength {
+            field,
+            expected,
+            got,
+        } => DropReason::Dimension {
+            field: format!("transition {i}: {field}"),
+            found: got,
+            expected,
+        },
+        TransitionFault::NonFinite {
+            field,
+            index: Some(index),
+            value,
+        } => DropReason::NonFinite {
+            field: format!("transition {i}: {field}[{index}]"),
+            value,
+        },
+        TransitionFault::NonFinite {
+            field,
+            index: None,
+            value,
+        } => DropReason::NonFinite {
+            field: format!("transition {i}: {field}"),
+            value,
+        },
+    })
 }
 
 /// Length, then finiteness; `field` is only built when something is wrong.

@@ -11,7 +11,7 @@
 
 use std::collections::VecDeque;
 
-use garla_types::{Episode, GoalReward};
+use garla_types::{Episode, GoalReward, TransitionDims, TransitionFault};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tracing::debug;
@@ -210,32 +210,28 @@ impl ReplayBuffer {
         }
         let d = self.dims;
         for (step, tr) in episode.transitions.iter().enumerate() {
-            let fields: [(&'static str, &[f32], usize); 6] = [
-                ("observation", &tr.observation, d.obs_dim),
-                ("achieved_goal", &tr.achieved_goal, d.goal_dim),
-                ("desired_goal", &tr.desired_goal, d.goal_dim),
-                ("action", &tr.action, d.action_dim),
-                ("next_observation", &tr.next_observation, d.obs_dim),
-                ("next_achieved_goal", &tr.next_achieved_goal, d.goal_dim),
-            ];
-            for (field, values, expected) in fields {
-                if values.len() != expected {
+            let dims = TransitionDims {
+                obs_dim: d.obs_dim,
+                goal_dim: d.goal_dim,
+                action_dim: d.action_dim,
+            };
+            match tr.check(&dims) {
+                Ok(()) => {}
+                Err(TransitionFault::WrongLength {
+                    field,
+                    expected,
+                    got,
+                }) => {
                     return Err(ReplayError::DimensionMismatch {
                         field,
                         step,
                         expected,
-                        got: values.len(),
+                        got,
                     });
                 }
-                if values.iter().any(|v| !v.is_finite()) {
+                Err(TransitionFault::NonFinite { field, .. }) => {
                     return Err(ReplayError::NonFinite { field, step });
                 }
-            }
-            if !tr.reward.is_finite() {
-                return Err(ReplayError::NonFinite {
-                    field: "reward",
-                    step,
-                });
             }
             if step + 1 < len {
                 if tr.terminated || tr.truncated {

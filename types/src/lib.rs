@@ -107,6 +107,84 @@ pub struct Transition {
     pub policy_version: u64,
 }
 
+/// The vector lengths every transition of a task has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TransitionDims {
+    /// Length of an observation `S`.
+    pub obs_dim: usize,
+    /// Length of a goal (achieved and desired).
+    pub goal_dim: usize,
+    /// Length of an action.
+    pub action_dim: usize,
+}
+
+/// The first thing wrong with a transition, as [`Transition::check`] finds it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TransitionFault {
+    /// A vector has the wrong length.
+    WrongLength {
+        /// The field (`observation`, `action`, ...).
+        field: &'static str,
+        /// The length the task's dimensions ask for.
+        expected: usize,
+        /// The length found.
+        got: usize,
+    },
+    /// A value is NaN or infinite.
+    NonFinite {
+        /// The field (`observation`, ..., `reward`).
+        field: &'static str,
+        /// Index of the value within the field's vector (`None` for the scalar reward).
+        index: Option<usize>,
+        /// The value.
+        value: f32,
+    },
+}
+
+impl Transition {
+    /// Checks every vector's length against `dims`, then that every value (and the reward) is
+    /// finite; returns the first fault, field by field in declaration order. The replay
+    /// buffer and the message codec both refuse transitions with this one check.
+    pub fn check(&self, dims: &TransitionDims) -> Result<(), TransitionFault> {
+        let vectors: [(&'static str, &[f32], usize); 6] = [
+            ("observation", &self.observation, dims.obs_dim),
+            ("achieved_goal", &self.achieved_goal, dims.goal_dim),
+            ("desired_goal", &self.desired_goal, dims.goal_dim),
+            ("action", &self.action, dims.action_dim),
+            ("next_observation", &self.next_observation, dims.obs_dim),
+            (
+                "next_achieved_goal",
+                &self.next_achieved_goal,
+                dims.goal_dim,
+            ),
+        ];
+        for (field, values, expected) in vectors {
+            if values.len() != expected {
+                return Err(TransitionFault::WrongLength {
+                    field,
+                    expected,
+                    got: values.len(),
+                });
+            }
+            if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(TransitionFault::NonFinite {
+                    field,
+                    index: Some(index),
+                    value,
+                });
+            }
+        }
+        if !self.reward.is_finite() {
+            return Err(TransitionFault::NonFinite {
+                field: "reward",
+                index: None,
+                value: self.reward,
+            });
+        }
+        Ok(())
+    }
+}
+
 /// A finished episode: its transitions in order.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Episode {
@@ -148,6 +226,46 @@ mod tests {
             truncated: false,
             policy_version: 3,
         }
+    }
+
+    #[test]
+    fn check_finds_the_first_wrong_length_then_non_finite_values() {
+        let dims = TransitionDims {
+            obs_dim: 1,
+            goal_dim: 1,
+            action_dim: 1,
+        };
+        let mut t = step(false);
+        assert_eq!(t.check(&dims), Ok(()));
+        t.action = vec![0.0, 1.0];
+        assert_eq!(
+            t.check(&dims),
+            Err(TransitionFault::WrongLength {
+                field: "action",
+                expected: 1,
+                got: 2
+            })
+        );
+        t.action = vec![0.0];
+        t.next_observation = vec![f32::INFINITY];
+        assert!(matches!(
+            t.check(&dims),
+            Err(TransitionFault::NonFinite {
+                field: "next_observation",
+                index: Some(0),
+                ..
+            })
+        ));
+        t.next_observation = vec![0.0];
+        t.reward = f32::NAN;
+        assert!(matches!(
+            t.check(&dims),
+            Err(TransitionFault::NonFinite {
+                field: "reward",
+                index: None,
+                ..
+            })
+        ));
     }
 
     #[test]
