@@ -1,0 +1,383 @@
+//! The zenoh transport of garla: one session per process with explicit endpoints and no
+//! multicast scouting, used the same way inside one process and across machines. Every
+//! payload is a `garla-protocol` envelope; what fails to decode or validate is dropped,
+//! counted by reason (and in the Prometheus metrics) and never handed on.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use garla_protocol::{
+    Decoded, DropCounter, Expectation, Header, Keys, Message, MessageKind, decode_kind, encode,
+};
+use serde::{Deserialize, Serialize};
+use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
+use zenoh::query::Queryable;
+use zenoh::sample::Sample;
+
+use crate::Metrics;
+
+/// Errors of the transport. Messages say what to check.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// The zenoh configuration was refused (a malformed endpoint, for example).
+    #[error(
+        "invalid zenoh setting `{key}` = {value}: {message}; endpoints look like tcp/HOST:PORT"
+    )]
+    Config {
+        /// The zenoh config key.
+        key: &'static str,
+        /// The value given.
+        value: String,
+        /// zenoh's message.
+        message: String,
+    },
+    /// The session could not be opened (the listen port is taken, or nothing answers at a
+    /// connect endpoint).
+    #[error(
+        "cannot open the zenoh session ({mode:?}, listen {listen:?}, connect {connect:?}): {message}"
+    )]
+    Open {
+        /// Session mode.
+        mode: SessionMode,
+        /// Listen endpoints.
+        listen: Vec<String>,
+        /// Connect endpoints.
+        connect: Vec<String>,
+        /// zenoh's message.
+        message: String,
+    },
+    /// The run id cannot be used in key expressions.
+    #[error(transparent)]
+    RunId(#[from] garla_protocol::RunIdError),
+    /// The message could not be encoded.
+    #[error(transparent)]
+    Encode(#[from] garla_protocol::EncodeError),
+    /// A zenoh operation failed.
+    #[error("zenoh {operation} on `{key}` failed: {message}")]
+    Zenoh {
+        /// What was attempted.
+        operation: &'static str,
+        /// The key expression.
+        key: String,
+        /// zenoh's message.
+        message: String,
+    },
+    /// The session closed while waiting for a message.
+    #[error("the zenoh session closed while waiting on `{key}`")]
+    Closed {
+        /// The key expression.
+        key: String,
+    },
+}
+
+/// The zenoh role of a process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SessionMode {
+    /// Talks to other peers directly (the embedded single-process default).
+    #[default]
+    Peer,
+    /// Routes for clients (the learner process of a cluster; no `zenohd` needed).
+    Router,
+    /// Connects to a router (actor processes of a cluster).
+    Client,
+}
+
+impl SessionMode {
+    fn as_json(self) -> &'static str {
+        match self {
+            SessionMode::Peer => "\"peer\"",
+            SessionMode::Router => "\"router\"",
+            SessionMode::Client => "\"client\"",
+        }
+    }
+}
+
+/// Where a process's zenoh session listens and connects.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransportConfig {
+    /// The session's role.
+    pub mode: SessionMode,
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to, e.g. `tcp/learner-host:7447`.
+    pub connect: Vec<String>,
+}
+
+impl TransportConfig {
+    /// The zenoh config: the endpoints given, multicast scouting off (it waits about 0.5 s per
+    /// session and finds peers anywhere on the LAN), nothing else.
+    pub fn zenoh_config(&self) -> Result<zenoh::Config, TransportError> {
+        let mut config = zenoh::Config::default();
+        let quote = |v: &[String]| serde_json_list(v);
+        let settings: [(&'static str, String); 5] = [
+            ("mode", self.mode.as_json().to_string()),
+            ("scouting/multicast/enabled", "false".to_string()),
+            ("scouting/gossip/enabled", "false".to_string()),
+            ("listen/endpoints", quote(&self.listen)),
+            ("connect/endpoints", quote(&self.connect)),
+        ];
+        for (key, value) in settings {
+            config
+                .insert_json5(key, &value)
+                .map_err(|e| TransportError::Config {
+                    key,
+                    value: value.clone(),
+                    message: e.to_string(),
+                })?;
+        }
+        Ok(config)
+    }
+}
+
+fn serde_json_list(values: &[String]) -> String {
+    let quoted: Vec<String> = values
+        .iter()
+        .map(|v| format!("\"{}\"", v.replace('\\', "\\\\").replace('"', "\\\"")))
+        .collect();
+    format!("[{}]", quoted.join(","))
+}
+
+/// One process's zenoh session for one run, stamping every message it sends with its sender
+/// id and a sequence number.
+#[derive(Debug)]
+pub struct Transport {
+    session: zenoh::Session,
+    keys: Keys,
+    sender: String,
+    sequence: AtomicU64,
+    config: TransportConfig,
+}
+
+impl Transport {
+    /// Opens the session of `config` for run `run_id`, as `sender`.
+    pub async fn open(
+        config: &TransportConfig,
+        run_id: &str,
+        sender: &str,
+    ) -> Result<Self, TransportError> {
+        let keys = Keys::new(run_id)?;
+        let session =
+            zenoh::open(config.zenoh_config()?)
+                .await
+                .map_err(|e| TransportError::Open {
+                    mode: config.mode,
+                    listen: config.listen.clone(),
+                    connect: config.connect.clone(),
+                    message: e.to_string(),
+                })?;
+        Ok(Transport {
+            session,
+            keys,
+            sender: sender.to_string(),
+            sequence: AtomicU64::new(0),
+            config: config.clone(),
+        })
+    }
+
+    /// The run's key expressions.
+    pub fn keys(&self) -> &Keys {
+        &self.keys
+    }
+
+    /// The config the session was opened with.
+    pub fn config(&self) -> &TransportConfig {
+        &self.config
+    }
+
+    /// The envelope bytes of `message`, with the next sequence number.
+    pub fn envelope(&self, message: &Message) -> Result<Vec<u8>, TransportError> {
+        let header = Header::new(
+            self.keys.run_id(),
+            self.sender.clone(),
+            self.sequence.fetch_add(1, Ordering::Relaxed),
+        );
+        Ok(encode(&header, message)?)
+    }
+
+    /// Publishes `message` on its kind's key.
+    pub async fn publish(&self, message: &Message) -> Result<(), TransportError> {
+        let bytes = self.envelope(message)?;
+        self.put_bytes(message.kind(), bytes).await
+    }
+
+    /// Publishes raw bytes on a kind's key (used to send already-encoded envelopes, and by
+    /// tests that send garbage).
+    pub async fn put_bytes(&self, kind: MessageKind, bytes: Vec<u8>) -> Result<(), TransportError> {
+        let key = self.keys.for_kind(kind);
+        self.session
+            .put(key, bytes)
+            .await
+            .map_err(|e| TransportError::Zenoh {
+                operation: "put",
+                key: key.to_string(),
+                message: e.to_string(),
+            })
+    }
+
+    /// Subscribes to a kind's key; the inbox hands out only messages that decode and
+    /// validate against `expect`.
+    pub async fn subscribe(
+        &self,
+        kind: MessageKind,
+        expect: Expectation,
+        drops: Arc<DropCounter>,
+        metrics: Option<Metrics>,
+    ) -> Result<Inbox, TransportError> {
+        let key = self.keys.for_kind(kind).to_string();
+        let subscriber =
+            self.session
+                .declare_subscriber(&key)
+                .await
+                .map_err(|e| TransportError::Zenoh {
+                    operation: "declare_subscriber",
+                    key: key.clone(),
+                    message: e.to_string(),
+                })?;
+        Ok(Inbox {
+            subscriber,
+            key,
+            kind,
+            expect,
+            drops,
+            metrics,
+        })
+    }
+
+    /// Publishes `message` and keeps it as the latest of its kind, answered to every query
+    /// on the kind's key (so a process joining later gets the current weights at once).
+    pub async fn serve_latest(&self, kind: MessageKind) -> Result<LatestValue, TransportError> {
+        let key = self.keys.for_kind(kind).to_string();
+        let latest: Arc<Mutex<Option<Vec<u8>>>> = Arc::new(Mutex::new(None));
+        let held = Arc::clone(&latest);
+        let reply_key = key.clone();
+        let queryable = self
+            .session
+            .declare_queryable(&key)
+            .callback(move |query| {
+                let bytes = held.lock().unwrap_or_else(|p| p.into_inner()).clone();
+                if let Some(bytes) = bytes
+                    && let Err(e) = query.reply(&reply_key, bytes).wait()
+                {
+                    tracing::warn!(key = %reply_key, error = %e, "could not answer a query for the latest value");
+                }
+            })
+            .await
+            .map_err(|e| TransportError::Zenoh {
+                operation: "declare_queryable",
+                key: key.clone(),
+                message: e.to_string(),
+            })?;
+        Ok(LatestValue {
+            kind,
+            latest,
+            _queryable: queryable,
+        })
+    }
+
+    /// Asks the run for the latest message of `kind` (see [`Transport::serve_latest`]); `None`
+    /// when nobody answers with a valid one within `timeout`.
+    pub async fn fetch_latest(
+        &self,
+        kind: MessageKind,
+        expect: &Expectation,
+        timeout: Duration,
+        drops: &DropCounter,
+    ) -> Result<Option<Decoded>, TransportError> {
+        let key = self.keys.for_kind(kind);
+        let replies =
+            self.session
+                .get(key)
+                .timeout(timeout)
+                .await
+                .map_err(|e| TransportError::Zenoh {
+                    operation: "get",
+                    key: key.to_string(),
+                    message: e.to_string(),
+                })?;
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(sample) = reply.result() else { continue };
+            match decode_kind(&sample.payload().to_bytes(), expect, kind) {
+                Ok(decoded) => return Ok(Some(decoded)),
+                Err(dropped) => {
+                    drops.record_dropped(&dropped);
+                }
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// The latest message of one kind, answered to queries while this value lives.
+pub struct LatestValue {
+    kind: MessageKind,
+    latest: Arc<Mutex<Option<Vec<u8>>>>,
+    _queryable: Queryable<()>,
+}
+
+impl std::fmt::Debug for LatestValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LatestValue")
+            .field("kind", &self.kind)
+            .finish_non_exhaustive()
+    }
+}
+
+impl LatestValue {
+    /// Encodes `message`, keeps it as the latest, and publishes it.
+    pub async fn publish(
+        &self,
+        transport: &Transport,
+        message: &Message,
+    ) -> Result<(), TransportError> {
+        let bytes = transport.envelope(message)?;
+        *self.latest.lock().unwrap_or_else(|p| p.into_inner()) = Some(bytes.clone());
+        transport.put_bytes(self.kind, bytes).await
+    }
+}
+
+/// Valid messages of one kind, in arrival order.
+pub struct Inbox {
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    key: String,
+    kind: MessageKind,
+    expect: Expectation,
+    drops: Arc<DropCounter>,
+    metrics: Option<Metrics>,
+}
+
+impl std::fmt::Debug for Inbox {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Inbox")
+            .field("key", &self.key)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Inbox {
+    /// The next message that decodes and validates; the others are dropped and counted.
+    pub async fn recv(&self) -> Result<Decoded, TransportError> {
+        loop {
+            let sample =
+                self.subscriber
+                    .recv_async()
+                    .await
+                    .map_err(|_| TransportError::Closed {
+                        key: self.key.clone(),
+                    })?;
+            match decode_kind(&sample.payload().to_bytes(), &self.expect, self.kind) {
+                Ok(decoded) => return Ok(decoded),
+                Err(dropped) => {
+                    self.drops.record_dropped(&dropped);
+                    if let Some(metrics) = &self.metrics {
+                        metrics.record_drop(dropped.reason.as_str());
+                    }
+                }
+            }
+        }
+    }
+}
