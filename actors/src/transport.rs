@@ -73,6 +73,19 @@ pub enum TransportError {
     },
 }
 
+/// The error of zenoh `operation` on `key`, keeping zenoh's message.
+fn zenoh_error<E: std::fmt::Display>(
+    operation: &'static str,
+    key: &str,
+) -> impl FnOnce(E) -> TransportError {
+    let key = key.to_string();
+    move |e| TransportError::Zenoh {
+        operation,
+        key,
+        message: e.to_string(),
+    }
+}
+
 /// The zenoh role of a process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -212,11 +225,7 @@ impl Transport {
         self.session
             .put(key, bytes)
             .await
-            .map_err(|e| TransportError::Zenoh {
-                operation: "put",
-                key: key.to_string(),
-                message: e.to_string(),
-            })
+            .map_err(zenoh_error("put", key))
     }
 
     /// Subscribes to a kind's key; the inbox hands out only messages that decode and
@@ -229,15 +238,11 @@ impl Transport {
         metrics: Option<Metrics>,
     ) -> Result<Inbox, TransportError> {
         let key = self.keys.for_kind(kind).to_string();
-        let subscriber =
-            self.session
-                .declare_subscriber(&key)
-                .await
-                .map_err(|e| TransportError::Zenoh {
-                    operation: "declare_subscriber",
-                    key: key.clone(),
-                    message: e.to_string(),
-                })?;
+        let subscriber = self
+            .session
+            .declare_subscriber(&key)
+            .await
+            .map_err(zenoh_error("declare_subscriber", &key))?;
         Ok(Inbox {
             subscriber,
             key,
@@ -267,11 +272,7 @@ impl Transport {
                 }
             })
             .await
-            .map_err(|e| TransportError::Zenoh {
-                operation: "declare_queryable",
-                key: key.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(zenoh_error("declare_queryable", &key))?;
         Ok(LatestValue {
             kind,
             latest,
@@ -289,16 +290,12 @@ impl Transport {
         drops: &DropCounter,
     ) -> Result<Option<Decoded>, TransportError> {
         let key = self.keys.for_kind(kind);
-        let replies =
-            self.session
-                .get(key)
-                .timeout(timeout)
-                .await
-                .map_err(|e| TransportError::Zenoh {
-                    operation: "get",
-                    key: key.to_string(),
-                    message: e.to_string(),
-                })?;
+        let replies = self
+            .session
+            .get(key)
+            .timeout(timeout)
+            .await
+            .map_err(zenoh_error("get", key))?;
         while let Ok(reply) = replies.recv_async().await {
             let Ok(sample) = reply.result() else { continue };
             match decode_kind(&sample.payload().to_bytes(), expect, kind) {
