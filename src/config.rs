@@ -1,14 +1,16 @@
-//! The garla config file: one TOML file per experiment, one table per role. Each role's
-//! crate owns its table's schema, defaults and validation; this type only assembles them
-//! and refuses unknown tables.
+//! The garla config file: one TOML file per experiment, one table per role (`[env]`,
+//! `[grasps]`, `[learner.*]`, `[run]`). Each role's crate owns its table's schema, defaults
+//! and validation; this type only assembles them and refuses unknown tables.
 
 use std::path::Path;
 
 use anyhow::Context;
+use garla_actors::RunConfig;
 use garla_envs::grasp::GraspControllerConfig;
 use garla_envs::perception::PerceptionConfig;
 use garla_envs::{EnvConfig, TaskKind};
 use garla_grasps::GenConfig;
+use garla_learner::LearnerConfig;
 use serde::{Deserialize, Serialize};
 
 /// A whole garla config file.
@@ -19,6 +21,11 @@ pub struct GarlaConfig {
     pub env: EnvConfig,
     /// The `[grasps]` table: depth views, GEN, the grasp controller.
     pub grasps: GraspsConfig,
+    /// The `[learner.*]` tables: TD3, replay and HER, rate limiter, TOGC, WeightGrasp,
+    /// grasp selector.
+    pub learner: LearnerConfig,
+    /// The `[run]` table: rollout actors, episodes, seeds, broadcast and checkpoint periods.
+    pub run: RunConfig,
 }
 
 /// The `[grasps]` table: how the fixed candidate set is made and executed.
@@ -81,9 +88,22 @@ impl GarlaConfig {
                 origin: origin.to_string(),
                 message: e.to_string(),
             })?;
-        config.env.validate()?;
-        config.grasps.validate()?;
+        config.validate()?;
         Ok(config)
+    }
+
+    /// Checks every table; the error names the first bad key.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.env.validate()?;
+        self.grasps.validate()?;
+        self.learner.validate()?;
+        self.run.validate()?;
+        Ok(())
+    }
+
+    /// The config as TOML with every default spelled out (what a run folder records).
+    pub fn to_toml(&self) -> anyhow::Result<String> {
+        Ok(toml::to_string(self)?)
     }
 
     /// The config of a task: the file if given, else the task's defaults. A task named on
@@ -123,12 +143,22 @@ mod tests {
         .unwrap();
         assert_eq!(switch.env.task, TaskKind::Switch);
         assert_eq!(switch.env.switch_angle, 3.0);
+        // The seed's learning rates (§5.4): door 3e-5, switch 3e-6.
+        assert_eq!(door.learner.td3.actor_lr, 3e-5);
+        assert_eq!(switch.learner.td3.critic_lr, 3e-6);
+        // The resolved config reads back as the same config.
+        let again = GarlaConfig::parse(&switch.to_toml().unwrap(), "resolved").unwrap();
+        assert_eq!(again, switch);
     }
 
     #[test]
     fn an_unknown_table_or_key_is_refused_by_name() {
-        let err = GarlaConfig::parse("[learner]\nlr = 1.0\n", "x.toml").unwrap_err();
-        assert!(err.to_string().contains("learner"), "{err}");
+        let err = GarlaConfig::parse("[lerner]\nlr = 1.0\n", "x.toml").unwrap_err();
+        assert!(err.to_string().contains("lerner"), "{err}");
+        let err = GarlaConfig::parse("[learner.td3]\nactor_rl = 1.0\n", "x.toml").unwrap_err();
+        assert!(err.to_string().contains("actor_rl"), "{err}");
+        let err = GarlaConfig::parse("[run]\nactors = 0\n", "x.toml").unwrap_err();
+        assert!(err.to_string().contains("run.actors"), "{err}");
         let err = GarlaConfig::parse("[env]\nframe_skp = 3\n", "x.toml").unwrap_err();
         assert!(
             err.to_string().contains("frame_skp") && err.to_string().contains("x.toml"),

@@ -1,5 +1,5 @@
 //! `garla`: the one binary of the Grasp-Aware Reinforcement-Learning Agent. Each subcommand
-//! drives one job (checks, benchmarks; training in later versions).
+//! drives one job: training (embedded or as cluster roles), checks and benchmarks.
 
 mod commands;
 mod config;
@@ -24,6 +24,72 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Trains in one process: replay, learner, classifier and N rollout actors over an
+    /// in-process zenoh session; writes a run folder.
+    Train {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Rollout actors (default: the config's run.actors).
+        #[arg(long)]
+        actors: Option<usize>,
+        /// Serve Prometheus metrics at this address (e.g. 127.0.0.1:9100).
+        #[arg(long)]
+        metrics: Option<String>,
+        /// No progress bar.
+        #[arg(long)]
+        no_progress: bool,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The learner process of a cluster run: replay, learner and classifier; its zenoh
+    /// session is a router that actor processes connect to.
+    Learner {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Endpoints to listen on.
+        #[arg(long, default_value = "tcp/0.0.0.0:7447")]
+        listen: Vec<String>,
+        /// Endpoints of a zenoh router to connect to (instead of, or besides, listening).
+        #[arg(long)]
+        connect: Vec<String>,
+        /// Serve Prometheus metrics at this address (e.g. 0.0.0.0:9100).
+        #[arg(long)]
+        metrics: Option<String>,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rollout actors joining a running experiment (at any time).
+    Actor {
+        /// The run's config file (the same as the learner's).
+        #[arg(long)]
+        config: PathBuf,
+        /// The learner's (or a router's) endpoint, e.g. tcp/learner-host:7447.
+        #[arg(long, required = true)]
+        connect: Vec<String>,
+        /// Rollout actors in this process (default: the config's run.actors).
+        #[arg(long)]
+        actors: Option<usize>,
+        /// Serve this process's own Prometheus metrics at this address.
+        #[arg(long)]
+        metrics: Option<String>,
+        /// Base seed of this process's actors (default: from run.seed and the pid).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Sender id of this process in logs and episodes.csv (default actor-<pid>).
+        #[arg(long)]
+        name: Option<String>,
+    },
+    /// Ends every process of a run: publishes a stop on its control key.
+    Stop {
+        /// The run's config file (names the run id).
+        #[arg(long)]
+        config: PathBuf,
+        /// The learner's (or a router's) endpoint.
+        #[arg(long, required = true)]
+        connect: Vec<String>,
+    },
     /// Checks of the simulated tasks.
     Env {
         #[command(subcommand)]
@@ -52,6 +118,78 @@ enum Command {
         #[command(subcommand)]
         command: BenchCommand,
     },
+}
+
+/// Options of a training run: a config, or a run folder to resume.
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// A garla TOML config file (see configs/); not needed with --resume.
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// Continue the run in this folder from its checkpoint (with the folder's config.toml).
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// The run folder to create (default: <run.runs_dir>/<run.id>-<unix time>).
+    #[arg(long, conflicts_with = "resume")]
+    run_dir: Option<PathBuf>,
+    /// End after this many episodes (overrides run.episodes; 0: until stopped).
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Root seed (overrides run.seed).
+    #[arg(long)]
+    seed: Option<u64>,
+}
+
+impl RunArgs {
+    fn load(&self) -> anyhow::Result<GarlaConfig> {
+        let mut config = match (&self.resume, &self.config) {
+            (Some(dir), _) => {
+                let path = dir.join("config.toml");
+                let config = GarlaConfig::load(&path)?;
+                if self.config.is_some() {
+                    eprintln!("--resume: using the run's own {}", path.display());
+                }
+                config
+            }
+            (None, Some(path)) => GarlaConfig::load(path)?,
+            (None, None) => anyhow::bail!("pass --config FILE or --resume RUN_DIR"),
+        };
+        if let Some(e) = self.episodes {
+            config.run.episodes = e;
+        }
+        if let Some(s) = self.seed {
+            config.run.seed = s;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+
+    fn options(
+        &self,
+        embedded_actors: Option<usize>,
+        transport: garla_actors::TransportConfig,
+        metrics: Option<String>,
+        progress: bool,
+    ) -> anyhow::Result<commands::train::TrainOptions> {
+        Ok(commands::train::TrainOptions {
+            config: self.load()?,
+            resume: self.resume.clone(),
+            run_dir: self.run_dir.clone(),
+            embedded_actors,
+            transport,
+            metrics,
+            progress,
+        })
+    }
+}
+
+fn print_summary(summary: &commands::train::Summary, json: bool) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(summary)?);
+    } else {
+        println!("{}", serde_json::to_string_pretty(summary)?);
+    }
+    Ok(())
 }
 
 /// Options naming a task: a config file, a task name, or both.
@@ -120,9 +258,58 @@ fn main() -> anyhow::Result<()> {
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Train {
+            run,
+            actors,
+            metrics,
+            no_progress,
+            json,
+        } => {
+            let mut options = run.options(None, Default::default(), metrics, !no_progress)?;
+            options.embedded_actors = Some(actors.unwrap_or(options.config.run.actors));
+            print_summary(&commands::train::run(options)?, json)?;
+        }
+        Command::Learner {
+            run,
+            listen,
+            connect,
+            metrics,
+            json,
+        } => {
+            let transport = garla_actors::TransportConfig {
+                mode: garla_actors::SessionMode::Router,
+                listen,
+                connect,
+            };
+            let options = run.options(None, transport, metrics, false)?;
+            print_summary(&commands::train::run(options)?, json)?;
+        }
+        Command::Actor {
+            config,
+            connect,
+            actors,
+            metrics,
+            seed,
+            name,
+        } => {
+            let config = GarlaConfig::load(&config)?;
+            let actors = actors.unwrap_or(config.run.actors);
+            commands::actor::run(commands::actor::ActorOptions {
+                config,
+                connect,
+                actors,
+                metrics,
+                seed,
+                name,
+            })?;
+        }
+        Command::Stop { config, connect } => {
+            commands::actor::stop(&GarlaConfig::load(&config)?, connect)?;
+        }
         Command::Env {
             command: EnvCommand::Check { task, seed, json },
         } => {

@@ -1,11 +1,36 @@
-//! The distributed runtime of garla. For now: the metrics registry and its HTTP endpoint,
-//! which every role (rollout actors, replay, learner, classifier) reports to, and the zenoh
-//! transport that carries `garla-protocol` messages between them.
+//! The distributed runtime of garla: the rollout, replay, learner and classifier actors
+//! (ractor), their supervisor, the zenoh transport that carries `garla-protocol` messages
+//! between them (also inside one process), the metrics registry and its HTTP endpoint, and
+//! the run folder.
+//!
+//! ```text
+//! rollout ×N ── episode + grasp outcome ──► replay (+HER) ──► learner (TD3)
+//!    ▲                                        └─ outcome ──► classifier (WeightGrasp, TOGC)
+//!    ├─── policy weights (versioned) ───────────────────────────── learner
+//!    └─── classifier weights ───────────────────────────────────── classifier
+//! ```
 
+#![warn(missing_docs)]
+
+pub mod classifier;
+mod error;
+pub mod feeds;
+mod grasp_table;
+pub mod learner_actor;
 pub mod metrics;
 mod metrics_http;
+pub mod replay_actor;
+pub mod rollout;
+pub mod run_config;
+pub mod run_folder;
+pub mod supervisor;
+pub mod system;
 pub mod transport;
 
+pub use error::RuntimeError;
+pub use grasp_table::{GraspEntry, GraspTable};
 pub use metrics::{Metrics, SuccessWindow};
 pub use metrics_http::{MetricsError, MetricsServer, serve_metrics};
+pub use run_config::RunConfig;
+pub use run_folder::{RunCounters, RunFolder};
 pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};

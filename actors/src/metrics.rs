@@ -51,6 +51,11 @@ impl SuccessWindow {
         self.outcomes.len()
     }
 
+    /// The outcomes held, oldest first.
+    pub fn outcomes(&self) -> Vec<bool> {
+        self.outcomes.iter().copied().collect()
+    }
+
     /// Whether no episode was recorded.
     pub fn is_empty(&self) -> bool {
         self.outcomes.is_empty()
@@ -84,6 +89,8 @@ pub struct Metrics {
     pub classifier_trainings: IntCounter,
     /// Mean WeightGrasp weight over the classifier's dataset.
     pub grasp_weight_mean: Gauge,
+    /// Grasps in the classifier's dataset.
+    pub grasp_dataset_size: IntGauge,
     /// Messages dropped by `reason` (decode, schema, run_id, dimension, non_finite, ...).
     pub messages_dropped: IntCounterVec,
     /// Rollout actors restarted by their supervisor after a panic.
@@ -175,6 +182,10 @@ impl Metrics {
                 "garla_grasp_weight_mean",
                 "Mean WeightGrasp weight of the classifier's dataset.",
             ),
+            grasp_dataset_size: int_gauge(
+                "garla_grasp_dataset_grasps",
+                "Grasps in the classifier's dataset (each with its latest label).",
+            ),
             messages_dropped: counter_vec(
                 "garla_messages_dropped_total",
                 "Messages dropped by reason.",
@@ -211,6 +222,44 @@ impl Metrics {
         let newest = self.policy_version.get().max(0) as u64;
         self.policy_staleness_versions
             .set(newest.saturating_sub(policy_version_used) as i64);
+    }
+
+    /// The success window's outcomes, oldest first (saved with a checkpoint).
+    pub fn recent_outcomes(&self) -> Vec<bool> {
+        self.window
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .outcomes()
+    }
+
+    /// Starts the counters of a resumed run where its checkpoint left them (a fresh registry
+    /// then continues the run's totals instead of restarting them at zero).
+    pub fn continue_from(&self, counters: &crate::run_folder::RunCounters) {
+        self.env_steps.inc_by(counters.env_steps);
+        self.episodes
+            .with_label_values(&["success"])
+            .inc_by(counters.successes);
+        self.episodes
+            .with_label_values(&["failure"])
+            .inc_by(counters.episodes.saturating_sub(counters.successes));
+        self.learner_updates.inc_by(counters.updates);
+        self.classifier_trainings
+            .inc_by(counters.classifier_version);
+        self.policy_version.set(counters.policy_version as i64);
+        self.replay_transitions
+            .set(counters.replay_transitions as i64);
+        self.grasp_dataset_size.set(counters.grasp_dataset as i64);
+        let rate = {
+            let mut window = self
+                .window
+                .lock()
+                .unwrap_or_else(|poisoned| poisoned.into_inner());
+            for &s in &counters.recent_successes {
+                window.push(s);
+            }
+            window.rate()
+        };
+        self.success_rate.set(rate);
     }
 
     /// Counts one dropped message.

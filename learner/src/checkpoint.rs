@@ -19,6 +19,7 @@ use crate::togc::GraspExample;
 use crate::{LearnerError, Td3, Td3Config, Togc, TogcConfig};
 
 const MAGIC: &[u8; 8] = b"GARLACK1";
+const CLASSIFIER_MAGIC: &[u8; 8] = b"GARLATG1";
 
 #[derive(Debug, Serialize, Deserialize)]
 struct RngState {
@@ -101,12 +102,7 @@ pub fn checkpoint_bytes(
         updates: td3.updates,
         actor_updates: td3.actor_updates,
         td3_rng: RngState::of(&td3.rng),
-        togc: togc.map(|t| TogcMeta {
-            config: t.config.clone(),
-            dataset: t.dataset.iter().map(|(k, v)| (*k, v.clone())).collect(),
-            times_trained: t.times_trained,
-            rng: RngState::of(&t.rng),
-        }),
+        togc: togc.map(togc_meta),
         counters: counters.clone(),
     };
     let mut w = Writer::new(MAGIC);
@@ -148,15 +144,7 @@ fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
     td3.rng = meta.td3_rng.restore()?;
     let togc = match meta.togc {
         None => None,
-        Some(tm) => {
-            let mut t = Togc::new(tm.config, device).map_err(e)?;
-            t.net = load_bytes(t.net, r.bytes()?).map_err(e)?;
-            t.optimizer = optim_load(t.optimizer, r.bytes()?).map_err(e)?;
-            t.dataset = tm.dataset.into_iter().collect();
-            t.times_trained = tm.times_trained;
-            t.rng = tm.rng.restore()?;
-            Some(t)
-        }
+        Some(tm) => Some(togc_restore(tm, &mut r, device)?),
     };
     Ok(Restored {
         td3,
@@ -165,15 +153,9 @@ fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
     })
 }
 
-/// Writes a checkpoint to `path` atomically (temporary file in the same directory, fsync,
-/// rename), so a crash leaves either the old or the new checkpoint, never a torn one.
-pub fn save_checkpoint(
-    path: &Path,
-    td3: &Td3,
-    togc: Option<&Togc>,
-    counters: &BTreeMap<String, u64>,
-) -> Result<(), LearnerError> {
-    let bytes = checkpoint_bytes(td3, togc, counters)?;
+/// Writes `bytes` to `path` atomically (temporary file in the same directory, fsync,
+/// rename), so a crash leaves either the old or the new file, never a torn one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnerError> {
     let io = |source| LearnerError::Io {
         path: path.display().to_string(),
         source,
@@ -188,12 +170,73 @@ pub fn save_checkpoint(
         .unwrap_or_else(|| "checkpoint".into());
     let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
     let mut file = std::fs::File::create(&tmp).map_err(io)?;
-    file.write_all(&bytes).map_err(io)?;
+    file.write_all(bytes).map_err(io)?;
     file.sync_all().map_err(io)?;
     drop(file);
     std::fs::rename(&tmp, path).map_err(io)?;
+    Ok(())
+}
+
+/// Writes a checkpoint to `path` atomically (see [`write_atomic`]).
+pub fn save_checkpoint(
+    path: &Path,
+    td3: &Td3,
+    togc: Option<&Togc>,
+    counters: &BTreeMap<String, u64>,
+) -> Result<(), LearnerError> {
+    let bytes = checkpoint_bytes(td3, togc, counters)?;
+    write_atomic(path, &bytes)?;
     tracing::info!(path = %path.display(), bytes = bytes.len(), "checkpoint saved");
     Ok(())
+}
+
+fn togc_meta(t: &Togc) -> TogcMeta {
+    TogcMeta {
+        config: t.config.clone(),
+        dataset: t.dataset.iter().map(|(k, v)| (*k, v.clone())).collect(),
+        times_trained: t.times_trained,
+        rng: RngState::of(&t.rng),
+    }
+}
+
+fn togc_restore(tm: TogcMeta, r: &mut Reader<'_>, device: &Device) -> Result<Togc, String> {
+    let e = |e: LearnerError| e.to_string();
+    let mut t = Togc::new(tm.config, device).map_err(e)?;
+    t.net = load_bytes(t.net, r.bytes()?).map_err(e)?;
+    t.optimizer = optim_load(t.optimizer, r.bytes()?).map_err(e)?;
+    t.dataset = tm.dataset.into_iter().collect();
+    t.times_trained = tm.times_trained;
+    t.rng = tm.rng.restore()?;
+    Ok(t)
+}
+
+/// Encodes the grasp classifier alone (network, Adam state, dataset, RNG, training count):
+/// what the classifier actor contributes to a run's checkpoint.
+pub fn classifier_bytes(togc: &Togc) -> Result<Vec<u8>, LearnerError> {
+    let mut w = Writer::new(CLASSIFIER_MAGIC);
+    w.bytes(
+        &serde_json::to_vec(&togc_meta(togc)).map_err(|e| LearnerError::Record(e.to_string()))?,
+    );
+    w.bytes(&record_bytes(togc.net.clone())?);
+    w.bytes(&optim_bytes(&togc.optimizer)?);
+    Ok(w.finish())
+}
+
+/// Decodes [`classifier_bytes`] output onto `device`; `origin` names the source in errors.
+pub fn restore_classifier_bytes(
+    bytes: &[u8],
+    device: &Device,
+    origin: &str,
+) -> Result<Togc, LearnerError> {
+    let restore = || -> Result<Togc, String> {
+        let mut r = Reader::new(bytes, CLASSIFIER_MAGIC)?;
+        let meta: TogcMeta = serde_json::from_slice(r.bytes()?).map_err(|e| e.to_string())?;
+        togc_restore(meta, &mut r, device)
+    };
+    restore().map_err(|problem| LearnerError::BadCheckpoint {
+        path: origin.into(),
+        problem,
+    })
 }
 
 /// Reads a checkpoint written by [`save_checkpoint`].
@@ -274,6 +317,19 @@ mod tests {
             .collect();
         assert_eq!(togc.predict_success(&poses), togcb.predict_success(&poses));
         assert_eq!(togc.dataset(), togcb.dataset());
+        // The classifier alone round-trips too (the classifier actor's share of a run checkpoint).
+        let alone = restore_classifier_bytes(
+            &classifier_bytes(&togc).expect("encodes"),
+            &Device::flex(),
+            "test",
+        )
+        .expect("decodes");
+        assert_eq!(togc.predict_success(&poses), alone.predict_success(&poses));
+        assert_eq!(togc.dataset(), alone.dataset());
+        assert!(alone.trained_once());
+        let err = restore_classifier_bytes(b"GARLACK1 nope", &Device::flex(), "classifier.ckpt")
+            .expect_err("a learner checkpoint is not a classifier checkpoint");
+        assert!(err.to_string().contains("classifier.ckpt"), "{err}");
 
         // Optimizer states, targets and noise RNG came back too: training continues identically.
         for i in 10..14 {

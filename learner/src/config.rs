@@ -1,4 +1,5 @@
-//! The learner's whole configuration, as one TOML document (see `configs/learner.toml`).
+//! The learner's whole configuration: the `[learner.*]` tables of a garla config file
+//! (see `configs/door.toml`).
 
 use garla_replay::{RateLimiterConfig, ReplayConfig};
 use serde::{Deserialize, Serialize};
@@ -54,9 +55,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_example_config_parses_and_matches_the_defaults() {
-        let text = include_str!("../../configs/learner.toml");
-        let config = LearnerConfig::from_toml(text).expect("example config is valid");
+    fn explicit_defaults_parse_to_the_defaults() {
+        let text = "[td3]\nactor_lr = 3e-5\nbatch_size = 256\n[replay.her]\nstrategy = \"final\"\n\
+                    [rate_limiter]\nsamples_per_insert = 64.0\n[togc]\nepochs = 10\n\
+                    [weight_grasp]\nc = 0.1\n[selector]\nkind = \"togc\"\n";
+        let config = LearnerConfig::from_toml(text).expect("valid");
         assert_eq!(config, LearnerConfig::default());
     }
 

@@ -29,7 +29,10 @@ pub use weight_grasp::{
 pub mod checkpoint;
 pub mod selector;
 pub mod testenvs;
-pub use checkpoint::{Restored, load_checkpoint, save_checkpoint};
+pub use checkpoint::{
+    Restored, classifier_bytes, load_checkpoint, restore_classifier_bytes, save_checkpoint,
+    write_atomic,
+};
 pub use selector::{GraspSelector, Selector};
 pub mod config;
 pub use config::LearnerConfig;

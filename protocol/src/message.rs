@@ -107,6 +107,11 @@ pub enum ControlCommand {
     Stop,
     /// The learner writes a checkpoint now, without stopping.
     Checkpoint,
+    /// The learner has fallen behind the configured samples-per-insert ratio: rollout actors
+    /// finish their current episode and wait before starting another.
+    Pause,
+    /// The learner has caught up: rollout actors may start episodes again.
+    Resume,
 }
 
 /// A process announcing itself to the run.

@@ -36,33 +36,35 @@ impl ReplayDims {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-struct EpisodeSlot {
-    start: usize,
-    rows: usize,
+/// The rows of one stored episode: `rows` consecutive rows (modulo the capacity) from `start`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct EpisodeSlot {
+    pub(crate) start: usize,
+    pub(crate) rows: usize,
 }
 
 /// Fixed-capacity, episode-aware replay buffer with HER relabeling at sampling time.
 #[derive(Debug)]
 pub struct ReplayBuffer {
-    config: ReplayConfig,
-    dims: ReplayDims,
-    capacity: usize,
-    observation: Vec<f32>,
-    achieved_goal: Vec<f32>,
-    desired_goal: Vec<f32>,
-    action: Vec<f32>,
-    reward: Vec<f32>,
-    terminated: Vec<u8>,
-    remaining: Vec<u32>,
-    episodes: VecDeque<EpisodeSlot>,
-    write: usize,
-    used_rows: usize,
-    filled_rows: usize,
-    transitions: usize,
-    episodes_inserted: u64,
-    transitions_inserted: u64,
-    rng: ChaCha8Rng,
+    // Crate-visible so that `snapshot.rs` can write and restore every field.
+    pub(crate) config: ReplayConfig,
+    pub(crate) dims: ReplayDims,
+    pub(crate) capacity: usize,
+    pub(crate) observation: Vec<f32>,
+    pub(crate) achieved_goal: Vec<f32>,
+    pub(crate) desired_goal: Vec<f32>,
+    pub(crate) action: Vec<f32>,
+    pub(crate) reward: Vec<f32>,
+    pub(crate) terminated: Vec<u8>,
+    pub(crate) remaining: Vec<u32>,
+    pub(crate) episodes: VecDeque<EpisodeSlot>,
+    pub(crate) write: usize,
+    pub(crate) used_rows: usize,
+    pub(crate) filled_rows: usize,
+    pub(crate) transitions: usize,
+    pub(crate) episodes_inserted: u64,
+    pub(crate) transitions_inserted: u64,
+    pub(crate) rng: ChaCha8Rng,
 }
 
 impl ReplayBuffer {

@@ -7,6 +7,9 @@
 //! - [`GoalStrategy`] chooses HER relabeling ("final", the seed's, or "future" with `k`).
 //! - [`SampleToInsertRatio`] keeps the learner's sampling rate tied to the actors' insert rate,
 //!   as Reverb's rate limiter of the same name does.
+//! - [`ReplayBuffer::write_snapshot`] / [`ReplayBuffer::read_snapshot`] checkpoint the buffer:
+//!   a restored buffer samples, inserts and evicts bit-identically to the one snapshotted;
+//!   [`RateLimiterCounters`] and [`SampleToInsertRatio::restore`] do the same for the limiter.
 
 #![warn(missing_docs)]
 
@@ -15,9 +18,11 @@ mod buffer;
 mod error;
 mod her;
 mod rate_limiter;
+mod snapshot;
 
 pub use batch::Batch;
 pub use buffer::{ReplayBuffer, ReplayDims};
-pub use error::ReplayError;
+pub use error::{ReplayError, SharedIoError};
 pub use her::{GoalStrategy, ReplayConfig};
 pub use rate_limiter::{RateLimiterConfig, SampleToInsertRatio};
+pub use snapshot::RateLimiterCounters;

@@ -1,6 +1,9 @@
 //! The subcommands of the `garla` binary, one module each.
 
+pub mod actor;
 pub mod bench_env;
 pub mod bench_learner;
 pub mod env_check;
 pub mod grasps;
+pub mod run_setup;
+pub mod train;

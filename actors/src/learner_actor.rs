@@ -1,0 +1,239 @@
+//! The learner actor: TD3 updates on batches from the replay actor (at the rate its limiter
+//! allows), policy broadcasts with a version every few updates, and run checkpoints that
+//! gather the learner, the classifier and the replay buffer.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use garla_learner::Td3;
+use garla_learner::checkpoint::checkpoint_bytes;
+use garla_protocol::{Message, MessageKind, PolicyWeights};
+use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
+
+use crate::classifier::ClassifierMsg;
+use crate::replay_actor::ReplayMsg;
+use crate::run_folder::{CheckpointFiles, RunCounters, RunFolder};
+use crate::{LatestValue, Metrics, RuntimeError, Transport};
+
+/// How long the learner waits before asking again when the replay has no batch for it.
+const NO_BATCH_RETRY: Duration = Duration::from_millis(5);
+/// How long a checkpoint may wait for the replay and classifier actors.
+const SNAPSHOT_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// Everything the learner actor is built from.
+pub struct LearnerArgs {
+    /// TD3 (fresh or restored).
+    pub td3: Td3,
+    /// Where batches come from.
+    pub replay: ActorRef<ReplayMsg>,
+    /// Whose state goes into checkpoints.
+    pub classifier: ActorRef<ClassifierMsg>,
+    /// The process's zenoh session.
+    pub transport: Arc<Transport>,
+    /// The run's metrics.
+    pub metrics: Metrics,
+    /// Publish the policy every this many updates.
+    pub publish_every_updates: u64,
+    /// Checkpoint every this many updates (0: only when asked).
+    pub checkpoint_every_updates: u64,
+    /// Where checkpoints go.
+    pub folder: RunFolder,
+    /// Counters carried over from a resumed run (resumes, wall time so far).
+    pub carried: RunCounters,
+    /// When this process started training.
+    pub started: std::time::Instant,
+}
+
+/// What a checkpoint saved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckpointInfo {
+    /// The counters written to `state.json`.
+    pub counters: RunCounters,
+    /// Bytes written over the four files.
+    pub bytes: usize,
+}
+
+/// The learner actor's messages.
+#[derive(Debug)]
+pub enum LearnerMsg {
+    /// Do one update if a batch is available (the actor sends this to itself).
+    Step,
+    /// Write a checkpoint now.
+    Checkpoint(RpcReplyPort<Result<CheckpointInfo, String>>),
+    /// Stop updating (before the final checkpoint).
+    Pause(RpcReplyPort<u64>),
+}
+
+/// The learner actor.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct LearnerActor;
+
+/// The learner actor's state.
+pub struct LearnerState {
+    args: LearnerArgs,
+    latest: LatestValue,
+    paused: bool,
+}
+
+impl LearnerState {
+    async fn publish_policy(&mut self) -> Result<(), RuntimeError> {
+        let version = self.args.td3.policy_version();
+        let bytes = tokio::task::block_in_place(|| self.args.td3.export_policy())?;
+        let message = Message::PolicyWeights(PolicyWeights { version, bytes });
+        self.latest.publish(&self.args.transport, &message).await?;
+        self.args.metrics.policy_version.set(version as i64);
+        Ok(())
+    }
+
+    async fn checkpoint(&mut self) -> Result<CheckpointInfo, RuntimeError> {
+        let replay = self
+            .args
+            .replay
+            .call(ReplayMsg::Snapshot, Some(SNAPSHOT_TIMEOUT))
+            .await
+            .map_err(RuntimeError::actor("replay"))?
+            .success_or_err()?;
+        let (replay_bytes, mut counters) = replay.map_err(|e| RuntimeError::Actor {
+            actor: "replay",
+            problem: e,
+        })?;
+        let classifier = self
+            .args
+            .classifier
+            .call(ClassifierMsg::Snapshot, Some(SNAPSHOT_TIMEOUT))
+            .await
+            .map_err(RuntimeError::actor("classifier"))?
+            .success_or_err()?;
+        let (classifier_bytes, classifier_version) =
+            classifier.map_err(|e| RuntimeError::Actor {
+                actor: "classifier",
+                problem: e,
+            })?;
+        let td3 = &self.args.td3;
+        counters.updates = td3.updates();
+        counters.policy_version = td3.policy_version();
+        counters.classifier_version = classifier_version;
+        counters.grasp_dataset = self.args.metrics.grasp_dataset_size.get().max(0) as u64;
+        counters.resumes = self.args.carried.resumes;
+        counters.wall_seconds =
+            self.args.carried.wall_seconds + self.args.started.elapsed().as_secs_f64();
+        let learner = tokio::task::block_in_place(|| {
+            checkpoint_bytes(td3, None, &std::collections::BTreeMap::new())
+        })?;
+        let files = CheckpointFiles {
+            learner,
+            classifier: classifier_bytes,
+            replay: replay_bytes,
+            counters: counters.clone(),
+        };
+        let bytes = files.learner.len() + files.classifier.len() + files.replay.len();
+        tokio::task::block_in_place(|| self.args.folder.write_checkpoint(&files))?;
+        tracing::info!(
+            updates = counters.updates,
+            episodes = counters.episodes,
+            replay = counters.replay_transitions,
+            dataset = counters.grasp_dataset,
+            bytes,
+            "checkpoint written"
+        );
+        Ok(CheckpointInfo { counters, bytes })
+    }
+}
+
+/// `Result<Result<T, E>, CallResult>`-style unwrapping of a ractor call's outcome.
+trait CallOutcome<T> {
+    fn success_or_err(self) -> Result<T, RuntimeError>;
+}
+
+impl<T> CallOutcome<T> for ractor::rpc::CallResult<T> {
+    fn success_or_err(self) -> Result<T, RuntimeError> {
+        match self {
+            ractor::rpc::CallResult::Success(v) => Ok(v),
+            ractor::rpc::CallResult::Timeout => Err(RuntimeError::Actor {
+                actor: "learner",
+                problem: "a call timed out".into(),
+            }),
+            ractor::rpc::CallResult::SenderError => Err(RuntimeError::Actor {
+                actor: "learner",
+                problem: "the called actor stopped before answering".into(),
+            }),
+        }
+    }
+}
+
+impl Actor for LearnerActor {
+    type Msg = LearnerMsg;
+    type State = LearnerState;
+    type Arguments = LearnerArgs;
+
+    async fn pre_start(
+        &self,
+        myself: ActorRef<Self::Msg>,
+        args: LearnerArgs,
+    ) -> Result<Self::State, ActorProcessingErr> {
+        let latest = args
+            .transport
+            .serve_latest(MessageKind::PolicyWeights)
+            .await?;
+        let mut state = LearnerState {
+            args,
+            latest,
+            paused: false,
+        };
+        // Rollout actors act only with a published policy: publish the current one at once.
+        state.publish_policy().await?;
+        myself.cast(LearnerMsg::Step)?;
+        Ok(state)
+    }
+
+    async fn handle(
+        &self,
+        myself: ActorRef<Self::Msg>,
+        message: Self::Msg,
+        state: &mut Self::State,
+    ) -> Result<(), ActorProcessingErr> {
+        match message {
+            LearnerMsg::Step => {
+                if state.paused {
+                    return Ok(());
+                }
+                let batch = state
+                    .args
+                    .replay
+                    .call(ReplayMsg::Sample, Some(SNAPSHOT_TIMEOUT))
+                    .await?
+                    .success_or_err()?;
+                let Some(batch) = batch else {
+                    myself.send_after(NO_BATCH_RETRY, || LearnerMsg::Step);
+                    return Ok(());
+                };
+                let td3 = &mut state.args.td3;
+                tokio::task::block_in_place(|| td3.update(&batch))?;
+                let m = &state.args.metrics;
+                m.learner_updates.inc();
+                if let Some(losses) = td3.last_losses() {
+                    m.critic_loss.set(f64::from(losses.qf_loss));
+                    m.actor_loss.set(f64::from(losses.actor_loss));
+                }
+                let updates = td3.updates();
+                if updates % state.args.publish_every_updates == 0 {
+                    state.publish_policy().await?;
+                }
+                let every = state.args.checkpoint_every_updates;
+                if every > 0 && updates % every == 0 {
+                    state.checkpoint().await?;
+                }
+                myself.cast(LearnerMsg::Step)?;
+            }
+            LearnerMsg::Checkpoint(reply) => {
+                let result = state.checkpoint().await.map_err(|e| e.to_string());
+                let _ = reply.send(result);
+            }
+            LearnerMsg::Pause(reply) => {
+                state.paused = true;
+                let _ = reply.send(state.args.td3.updates());
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,330 @@
+//! The replay actor: ingests every episode that arrives on the run's episodes key into the
+//! replay buffer (HER relabels at sampling time), keeps the run's episode counters and CSV,
+//! hands each grasp outcome to the classifier, serves batches to the learner under the
+//! samples-per-insert rate limiter, and pauses the rollout actors when the learner falls
+//! behind (Acme's "adder" write path apart from the sampling read path).
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use garla_envs::GoalRule;
+use garla_protocol::{
+    Control, ControlCommand, DropCounter, EpisodeReport, Expectation, Message, MessageKind, Role,
+};
+use garla_replay::{Batch, ReplayBuffer, SampleToInsertRatio};
+use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+use crate::classifier::ClassifierMsg;
+use crate::run_folder::{EpisodeLog, EpisodeRow, RunCounters};
+use crate::{Metrics, Transport};
+
+/// A process announcing `actors` rollout actors counts as connected this long after its
+/// last hello.
+const CONNECTED_FOR: Duration = Duration::from_secs(5);
+
+/// Everything the replay actor is built from.
+pub struct ReplayArgs {
+    /// The buffer (empty, or restored from a checkpoint).
+    pub buffer: ReplayBuffer,
+    /// The samples-per-insert limiter (fresh or restored).
+    pub limiter: SampleToInsertRatio,
+    /// The task's pure reward, for HER relabeling.
+    pub reward: GoalRule,
+    /// The learner's batch size.
+    pub batch_size: usize,
+    /// The process's zenoh session.
+    pub transport: Arc<Transport>,
+    /// Dimensions and run id every incoming message must match.
+    pub expect: Expectation,
+    /// Drops, counted and logged once per sender and reason.
+    pub drops: Arc<DropCounter>,
+    /// The whole run's metrics.
+    pub metrics: Metrics,
+    /// Where grasp outcomes go.
+    pub classifier: ActorRef<ClassifierMsg>,
+    /// `episodes.csv`.
+    pub log: EpisodeLog,
+    /// The counters so far (zero, or from the checkpoint).
+    pub counters: RunCounters,
+    /// End the run after this many episodes (0: never).
+    pub episodes_target: u64,
+    /// Set to true when the target is reached.
+    pub done: watch::Sender<bool>,
+    /// When the run (this process) started.
+    pub started: Instant,
+}
+
+/// What the replay actor reports about itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayStatus {
+    /// The run's counters (episodes, successes, env steps, replay size, limiter).
+    pub counters: RunCounters,
+    /// Whether the rollout actors are paused.
+    pub paused: bool,
+}
+
+/// The replay actor's messages.
+#[derive(Debug)]
+pub enum ReplayMsg {
+    /// An episode from a rollout actor (already decoded and validated).
+    Ingest {
+        /// The report.
+        report: Box<EpisodeReport>,
+        /// The sending process.
+        sender: String,
+    },
+    /// A process's hello (heartbeat).
+    Hello {
+        /// The sending process.
+        sender: String,
+        /// Its rollout actors.
+        actors: u32,
+    },
+    /// The learner asks for a batch; `None` when the buffer is too small or the rate limiter
+    /// says the learner is ahead.
+    Sample(RpcReplyPort<Option<Batch>>),
+    /// The buffer's snapshot bytes and the counters, for a checkpoint.
+    Snapshot(RpcReplyPort<Result<(Vec<u8>, RunCounters), String>>),
+    /// The counters.
+    Status(RpcReplyPort<ReplayStatus>),
+}
+
+/// The replay actor.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct ReplayActor;
+
+/// The replay actor's state.
+pub struct ReplayState {
+    args: ReplayArgs,
+    paused: bool,
+    hellos: HashMap<String, (Instant, u32)>,
+    forwarders: Vec<JoinHandle<()>>,
+    policy_version: u64,
+}
+
+impl ReplayState {
+    fn ingest(&mut self, report: EpisodeReport, sender: String) -> Result<(), ActorProcessingErr> {
+        let a = &mut self.args;
+        let steps = report.episode.len() as u64;
+        if let Err(e) = a.buffer.insert_episode(&report.episode) {
+            tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped");
+            a.metrics.record_drop("dimension");
+            return Ok(());
+        }
+        a.limiter.record_insert(steps);
+        let success = report.episode.succeeded();
+        let c = &mut a.counters;
+        c.episodes += 1;
+        c.successes += u64::from(success);
+        c.env_steps += steps;
+        c.replay_transitions = a.buffer.len() as u64;
+        self.policy_version = a.metrics.policy_version.get().max(0) as u64;
+        a.metrics
+            .record_episode(success, steps, report.policy_version);
+        a.metrics.replay_transitions.set(a.buffer.len() as i64);
+        a.log.append(&EpisodeRow {
+            episode: c.episodes,
+            sender,
+            grasp_id: report.grasp.grasp_id,
+            success,
+            steps,
+            policy_version: report.policy_version,
+            classifier_version: report.classifier_version,
+            staleness: self.policy_version.saturating_sub(report.policy_version),
+            wall_seconds: c.wall_seconds + a.started.elapsed().as_secs_f64(),
+        })?;
+        a.classifier.cast(ClassifierMsg::Outcome(report.grasp))?;
+        if a.episodes_target > 0 && c.episodes >= a.episodes_target {
+            a.done.send_replace(true);
+        }
+        Ok(())
+    }
+
+    /// The limiter refuses even one more transition: the learner is behind. (Actors already
+    /// in an episode still finish it, so the ratio overshoots by at most one episode per
+    /// actor; the learner then samples it back down.)
+    fn learner_behind(&self) -> bool {
+        !self.args.limiter.can_insert(1)
+    }
+
+    async fn set_paused(&mut self, paused: bool) {
+        self.paused = paused;
+        let command = if paused {
+            ControlCommand::Pause
+        } else {
+            ControlCommand::Resume
+        };
+        if let Err(e) = self
+            .args
+            .transport
+            .publish(&Message::Control(Control { command }))
+            .await
+        {
+            tracing::warn!(error = %e, "could not publish {command:?}");
+        }
+    }
+
+    fn counters(&self) -> RunCounters {
+        let mut c = self.args.counters.clone();
+        c.replay_transitions = self.args.buffer.len() as u64;
+        c.limiter = self.args.limiter.counters();
+        c.recent_successes = self.args.metrics.recent_outcomes();
+        c
+    }
+
+    fn connected_actors(&mut self) -> i64 {
+        let now = Instant::now();
+        self.hellos
+            .retain(|_, (seen, _)| now.duration_since(*seen) < CONNECTED_FOR);
+        self.hellos.values().map(|(_, n)| i64::from(*n)).sum()
+    }
+}
+
+async fn forward_episodes(
+    transport: &Arc<Transport>,
+    expect: Expectation,
+    drops: Arc<DropCounter>,
+    metrics: Metrics,
+    myself: ActorRef<ReplayMsg>,
+) -> Result<Vec<JoinHandle<()>>, ActorProcessingErr> {
+    let episodes = transport
+        .subscribe(
+            MessageKind::EpisodeReport,
+            expect.clone(),
+            Arc::clone(&drops),
+            Some(metrics.clone()),
+        )
+        .await?;
+    let hellos = transport
+        .subscribe(MessageKind::Hello, expect, drops, Some(metrics))
+        .await?;
+    let me = myself.clone();
+    let episodes = tokio::spawn(async move {
+        while let Ok(decoded) = episodes.recv().await {
+            if let Message::EpisodeReport(report) = decoded.message {
+                let msg = ReplayMsg::Ingest {
+                    report: Box::new(report),
+                    sender: decoded.header.sender,
+                };
+                if me.cast(msg).is_err() {
+                    break;
+                }
+            }
+        }
+    });
+    let hellos = tokio::spawn(async move {
+        while let Ok(decoded) = hellos.recv().await {
+            if let Message::Hello(hello) = decoded.message
+                && hello.role == Role::Rollout
+            {
+                let msg = ReplayMsg::Hello {
+                    sender: decoded.header.sender,
+                    actors: hello.actors,
+                };
+                if myself.cast(msg).is_err() {
+                    break;
+                }
+            }
+        }
+    });
+    Ok(vec![episodes, hellos])
+}
+
+impl Actor for ReplayActor {
+    type Msg = ReplayMsg;
+    type State = ReplayState;
+    type Arguments = ReplayArgs;
+
+    async fn pre_start(
+        &self,
+        myself: ActorRef<Self::Msg>,
+        args: ReplayArgs,
+    ) -> Result<Self::State, ActorProcessingErr> {
+        let forwarders = forward_episodes(
+            &args.transport,
+            args.expect.clone(),
+            Arc::clone(&args.drops),
+            args.metrics.clone(),
+            myself,
+        )
+        .await?;
+        args.metrics
+            .replay_transitions
+            .set(args.buffer.len() as i64);
+        Ok(ReplayState {
+            args,
+            paused: false,
+            hellos: HashMap::new(),
+            forwarders,
+            policy_version: 0,
+        })
+    }
+
+    async fn post_stop(
+        &self,
+        _myself: ActorRef<Self::Msg>,
+        state: &mut Self::State,
+    ) -> Result<(), ActorProcessingErr> {
+        for task in &state.forwarders {
+            task.abort();
+        }
+        Ok(())
+    }
+
+    async fn handle(
+        &self,
+        _myself: ActorRef<Self::Msg>,
+        message: Self::Msg,
+        state: &mut Self::State,
+    ) -> Result<(), ActorProcessingErr> {
+        match message {
+            ReplayMsg::Ingest { report, sender } => {
+                state.ingest(*report, sender)?;
+                // Republished while the learner stays behind, so late joiners hear it too.
+                if state.learner_behind() {
+                    state.set_paused(true).await;
+                }
+            }
+            ReplayMsg::Hello { sender, actors } => {
+                state.hellos.insert(sender, (Instant::now(), actors));
+                let n = state.connected_actors();
+                state.args.metrics.connected_actors.set(n);
+            }
+            ReplayMsg::Sample(reply) => {
+                let a = &mut state.args;
+                let n = a.batch_size as u64;
+                let batch = if a.buffer.len() >= a.batch_size && a.limiter.can_sample(n) {
+                    let batch = a.buffer.sample(a.batch_size, &a.reward)?;
+                    a.limiter.record_sample(n);
+                    Some(batch)
+                } else {
+                    None
+                };
+                let _ = reply.send(batch);
+                if state.paused && !state.learner_behind() {
+                    state.set_paused(false).await;
+                }
+            }
+            ReplayMsg::Snapshot(reply) => {
+                let mut bytes = Vec::new();
+                let result = state
+                    .args
+                    .buffer
+                    .write_snapshot(&mut bytes)
+                    .map(|()| (bytes, state.counters()))
+                    .map_err(|e| e.to_string());
+                let _ = reply.send(result);
+            }
+            ReplayMsg::Status(reply) => {
+                let _ = reply.send(ReplayStatus {
+                    counters: state.counters(),
+                    paused: state.paused,
+                });
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,273 @@
+//! The rollout actor: owns a MuJoCo environment, the grasp candidates, a grasp selector and a
+//! local copy of the policy and classifier; runs episodes (grasp, then the policy) and sends
+//! each finished episode with its grasp outcome to the replay buffer over zenoh.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Duration;
+
+use garla_envs::grasp::{self, GraspControllerConfig, GraspPlan};
+use garla_envs::{EnvConfig, ManipulationEnv};
+use garla_learner::{Device, GraspSelector, Policy, Selector, Togc, TogcConfig};
+use garla_protocol::{EpisodeReport, GraspOutcome, Message};
+use garla_types::{Episode, GoalEnv, Transition};
+use ractor::{Actor, ActorProcessingErr, ActorRef};
+use rand::{RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::feeds::{ControlWatch, WeightsWatch};
+use crate::supervisor::Restartable;
+use crate::{GraspTable, Metrics, RuntimeError, Transport};
+
+/// How long an idle rollout actor (no policy yet, or paused) waits before looking again.
+const IDLE_RETRY: Duration = Duration::from_millis(20);
+
+/// Everything a rollout actor is built from (cloned for a restart).
+#[derive(Debug, Clone)]
+pub struct RolloutArgs {
+    /// The actor's index in its process.
+    pub index: usize,
+    /// The task.
+    pub env: EnvConfig,
+    /// The grasp controller.
+    pub controller: GraspControllerConfig,
+    /// The candidate set.
+    pub table: Arc<GraspTable>,
+    /// How grasps are chosen.
+    pub selector: GraspSelector,
+    /// The classifier's shape (its weights come from the classifier actor).
+    pub togc: TogcConfig,
+    /// Seed of this actor's episodes, exploration noise and grasp choices.
+    pub seed: u64,
+    /// The process's zenoh session.
+    pub transport: Arc<Transport>,
+    /// The newest policy.
+    pub policy: WeightsWatch,
+    /// The newest classifier.
+    pub classifier: WeightsWatch,
+    /// Stop and pause.
+    pub control: ControlWatch,
+    /// Where this process counts its own episodes (`None` when the process's replay actor
+    /// counts them, as in `garla train`).
+    pub metrics: Option<Metrics>,
+}
+
+/// The rollout actor's messages.
+#[derive(Debug)]
+pub enum RolloutMsg {
+    /// Run the next episode (the actor sends this to itself after each one).
+    RunEpisode,
+}
+
+/// The rollout actor.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct RolloutActor;
+
+/// The rollout actor's state, built in `pre_start`.
+pub struct RolloutState {
+    args: RolloutArgs,
+    env: ManipulationEnv,
+    plans: HashMap<u64, GraspPlan>,
+    selector: Selector,
+    rng: ChaCha8Rng,
+    policy: Option<Policy>,
+    togc: Togc,
+    classifier_version: u64,
+    predictions: Option<Vec<f32>>,
+    episodes: u64,
+    device: Device,
+}
+
+impl RolloutState {
+    /// Takes the newest policy and classifier, if newer than the ones held.
+    fn refresh_weights(&mut self) -> Result<(), RuntimeError> {
+        let newest = self.args.policy.borrow_and_update().clone();
+        if let Some(w) = newest
+            && self.policy.as_ref().is_none_or(|p| w.version > p.version())
+        {
+            let policy = Policy::from_bytes(&w.bytes, &self.device)?;
+            tracing::debug!(
+                actor = self.args.index,
+                version = policy.version(),
+                "new policy"
+            );
+            if let Some(m) = &self.args.metrics {
+                m.policy_version.set(policy.version() as i64);
+            }
+            self.policy = Some(policy);
+        }
+        let newest = self.args.classifier.borrow_and_update().clone();
+        if let Some(w) = newest
+            && w.version > self.classifier_version
+        {
+            self.togc.load_weights(&w.bytes)?;
+            self.classifier_version = w.version;
+            self.predictions = None;
+        }
+        Ok(())
+    }
+
+    /// One episode: choose a grasp, execute it, run the policy until success or the step
+    /// limit.
+    fn run_episode(&mut self) -> Result<EpisodeReport, RuntimeError> {
+        let policy = self.policy.as_ref().expect("checked by the caller");
+        if self.classifier_version > 0 && self.predictions.is_none() {
+            self.predictions = Some(self.togc.predict_success(self.args.table.poses()));
+        }
+        let id = self
+            .selector
+            .select(self.args.table.ids(), self.predictions.as_deref())?;
+        let entry = self
+            .args
+            .table
+            .get(id)
+            .expect("the selector picks among the table's ids");
+        let plan = match self.plans.get(&id) {
+            Some(plan) => *plan,
+            None => {
+                let plan = grasp::plan(&mut self.env, &entry.world_pose, &self.args.controller)?
+                    .map_err(|reason| RuntimeError::Actor {
+                        actor: "rollout",
+                        problem: format!(
+                            "grasp {id} of the candidate set is not reachable here ({reason:?}): \
+                             every process of a run must use the same config"
+                        ),
+                    })?;
+                self.plans.insert(id, plan);
+                plan
+            }
+        };
+        let seed = self.rng.next_u64();
+        let execution = grasp::execute(
+            &mut self.env,
+            &plan,
+            &entry.world_pose,
+            seed,
+            &self.args.controller,
+        )?;
+        let s_g = execution.s_g.policy_input();
+        let mut obs = execution.s_g;
+        let version = policy.version();
+        let mut transitions = Vec::with_capacity(self.env.max_episode_steps());
+        loop {
+            let action = policy.act(&obs.policy_input(), true, &mut self.rng)?;
+            let step = self.env.step(&action)?;
+            let done = step.terminated || step.truncated;
+            transitions.push(Transition {
+                observation: obs.observation,
+                achieved_goal: obs.achieved_goal,
+                desired_goal: obs.desired_goal,
+                action,
+                reward: step.reward,
+                next_observation: step.obs.observation.clone(),
+                next_achieved_goal: step.obs.achieved_goal.clone(),
+                terminated: step.terminated,
+                truncated: step.truncated,
+                policy_version: version,
+            });
+            obs = step.obs;
+            if done {
+                break;
+            }
+        }
+        let episode = Episode { transitions };
+        let label = episode.succeeded();
+        let steps = episode.len() as u64;
+        self.episodes += 1;
+        if let Some(m) = &self.args.metrics {
+            m.record_episode(label, steps, version);
+        }
+        Ok(EpisodeReport {
+            episode,
+            grasp: GraspOutcome {
+                grasp_id: id as u32,
+                s_g,
+                label,
+            },
+            policy_version: version,
+            classifier_version: self.classifier_version,
+            env_steps: steps,
+        })
+    }
+}
+
+impl Actor for RolloutActor {
+    type Msg = RolloutMsg;
+    type State = RolloutState;
+    type Arguments = RolloutArgs;
+
+    async fn pre_start(
+        &self,
+        myself: ActorRef<Self::Msg>,
+        args: RolloutArgs,
+    ) -> Result<Self::State, ActorProcessingErr> {
+        let env = tokio::task::block_in_place(|| ManipulationEnv::new(args.env.clone()))?;
+        let device = Device::flex();
+        let togc = Togc::new(args.togc.clone(), &device)?;
+        let mut seeds = ChaCha8Rng::seed_from_u64(args.seed);
+        let selector = Selector::new(args.selector.clone(), seeds.next_u64());
+        let rng = ChaCha8Rng::seed_from_u64(seeds.next_u64());
+        myself.cast(RolloutMsg::RunEpisode)?;
+        Ok(RolloutState {
+            args,
+            env,
+            plans: HashMap::new(),
+            selector,
+            rng,
+            policy: None,
+            togc,
+            classifier_version: 0,
+            predictions: None,
+            episodes: 0,
+            device,
+        })
+    }
+
+    async fn handle(
+        &self,
+        myself: ActorRef<Self::Msg>,
+        message: Self::Msg,
+        state: &mut Self::State,
+    ) -> Result<(), ActorProcessingErr> {
+        match message {
+            RolloutMsg::RunEpisode => {
+                let control = *state.args.control.borrow();
+                if control.stopped {
+                    tracing::debug!(
+                        actor = state.args.index,
+                        episodes = state.episodes,
+                        "stopping"
+                    );
+                    myself.stop(Some("run stopped".into()));
+                    return Ok(());
+                }
+                state.refresh_weights()?;
+                if control.paused || state.policy.is_none() {
+                    // No policy yet (waiting for the learner) or the learner is behind.
+                    myself.send_after(IDLE_RETRY, || RolloutMsg::RunEpisode);
+                    return Ok(());
+                }
+                let report = tokio::task::block_in_place(|| state.run_episode())?;
+                if let Err(e) = state
+                    .args
+                    .transport
+                    .publish(&Message::EpisodeReport(report))
+                    .await
+                {
+                    tracing::warn!(actor = state.args.index, error = %e, "could not send an episode");
+                }
+                myself.cast(RolloutMsg::RunEpisode)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Restartable for RolloutActor {
+    fn for_restart(args: &Self::Arguments, restart: u64) -> Self::Arguments {
+        RolloutArgs {
+            seed: crate::run_config::actor_seed(args.seed, 1_000_000 + restart),
+            ..args.clone()
+        }
+    }
+}

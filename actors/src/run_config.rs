@@ -1,0 +1,115 @@
+//! The `[run]` table of a garla config: how a training run is shaped (rollout actors,
+//! episodes, seeds, broadcast and checkpoint periods, where run folders go).
+
+use serde::{Deserialize, Serialize};
+
+use crate::RuntimeError;
+
+/// The `[run]` table. Every key has a default; unknown keys are refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// The run id: every process of a run uses the zenoh keys `garla/<id>/…`, so processes of
+    /// different runs on one network never mix. Letters, digits, `-` and `_`.
+    pub id: String,
+    /// Rollout actors (each with its own MuJoCo instance) in `garla train`, and the default of
+    /// `garla actor --actors`.
+    pub actors: usize,
+    /// The run ends after this many episodes reached the replay buffer (0: never, until a stop).
+    pub episodes: u64,
+    /// Root seed: every rollout actor's episode, exploration and grasp-selection seeds are
+    /// split from it by actor index.
+    pub seed: u64,
+    /// Folder under which `garla train` / `garla learner` create run folders.
+    pub runs_dir: String,
+    /// The learner publishes its policy every this many TD3 updates.
+    pub publish_every_updates: u64,
+    /// The learner checkpoints the run every this many TD3 updates (0: only at the end).
+    pub checkpoint_every_updates: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            id: "garla".into(),
+            actors: 2,
+            episodes: 1000,
+            seed: 0,
+            runs_dir: "runs".into(),
+            publish_every_updates: 20,
+            checkpoint_every_updates: 5000,
+        }
+    }
+}
+
+impl RunConfig {
+    /// Checks every value; the error names the first bad key.
+    pub fn validate(&self) -> Result<(), RuntimeError> {
+        let bad = |key, problem: String| Err(RuntimeError::InvalidConfig { key, problem });
+        if let Err(e) = garla_protocol::validate_run_id(&self.id) {
+            return bad("id", format!("= {:?} is not a valid run id: {e}", self.id));
+        }
+        if self.actors == 0 || self.actors > 256 {
+            return bad(
+                "actors",
+                format!("= {} must be between 1 and 256", self.actors),
+            );
+        }
+        if self.runs_dir.is_empty() {
+            return bad("runs_dir", "is empty: name a folder for run folders".into());
+        }
+        if self.publish_every_updates == 0 {
+            return bad(
+                "publish_every_updates",
+                "= 0: the policy must be published at least every N updates (N ≥ 1)".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The seed of rollout actor `index` of a process whose base seed is `base` (SplitMix64 of
+/// both, so neighbouring indices and bases give unrelated streams).
+pub fn actor_seed(base: u64, index: u64) -> u64 {
+    let mut z = base
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(index.wrapping_add(1).wrapping_mul(0xBF58_476D_1CE4_E5B9));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_bad_values_are_named() {
+        RunConfig::default().validate().expect("defaults");
+        let err = RunConfig {
+            actors: 0,
+            ..RunConfig::default()
+        }
+        .validate()
+        .expect_err("no actors");
+        assert!(err.to_string().contains("run.actors"), "{err}");
+        let err = RunConfig {
+            id: "a/b".into(),
+            ..RunConfig::default()
+        }
+        .validate()
+        .expect_err("slash");
+        assert!(err.to_string().contains("run.id"), "{err}");
+        let err = toml::from_str::<RunConfig>("actorz = 3").expect_err("typo");
+        assert!(err.to_string().contains("actorz"), "{err}");
+    }
+
+    #[test]
+    fn actor_seeds_differ_by_index_and_base() {
+        let seeds: std::collections::HashSet<u64> = (0..4)
+            .flat_map(|base| (0..64).map(move |i| actor_seed(base, i)))
+            .collect();
+        assert_eq!(seeds.len(), 256);
+        assert_eq!(actor_seed(7, 3), actor_seed(7, 3));
+    }
+}

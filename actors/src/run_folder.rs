@@ -1,0 +1,376 @@
+//! A run folder: the resolved config, the per-episode CSV, the checkpoint and the final
+//! summary of one training run.
+//!
+//! ```text
+//! <run dir>/config.toml      the config the run used, every default spelled out
+//! <run dir>/episodes.csv     one row per episode that reached the replay buffer
+//! <run dir>/checkpoint/      learner.ckpt, classifier.ckpt, replay.bin, state.json
+//! <run dir>/summary.json     written when the run ends
+//! ```
+//! A checkpoint is written into `checkpoint.new/` and then swapped in with renames, so a
+//! crash at any moment leaves a complete `checkpoint/` (or, between the two renames, a
+//! complete `checkpoint.old/`, which [`RunFolder::read_checkpoint`] falls back to).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use garla_replay::RateLimiterCounters;
+use serde::{Deserialize, Serialize};
+
+use crate::RuntimeError;
+
+/// Counters of a run, saved with every checkpoint (`checkpoint/state.json`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RunCounters {
+    /// Episodes that reached the replay buffer.
+    pub episodes: u64,
+    /// Of those, the successful ones.
+    pub successes: u64,
+    /// Environment control steps of those episodes.
+    pub env_steps: u64,
+    /// TD3 updates.
+    pub updates: u64,
+    /// The learner's policy version.
+    pub policy_version: u64,
+    /// Classifier trainings (its version).
+    pub classifier_version: u64,
+    /// Transitions held by the replay buffer.
+    pub replay_transitions: u64,
+    /// Grasps in the classifier's dataset.
+    pub grasp_dataset: u64,
+    /// The rate limiter's counters.
+    pub limiter: RateLimiterCounters,
+    /// Results of the last episodes (at most 200), oldest first: the success window.
+    pub recent_successes: Vec<bool>,
+    /// Times this run was resumed.
+    pub resumes: u64,
+    /// Seconds the run has trained, summed over resumes.
+    pub wall_seconds: f64,
+}
+
+/// The files of one checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckpointFiles {
+    /// TD3: actor, critics, targets, optimizers, RNG.
+    pub learner: Vec<u8>,
+    /// The TOGC with its dataset.
+    pub classifier: Vec<u8>,
+    /// The replay buffer's contents.
+    pub replay: Vec<u8>,
+    /// The run's counters.
+    pub counters: RunCounters,
+}
+
+/// One row of `episodes.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRow {
+    /// 1-based index of the episode in the run (arrival order at the replay buffer).
+    pub episode: u64,
+    /// The process that ran it.
+    pub sender: String,
+    /// The grasp candidate executed.
+    pub grasp_id: u32,
+    /// Whether the task succeeded.
+    pub success: bool,
+    /// Policy steps.
+    pub steps: u64,
+    /// The policy version that acted.
+    pub policy_version: u64,
+    /// The classifier version that chose the grasp (0: uniform choice, untrained).
+    pub classifier_version: u64,
+    /// Versions between the newest policy and the one that acted.
+    pub staleness: u64,
+    /// Seconds since the run started.
+    pub wall_seconds: f64,
+}
+
+/// The CSV header of `episodes.csv`.
+pub const EPISODES_CSV_HEADER: &str = "episode,sender,grasp_id,success,steps,policy_version,classifier_version,staleness,wall_seconds";
+
+impl EpisodeRow {
+    fn csv(&self) -> String {
+        format!(
+            "{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            self.sender.replace(',', "_"),
+            self.grasp_id,
+            u8::from(self.success),
+            self.steps,
+            self.policy_version,
+            self.classifier_version,
+            self.staleness,
+            self.wall_seconds
+        )
+    }
+}
+
+/// `episodes.csv`, appended to one flushed row at a time.
+#[derive(Debug)]
+pub struct EpisodeLog {
+    file: std::io::BufWriter<std::fs::File>,
+    path: PathBuf,
+}
+
+impl EpisodeLog {
+    /// Appends one row.
+    pub fn append(&mut self, row: &EpisodeRow) -> Result<(), RuntimeError> {
+        writeln!(self.file, "{}", row.csv())
+            .and_then(|_| self.file.flush())
+            .map_err(RuntimeError::io(&self.path))
+    }
+}
+
+/// A run folder on disk.
+#[derive(Debug, Clone)]
+pub struct RunFolder {
+    dir: PathBuf,
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, RuntimeError> {
+    std::fs::read(path).map_err(RuntimeError::io(path))
+}
+
+impl RunFolder {
+    /// Creates `dir` (which must not hold a run already) and writes `config.toml`.
+    pub fn create(dir: &Path, config_toml: &str) -> Result<Self, RuntimeError> {
+        if dir.join("episodes.csv").exists() || dir.join("checkpoint").exists() {
+            return Err(RuntimeError::BadRunFolder {
+                path: dir.display().to_string(),
+                problem:
+                    "already holds a run: pass --resume to continue it, or choose another --run-dir"
+                        .into(),
+            });
+        }
+        std::fs::create_dir_all(dir).map_err(RuntimeError::io(dir))?;
+        let config = dir.join("config.toml");
+        std::fs::write(&config, config_toml).map_err(RuntimeError::io(&config))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// A fresh folder `<runs_dir>/<run id>-<unix seconds>[-n]`.
+    pub fn create_under(
+        runs_dir: &Path,
+        run_id: &str,
+        config_toml: &str,
+    ) -> Result<Self, RuntimeError> {
+        let stamp = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs())
+            .unwrap_or(0);
+        let mut dir = runs_dir.join(format!("{run_id}-{stamp}"));
+        let mut n = 1;
+        while dir.exists() {
+            dir = runs_dir.join(format!("{run_id}-{stamp}-{n}"));
+            n += 1;
+        }
+        Self::create(&dir, config_toml)
+    }
+
+    /// An existing run folder with a checkpoint, to resume.
+    pub fn open(dir: &Path) -> Result<Self, RuntimeError> {
+        let folder = Self {
+            dir: dir.to_path_buf(),
+        };
+        if folder.checkpoint_dir().is_none() {
+            return Err(RuntimeError::BadRunFolder {
+                path: dir.display().to_string(),
+                problem: "holds no checkpoint/ folder: it is not a garla run folder, or the run \
+                          was killed before its first checkpoint (start it afresh)"
+                    .into(),
+            });
+        }
+        Ok(folder)
+    }
+
+    /// The folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The config the run was started with.
+    pub fn config_toml(&self) -> Result<String, RuntimeError> {
+        let path = self.dir.join("config.toml");
+        std::fs::read_to_string(&path).map_err(RuntimeError::io(&path))
+    }
+
+    fn checkpoint_dir(&self) -> Option<PathBuf> {
+        ["checkpoint", "checkpoint.old"]
+            .iter()
+            .map(|name| self.dir.join(name))
+            .find(|d| d.join("state.json").exists())
+    }
+
+    /// Opens `episodes.csv` for appending. With `keep` (on resume), rows of episodes after the
+    /// checkpoint's count are removed first, so the CSV agrees with the restored counters.
+    pub fn episode_log(&self, keep: Option<u64>) -> Result<EpisodeLog, RuntimeError> {
+        let path = self.dir.join("episodes.csv");
+        let io = RuntimeError::io(&path);
+        if let Some(keep) = keep
+            && path.exists()
+        {
+            let text = std::fs::read_to_string(&path).map_err(RuntimeError::io(&path))?;
+            let kept: Vec<&str> = text
+                .lines()
+                .enumerate()
+                .filter(|(i, line)| {
+                    *i == 0
+                        || line
+                            .split(',')
+                            .next()
+                            .and_then(|e| e.parse::<u64>().ok())
+                            .is_some_and(|e| e <= keep)
+                })
+                .map(|(_, line)| line)
+                .collect();
+            std::fs::write(&path, kept.join("\n") + "\n").map_err(RuntimeError::io(&path))?;
+        }
+        let fresh = !path.exists();
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(io)?;
+        let mut log = EpisodeLog {
+            file: std::io::BufWriter::new(file),
+            path,
+        };
+        if fresh {
+            writeln!(log.file, "{EPISODES_CSV_HEADER}")
+                .and_then(|_| log.file.flush())
+                .map_err(RuntimeError::io(&log.path))?;
+        }
+        Ok(log)
+    }
+
+    /// Writes a checkpoint (see the module docs for how it stays whole).
+    pub fn write_checkpoint(&self, files: &CheckpointFiles) -> Result<(), RuntimeError> {
+        let new = self.dir.join("checkpoint.new");
+        let current = self.dir.join("checkpoint");
+        let old = self.dir.join("checkpoint.old");
+        if new.exists() {
+            std::fs::remove_dir_all(&new).map_err(RuntimeError::io(&new))?;
+        }
+        std::fs::create_dir_all(&new).map_err(RuntimeError::io(&new))?;
+        let state = serde_json::to_vec_pretty(&files.counters).expect("counters serialize");
+        for (name, bytes) in [
+            ("learner.ckpt", &files.learner[..]),
+            ("classifier.ckpt", &files.classifier[..]),
+            ("replay.bin", &files.replay[..]),
+            ("state.json", &state[..]),
+        ] {
+            garla_learner::write_atomic(&new.join(name), bytes)?;
+        }
+        if current.exists() {
+            if old.exists() {
+                std::fs::remove_dir_all(&old).map_err(RuntimeError::io(&old))?;
+            }
+            std::fs::rename(&current, &old).map_err(RuntimeError::io(&current))?;
+        }
+        std::fs::rename(&new, &current).map_err(RuntimeError::io(&new))?;
+        if old.exists() {
+            std::fs::remove_dir_all(&old).map_err(RuntimeError::io(&old))?;
+        }
+        Ok(())
+    }
+
+    /// Reads the newest complete checkpoint.
+    pub fn read_checkpoint(&self) -> Result<CheckpointFiles, RuntimeError> {
+        let dir = self
+            .checkpoint_dir()
+            .ok_or_else(|| RuntimeError::BadRunFolder {
+                path: self.dir.display().to_string(),
+                problem: "holds no complete checkpoint".into(),
+            })?;
+        let state_path = dir.join("state.json");
+        let counters = serde_json::from_slice(&read(&state_path)?).map_err(|e| {
+            RuntimeError::BadRunFolder {
+                path: state_path.display().to_string(),
+                problem: format!("is not a garla checkpoint state: {e}"),
+            }
+        })?;
+        Ok(CheckpointFiles {
+            learner: read(&dir.join("learner.ckpt"))?,
+            classifier: read(&dir.join("classifier.ckpt"))?,
+            replay: read(&dir.join("replay.bin"))?,
+            counters,
+        })
+    }
+
+    /// Writes `summary.json`.
+    pub fn write_summary(&self, summary: &impl Serialize) -> Result<PathBuf, RuntimeError> {
+        let path = self.dir.join("summary.json");
+        let text = serde_json::to_string_pretty(summary).expect("summary serializes");
+        std::fs::write(&path, text + "\n").map_err(RuntimeError::io(&path))?;
+        Ok(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(episode: u64) -> EpisodeRow {
+        EpisodeRow {
+            episode,
+            sender: "a,b".into(),
+            grasp_id: 7,
+            success: episode % 2 == 0,
+            steps: 200,
+            policy_version: 3,
+            classifier_version: 1,
+            staleness: 0,
+            wall_seconds: 1.5,
+        }
+    }
+
+    #[test]
+    fn checkpoints_swap_whole_and_the_csv_is_cut_back_on_resume() {
+        let tmp = tempfile::tempdir().expect("tempdir");
+        let folder = RunFolder::create(&tmp.path().join("run"), "[run]\n").expect("creates");
+        let mut log = folder.episode_log(None).expect("log");
+        for e in 1..=5 {
+            log.append(&row(e)).expect("row");
+        }
+        drop(log);
+        let mut files = CheckpointFiles {
+            learner: vec![1, 2],
+            classifier: vec![3],
+            replay: vec![4; 10],
+            counters: RunCounters {
+                episodes: 3,
+                ..RunCounters::default()
+            },
+        };
+        folder.write_checkpoint(&files).expect("first");
+        files.counters.episodes = 4;
+        folder.write_checkpoint(&files).expect("second");
+        assert_eq!(folder.read_checkpoint().expect("reads"), files);
+        // A crash between the renames leaves only checkpoint.old: it is used.
+        std::fs::rename(
+            folder.dir().join("checkpoint"),
+            folder.dir().join("checkpoint.old"),
+        )
+        .expect("rename");
+        let reopened = RunFolder::open(folder.dir()).expect("opens");
+        assert_eq!(
+            reopened
+                .read_checkpoint()
+                .expect("falls back")
+                .counters
+                .episodes,
+            4
+        );
+        let _log = reopened.episode_log(Some(4)).expect("cut");
+        let text = std::fs::read_to_string(folder.dir().join("episodes.csv")).expect("csv");
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], EPISODES_CSV_HEADER);
+        assert_eq!(lines.len(), 5, "{text}");
+        assert_eq!(lines[4], "4,a_b,7,1,200,3,1,0,1.500");
+        // A folder with a run refuses to be created again; one without a checkpoint cannot resume.
+        assert!(RunFolder::create(folder.dir(), "").is_err());
+        let err = RunFolder::open(tmp.path()).expect_err("no checkpoint");
+        assert!(err.to_string().contains("no checkpoint"), "{err}");
+    }
+}

@@ -1,0 +1,388 @@
+//! Builders of the two halves of a run, shared by the embedded `garla train` (both halves in
+//! one process, one zenoh session) and the cluster commands (`garla learner`, `garla actor`):
+//! the same actors and the same zenoh keys either way.
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use garla_envs::grasp::GraspControllerConfig;
+use garla_envs::{EnvConfig, GoalRule};
+use garla_learner::checkpoint::restore_bytes;
+use garla_learner::{
+    Device, GraspSelector, LearnerConfig, Td3, Togc, TogcConfig, restore_classifier_bytes,
+};
+use garla_protocol::{DropCounter, Expectation, Hello, Message, MessageKind, Role};
+use garla_replay::{ReplayBuffer, ReplayDims, SampleToInsertRatio};
+use ractor::{Actor, ActorRef};
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+use crate::classifier::{ClassifierActor, ClassifierArgs, ClassifierMsg, ClassifierStatus};
+use crate::feeds::{ControlWatch, follow_weights};
+use crate::learner_actor::{CheckpointInfo, LearnerActor, LearnerArgs, LearnerMsg};
+use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg, ReplayStatus};
+use crate::rollout::{RolloutActor, RolloutArgs};
+use crate::run_config::actor_seed;
+use crate::run_folder::{RunCounters, RunFolder};
+use crate::supervisor::{Supervisor, SupervisorArgs, SupervisorMsg};
+use crate::{GraspTable, Metrics, RuntimeError, Transport};
+
+/// How often a rollout process says hello (the learner counts connected actors from it).
+pub const HEARTBEAT: Duration = Duration::from_secs(1);
+const CALL_TIMEOUT: Duration = Duration::from_secs(300);
+
+/// What the learner half needs.
+pub struct LearnerSideConfig {
+    /// The task (for the reward HER relabels with and the step limit).
+    pub env: EnvConfig,
+    /// TD3, replay, rate limiter, TOGC and WeightGrasp settings.
+    pub learner: LearnerConfig,
+    /// The candidate set.
+    pub table: Arc<GraspTable>,
+    /// Observation, goal and action sizes.
+    pub dims: ReplayDims,
+    /// Where the run's files go.
+    pub folder: RunFolder,
+    /// Continue from the folder's checkpoint.
+    pub resume: bool,
+    /// Stop after this many episodes (0: never).
+    pub episodes_target: u64,
+    /// Policy broadcast period, updates.
+    pub publish_every_updates: u64,
+    /// Checkpoint period, updates (0: only at the end).
+    pub checkpoint_every_updates: u64,
+}
+
+/// The running learner half: replay, learner and classifier actors.
+pub struct LearnerSide {
+    replay: ActorRef<ReplayMsg>,
+    learner: ActorRef<LearnerMsg>,
+    classifier: ActorRef<ClassifierMsg>,
+    handles: Vec<ractor::concurrency::JoinHandle<()>>,
+    tasks: Vec<JoinHandle<()>>,
+    /// Becomes true when the episode target is reached.
+    pub done: watch::Receiver<bool>,
+    /// The counters the run started from (zero unless resumed).
+    pub resumed_from: RunCounters,
+}
+
+/// The expectation every message of a run must meet.
+pub fn expectation(run_id: &str, dims: ReplayDims) -> Expectation {
+    Expectation::new(run_id, dims.obs_dim, dims.goal_dim, dims.action_dim)
+}
+
+fn spawn_error(actor: &'static str) -> impl FnOnce(ractor::SpawnErr) -> RuntimeError {
+    RuntimeError::actor(actor)
+}
+
+/// Starts the classifier, replay and learner actors (fresh, or from the folder's checkpoint).
+pub async fn start_learner_side(
+    transport: Arc<Transport>,
+    metrics: Metrics,
+    drops: Arc<DropCounter>,
+    config: LearnerSideConfig,
+) -> Result<LearnerSide, RuntimeError> {
+    let device = Device::flex();
+    let lc = &config.learner;
+    let dims = config.dims;
+    let expect = expectation(transport.keys().run_id(), dims);
+    let (td3, togc, buffer, limiter, mut counters) = if config.resume {
+        let files = tokio::task::block_in_place(|| config.folder.read_checkpoint())?;
+        let restored = restore_bytes(&files.learner, &device)?;
+        let togc =
+            restore_classifier_bytes(&files.classifier, &device, "checkpoint/classifier.ckpt")?;
+        let buffer = ReplayBuffer::read_snapshot(&mut files.replay.as_slice())?;
+        let limiter =
+            SampleToInsertRatio::restore(lc.rate_limiter.clone(), files.counters.limiter)?;
+        metrics.continue_from(&files.counters);
+        (restored.td3, togc, buffer, limiter, files.counters)
+    } else {
+        let td3 = Td3::new(
+            lc.td3.clone(),
+            dims.policy_input_dim(),
+            dims.action_dim,
+            &device,
+        )?;
+        let togc = Togc::new(lc.togc.clone(), &device)?;
+        let buffer = ReplayBuffer::new(lc.replay.clone(), dims)?;
+        let limiter = SampleToInsertRatio::new(lc.rate_limiter.clone())?;
+        (td3, togc, buffer, limiter, RunCounters::default())
+    };
+    if config.resume {
+        counters.resumes += 1;
+        tracing::info!(
+            updates = counters.updates,
+            episodes = counters.episodes,
+            replay = counters.replay_transitions,
+            dataset = counters.grasp_dataset,
+            "resumed from checkpoint"
+        );
+    }
+    let resumed_from = counters.clone();
+    let started = Instant::now();
+    let (policy_watch, policy_task) = follow_weights(
+        &transport,
+        MessageKind::PolicyWeights,
+        expect.clone(),
+        Arc::clone(&drops),
+        Some(metrics.clone()),
+    )
+    .await?;
+    let (classifier, classifier_handle) = Actor::spawn(
+        None,
+        ClassifierActor,
+        ClassifierArgs {
+            togc,
+            version: counters.classifier_version,
+            weighting: lc.weight_grasp.clone(),
+            table: Arc::clone(&config.table),
+            policy: policy_watch,
+            transport: Arc::clone(&transport),
+            metrics: metrics.clone(),
+        },
+    )
+    .await
+    .map_err(spawn_error("classifier"))?;
+    let (done_tx, done) = watch::channel(false);
+    let log = config
+        .folder
+        .episode_log(config.resume.then_some(counters.episodes))?;
+    let (replay, replay_handle) = Actor::spawn(
+        None,
+        ReplayActor,
+        ReplayArgs {
+            buffer,
+            limiter,
+            reward: GoalRule::for_task(config.env.task),
+            batch_size: lc.td3.batch_size,
+            transport: Arc::clone(&transport),
+            expect,
+            drops,
+            metrics: metrics.clone(),
+            classifier: classifier.clone(),
+            log,
+            counters: counters.clone(),
+            episodes_target: config.episodes_target,
+            done: done_tx,
+            started,
+        },
+    )
+    .await
+    .map_err(spawn_error("replay"))?;
+    let (learner, learner_handle) = Actor::spawn(
+        None,
+        LearnerActor,
+        LearnerArgs {
+            td3,
+            replay: replay.clone(),
+            classifier: classifier.clone(),
+            transport,
+            metrics,
+            publish_every_updates: config.publish_every_updates,
+            checkpoint_every_updates: config.checkpoint_every_updates,
+            folder: config.folder,
+            carried: counters,
+            started,
+        },
+    )
+    .await
+    .map_err(spawn_error("learner"))?;
+    Ok(LearnerSide {
+        replay,
+        learner,
+        classifier,
+        handles: vec![classifier_handle, replay_handle, learner_handle],
+        tasks: vec![policy_task],
+        done,
+        resumed_from,
+    })
+}
+
+impl LearnerSide {
+    /// The replay actor's counters.
+    pub async fn replay_status(&self) -> Result<ReplayStatus, RuntimeError> {
+        call(&self.replay, ReplayMsg::Status, "replay").await
+    }
+
+    /// The classifier's dataset size and version.
+    pub async fn classifier_status(&self) -> Result<ClassifierStatus, RuntimeError> {
+        call(&self.classifier, ClassifierMsg::Status, "classifier").await
+    }
+
+    /// Writes a checkpoint now.
+    pub async fn checkpoint(&self) -> Result<CheckpointInfo, RuntimeError> {
+        call(&self.learner, LearnerMsg::Checkpoint, "learner")
+            .await?
+            .map_err(|problem| RuntimeError::Actor {
+                actor: "learner",
+                problem,
+            })
+    }
+
+    /// Stops updating, writes the final checkpoint, and stops every actor of this half.
+    pub async fn finish(self) -> Result<CheckpointInfo, RuntimeError> {
+        call(&self.learner, LearnerMsg::Pause, "learner").await?;
+        let info = self.checkpoint().await?;
+        self.learner.stop(None);
+        self.replay.stop(None);
+        self.classifier.stop(None);
+        for handle in self.handles {
+            let _ = handle.await;
+        }
+        for task in self.tasks {
+            task.abort();
+        }
+        Ok(info)
+    }
+}
+
+async fn call<M, T>(
+    actor: &ActorRef<M>,
+    build: impl FnOnce(ractor::RpcReplyPort<T>) -> M,
+    name: &'static str,
+) -> Result<T, RuntimeError>
+where
+    M: ractor::Message,
+    T: Send + 'static,
+{
+    match actor
+        .call(build, Some(CALL_TIMEOUT))
+        .await
+        .map_err(RuntimeError::actor(name))?
+    {
+        ractor::rpc::CallResult::Success(v) => Ok(v),
+        ractor::rpc::CallResult::Timeout => Err(RuntimeError::Actor {
+            actor: name,
+            problem: format!("did not answer within {} s", CALL_TIMEOUT.as_secs()),
+        }),
+        ractor::rpc::CallResult::SenderError => Err(RuntimeError::Actor {
+            actor: name,
+            problem: "stopped before answering".into(),
+        }),
+    }
+}
+
+/// What the rollout half needs.
+pub struct RolloutSideConfig {
+    /// The task.
+    pub env: EnvConfig,
+    /// The grasp controller.
+    pub controller: GraspControllerConfig,
+    /// The candidate set.
+    pub table: Arc<GraspTable>,
+    /// How grasps are chosen.
+    pub selector: GraspSelector,
+    /// The classifier's shape.
+    pub togc: TogcConfig,
+    /// Rollout actors in this process.
+    pub actors: usize,
+    /// Base seed of this process (actor `i` gets `actor_seed(base, i)`).
+    pub seed: u64,
+    /// Observation, goal and action sizes.
+    pub dims: ReplayDims,
+    /// Stop and pause.
+    pub control: ControlWatch,
+    /// This process's own episode metrics (`None` when the learner half in the same
+    /// process counts them).
+    pub local_metrics: Option<Metrics>,
+}
+
+/// The running rollout half: a supervisor of the rollout actors plus the heartbeat.
+pub struct RolloutSide {
+    supervisor: ActorRef<SupervisorMsg>,
+    handle: ractor::concurrency::JoinHandle<()>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+/// Starts `actors` rollout actors under a supervisor; they wait for the first policy.
+pub async fn start_rollouts(
+    transport: Arc<Transport>,
+    metrics: Metrics,
+    drops: Arc<DropCounter>,
+    config: RolloutSideConfig,
+) -> Result<RolloutSide, RuntimeError> {
+    let expect = expectation(transport.keys().run_id(), config.dims);
+    let (policy, policy_task) = follow_weights(
+        &transport,
+        MessageKind::PolicyWeights,
+        expect.clone(),
+        Arc::clone(&drops),
+        Some(metrics.clone()),
+    )
+    .await?;
+    let (classifier, classifier_task) = follow_weights(
+        &transport,
+        MessageKind::ClassifierWeights,
+        expect,
+        drops,
+        Some(metrics.clone()),
+    )
+    .await?;
+    if let Some(w) = policy.borrow().as_ref() {
+        tracing::info!(version = w.version, "current policy received");
+    }
+    let children = (0..config.actors)
+        .map(|index| RolloutArgs {
+            index,
+            env: config.env.clone(),
+            controller: config.controller.clone(),
+            table: Arc::clone(&config.table),
+            selector: config.selector.clone(),
+            togc: config.togc.clone(),
+            seed: actor_seed(config.seed, index as u64),
+            transport: Arc::clone(&transport),
+            policy: policy.clone(),
+            classifier: classifier.clone(),
+            control: config.control.clone(),
+            metrics: config.local_metrics.clone(),
+        })
+        .collect();
+    let (supervisor, handle) = Actor::spawn(
+        None,
+        Supervisor::<RolloutActor>::default(),
+        SupervisorArgs { children, metrics },
+    )
+    .await
+    .map_err(spawn_error("rollout supervisor"))?;
+    let actors = config.actors as u32;
+    let heartbeat = tokio::spawn(async move {
+        let mut interval = tokio::time::interval(HEARTBEAT);
+        loop {
+            interval.tick().await;
+            let hello = Message::Hello(Hello {
+                role: Role::Rollout,
+                actors,
+            });
+            if let Err(e) = transport.publish(&hello).await {
+                tracing::debug!(error = %e, "hello not sent");
+            }
+        }
+    });
+    Ok(RolloutSide {
+        supervisor,
+        handle,
+        tasks: vec![policy_task, classifier_task, heartbeat],
+    })
+}
+
+impl RolloutSide {
+    /// Rollout actors alive.
+    pub async fn alive(&self) -> Result<usize, RuntimeError> {
+        call(&self.supervisor, SupervisorMsg::Alive, "rollout supervisor").await
+    }
+
+    /// Waits until every rollout actor has stopped (after a stop on the control key), at
+    /// most `timeout`; then stops whatever is left.
+    pub async fn join(self, timeout: Duration) {
+        let mut handle = self.handle;
+        if tokio::time::timeout(timeout, &mut handle).await.is_err() {
+            tracing::warn!("rollout actors still running after {timeout:?}; stopping them");
+            self.supervisor.stop_children(None);
+            self.supervisor.stop(None);
+            let _ = handle.await;
+        }
+        for task in self.tasks {
+            task.abort();
+        }
+    }
+}

@@ -1,0 +1,137 @@
+//! `garla actor`: rollout actors that join a running experiment over zenoh, at any time, and
+//! end when the run's control key says stop (or on Ctrl-C).
+
+use std::time::Duration;
+
+use anyhow::Context;
+use garla_actors::feeds::follow_control;
+use garla_actors::system::{RolloutSideConfig, expectation, start_rollouts};
+use garla_actors::{SessionMode, TransportConfig};
+
+use crate::commands::run_setup::{open_io, sender_id, task_setup};
+use crate::config::GarlaConfig;
+
+/// Options of `garla actor`.
+#[derive(Debug, Clone)]
+pub struct ActorOptions {
+    /// The run's config (the same file as the learner's).
+    pub config: GarlaConfig,
+    /// The learner's (or a router's) endpoints.
+    pub connect: Vec<String>,
+    /// Rollout actors in this process.
+    pub actors: usize,
+    /// Serve this process's own `/metrics` here.
+    pub metrics: Option<String>,
+    /// Base seed of this process's actors (default: the config's `run.seed` mixed with the pid).
+    pub seed: Option<u64>,
+    /// Sender id (default `actor-<pid>`).
+    pub name: Option<String>,
+}
+
+/// Runs the rollout actors until a stop.
+pub fn run(options: ActorOptions) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    runtime.block_on(run_async(options))
+}
+
+async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
+    let config = &options.config;
+    let task = tokio::task::block_in_place(|| task_setup(config))?;
+    let transport = TransportConfig {
+        mode: SessionMode::Client,
+        listen: vec![],
+        connect: options.connect.clone(),
+    };
+    let sender = sender_id("actor", options.name.as_deref());
+    let io = open_io(
+        &transport,
+        &config.run.id,
+        &sender,
+        options.metrics.as_deref(),
+    )
+    .await?;
+    let expect = expectation(&config.run.id, task.dims);
+    let (control, control_tx, _task) = follow_control(
+        &io.transport,
+        expect,
+        io.drops.clone(),
+        Some(io.metrics.clone()),
+    )
+    .await?;
+    let seed = options.seed.unwrap_or_else(|| {
+        garla_actors::run_config::actor_seed(config.run.seed, u64::from(std::process::id()))
+    });
+    let rollouts = start_rollouts(
+        io.transport.clone(),
+        io.metrics.clone(),
+        io.drops.clone(),
+        RolloutSideConfig {
+            env: config.env.clone(),
+            controller: config.grasps.controller.clone(),
+            table: task.table.clone(),
+            selector: config.learner.selector.clone(),
+            togc: config.learner.togc.clone(),
+            actors: options.actors,
+            seed,
+            dims: task.dims,
+            control: control.clone(),
+            local_metrics: Some(io.metrics.clone()),
+        },
+    )
+    .await?;
+    eprintln!(
+        "{sender}: {} rollout actors joined run {} at {:?}",
+        options.actors, config.run.id, options.connect
+    );
+    let mut control_rx = control;
+    let reason = loop {
+        tokio::select! {
+            changed = control_rx.changed() => {
+                if changed.is_err() || control_rx.borrow().stopped { break "stop message" }
+            }
+            _ = tokio::signal::ctrl_c() => {
+                control_tx.send_modify(|c| c.stopped = true);
+                break "interrupted"
+            }
+        }
+    };
+    eprintln!("{sender}: stopping ({reason})");
+    rollouts.join(Duration::from_secs(30)).await;
+    let m = &io.metrics;
+    eprintln!(
+        "{sender}: {} episodes, {} env steps, {} restarts",
+        m.episodes.with_label_values(&["success"]).get()
+            + m.episodes.with_label_values(&["failure"]).get(),
+        m.env_steps.get(),
+        m.actor_restarts.get()
+    );
+    Ok(())
+}
+
+/// `garla stop`: publishes a stop on the run's control key.
+pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    runtime.block_on(async {
+        let transport = TransportConfig {
+            mode: SessionMode::Client,
+            listen: vec![],
+            connect: connect.clone(),
+        };
+        let io = open_io(&transport, &config.run.id, &sender_id("stop", None), None).await?;
+        io.transport
+            .publish(&garla_protocol::Message::Control(garla_protocol::Control {
+                command: garla_protocol::ControlCommand::Stop,
+            }))
+            .await?;
+        // Give the session a moment to hand the message to the router before it closes.
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        eprintln!("stop published to run {} at {connect:?}", config.run.id);
+        anyhow::Ok(())
+    })
+}

@@ -1,0 +1,95 @@
+//! What every run command sets up the same way: the task's candidate table and dimensions,
+//! logging of the zenoh session, and the run's transport and metrics.
+
+use std::sync::Arc;
+
+use garla_actors::{GraspEntry, GraspTable, Metrics, MetricsServer, Transport, TransportConfig};
+use garla_envs::ManipulationEnv;
+use garla_protocol::DropCounter;
+use garla_replay::ReplayDims;
+use garla_types::{GoalEnv, GoalReward};
+
+use crate::commands::grasps::{task_candidates, world_pose};
+use crate::config::GarlaConfig;
+
+/// The task as the runtime sees it.
+pub struct TaskSetup {
+    /// The feasible candidates (from the cache when it matches the config).
+    pub table: Arc<GraspTable>,
+    /// Observation, goal and action sizes.
+    pub dims: ReplayDims,
+}
+
+/// Builds (or loads from the cache) the candidate set of the config's task.
+pub fn task_setup(config: &GarlaConfig) -> anyhow::Result<TaskSetup> {
+    let mut env = ManipulationEnv::new(config.env.clone())?;
+    let candidates = task_candidates(&mut env, config, None)?;
+    let entries = candidates
+        .feasible
+        .candidates
+        .iter()
+        .map(|c| GraspEntry {
+            id: c.id,
+            togc_pose: c.togc_input(),
+            world_pose: world_pose(&candidates.cloud, c),
+        })
+        .collect();
+    let table = Arc::new(GraspTable::new(entries));
+    tracing::info!(
+        task = config.env.task.name(),
+        candidates = table.len(),
+        from_cache = candidates.from_cache,
+        "grasp candidates ready"
+    );
+    Ok(TaskSetup {
+        table,
+        dims: ReplayDims {
+            obs_dim: env.obs_dim(),
+            goal_dim: env.goal_dim(),
+            action_dim: env.action_dim(),
+        },
+    })
+}
+
+/// One process's session, metrics and drop counter.
+pub struct RunIo {
+    /// The zenoh session.
+    pub transport: Arc<Transport>,
+    /// This process's metrics.
+    pub metrics: Metrics,
+    /// Dropped messages, logged once per sender and reason.
+    pub drops: Arc<DropCounter>,
+    /// The `/metrics` endpoint, if asked for (served while this lives).
+    pub _server: Option<MetricsServer>,
+}
+
+/// Opens the zenoh session and, with `metrics_addr`, the `/metrics` endpoint.
+pub async fn open_io(
+    transport: &TransportConfig,
+    run_id: &str,
+    sender: &str,
+    metrics_addr: Option<&str>,
+) -> anyhow::Result<RunIo> {
+    let transport = Arc::new(Transport::open(transport, run_id, sender).await?);
+    let metrics = Metrics::new();
+    let server = match metrics_addr {
+        Some(addr) => {
+            let server = garla_actors::serve_metrics(addr, metrics.clone()).await?;
+            eprintln!("metrics: http://{}/metrics", server.local_addr());
+            Some(server)
+        }
+        None => None,
+    };
+    Ok(RunIo {
+        transport,
+        metrics,
+        drops: Arc::new(DropCounter::new()),
+        _server: server,
+    })
+}
+
+/// The default sender id of a process: its role and pid.
+pub fn sender_id(role: &str, name: Option<&str>) -> String {
+    name.map(str::to_string)
+        .unwrap_or_else(|| format!("{role}-{}", std::process::id()))
+}

@@ -1,0 +1,292 @@
+//! `garla train` (every role in one process) and `garla learner` (the replay, learner and
+//! classifier of a cluster run): the learner half of a run, with or without rollout actors
+//! beside it, a progress bar, the run folder and the final summary.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use garla_actors::feeds::follow_control;
+use garla_actors::run_folder::RunCounters;
+use garla_actors::system::{
+    LearnerSideConfig, RolloutSideConfig, expectation, start_learner_side, start_rollouts,
+};
+use garla_actors::{RunFolder, TransportConfig};
+use garla_protocol::{Control, ControlCommand, Message};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::commands::run_setup::{open_io, sender_id, task_setup};
+use crate::config::GarlaConfig;
+
+/// Options of `garla train` and `garla learner`.
+#[derive(Debug, Clone)]
+pub struct TrainOptions {
+    /// The config (for a resumed run: the run folder's, with command-line overrides).
+    pub config: GarlaConfig,
+    /// `Some(dir)`: continue the run in `dir` from its checkpoint.
+    pub resume: Option<PathBuf>,
+    /// The run folder to create (default: under `run.runs_dir`).
+    pub run_dir: Option<PathBuf>,
+    /// Rollout actors in this process (`None`: the cluster learner, actors join over zenoh).
+    pub embedded_actors: Option<usize>,
+    /// The zenoh session.
+    pub transport: TransportConfig,
+    /// Serve `/metrics` here.
+    pub metrics: Option<String>,
+    /// Draw a progress bar (when stderr is a terminal).
+    pub progress: bool,
+}
+
+/// What the run ends with (`summary.json`, and printed).
+#[derive(Debug, Serialize)]
+pub struct Summary {
+    /// The run folder.
+    pub run_dir: String,
+    /// The task.
+    pub task: &'static str,
+    /// Why the run ended.
+    pub ended_by: &'static str,
+    /// Episodes that reached the replay buffer (over every resume).
+    pub episodes: u64,
+    /// Successful episodes.
+    pub successes: u64,
+    /// Success over the last 200 episodes.
+    pub success_rate_last_200: f64,
+    /// Environment control steps.
+    pub env_steps: u64,
+    /// TD3 updates.
+    pub updates: u64,
+    /// The final policy version.
+    pub policy_version: u64,
+    /// Classifier trainings.
+    pub classifier_trainings: u64,
+    /// Grasps in the classifier's dataset.
+    pub grasp_dataset: u64,
+    /// Transitions in the replay buffer.
+    pub replay_transitions: u64,
+    /// Rollout actors in this process (0 for the cluster learner).
+    pub embedded_actors: usize,
+    /// Seconds this process trained.
+    pub wall_seconds: f64,
+    /// Environment steps per second of this process's run (not counting earlier resumes).
+    pub env_steps_per_second: f64,
+    /// Episodes per second, likewise.
+    pub episodes_per_second: f64,
+    /// Times the run was resumed.
+    pub resumes: u64,
+    /// Size of the final checkpoint, bytes.
+    pub checkpoint_bytes: usize,
+}
+
+fn success_rate(recent: &[bool]) -> f64 {
+    if recent.is_empty() {
+        0.0
+    } else {
+        recent.iter().filter(|&&s| s).count() as f64 / recent.len() as f64
+    }
+}
+
+fn progress_bar(enabled: bool, target: u64, done: u64) -> ProgressBar {
+    if !enabled || !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = if target > 0 {
+        ProgressBar::new(target)
+    } else {
+        ProgressBar::new_spinner()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} episodes | {msg} | {elapsed_precise} ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar.set_position(done);
+    bar
+}
+
+/// Runs the learner half (and the embedded rollout actors) until the episode target, a stop
+/// message or Ctrl-C; writes the final checkpoint and `summary.json`.
+pub fn run(options: TrainOptions) -> anyhow::Result<Summary> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    runtime.block_on(run_async(options))
+}
+
+async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
+    let config = options.config;
+    let folder = match (&options.resume, &options.run_dir) {
+        (Some(dir), _) => RunFolder::open(dir)?,
+        (None, Some(dir)) => RunFolder::create(dir, &config.to_toml()?)?,
+        (None, None) => RunFolder::create_under(
+            &PathBuf::from(&config.run.runs_dir),
+            &config.run.id,
+            &config.to_toml()?,
+        )?,
+    };
+    eprintln!("run folder: {}", folder.dir().display());
+    let task = tokio::task::block_in_place(|| task_setup(&config))?;
+    let role = if options.embedded_actors.is_some() {
+        "train"
+    } else {
+        "learner"
+    };
+    let io = open_io(
+        &options.transport,
+        &config.run.id,
+        &sender_id(role, None),
+        options.metrics.as_deref(),
+    )
+    .await?;
+    let expect = expectation(&config.run.id, task.dims);
+    let (control, control_tx, _control_task) = follow_control(
+        &io.transport,
+        expect,
+        io.drops.clone(),
+        Some(io.metrics.clone()),
+    )
+    .await?;
+    let side = start_learner_side(
+        io.transport.clone(),
+        io.metrics.clone(),
+        io.drops.clone(),
+        LearnerSideConfig {
+            env: config.env.clone(),
+            learner: config.learner.clone(),
+            table: task.table.clone(),
+            dims: task.dims,
+            folder: folder.clone(),
+            resume: options.resume.is_some(),
+            episodes_target: config.run.episodes,
+            publish_every_updates: config.run.publish_every_updates,
+            checkpoint_every_updates: config.run.checkpoint_every_updates,
+        },
+    )
+    .await?;
+    let resumed_from: RunCounters = side.resumed_from.clone();
+    let rollouts = match options.embedded_actors {
+        Some(actors) => Some(
+            start_rollouts(
+                io.transport.clone(),
+                io.metrics.clone(),
+                io.drops.clone(),
+                RolloutSideConfig {
+                    env: config.env.clone(),
+                    controller: config.grasps.controller.clone(),
+                    table: task.table.clone(),
+                    selector: config.learner.selector.clone(),
+                    togc: config.learner.togc.clone(),
+                    actors,
+                    seed: garla_actors::run_config::actor_seed(
+                        config.run.seed,
+                        1_000 * resumed_from.resumes,
+                    ),
+                    dims: task.dims,
+                    control: control.clone(),
+                    local_metrics: None,
+                },
+            )
+            .await?,
+        ),
+        None => None,
+    };
+    eprintln!(
+        "training {} with {} (run id {}); {} episodes{}",
+        config.env.task.name(),
+        match options.embedded_actors {
+            Some(n) => format!("{n} embedded rollout actors"),
+            None => format!("rollout actors joining at {:?}", options.transport.listen),
+        },
+        config.run.id,
+        config.run.episodes,
+        if resumed_from.episodes > 0 {
+            format!(", resuming at episode {}", resumed_from.episodes)
+        } else {
+            String::new()
+        }
+    );
+    let started = Instant::now();
+    let bar = progress_bar(options.progress, config.run.episodes, resumed_from.episodes);
+    let mut done = side.done.clone();
+    let mut control_rx = control.clone();
+    let mut checkpoints_seen = 0;
+    let mut tick = tokio::time::interval(Duration::from_millis(500));
+    let mut last_log = Instant::now();
+    let m = io.metrics.clone();
+    let ended_by = loop {
+        tokio::select! {
+            _ = done.changed() => if *done.borrow() { break "episodes" },
+            changed = control_rx.changed() => {
+                if changed.is_err() { break "control closed" }
+                let c = *control_rx.borrow();
+                if c.stopped { break "stop message" }
+                if c.checkpoint_requests > checkpoints_seen {
+                    checkpoints_seen = c.checkpoint_requests;
+                    side.checkpoint().await?;
+                }
+            }
+            _ = tokio::signal::ctrl_c() => break "interrupted",
+            _ = tick.tick() => {
+                let episodes = m.episodes.with_label_values(&["success"]).get()
+                    + m.episodes.with_label_values(&["failure"]).get();
+                let steps = m.env_steps.get().saturating_sub(resumed_from.env_steps);
+                let rate = steps as f64 / started.elapsed().as_secs_f64().max(1e-9);
+                let message = format!(
+                    "success {:.1}% | {:.0} env steps/s | {} updates | policy v{}",
+                    100.0 * m.success_rate.get(),
+                    rate,
+                    m.learner_updates.get(),
+                    m.policy_version.get()
+                );
+                bar.set_position(episodes);
+                bar.set_message(message.clone());
+                if bar.is_hidden() && last_log.elapsed() >= Duration::from_secs(10) {
+                    last_log = Instant::now();
+                    tracing::info!(episodes, "{message}");
+                }
+            }
+        }
+    };
+    bar.finish_and_clear();
+    eprintln!("stopping ({ended_by}); writing the final checkpoint");
+    // Every process of the run ends: the embedded actors and any actor process.
+    control_tx.send_modify(|c| c.stopped = true);
+    io.transport
+        .publish(&Message::Control(Control {
+            command: ControlCommand::Stop,
+        }))
+        .await?;
+    if let Some(rollouts) = rollouts {
+        rollouts.join(Duration::from_secs(30)).await;
+    }
+    let info = side.finish().await?;
+    let c = &info.counters;
+    let wall = started.elapsed().as_secs_f64();
+    let summary = Summary {
+        run_dir: folder.dir().display().to_string(),
+        task: config.env.task.name(),
+        ended_by,
+        episodes: c.episodes,
+        successes: c.successes,
+        success_rate_last_200: success_rate(&c.recent_successes),
+        env_steps: c.env_steps,
+        updates: c.updates,
+        policy_version: c.policy_version,
+        classifier_trainings: c.classifier_version,
+        grasp_dataset: c.grasp_dataset,
+        replay_transitions: c.replay_transitions,
+        embedded_actors: options.embedded_actors.unwrap_or(0),
+        wall_seconds: wall,
+        env_steps_per_second: c.env_steps.saturating_sub(resumed_from.env_steps) as f64 / wall,
+        episodes_per_second: c.episodes.saturating_sub(resumed_from.episodes) as f64 / wall,
+        resumes: c.resumes,
+        checkpoint_bytes: info.bytes,
+    };
+    folder.write_summary(&summary)?;
+    drop(io);
+    Ok(summary)
+}
