@@ -239,6 +239,23 @@ enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Episode throughput and policy-broadcast latency between two processes over zenoh on
+    /// loopback (this process and a peer it starts).
+    Transport {
+        /// Seconds of episode throughput.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The peer process of `bench transport` (started by it).
+    #[command(hide = true)]
+    TransportPeer {
+        /// The benchmark's router endpoint.
+        #[arg(long)]
+        connect: String,
+    },
     /// Env control steps/s against raw physics steps/s of the same model.
     Env {
         #[command(flatten)]
@@ -340,6 +357,12 @@ fn main() -> anyhow::Result<()> {
         } => {
             commands::bench_learner::run(batch, seconds, json)?;
         }
+        Command::Bench {
+            command: BenchCommand::Transport { seconds, json },
+        } => commands::bench_transport::run(seconds, json)?,
+        Command::Bench {
+            command: BenchCommand::TransportPeer { connect },
+        } => commands::bench_transport::peer(connect)?,
         Command::Bench {
             command:
                 BenchCommand::Env {

@@ -38,6 +38,10 @@ pub struct RunControl {
 /// The run's control state.
 pub type ControlWatch = watch::Receiver<RunControl>;
 
+/// Checks that weight bytes decode into the network they claim to be (a message with a valid
+/// envelope may still carry bytes of another shape).
+pub type WeightsCheck = Arc<dyn Fn(&[u8]) -> Result<(), String> + Send + Sync>;
+
 fn versioned(message: Message) -> Option<VersionedBytes> {
     match message {
         Message::PolicyWeights(w) => Some(VersionedBytes {
@@ -52,24 +56,45 @@ fn versioned(message: Message) -> Option<VersionedBytes> {
     }
 }
 
+/// Whether `v` passes `check`; a failure is logged and counted as a `weights` drop.
+fn accept(
+    v: &VersionedBytes,
+    sender: &str,
+    check: &WeightsCheck,
+    metrics: Option<&Metrics>,
+) -> bool {
+    match check(&v.bytes) {
+        Ok(()) => true,
+        Err(problem) => {
+            tracing::warn!(%sender, version = v.version, %problem, "weights that do not decode; dropped");
+            if let Some(m) = metrics {
+                m.record_drop("weights");
+            }
+            false
+        }
+    }
+}
+
 /// Follows the weights of `kind` (policy or classifier): subscribes, asks the run for the
 /// current value (so a late joiner has it before its first episode), then keeps the newest
-/// version. The task ends when the session closes.
+/// version whose bytes pass `check`. The task ends when the session closes.
 pub async fn follow_weights(
     transport: &Arc<Transport>,
     kind: MessageKind,
     expect: Expectation,
     drops: Arc<DropCounter>,
     metrics: Option<Metrics>,
+    check: WeightsCheck,
 ) -> Result<(WeightsWatch, JoinHandle<()>), RuntimeError> {
     let inbox = transport
-        .subscribe(kind, expect.clone(), Arc::clone(&drops), metrics)
+        .subscribe(kind, expect.clone(), Arc::clone(&drops), metrics.clone())
         .await?;
     let (tx, rx) = watch::channel(None);
     if let Some(decoded) = transport
         .fetch_latest(kind, &expect, Duration::from_secs(2), &drops)
         .await?
         && let Some(v) = versioned(decoded.message)
+        && accept(&v, &decoded.header.sender, &check, metrics.as_ref())
     {
         tx.send_replace(Some(Arc::new(v)));
     }
@@ -78,6 +103,10 @@ pub async fn follow_weights(
             let Some(v) = versioned(decoded.message) else {
                 continue;
             };
+            let newer = tx.borrow().as_ref().is_none_or(|c| v.version > c.version);
+            if !newer || !accept(&v, &decoded.header.sender, &check, metrics.as_ref()) {
+                continue;
+            }
             tx.send_if_modified(|current| {
                 let newer = current.as_ref().is_none_or(|c| v.version > c.version);
                 if newer {

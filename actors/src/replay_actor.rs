@@ -90,6 +90,9 @@ pub enum ReplayMsg {
     Snapshot(RpcReplyPort<Result<(Vec<u8>, RunCounters), String>>),
     /// The counters.
     Status(RpcReplyPort<ReplayStatus>),
+    /// Stop taking episodes (before the final checkpoint, so the checkpoint, the counters and
+    /// `episodes.csv` agree).
+    Close(RpcReplyPort<()>),
 }
 
 /// The replay actor.
@@ -103,6 +106,7 @@ pub struct ReplayState {
     hellos: HashMap<String, (Instant, u32)>,
     forwarders: Vec<JoinHandle<()>>,
     policy_version: u64,
+    closed: bool,
 }
 
 impl ReplayState {
@@ -260,6 +264,7 @@ impl Actor for ReplayActor {
             hellos: HashMap::new(),
             forwarders,
             policy_version: 0,
+            closed: false,
         })
     }
 
@@ -281,6 +286,9 @@ impl Actor for ReplayActor {
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
         match message {
+            ReplayMsg::Ingest { sender, .. } if state.closed => {
+                tracing::info!(%sender, "an episode arrived after the run closed; not stored");
+            }
             ReplayMsg::Ingest { report, sender } => {
                 state.ingest(*report, sender)?;
                 // Republished while the learner stays behind, so late joiners hear it too.
@@ -317,6 +325,13 @@ impl Actor for ReplayActor {
                     .map(|()| (bytes, state.counters()))
                     .map_err(|e| e.to_string());
                 let _ = reply.send(result);
+            }
+            ReplayMsg::Close(reply) => {
+                state.closed = true;
+                for task in &state.forwarders {
+                    task.abort();
+                }
+                let _ = reply.send(());
             }
             ReplayMsg::Status(reply) => {
                 let _ = reply.send(ReplayStatus {

@@ -316,7 +316,7 @@ mod tests {
             episode,
             sender: "a,b".into(),
             grasp_id: 7,
-            success: episode % 2 == 0,
+            success: episode.is_multiple_of(2),
             steps: 200,
             policy_version: 3,
             classifier_version: 1,

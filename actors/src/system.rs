@@ -18,7 +18,7 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::classifier::{ClassifierActor, ClassifierArgs, ClassifierMsg, ClassifierStatus};
-use crate::feeds::{ControlWatch, follow_weights};
+use crate::feeds::{ControlWatch, WeightsCheck, follow_weights};
 use crate::learner_actor::{CheckpointInfo, LearnerActor, LearnerArgs, LearnerMsg};
 use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg, ReplayStatus};
 use crate::rollout::{RolloutActor, RolloutArgs};
@@ -75,6 +75,35 @@ fn spawn_error(actor: &'static str) -> impl FnOnce(ractor::SpawnErr) -> RuntimeE
     RuntimeError::actor(actor)
 }
 
+/// The check of policy weights: they decode into a `Policy` with the run's input and action
+/// widths.
+pub fn policy_check(dims: ReplayDims) -> WeightsCheck {
+    let device = Device::flex();
+    Arc::new(move |bytes| {
+        let policy =
+            garla_learner::Policy::from_bytes(bytes, &device).map_err(|e| e.to_string())?;
+        if policy.obs_dim() != dims.policy_input_dim() || policy.action_dim() != dims.action_dim {
+            return Err(format!(
+                "a policy for input {} and action {}, this run has {} and {}",
+                policy.obs_dim(),
+                policy.action_dim(),
+                dims.policy_input_dim(),
+                dims.action_dim
+            ));
+        }
+        Ok(())
+    })
+}
+
+/// The check of classifier weights: they load into a TOGC of the configured shape.
+pub fn classifier_check(config: TogcConfig) -> WeightsCheck {
+    let device = Device::flex();
+    Arc::new(move |bytes| {
+        let mut togc = Togc::new(config.clone(), &device).map_err(|e| e.to_string())?;
+        togc.load_weights(bytes).map_err(|e| e.to_string())
+    })
+}
+
 /// Starts the classifier, replay and learner actors (fresh, or from the folder's checkpoint).
 pub async fn start_learner_side(
     transport: Arc<Transport>,
@@ -126,6 +155,7 @@ pub async fn start_learner_side(
         expect.clone(),
         Arc::clone(&drops),
         Some(metrics.clone()),
+        policy_check(dims),
     )
     .await?;
     let (classifier, classifier_handle) = Actor::spawn(
@@ -222,6 +252,7 @@ impl LearnerSide {
     /// Stops updating, writes the final checkpoint, and stops every actor of this half.
     pub async fn finish(self) -> Result<CheckpointInfo, RuntimeError> {
         call(&self.learner, LearnerMsg::Pause, "learner").await?;
+        call(&self.replay, ReplayMsg::Close, "replay").await?;
         let info = self.checkpoint().await?;
         self.learner.stop(None);
         self.replay.stop(None);
@@ -308,6 +339,7 @@ pub async fn start_rollouts(
         expect.clone(),
         Arc::clone(&drops),
         Some(metrics.clone()),
+        policy_check(config.dims),
     )
     .await?;
     let (classifier, classifier_task) = follow_weights(
@@ -316,6 +348,7 @@ pub async fn start_rollouts(
         expect,
         drops,
         Some(metrics.clone()),
+        classifier_check(config.togc.clone()),
     )
     .await?;
     if let Some(w) = policy.borrow().as_ref() {

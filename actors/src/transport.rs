@@ -220,10 +220,20 @@ impl Transport {
 
     /// Publishes raw bytes on a kind's key (used to send already-encoded envelopes, and by
     /// tests that send garbage).
+    ///
+    /// Episodes and control messages block under congestion rather than being dropped (zenoh
+    /// drops puts by default): an episode must not vanish silently. Weights may be dropped: a
+    /// newer version follows, and a slow receiver must not stall the learner.
     pub async fn put_bytes(&self, kind: MessageKind, bytes: Vec<u8>) -> Result<(), TransportError> {
+        use zenoh::qos::CongestionControl;
         let key = self.keys.for_kind(kind);
+        let congestion = match kind {
+            MessageKind::PolicyWeights | MessageKind::ClassifierWeights => CongestionControl::Drop,
+            _ => CongestionControl::Block,
+        };
         self.session
             .put(key, bytes)
+            .congestion_control(congestion)
             .await
             .map_err(zenoh_error("put", key))
     }

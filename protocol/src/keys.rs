@@ -69,7 +69,6 @@ pub struct Keys {
     run_id: String,
     episodes: String,
     policy_weights: String,
-    critic_weights: String,
     classifier_weights: String,
     control: String,
     hello: String,
@@ -85,7 +84,6 @@ impl Keys {
             run_id: run_id.to_owned(),
             episodes: key("episodes"),
             policy_weights: key("weights/policy"),
-            critic_weights: key("weights/critic"),
             classifier_weights: key("weights/classifier"),
             control: key("control"),
             hello: key("hello"),
@@ -106,11 +104,6 @@ impl Keys {
     /// `garla/<run>/weights/policy`: [`crate::PolicyWeights`] from the learner.
     pub fn policy_weights(&self) -> &str {
         &self.policy_weights
-    }
-
-    /// `garla/<run>/weights/critic`: [`crate::CriticWeights`] from the learner.
-    pub fn critic_weights(&self) -> &str {
-        &self.critic_weights
     }
 
     /// `garla/<run>/weights/classifier`: [`crate::ClassifierWeights`] from the classifier.
@@ -138,7 +131,6 @@ impl Keys {
         match kind {
             MessageKind::EpisodeReport => self.episodes(),
             MessageKind::PolicyWeights => self.policy_weights(),
-            MessageKind::CriticWeights => self.critic_weights(),
             MessageKind::ClassifierWeights => self.classifier_weights(),
             MessageKind::Control => self.control(),
             MessageKind::Hello => self.hello(),

@@ -53,8 +53,8 @@ pub use codec::{
 pub use drop::{DEFAULT_MAX_SENDERS, DropCounter, DropReason};
 pub use keys::{Keys, MAX_RUN_ID_LEN, RunIdError, validate_run_id};
 pub use message::{
-    ClassifierWeights, Control, ControlCommand, CriticWeights, EpisodeReport, GraspOutcome, Hello,
-    Message, MessageKind, PolicyWeights, Role,
+    ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Hello, Message,
+    MessageKind, PolicyWeights, Role,
 };
 pub use validate::{Expectation, validate};
 

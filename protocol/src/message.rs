@@ -10,10 +10,9 @@ use std::fmt;
 pub enum Message {
     /// A finished episode and the grasp it started from (rollout actor → replay, classifier).
     EpisodeReport(EpisodeReport),
-    /// New actor weights (learner → rollout actors, classifier).
+    /// New actor and critic weights (learner → rollout actors, which act with the actor, and
+    /// the classifier, which needs both for the flipping-mass reweighting).
     PolicyWeights(PolicyWeights),
-    /// New critic weights (learner → classifier, for the flipping-mass reweighting).
-    CriticWeights(CriticWeights),
     /// New task-oriented grasp classifier weights (classifier → rollout actors).
     ClassifierWeights(ClassifierWeights),
     /// A run-wide command such as stop.
@@ -28,7 +27,6 @@ impl Message {
         match self {
             Message::EpisodeReport(_) => MessageKind::EpisodeReport,
             Message::PolicyWeights(_) => MessageKind::PolicyWeights,
-            Message::CriticWeights(_) => MessageKind::CriticWeights,
             Message::ClassifierWeights(_) => MessageKind::ClassifierWeights,
             Message::Control(_) => MessageKind::Control,
             Message::Hello(_) => MessageKind::Hello,
@@ -62,22 +60,12 @@ pub struct GraspOutcome {
     pub label: bool,
 }
 
-/// Serialized actor (policy) network, as the learner publishes it.
+/// Serialized actor and twin critics (a `garla_learner::Policy`), as the learner publishes them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PolicyWeights {
     /// Monotonic version: the learner's update count or publication count.
     pub version: u64,
     /// The network's parameters in the learner's own record format.
-    #[serde(with = "crate::bytes")]
-    pub bytes: Vec<u8>,
-}
-
-/// Serialized critic networks, as the learner publishes them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CriticWeights {
-    /// Version, in step with the [`PolicyWeights`] published with it.
-    pub version: u64,
-    /// The critics' parameters in the learner's own record format.
     #[serde(with = "crate::bytes")]
     pub bytes: Vec<u8>,
 }
@@ -144,8 +132,7 @@ pub enum MessageKind {
     EpisodeReport = 1,
     /// [`Message::PolicyWeights`].
     PolicyWeights = 2,
-    /// [`Message::CriticWeights`].
-    CriticWeights = 3,
+    // Tag 3 is retired (critic weights travel inside [`Message::PolicyWeights`]).
     /// [`Message::ClassifierWeights`].
     ClassifierWeights = 4,
     /// [`Message::Control`].
@@ -156,10 +143,9 @@ pub enum MessageKind {
 
 impl MessageKind {
     /// Every kind, in tag order.
-    pub const ALL: [MessageKind; 6] = [
+    pub const ALL: [MessageKind; 5] = [
         MessageKind::EpisodeReport,
         MessageKind::PolicyWeights,
-        MessageKind::CriticWeights,
         MessageKind::ClassifierWeights,
         MessageKind::Control,
         MessageKind::Hello,
@@ -180,7 +166,6 @@ impl MessageKind {
         match self {
             MessageKind::EpisodeReport => "episode_report",
             MessageKind::PolicyWeights => "policy_weights",
-            MessageKind::CriticWeights => "critic_weights",
             MessageKind::ClassifierWeights => "classifier_weights",
             MessageKind::Control => "control",
             MessageKind::Hello => "hello",

@@ -45,7 +45,6 @@ pub fn validate(message: &Message, expect: &Expectation) -> Result<(), DropReaso
     match message {
         Message::EpisodeReport(report) => validate_report(report, expect),
         Message::PolicyWeights(w) => non_empty("policy weights", &w.bytes),
-        Message::CriticWeights(w) => non_empty("critic weights", &w.bytes),
         Message::ClassifierWeights(w) => non_empty("classifier weights", &w.bytes),
         Message::Control(_) | Message::Hello(_) => Ok(()),
     }

@@ -8,7 +8,6 @@ fn keys_live_under_the_run() {
     assert_eq!(keys.run_id(), "door_01-a");
     assert_eq!(keys.episodes(), "garla/door_01-a/episodes");
     assert_eq!(keys.policy_weights(), "garla/door_01-a/weights/policy");
-    assert_eq!(keys.critic_weights(), "garla/door_01-a/weights/critic");
     assert_eq!(
         keys.classifier_weights(),
         "garla/door_01-a/weights/classifier"

@@ -46,13 +46,7 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         connect: options.connect.clone(),
     };
     let sender = sender_id("actor", options.name.as_deref());
-    let io = open_io(
-        &transport,
-        &config.run.id,
-        &sender,
-        options.metrics.as_deref(),
-    )
-    .await?;
+    let mut io = open_io(&transport, &config.run.id, &sender).await?;
     let expect = expectation(&config.run.id, task.dims);
     let (control, control_tx, _task) = follow_control(
         &io.transport,
@@ -82,6 +76,7 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         },
     )
     .await?;
+    io.serve_metrics(options.metrics.as_deref()).await?;
     eprintln!(
         "{sender}: {} rollout actors joined run {} at {:?}",
         options.actors, config.run.id, options.connect
@@ -123,7 +118,7 @@ pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
             listen: vec![],
             connect: connect.clone(),
         };
-        let io = open_io(&transport, &config.run.id, &sender_id("stop", None), None).await?;
+        let io = open_io(&transport, &config.run.id, &sender_id("stop", None)).await?;
         io.transport
             .publish(&garla_protocol::Message::Control(garla_protocol::Control {
                 command: garla_protocol::ControlCommand::Stop,

@@ -60,32 +60,36 @@ pub struct RunIo {
     /// Dropped messages, logged once per sender and reason.
     pub drops: Arc<DropCounter>,
     /// The `/metrics` endpoint, if asked for (served while this lives).
-    pub _server: Option<MetricsServer>,
+    server: Option<MetricsServer>,
 }
 
-/// Opens the zenoh session and, with `metrics_addr`, the `/metrics` endpoint.
+/// Opens the zenoh session (the metrics are served later, by [`RunIo::serve_metrics`]).
 pub async fn open_io(
     transport: &TransportConfig,
     run_id: &str,
     sender: &str,
-    metrics_addr: Option<&str>,
 ) -> anyhow::Result<RunIo> {
     let transport = Arc::new(Transport::open(transport, run_id, sender).await?);
-    let metrics = Metrics::new();
-    let server = match metrics_addr {
-        Some(addr) => {
-            let server = garla_actors::serve_metrics(addr, metrics.clone()).await?;
-            eprintln!("metrics: http://{}/metrics", server.local_addr());
-            Some(server)
-        }
-        None => None,
-    };
     Ok(RunIo {
         transport,
-        metrics,
+        metrics: Metrics::new(),
         drops: Arc::new(DropCounter::new()),
-        _server: server,
+        server: None,
     })
+}
+
+impl RunIo {
+    /// Serves `/metrics` at `addr` (if given) from now on: called once the process's state is
+    /// built (a resumed learner has restored its counters), so a scrape never sees a
+    /// half-built process.
+    pub async fn serve_metrics(&mut self, addr: Option<&str>) -> anyhow::Result<()> {
+        if let Some(addr) = addr {
+            let server = garla_actors::serve_metrics(addr, self.metrics.clone()).await?;
+            eprintln!("metrics: http://{}/metrics", server.local_addr());
+            self.server = Some(server);
+        }
+        Ok(())
+    }
 }
 
 /// The default sender id of a process: its role and pid.

@@ -135,13 +135,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     } else {
         "learner"
     };
-    let io = open_io(
-        &options.transport,
-        &config.run.id,
-        &sender_id(role, None),
-        options.metrics.as_deref(),
-    )
-    .await?;
+    let mut io = open_io(&options.transport, &config.run.id, &sender_id(role, None)).await?;
     let expect = expectation(&config.run.id, task.dims);
     let (control, control_tx, _control_task) = follow_control(
         &io.transport,
@@ -168,6 +162,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     )
     .await?;
     let resumed_from: RunCounters = side.resumed_from.clone();
+    io.serve_metrics(options.metrics.as_deref()).await?;
     let rollouts = match options.embedded_actors {
         Some(actors) => Some(
             start_rollouts(

@@ -1,4 +1,5 @@
 //! Helpers shared by the cross-process tests: run the real `garla` binary and read its output.
+#![allow(dead_code)] // each test binary uses a different subset of these helpers
 
 use std::process::{Command, Output};
 
@@ -26,4 +27,205 @@ pub fn json_report(output: &Output) -> serde_json::Value {
 /// Path of a shipped config file.
 pub fn shipped_config(name: &str) -> String {
     format!("{}/configs/{name}.toml", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A child process killed (SIGKILL) when dropped, with its stderr in a file.
+pub struct Child {
+    /// The process.
+    pub child: std::process::Child,
+    /// Its stderr.
+    pub log: std::path::PathBuf,
+}
+
+impl Child {
+    /// Starts `garla args`, stderr to `log`.
+    pub fn spawn(args: &[&str], log: std::path::PathBuf) -> Child {
+        let file = std::fs::File::create(&log).expect("log file");
+        let child = Command::new(env!("CARGO_BIN_EXE_garla"))
+            .args(args)
+            .env("RUST_BACKTRACE", "1")
+            .env("RUST_LOG", "info")
+            .stdout(file.try_clone().expect("clone"))
+            .stderr(file)
+            .spawn()
+            .expect("the garla binary starts");
+        Child { child, log }
+    }
+
+    /// Its stderr so far.
+    pub fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    /// `kill -9`.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// Waits at most `timeout` for the process to exit; its status.
+    pub fn wait_exit(&mut self, timeout: std::time::Duration) -> Option<std::process::ExitStatus> {
+        let deadline = std::time::Instant::now() + timeout;
+        while std::time::Instant::now() < deadline {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Some(status);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        None
+    }
+}
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// A free TCP port on loopback.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port()
+}
+
+/// One scrape of `http://addr/metrics`, parsed as Prometheus text: `name{labels}` → value
+/// (labels sorted, `name` alone when it has none), and the metric types by name.
+pub fn scrape(
+    addr: &str,
+) -> Option<(
+    std::collections::BTreeMap<String, f64>,
+    std::collections::BTreeMap<String, String>,
+)> {
+    let body = ureq::get(&format!("http://{addr}/metrics"))
+        .call()
+        .ok()?
+        .body_mut()
+        .read_to_string()
+        .ok()?;
+    let lines = body.lines().map(|l| Ok(l.to_string()));
+    let parsed = prometheus_parse::Scrape::parse(lines).expect("valid Prometheus text");
+    let mut values = std::collections::BTreeMap::new();
+    for sample in &parsed.samples {
+        let mut labels: Vec<String> = sample
+            .labels
+            .iter()
+            .map(|(k, v)| format!("{k}=\"{v}\""))
+            .collect();
+        labels.sort();
+        let key = if labels.is_empty() {
+            sample.metric.clone()
+        } else {
+            format!("{}{{{}}}", sample.metric, labels.join(","))
+        };
+        let value = match sample.value {
+            prometheus_parse::Value::Counter(v)
+            | prometheus_parse::Value::Gauge(v)
+            | prometheus_parse::Value::Untyped(v) => v,
+            _ => f64::NAN,
+        };
+        values.insert(key, value);
+    }
+    let types = parsed
+        .docs
+        .keys()
+        .map(|name| {
+            let kind = parsed
+                .samples
+                .iter()
+                .find(|s| &s.metric == name)
+                .map(|s| match s.value {
+                    prometheus_parse::Value::Counter(_) => "counter",
+                    prometheus_parse::Value::Gauge(_) => "gauge",
+                    _ => "other",
+                })
+                .unwrap_or("none");
+            (name.clone(), kind.to_string())
+        })
+        .collect();
+    Some((values, types))
+}
+
+/// Polls `check` every 100 ms until it returns `Some`, at most `timeout`; panics with `what`.
+pub fn wait_for<T>(
+    what: &str,
+    timeout: std::time::Duration,
+    mut check: impl FnMut() -> Option<T>,
+) -> T {
+    let deadline = std::time::Instant::now() + timeout;
+    loop {
+        if let Some(v) = check() {
+            return v;
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
+/// A small switch config for cross-process runs (small networks and batches so a few
+/// seconds of training make progress on 2 cores), written to `dir/config.toml`.
+pub fn small_switch_config(dir: &std::path::Path, run_id: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(shipped_config("switch")).expect("switch config");
+    let mut value: toml::Table = toml::from_str(&text).expect("toml");
+    let cache = dir.join("cache").display().to_string();
+    let set = |value: &mut toml::Table, path: &[&str], v: toml::Value| {
+        let mut table = value;
+        for key in &path[..path.len() - 1] {
+            table = table
+                .entry(key.to_string())
+                .or_insert_with(|| toml::Value::Table(Default::default()))
+                .as_table_mut()
+                .expect("table");
+        }
+        table.insert(path[path.len() - 1].to_string(), v);
+    };
+    use toml::Value::{Float, Integer, String as Str};
+    set(&mut value, &["grasps", "cache_dir"], Str(cache));
+    set(&mut value, &["learner", "td3", "batch_size"], Integer(64));
+    set(
+        &mut value,
+        &["learner", "td3", "hidden"],
+        toml::Value::Array(vec![Integer(64), Integer(64)]),
+    );
+    set(
+        &mut value,
+        &["learner", "replay", "capacity"],
+        Integer(100_000),
+    );
+    set(
+        &mut value,
+        &["learner", "rate_limiter", "samples_per_insert"],
+        Float(16.0),
+    );
+    set(
+        &mut value,
+        &["learner", "rate_limiter", "min_size_to_sample"],
+        Integer(400),
+    );
+    set(
+        &mut value,
+        &["learner", "rate_limiter", "error_buffer"],
+        Float(1024.0),
+    );
+    set(
+        &mut value,
+        &["learner", "togc", "min_per_class"],
+        Integer(1),
+    );
+    set(&mut value, &["run", "id"], Str(run_id.into()));
+    set(&mut value, &["run", "episodes"], Integer(0));
+    set(&mut value, &["run", "publish_every_updates"], Integer(5));
+    set(
+        &mut value,
+        &["run", "checkpoint_every_updates"],
+        Integer(100),
+    );
+    let path = dir.join("config.toml");
+    std::fs::write(&path, toml::to_string(&value).expect("toml")).expect("write");
+    path
 }

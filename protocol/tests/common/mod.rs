@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use garla_protocol::{
-    ClassifierWeights, Control, ControlCommand, CriticWeights, Episode, EpisodeReport, Expectation,
-    GraspOutcome, Header, Hello, Message, PolicyWeights, Role, Transition, encode,
+    ClassifierWeights, Control, ControlCommand, Episode, EpisodeReport, Expectation, GraspOutcome,
+    Header, Hello, Message, PolicyWeights, Role, Transition, encode,
 };
 
 /// The door task's dimensions.
@@ -70,10 +70,6 @@ pub fn every_message() -> Vec<Message> {
         Message::PolicyWeights(PolicyWeights {
             version: 9,
             bytes: (0..=255).collect(),
-        }),
-        Message::CriticWeights(CriticWeights {
-            version: 9,
-            bytes: vec![1, 2, 3],
         }),
         Message::ClassifierWeights(ClassifierWeights {
             version: 2,

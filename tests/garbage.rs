@@ -1,0 +1,240 @@
+//! Bad messages on every key of a run, sent into a real learner process and a real actor
+//! process over loopback: garbage bytes, another schema version, another run id, a
+//! wrong-size observation, NaNs, and weights whose envelope is valid but whose bytes are not
+//! a network. Nothing crashes, nothing is stored, and `garla_messages_dropped_total` counts
+//! each reason.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use common::{Child, free_port, scrape, small_switch_config, wait_for};
+use garla_actors::{SessionMode, Transport, TransportConfig};
+use garla_protocol::{
+    ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Header, Hello,
+    Message, MessageKind, PolicyWeights, Role, encode,
+};
+use garla_types::{Episode, Transition};
+
+const RUN: &str = "garbage-test";
+/// The switch task's sizes: observation 32, goal 1, action 6.
+const OBS: usize = 32;
+
+fn report(obs_len: usize, value: f32) -> Message {
+    let step = Transition {
+        observation: vec![value; obs_len],
+        achieved_goal: vec![0.0],
+        desired_goal: vec![3.0],
+        action: vec![0.0; 6],
+        reward: 0.0,
+        next_observation: vec![0.0; obs_len],
+        next_achieved_goal: vec![0.0],
+        terminated: false,
+        truncated: true,
+        policy_version: 0,
+    };
+    Message::EpisodeReport(EpisodeReport {
+        episode: Episode {
+            transitions: vec![step],
+        },
+        grasp: GraspOutcome {
+            grasp_id: 1,
+            s_g: vec![0.0; OBS + 1],
+            label: false,
+        },
+        policy_version: 0,
+        classifier_version: 0,
+        env_steps: 1,
+    })
+}
+
+fn one_of_each() -> Vec<Message> {
+    vec![
+        report(OBS, 0.0),
+        Message::PolicyWeights(PolicyWeights {
+            version: 1,
+            bytes: vec![1],
+        }),
+        Message::ClassifierWeights(ClassifierWeights {
+            version: 1,
+            bytes: vec![1],
+        }),
+        Message::Control(Control {
+            command: ControlCommand::Stop,
+        }),
+        Message::Hello(Hello {
+            role: Role::Rollout,
+            actors: 1,
+        }),
+    ]
+}
+
+fn drops(metrics: &BTreeMap<String, f64>, reason: &str) -> f64 {
+    metrics
+        .get(&format!(
+            "garla_messages_dropped_total{{reason=\"{reason}\"}}"
+        ))
+        .copied()
+        .unwrap_or(0.0)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_messages_on_every_key_are_dropped_and_counted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let config = small_switch_config(dir, RUN);
+    let port = free_port();
+    let learner_metrics = format!("127.0.0.1:{}", free_port());
+    let run_dir = dir.join("run");
+    let mut learner = Child::spawn(
+        &[
+            "learner",
+            "--config",
+            config.to_str().unwrap(),
+            "--listen",
+            &format!("tcp/127.0.0.1:{port}"),
+            "--metrics",
+            &learner_metrics,
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+        ],
+        dir.join("learner.log"),
+    );
+    let addr = learner_metrics.clone();
+    tokio::task::spawn_blocking(move || {
+        wait_for("the learner's /metrics", Duration::from_secs(60), || {
+            scrape(&addr)
+        })
+    })
+    .await
+    .unwrap();
+    let sender = Transport::open(
+        &TransportConfig {
+            mode: SessionMode::Client,
+            listen: vec![],
+            connect: vec![format!("tcp/127.0.0.1:{port}")],
+        },
+        RUN,
+        "vandal",
+    )
+    .await
+    .expect("connects to the learner");
+
+    // Every kind: garbage, another schema version, another run id (on this run's keys).
+    for message in one_of_each() {
+        let kind = message.kind();
+        sender
+            .put_bytes(kind, b"\x00 not a garla message".to_vec())
+            .await
+            .unwrap();
+        let mut other_schema = sender.envelope(&message).unwrap();
+        other_schema[4..6].copy_from_slice(&999u16.to_le_bytes());
+        sender.put_bytes(kind, other_schema).await.unwrap();
+        let other_run = encode(&Header::new("another-run", "vandal", 0), &message).unwrap();
+        sender.put_bytes(kind, other_run).await.unwrap();
+    }
+    // Episodes with a short observation and with a NaN; weights that are not a network.
+    sender.publish(&report(OBS - 3, 0.0)).await.unwrap();
+    sender.publish(&report(OBS, f32::NAN)).await.unwrap();
+    sender
+        .publish(&Message::PolicyWeights(PolicyWeights {
+            version: 1_000_000,
+            bytes: vec![7; 64],
+        }))
+        .await
+        .unwrap();
+
+    let addr = learner_metrics.clone();
+    let m = tokio::task::spawn_blocking(move || {
+        wait_for("the drops to be counted", Duration::from_secs(30), || {
+            let (m, _) = scrape(&addr)?;
+            (drops(&m, "non_finite") >= 1.0 && drops(&m, "weights") >= 1.0).then_some(m)
+        })
+    })
+    .await
+    .unwrap();
+    // The learner listens to episodes, hellos, policy weights and control: 4 keys.
+    for reason in ["magic", "schema", "run_id"] {
+        assert!(drops(&m, reason) >= 4.0, "{reason}: {m:?}");
+    }
+    assert!(drops(&m, "dimension") >= 1.0, "{m:?}");
+    // Nothing was stored and the learner is alive, still at its own policy.
+    assert_eq!(m["garla_replay_transitions"], 0.0);
+    assert_eq!(
+        m["garla_episodes_total{result=\"failure\"}"]
+            + m["garla_episodes_total{result=\"success\"}"],
+        0.0
+    );
+    assert!(m["garla_policy_version"] < 1_000_000.0);
+    assert!(
+        learner.child.try_wait().unwrap().is_none(),
+        "{}",
+        learner.log()
+    );
+    assert_eq!(
+        std::fs::read_to_string(run_dir.join("episodes.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        1,
+        "only the header"
+    );
+
+    // An actor process: garbage classifier weights (its key) and non-network weights are
+    // dropped, and it keeps running episodes without a restart.
+    let actor_metrics = format!("127.0.0.1:{}", free_port());
+    let mut actor = Child::spawn(
+        &[
+            "actor",
+            "--config",
+            config.to_str().unwrap(),
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+            "--actors",
+            "1",
+            "--metrics",
+            &actor_metrics,
+        ],
+        dir.join("actor.log"),
+    );
+    let addr = actor_metrics.clone();
+    tokio::task::spawn_blocking(move || {
+        wait_for("the actor's /metrics", Duration::from_secs(60), || {
+            scrape(&addr)
+        })
+    })
+    .await
+    .unwrap();
+    sender
+        .put_bytes(MessageKind::ClassifierWeights, b"garbage".to_vec())
+        .await
+        .unwrap();
+    sender
+        .publish(&Message::ClassifierWeights(ClassifierWeights {
+            version: 5,
+            bytes: vec![3; 100],
+        }))
+        .await
+        .unwrap();
+    let addr = actor_metrics.clone();
+    let m = tokio::task::spawn_blocking(move || {
+        wait_for(
+            "the actor to drop and keep working",
+            Duration::from_secs(90),
+            || {
+                let (m, _) = scrape(&addr)?;
+                (drops(&m, "magic") >= 1.0
+                    && drops(&m, "weights") >= 1.0
+                    && m["garla_env_steps_total"] > 0.0)
+                    .then_some(m)
+            },
+        )
+    })
+    .await
+    .unwrap();
+    assert_eq!(m["garla_actor_restarts_total"], 0.0, "{}", actor.log());
+    assert!(actor.child.try_wait().unwrap().is_none(), "{}", actor.log());
+    actor.kill();
+    learner.kill();
+}
