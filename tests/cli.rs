@@ -54,3 +54,28 @@ fn a_bad_config_fails_with_the_key_named_and_no_output() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("drawer"));
 }
+
+#[test]
+fn bench_transport_measures_two_processes_and_loses_no_episode() {
+    let output = garla(&["bench", "transport", "--seconds", "1", "--json"]);
+    let report = json_report(&output);
+    let sent = report["episodes_sent"].as_u64().expect("episodes_sent");
+    assert!(sent > 0, "{report}");
+    // Episodes block under congestion instead of being dropped: every one arrives.
+    assert_eq!(report["episodes_received"].as_u64(), Some(sent), "{report}");
+    assert!(
+        report["transitions_per_s"]
+            .as_f64()
+            .expect("transitions_per_s")
+            > 0.0
+    );
+    let ms = &report["weight_broadcast_ms"];
+    let (p50, p99) = (ms["p50"].as_f64().unwrap(), ms["p99"].as_f64().unwrap());
+    assert!(p50 > 0.0 && p99 >= p50, "{report}");
+    assert_eq!(ms["n"].as_u64(), Some(60));
+    // The door policy with both critics at 256-256: well above 100 kB.
+    assert!(
+        report["weight_bytes"].as_u64().unwrap() > 100_000,
+        "{report}"
+    );
+}

@@ -142,7 +142,10 @@ impl ReplayState {
         })?;
         a.classifier.cast(ClassifierMsg::Outcome(report.grasp))?;
         if a.episodes_target > 0 && c.episodes >= a.episodes_target {
+            // The run has its episodes: later ones (from actors still finishing theirs) are
+            // not stored, so a run of E episodes holds exactly E.
             a.done.send_replace(true);
+            self.closed = true;
         }
         Ok(())
     }

@@ -1,0 +1,87 @@
+//! `garla train`: every role in one process over an in-process zenoh session; the run folder
+//! it writes, and `--resume` continuing it.
+
+mod common;
+
+use common::{garla, json_report, small_switch_config};
+
+fn csv_episodes(dir: &std::path::Path) -> Vec<u64> {
+    std::fs::read_to_string(dir.join("episodes.csv"))
+        .expect("episodes.csv")
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn train_writes_a_run_folder_and_resume_continues_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = small_switch_config(tmp.path(), "train-test");
+    let run = tmp.path().join("run");
+    let run_str = run.to_str().unwrap();
+    let first = json_report(&garla(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--episodes",
+        "12",
+        "--actors",
+        "2",
+        "--run-dir",
+        run_str,
+        "--json",
+    ]));
+    assert_eq!(first["episodes"], 12, "{first}");
+    assert_eq!(first["ended_by"], "episodes");
+    assert_eq!(first["embedded_actors"], 2);
+    assert!(first["updates"].as_u64().unwrap() > 0, "{first}");
+    assert!(first["policy_version"].as_u64().unwrap() > 0, "{first}");
+    assert_eq!(
+        first["replay_transitions"].as_u64(),
+        first["env_steps"].as_u64(),
+        "every step reached the replay: {first}"
+    );
+    assert_eq!(csv_episodes(&run), (1..=12).collect::<Vec<u64>>());
+    // The run folder records the resolved config, which reads back as a valid config.
+    let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(resolved.contains("[learner.td3]") && resolved.contains("id = \"train-test\""));
+    assert!(run.join("checkpoint/state.json").exists() && run.join("summary.json").exists());
+
+    // A fresh train into the same folder is refused; --resume continues it.
+    let again = garla(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--run-dir",
+        run_str,
+    ]);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--resume"));
+    let second = json_report(&garla(&[
+        "train",
+        "--resume",
+        run_str,
+        "--episodes",
+        "20",
+        "--json",
+    ]));
+    assert_eq!(second["episodes"], 20, "{second}");
+    assert_eq!(second["resumes"], 1);
+    assert!(
+        second["updates"].as_u64() > first["updates"].as_u64(),
+        "{second}"
+    );
+    assert!(second["env_steps"].as_u64() > first["env_steps"].as_u64());
+    assert!(second["grasp_dataset"].as_u64() >= first["grasp_dataset"].as_u64());
+    assert_eq!(csv_episodes(&run), (1..=20).collect::<Vec<u64>>());
+
+    // A folder that is not a run cannot be resumed; the error names it.
+    let bad = garla(&["train", "--resume", tmp.path().to_str().unwrap()]);
+    assert!(!bad.status.success());
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        stderr.contains("config.toml") || stderr.contains("checkpoint"),
+        "{stderr}"
+    );
+}
