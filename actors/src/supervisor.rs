@@ -124,6 +124,50 @@ where
     }
 }
 
+/// The supervisor of the learner half's actors (replay, learner, classifier), whose state
+/// cannot be rebuilt from arguments: a failure of any of them is escalated, not restarted.
+/// It reports the first failure on a watch channel (the process then stops with that error,
+/// and the run resumes from its last checkpoint).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct Escalate;
+
+/// The first failure among an [`Escalate`] supervisor's children, as `actor: error`.
+pub type FailureWatch = tokio::sync::watch::Receiver<Option<String>>;
+
+impl Actor for Escalate {
+    type Msg = ();
+    type State = tokio::sync::watch::Sender<Option<String>>;
+    type Arguments = tokio::sync::watch::Sender<Option<String>>;
+
+    async fn pre_start(
+        &self,
+        _myself: ActorRef<()>,
+        failure: Self::Arguments,
+    ) -> Result<Self::State, ActorProcessingErr> {
+        Ok(failure)
+    }
+
+    async fn handle_supervisor_evt(
+        &self,
+        _myself: ActorRef<()>,
+        event: SupervisionEvent,
+        failure: &mut Self::State,
+    ) -> Result<(), ActorProcessingErr> {
+        if let SupervisionEvent::ActorFailed(cell, error) = event {
+            let name = cell.get_name().unwrap_or_else(|| cell.get_id().to_string());
+            tracing::error!(actor = %name, %error, "actor failed; the run stops");
+            failure.send_if_modified(|f| {
+                let first = f.is_none();
+                if first {
+                    *f = Some(format!("{name}: {error}"));
+                }
+                first
+            });
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -224,5 +268,35 @@ mod tests {
             seeds.len(),
             "every restart has a new seed: {seeds:?}"
         );
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_failure_under_escalate_is_reported_not_restarted() {
+        let (tx, mut failure) = tokio::sync::watch::channel(None);
+        let (escalate, _) = Actor::spawn(None, Escalate, tx).await.expect("starts");
+        let args = FlakyArgs {
+            panics_left: Arc::new(AtomicU64::new(1)),
+            starts: Arc::new(AtomicU64::new(0)),
+            seed: 1,
+            seeds: Arc::default(),
+        };
+        let (_child, handle) = Actor::spawn_linked(
+            Some("flaky-learner".into()),
+            Flaky,
+            args.clone(),
+            escalate.get_cell(),
+        )
+        .await
+        .expect("starts");
+        tokio::time::timeout(std::time::Duration::from_secs(10), failure.changed())
+            .await
+            .expect("the failure is reported")
+            .expect("open");
+        let report = failure.borrow().clone().expect("a failure");
+        assert!(report.starts_with("flaky-learner:"), "{report}");
+        assert!(report.contains("injected failure"), "{report}");
+        handle.await.expect("the child ended");
+        assert_eq!(args.starts.load(Ordering::SeqCst), 1, "not restarted");
+        escalate.stop(None);
     }
 }

@@ -24,7 +24,7 @@ use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg, ReplayStatus};
 use crate::rollout::{RolloutActor, RolloutArgs};
 use crate::run_config::actor_seed;
 use crate::run_folder::{RunCounters, RunFolder};
-use crate::supervisor::{Supervisor, SupervisorArgs, SupervisorMsg};
+use crate::supervisor::{Escalate, FailureWatch, Supervisor, SupervisorArgs, SupervisorMsg};
 use crate::{GraspTable, Metrics, RuntimeError, Transport};
 
 /// How often a rollout process says hello (the learner counts connected actors from it).
@@ -64,6 +64,9 @@ pub struct LearnerSide {
     pub done: watch::Receiver<bool>,
     /// The counters the run started from (zero unless resumed).
     pub resumed_from: RunCounters,
+    /// The first failure of the replay, learner or classifier actor, if any.
+    pub failure: FailureWatch,
+    escalate: ActorRef<()>,
 }
 
 /// The expectation every message of a run must meet.
@@ -149,6 +152,10 @@ pub async fn start_learner_side(
     }
     let resumed_from = counters.clone();
     let started = Instant::now();
+    let (failure_tx, failure) = watch::channel(None);
+    let (escalate, _) = Actor::spawn(None, Escalate, failure_tx)
+        .await
+        .map_err(spawn_error("learner-side supervisor"))?;
     let (policy_watch, policy_task) = follow_weights(
         &transport,
         MessageKind::PolicyWeights,
@@ -158,8 +165,8 @@ pub async fn start_learner_side(
         policy_check(dims),
     )
     .await?;
-    let (classifier, classifier_handle) = Actor::spawn(
-        None,
+    let (classifier, classifier_handle) = Actor::spawn_linked(
+        Some("classifier".into()),
         ClassifierActor,
         ClassifierArgs {
             togc,
@@ -170,6 +177,7 @@ pub async fn start_learner_side(
             transport: Arc::clone(&transport),
             metrics: metrics.clone(),
         },
+        escalate.get_cell(),
     )
     .await
     .map_err(spawn_error("classifier"))?;
@@ -177,8 +185,8 @@ pub async fn start_learner_side(
     let log = config
         .folder
         .episode_log(config.resume.then_some(counters.episodes))?;
-    let (replay, replay_handle) = Actor::spawn(
-        None,
+    let (replay, replay_handle) = Actor::spawn_linked(
+        Some("replay".into()),
         ReplayActor,
         ReplayArgs {
             buffer,
@@ -196,11 +204,12 @@ pub async fn start_learner_side(
             done: done_tx,
             started,
         },
+        escalate.get_cell(),
     )
     .await
     .map_err(spawn_error("replay"))?;
-    let (learner, learner_handle) = Actor::spawn(
-        None,
+    let (learner, learner_handle) = Actor::spawn_linked(
+        Some("learner".into()),
         LearnerActor,
         LearnerArgs {
             td3,
@@ -214,6 +223,7 @@ pub async fn start_learner_side(
             carried: counters,
             started,
         },
+        escalate.get_cell(),
     )
     .await
     .map_err(spawn_error("learner"))?;
@@ -225,6 +235,8 @@ pub async fn start_learner_side(
         tasks: vec![policy_task],
         done,
         resumed_from,
+        failure,
+        escalate,
     })
 }
 
@@ -263,6 +275,7 @@ impl LearnerSide {
         for task in self.tasks {
             task.abort();
         }
+        self.escalate.stop(None);
         Ok(info)
     }
 }
@@ -321,7 +334,8 @@ pub struct RolloutSideConfig {
 /// The running rollout half: a supervisor of the rollout actors plus the heartbeat.
 pub struct RolloutSide {
     supervisor: ActorRef<SupervisorMsg>,
-    handle: ractor::concurrency::JoinHandle<()>,
+    /// `None` once the supervisor has been seen to stop.
+    handle: Option<ractor::concurrency::JoinHandle<()>>,
     tasks: Vec<JoinHandle<()>>,
 }
 
@@ -393,7 +407,7 @@ pub async fn start_rollouts(
     });
     Ok(RolloutSide {
         supervisor,
-        handle,
+        handle: Some(handle),
         tasks: vec![policy_task, classifier_task, heartbeat],
     })
 }
@@ -404,11 +418,21 @@ impl RolloutSide {
         call(&self.supervisor, SupervisorMsg::Alive, "rollout supervisor").await
     }
 
+    /// Completes when the supervisor has stopped (every rollout actor stopped, or the
+    /// supervisor itself failed).
+    pub async fn stopped(&mut self) {
+        if let Some(handle) = &mut self.handle {
+            let _ = handle.await;
+            self.handle = None;
+        }
+    }
+
     /// Waits until every rollout actor has stopped (after a stop on the control key), at
     /// most `timeout`; then stops whatever is left.
     pub async fn join(self, timeout: Duration) {
-        let mut handle = self.handle;
-        if tokio::time::timeout(timeout, &mut handle).await.is_err() {
+        if let Some(mut handle) = self.handle
+            && tokio::time::timeout(timeout, &mut handle).await.is_err()
+        {
             tracing::warn!("rollout actors still running after {timeout:?}; stopping them");
             self.supervisor.stop_children(None);
             self.supervisor.stop(None);

@@ -82,11 +82,13 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         options.actors, config.run.id, options.connect
     );
     let mut control_rx = control;
+    let mut rollouts = rollouts;
     let reason = loop {
         tokio::select! {
             changed = control_rx.changed() => {
                 if changed.is_err() || control_rx.borrow().stopped { break "stop message" }
             }
+            _ = rollouts.stopped() => break "every rollout actor stopped",
             _ = tokio::signal::ctrl_c() => {
                 control_tx.send_modify(|c| c.stopped = true);
                 break "interrupted"

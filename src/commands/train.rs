@@ -207,6 +207,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     let started = Instant::now();
     let bar = progress_bar(options.progress, config.run.episodes, resumed_from.episodes);
     let mut done = side.done.clone();
+    let mut failure = side.failure.clone();
     let mut control_rx = control.clone();
     let mut checkpoints_seen = 0;
     let mut tick = tokio::time::interval(Duration::from_millis(500));
@@ -225,6 +226,15 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
                 }
             }
             _ = tokio::signal::ctrl_c() => break "interrupted",
+            _ = failure.changed() => {
+                let problem = failure.borrow().clone().unwrap_or_default();
+                // Stop the actors of the run; the last checkpoint is where it resumes.
+                let _ = io.transport.publish(&Message::Control(Control { command: ControlCommand::Stop })).await;
+                anyhow::bail!(
+                    "{problem}\nthe run stopped; continue it from its last checkpoint with --resume {}",
+                    folder.dir().display()
+                );
+            }
             _ = tick.tick() => {
                 let episodes = m.episodes.with_label_values(&["success"]).get()
                     + m.episodes.with_label_values(&["failure"]).get();
