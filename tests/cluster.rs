@@ -1,8 +1,9 @@
 //! Cluster mode with real processes on loopback: a learner and two actor processes run a
 //! short switch experiment; one actor is killed with SIGKILL and the learner keeps updating;
 //! a new actor joins and acts with the current policy from its first episode; the learner is
-//! killed with SIGKILL and resumed from its checkpoint; `garla stop` ends every process. The
-//! learner's `/metrics` is scraped throughout and its counters never decrease.
+//! killed with SIGKILL and resumed from its checkpoint, and the surviving actors reconnect;
+//! `garla stop` ends every process. The learner's `/metrics` is scraped throughout and its
+//! counters never decrease.
 
 mod common;
 
@@ -256,8 +257,8 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
         };
         assert!(line.contains(&format!("{key}={want}")), "{line} vs {state}");
     }
-    // It trains on: new episodes arrive (from an actor that joins the resumed learner).
-    let (_a4, _) = actor(&config, port, "a4", dir);
+    // It trains on: the actors that outlived the learner reconnect to the resumed one (and
+    // are released from any pause the dead learner left them in), and new episodes arrive.
     wait_for(
         "training to continue after the resume",
         Duration::from_secs(120),
@@ -267,6 +268,14 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
                 && value(&m, "garla_learner_updates_total") > saved("updates") as f64)
                 .then_some(())
         },
+    );
+    let after: Vec<Vec<String>> = csv_rows(&run_dir)
+        .into_iter()
+        .filter(|r| r[0].parse::<u64>().unwrap() > saved("episodes"))
+        .collect();
+    assert!(
+        after.iter().any(|r| r[1] == "a2" || r[1] == "a3"),
+        "no surviving actor reconnected: {after:?}"
     );
 
     // `garla stop` ends every process within a few seconds.

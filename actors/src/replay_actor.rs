@@ -271,6 +271,17 @@ impl Actor for ReplayActor {
         })
     }
 
+    async fn post_start(
+        &self,
+        _myself: ActorRef<Self::Msg>,
+        state: &mut Self::State,
+    ) -> Result<(), ActorProcessingErr> {
+        // Actors still paused by a learner that died are released by the one that resumes.
+        let behind = state.learner_behind();
+        state.set_paused(behind).await;
+        Ok(())
+    }
+
     async fn post_stop(
         &self,
         _myself: ActorRef<Self::Msg>,
@@ -300,7 +311,16 @@ impl Actor for ReplayActor {
                 }
             }
             ReplayMsg::Hello { sender, actors } => {
-                state.hellos.insert(sender, (Instant::now(), actors));
+                let new = state
+                    .hellos
+                    .insert(sender, (Instant::now(), actors))
+                    .is_none();
+                if new {
+                    // A process that joins (or reconnects to a resumed learner) may hold a
+                    // pause from before: tell it the current state.
+                    let behind = state.learner_behind();
+                    state.set_paused(behind).await;
+                }
                 let n = state.connected_actors();
                 state.args.metrics.connected_actors.set(n);
             }
