@@ -81,6 +81,21 @@ enum Command {
         #[arg(long)]
         name: Option<String>,
     },
+    /// The agents of the seed's §5.4 on one task, S seeds × E episodes each, same seeds for
+    /// every agent; resumable; writes episodes.csv, curves.csv and summary.md.
+    Experiment {
+        /// The experiment file (see configs/experiments/).
+        #[arg(long)]
+        config: PathBuf,
+        /// The experiment folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Redraws an experiment's curves.png from its curves.csv.
+    Plot {
+        /// The experiment folder.
+        dir: PathBuf,
+    },
     /// Ends every process of a run: publishes a stop on its control key.
     Stop {
         /// The run's config file (names the run id).
@@ -323,6 +338,13 @@ fn main() -> anyhow::Result<()> {
                 seed,
                 name,
             })?;
+        }
+        Command::Experiment { config, out } => {
+            let summary = commands::experiment::run(&config, &out)?;
+            print!("{}", std::fs::read_to_string(summary)?);
+        }
+        Command::Plot { dir } => {
+            println!("{}", commands::plot::run(&dir)?.display());
         }
         Command::Stop { config, connect } => {
             commands::actor::stop(&GarlaConfig::load(&config)?, connect)?;

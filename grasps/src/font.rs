@@ -1,4 +1,5 @@
-//! A 3×5 block font for the label-map legend: just the capitals and digits it needs.
+//! A 3×5 block font for the pictures' legends and axes: capitals (lower case is drawn as
+//! upper case), digits and a few signs.
 
 /// Rows of a glyph, top first; bit 2 is the left column.
 fn glyph(c: char) -> Option<[u8; 5]> {
@@ -16,6 +17,24 @@ fn glyph(c: char) -> Option<[u8; 5]> {
         'R' => [0b110, 0b101, 0b110, 0b101, 0b101],
         'S' => [0b011, 0b100, 0b010, 0b001, 0b110],
         'U' => [0b101, 0b101, 0b101, 0b101, 0b111],
+        'G' => [0b011, 0b100, 0b101, 0b101, 0b011],
+        'J' => [0b001, 0b001, 0b001, 0b101, 0b010],
+        'K' => [0b101, 0b101, 0b110, 0b101, 0b101],
+        'M' => [0b101, 0b111, 0b111, 0b101, 0b101],
+        'O' => [0b010, 0b101, 0b101, 0b101, 0b010],
+        'P' => [0b110, 0b101, 0b110, 0b100, 0b100],
+        'Q' => [0b010, 0b101, 0b101, 0b110, 0b011],
+        'T' => [0b111, 0b010, 0b010, 0b010, 0b010],
+        'V' => [0b101, 0b101, 0b101, 0b101, 0b010],
+        'W' => [0b101, 0b101, 0b111, 0b111, 0b101],
+        'X' => [0b101, 0b101, 0b010, 0b101, 0b101],
+        'Y' => [0b101, 0b101, 0b010, 0b010, 0b010],
+        'Z' => [0b111, 0b001, 0b010, 0b100, 0b111],
+        '.' => [0b000, 0b000, 0b000, 0b000, 0b010],
+        '%' => [0b101, 0b001, 0b010, 0b100, 0b101],
+        '-' => [0b000, 0b000, 0b111, 0b000, 0b000],
+        '/' => [0b001, 0b001, 0b010, 0b100, 0b100],
+        ':' => [0b000, 0b010, 0b000, 0b010, 0b000],
         '0' => [0b111, 0b101, 0b101, 0b101, 0b111],
         '1' => [0b010, 0b110, 0b010, 0b010, 0b111],
         '2' => [0b110, 0b001, 0b010, 0b100, 0b111],
@@ -65,7 +84,7 @@ mod tests {
 
     #[test]
     fn every_legend_character_has_a_glyph() {
-        for c in "SUCCESS FAILURE UNREACHABLE UNLABELLED 0123456789"
+        for c in "ABCDEFGHIJKLMNOPQRSTUVWXYZ 0123456789.%-/:"
             .chars()
             .filter(|c| *c != ' ')
         {

@@ -38,6 +38,7 @@ mod gripper;
 mod kdtree;
 mod normals;
 mod parry_convert;
+pub mod raster;
 mod render;
 pub mod synthetic;
 

@@ -5,9 +5,7 @@
 //! one up, each axis signed so that its largest component is positive; the scale is equal on
 //! both axes. A legend with each label's count sits in a band at the top.
 
-use std::fs::File;
-use std::io::BufWriter;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -16,6 +14,7 @@ use crate::candidate::Candidate;
 use crate::cloud::{CloudError, PointCloud};
 use crate::font::draw_text;
 use crate::normals::sorted_eigen;
+use crate::raster::{Canvas, RasterError};
 
 /// What happened when a candidate was tried.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -84,68 +83,12 @@ pub enum RenderError {
         /// Requested height.
         height: u32,
     },
-    /// Writing the file failed.
-    #[error("cannot write label map {}: {source}", .path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
-    },
-    /// PNG encoding failed.
-    #[error("cannot encode label map {}: {source}", .path.display())]
-    Encode {
-        /// The file.
-        path: PathBuf,
-        /// The encoder's error.
-        source: png::EncodingError,
-    },
+    /// Writing the picture failed.
+    #[error(transparent)]
+    Raster(#[from] RasterError),
 }
 
-const BACKGROUND: [u8; 3] = [255, 255, 255];
 const CLOUD: [u8; 3] = [205, 205, 205];
-
-/// An RGB raster with clipped drawing.
-struct Canvas {
-    width: i64,
-    height: i64,
-    rgb: Vec<u8>,
-}
-
-impl Canvas {
-    fn new(width: u32, height: u32) -> Self {
-        let rgb = BACKGROUND.repeat(width as usize * height as usize);
-        Self {
-            width: i64::from(width),
-            height: i64::from(height),
-            rgb,
-        }
-    }
-
-    fn put(&mut self, x: i64, y: i64, c: [u8; 3]) {
-        if (0..self.width).contains(&x) && (0..self.height).contains(&y) {
-            let i = 3 * (y * self.width + x) as usize;
-            self.rgb[i..i + 3].copy_from_slice(&c);
-        }
-    }
-
-    fn disc(&mut self, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
-        let (x0, x1) = ((cx - r).floor() as i64, (cx + r).ceil() as i64);
-        let (y0, y1) = ((cy - r).floor() as i64, (cy + r).ceil() as i64);
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let (dx, dy) = (x as f64 + 0.5 - cx, y as f64 + 0.5 - cy);
-                if dx * dx + dy * dy <= r * r {
-                    self.put(x, y, c);
-                }
-            }
-        }
-    }
-
-    fn rect(&mut self, x: i64, y: i64, w: i64, h: i64, c: [u8; 3]) {
-        (y..y + h).for_each(|yy| (x..x + w).for_each(|xx| self.put(xx, yy, c)));
-    }
-}
 
 /// The cloud's best-fitting plane: (origin, right axis, up axis).
 fn view_axes(cloud: &PointCloud) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
@@ -236,28 +179,7 @@ pub fn render_labels(
                 .for_each(|(x, y)| canvas.put(x, y, [0, 0, 0]));
         }
     }
-    write_png(path, width, height, &canvas.rgb)
-}
-
-fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), RenderError> {
-    let io = |source| RenderError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let enc = |source| RenderError::Encode {
-        path: path.to_path_buf(),
-        source,
-    };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(io)?;
-    }
-    let file = File::create(path).map_err(io)?;
-    let mut encoder = png::Encoder::new(BufWriter::new(file), width, height);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    let mut writer = encoder.write_header().map_err(enc)?;
-    writer.write_image_data(rgb).map_err(enc)?;
-    writer.finish().map_err(enc)
+    Ok(canvas.write_png(path)?)
 }
 
 #[cfg(test)]

@@ -5,6 +5,8 @@ pub mod bench_env;
 pub mod bench_learner;
 pub mod bench_transport;
 pub mod env_check;
+pub mod experiment;
 pub mod grasps;
+pub mod plot;
 pub mod run_setup;
 pub mod train;

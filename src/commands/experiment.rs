@@ -1,0 +1,440 @@
+//! `garla experiment`: the agents of the seed's §5.4 (garla, unweighted, random, oracle) on
+//! one task, for S seeds and E episodes each, with the same seeds for every agent; resumable
+//! agent by agent (a finished run is kept, an interrupted one resumes from its checkpoint).
+//!
+//! Outputs in the experiment folder: `runs/<agent>-seed<k>/` (one run folder each),
+//! `episodes.csv` (agent, seed, episode, grasp id, success, steps, policy version),
+//! `curves.csv` (success over the last 200 episodes: mean and standard error over seeds, per
+//! agent and episode), `curves.png` (see `garla plot`), `oracle-grasps.json` and `summary.md`.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use garla_learner::GraspSelector;
+use garla_learner::weight_grasp::Weighting;
+use serde::{Deserialize, Serialize};
+
+use crate::commands::train::{TrainOptions, run as train};
+use crate::config::GarlaConfig;
+
+/// The agents of §5.4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Agent {
+    /// TOGC with flipping-mass weights.
+    Garla,
+    /// TOGC with w = 1.
+    Unweighted,
+    /// Uniform over every feasible candidate.
+    Random,
+    /// Uniform over the final 15 grasps another run completed the task from.
+    Oracle,
+}
+
+impl Agent {
+    fn name(self) -> &'static str {
+        match self {
+            Agent::Garla => "garla",
+            Agent::Unweighted => "unweighted",
+            Agent::Random => "random",
+            Agent::Oracle => "oracle",
+        }
+    }
+}
+
+/// An experiment file (`configs/experiments/*.toml`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentFile {
+    /// The `[experiment]` table.
+    pub experiment: ExperimentConfig,
+}
+
+fn default_agents() -> Vec<Agent> {
+    vec![
+        Agent::Garla,
+        Agent::Unweighted,
+        Agent::Random,
+        Agent::Oracle,
+    ]
+}
+
+fn default_oracle_grasps() -> usize {
+    15
+}
+
+/// The `[experiment]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentConfig {
+    /// The task config every run starts from, relative to the experiment file.
+    pub base: PathBuf,
+    /// The agents, run in this order (the oracle needs a finished `garla` run, or
+    /// `oracle_file`).
+    #[serde(default = "default_agents")]
+    pub agents: Vec<Agent>,
+    /// Seeds per agent.
+    pub seeds: u64,
+    /// Episodes per run.
+    pub episodes: u64,
+    /// Root seed: seed k of every agent is split from it the same way.
+    #[serde(default)]
+    pub root_seed: u64,
+    /// Rollout actors per run (default: the base config's `run.actors`).
+    #[serde(default)]
+    pub actors: Option<usize>,
+    /// The oracle's grasp list (JSON list of ids), relative to the experiment file; default:
+    /// the final grasps the first seed of `garla` completed the task from.
+    #[serde(default)]
+    pub oracle_file: Option<PathBuf>,
+    /// How many final successful grasps make the oracle's list.
+    #[serde(default = "default_oracle_grasps")]
+    pub oracle_grasps: usize,
+}
+
+impl ExperimentConfig {
+    fn validate(&self) -> anyhow::Result<()> {
+        if self.agents.is_empty() {
+            anyhow::bail!("config key `experiment.agents` is empty: name at least one agent");
+        }
+        if self.seeds == 0 || self.episodes == 0 {
+            anyhow::bail!("config keys `experiment.seeds` and `experiment.episodes` must be ≥ 1");
+        }
+        if self.agents.contains(&Agent::Oracle)
+            && self.oracle_file.is_none()
+            && !self.agents.contains(&Agent::Garla)
+        {
+            anyhow::bail!(
+                "the oracle agent needs `experiment.oracle_file` or a `garla` agent before it"
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The seed of seed index `k` (the same for every agent).
+pub fn run_seed(root: u64, k: u64) -> u64 {
+    garla_actors::run_config::actor_seed(root ^ 0x5EED_0FE4, k)
+}
+
+/// The config of one agent and seed.
+fn agent_config(base: &GarlaConfig, agent: Agent, seed: u64, oracle: &[u64]) -> GarlaConfig {
+    let mut c = base.clone();
+    c.run.seed = seed;
+    c.learner.td3.seed = seed;
+    c.learner.replay.seed = seed;
+    c.learner.togc.seed = seed;
+    let (selector, weighting) = match agent {
+        Agent::Garla => (GraspSelector::Togc, Weighting::FlippingMass),
+        Agent::Unweighted => (GraspSelector::Togc, Weighting::Unweighted),
+        Agent::Random => (GraspSelector::Random, c.learner.weight_grasp.weighting),
+        Agent::Oracle => (
+            GraspSelector::Oracle {
+                ids: oracle.to_vec(),
+            },
+            c.learner.weight_grasp.weighting,
+        ),
+    };
+    c.learner.selector = selector;
+    c.learner.weight_grasp.weighting = weighting;
+    c
+}
+
+/// One row of a run's `episodes.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Episode number in the run.
+    pub episode: u64,
+    /// Grasp executed.
+    pub grasp_id: u64,
+    /// Task success.
+    pub success: bool,
+    /// Policy steps.
+    pub steps: u64,
+    /// Policy version that acted.
+    pub policy_version: u64,
+}
+
+/// Reads a run folder's `episodes.csv`.
+pub fn read_rows(run_dir: &Path) -> anyhow::Result<Vec<Row>> {
+    let path = run_dir.join("episodes.csv");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    text.lines()
+        .skip(1)
+        .enumerate()
+        .map(|(i, line)| {
+            let f: Vec<&str> = line.split(',').collect();
+            let field = |k: usize| -> anyhow::Result<u64> {
+                f.get(k)
+                    .and_then(|v| v.parse().ok())
+                    .with_context(|| format!("{} line {}: bad field {k}", path.display(), i + 2))
+            };
+            Ok(Row {
+                episode: field(0)?,
+                grasp_id: field(2)?,
+                success: field(3)? == 1,
+                steps: field(4)?,
+                policy_version: field(5)?,
+            })
+        })
+        .collect()
+}
+
+/// The final `n` distinct grasps the task was completed from, most recent first.
+pub fn final_successful_grasps(rows: &[Row], n: usize) -> Vec<u64> {
+    let mut ids = Vec::new();
+    for row in rows.iter().rev().filter(|r| r.success) {
+        if !ids.contains(&row.grasp_id) {
+            ids.push(row.grasp_id);
+            if ids.len() == n {
+                break;
+            }
+        }
+    }
+    ids
+}
+
+/// Success over the last `window` episodes, per episode.
+pub fn smoothed(successes: &[bool], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(successes.len());
+    let mut sum = 0usize;
+    for (i, &s) in successes.iter().enumerate() {
+        sum += usize::from(s);
+        if i >= window {
+            sum -= usize::from(successes[i - window]);
+        }
+        out.push(sum as f64 / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// Mean and standard error (of the mean) of `values`.
+pub fn mean_and_stderr(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Runs (or continues) the experiment of `file` into `out`.
+pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
+    let text =
+        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
+    let exp: ExperimentFile =
+        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let exp = exp.experiment;
+    exp.validate()
+        .with_context(|| format!("in {}", file.display()))?;
+    let here = file.parent().unwrap_or(Path::new("."));
+    let base = GarlaConfig::load(&here.join(&exp.base))?;
+    std::fs::create_dir_all(out.join("runs"))
+        .with_context(|| format!("cannot create {}", out.display()))?;
+    let mut oracle: Vec<u64> = match &exp.oracle_file {
+        Some(p) => {
+            let path = here.join(p);
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read the oracle file {}", path.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a JSON list of grasp ids", path.display()))?
+        }
+        None => Vec::new(),
+    };
+    let mut runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
+    for &agent in &exp.agents {
+        if agent == Agent::Oracle && oracle.is_empty() {
+            let source = runs
+                .get(&(Agent::Garla, 0))
+                .context("the oracle's list comes from garla seed 0, which has not run")?;
+            oracle = final_successful_grasps(&read_rows(source)?, exp.oracle_grasps);
+            if oracle.is_empty() {
+                anyhow::bail!(
+                    "garla seed 0 ({}) never completed the task: the oracle has no grasps to \
+                     choose from; give `experiment.oracle_file` or more episodes",
+                    source.display()
+                );
+            }
+            let path = out.join("oracle-grasps.json");
+            std::fs::write(&path, serde_json::to_string(&oracle)? + "\n")
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
+        for k in 0..exp.seeds {
+            let seed = run_seed(exp.root_seed, k);
+            let dir = out.join("runs").join(format!("{}-seed{k}", agent.name()));
+            runs.insert((agent, k), dir.clone());
+            if dir.join("summary.json").exists() {
+                eprintln!("{} seed {k}: done before, kept", agent.name());
+                continue;
+            }
+            let mut config = agent_config(&base, agent, seed, &oracle);
+            config.run.episodes = exp.episodes;
+            let resume = dir.join("checkpoint").exists();
+            if resume {
+                // The folder's own config is the one to continue; only the target moves.
+                config = GarlaConfig::load(&dir.join("config.toml"))?;
+                config.run.episodes = exp.episodes;
+            }
+            let actors = exp.actors.unwrap_or(config.run.actors);
+            eprintln!(
+                "{} seed {k} (seed {seed}): {} episodes with {actors} actors{}",
+                agent.name(),
+                exp.episodes,
+                if resume { ", resuming" } else { "" }
+            );
+            if !resume && dir.exists() {
+                std::fs::remove_dir_all(&dir)
+                    .with_context(|| format!("cannot clear {}", dir.display()))?;
+            }
+            train(TrainOptions {
+                config,
+                resume: resume.then(|| dir.clone()),
+                run_dir: (!resume).then(|| dir.clone()),
+                embedded_actors: Some(actors),
+                transport: Default::default(),
+                metrics: None,
+                progress: false,
+            })?;
+        }
+    }
+    write_outputs(out, &exp, &runs, file)?;
+    Ok(out.join("summary.md"))
+}
+
+fn write_outputs(
+    out: &Path,
+    exp: &ExperimentConfig,
+    runs: &BTreeMap<(Agent, u64), PathBuf>,
+    file: &Path,
+) -> anyhow::Result<()> {
+    let mut episodes = String::from("agent,seed,episode,grasp_id,success,steps,policy_version\n");
+    let mut curves = String::from("agent,episode,mean,stderr,seeds\n");
+    let mut summary = format!(
+        "# Experiment {}\n\nCommand: `garla experiment --config {} --out {}`\n\n\
+         {} seeds × {} episodes per agent, seeds split from root seed {}.\n\n\
+         | agent | mean smoothed success | final smoothed success | episodes to 60 % |\n|---|---|---|---|\n",
+        file.display(),
+        file.display(),
+        out.display(),
+        exp.seeds,
+        exp.episodes,
+        exp.root_seed
+    );
+    for &agent in &exp.agents {
+        let mut per_seed = Vec::new();
+        for k in 0..exp.seeds {
+            let rows = read_rows(&runs[&(agent, k)])?;
+            for r in &rows {
+                writeln!(
+                    episodes,
+                    "{},{k},{},{},{},{},{}",
+                    agent.name(),
+                    r.episode,
+                    r.grasp_id,
+                    u8::from(r.success),
+                    r.steps,
+                    r.policy_version
+                )?;
+            }
+            let s: Vec<bool> = rows.iter().map(|r| r.success).collect();
+            per_seed.push(smoothed(&s, garla_actors::metrics::SUCCESS_WINDOW));
+        }
+        let len = per_seed.iter().map(Vec::len).min().unwrap_or(0);
+        let mut means = Vec::with_capacity(len);
+        for e in 0..len {
+            let at: Vec<f64> = per_seed.iter().map(|c| c[e]).collect();
+            let (mean, se) = mean_and_stderr(&at);
+            means.push(mean);
+            writeln!(
+                curves,
+                "{},{},{mean:.6},{se:.6},{}",
+                agent.name(),
+                e + 1,
+                at.len()
+            )?;
+        }
+        let overall = means.iter().sum::<f64>() / means.len().max(1) as f64;
+        let last = means.last().copied().unwrap_or(0.0);
+        let to60 = means
+            .iter()
+            .position(|&m| m >= 0.6)
+            .map_or("not reached".to_string(), |e| (e + 1).to_string());
+        writeln!(
+            summary,
+            "| {} | {:.1} % | {:.1} % | {to60} |",
+            agent.name(),
+            100.0 * overall,
+            100.0 * last
+        )?;
+    }
+    for (name, text) in [
+        ("episodes.csv", &episodes),
+        ("curves.csv", &curves),
+        ("summary.md", &summary),
+    ] {
+        let path = out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    crate::commands::plot::run(out)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smoothing_and_standard_error() {
+        let s = [true, false, true, true];
+        let c = smoothed(&s, 2);
+        assert_eq!(c, vec![1.0, 0.5, 0.5, 1.0]);
+        let (m, se) = mean_and_stderr(&[0.2, 0.4, 0.6]);
+        assert!((m - 0.4).abs() < 1e-12 && (se - (0.04f64 / 3.0).sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_shipped_presets_parse_and_validate() {
+        for name in ["paper-switch", "paper-door"] {
+            let path = format!(
+                "{}/configs/experiments/{name}.toml",
+                env!("CARGO_MANIFEST_DIR")
+            );
+            let text = std::fs::read_to_string(&path).expect("preset");
+            let file: ExperimentFile = toml::from_str(&text).expect("parses");
+            file.experiment.validate().expect("valid");
+            assert_eq!(
+                (file.experiment.seeds, file.experiment.episodes),
+                (5, 20_000)
+            );
+            let base = std::path::Path::new(&path)
+                .parent()
+                .unwrap()
+                .join(&file.experiment.base);
+            GarlaConfig::load(&base).expect("the base config loads");
+        }
+    }
+
+    #[test]
+    fn the_oracle_takes_the_final_distinct_successes() {
+        let row = |episode, grasp_id, success| Row {
+            episode,
+            grasp_id,
+            success,
+            steps: 1,
+            policy_version: 0,
+        };
+        let rows = [
+            row(1, 5, true),
+            row(2, 6, false),
+            row(3, 7, true),
+            row(4, 5, true),
+            row(5, 8, true),
+        ];
+        assert_eq!(final_successful_grasps(&rows, 2), vec![8, 5]);
+        assert_eq!(final_successful_grasps(&rows, 9), vec![8, 5, 7]);
+    }
+}
