@@ -5,10 +5,10 @@ use std::time::Duration;
 
 use anyhow::Context;
 use garla_actors::feeds::follow_control;
-use garla_actors::system::{RolloutSideConfig, expectation, start_rollouts};
+use garla_actors::system::{expectation, start_rollouts};
 use garla_actors::{SessionMode, TransportConfig};
 
-use crate::commands::run_setup::{open_io, sender_id, task_setup};
+use crate::commands::run_setup::{open_io, rollout_config, sender_id, task_setup};
 use crate::config::GarlaConfig;
 
 /// Options of `garla actor`.
@@ -62,18 +62,14 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         io.transport.clone(),
         io.metrics.clone(),
         io.drops.clone(),
-        RolloutSideConfig {
-            env: config.env.clone(),
-            controller: config.grasps.controller.clone(),
-            table: task.table.clone(),
-            selector: config.learner.selector.clone(),
-            togc: config.learner.togc.clone(),
-            actors: options.actors,
+        rollout_config(
+            config,
+            &task,
+            options.actors,
             seed,
-            dims: task.dims,
-            control: control.clone(),
-            local_metrics: Some(io.metrics.clone()),
-        },
+            control.clone(),
+            Some(io.metrics.clone()),
+        ),
     )
     .await?;
     io.serve_metrics(options.metrics.as_deref()).await?;

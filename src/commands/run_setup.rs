@@ -51,6 +51,29 @@ pub fn task_setup(config: &GarlaConfig) -> anyhow::Result<TaskSetup> {
     })
 }
 
+/// The rollout half of a process for `config`'s task: `actors` actors seeded from `seed`.
+pub fn rollout_config(
+    config: &GarlaConfig,
+    task: &TaskSetup,
+    actors: usize,
+    seed: u64,
+    control: garla_actors::feeds::ControlWatch,
+    local_metrics: Option<Metrics>,
+) -> garla_actors::system::RolloutSideConfig {
+    garla_actors::system::RolloutSideConfig {
+        env: config.env.clone(),
+        controller: config.grasps.controller.clone(),
+        table: task.table.clone(),
+        selector: config.learner.selector.clone(),
+        togc: config.learner.togc.clone(),
+        actors,
+        seed,
+        dims: task.dims,
+        control,
+        local_metrics,
+    }
+}
+
 /// One process's session, metrics and drop counter.
 pub struct RunIo {
     /// The zenoh session.

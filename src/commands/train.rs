@@ -9,15 +9,13 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use garla_actors::feeds::follow_control;
 use garla_actors::run_folder::RunCounters;
-use garla_actors::system::{
-    LearnerSideConfig, RolloutSideConfig, expectation, start_learner_side, start_rollouts,
-};
+use garla_actors::system::{LearnerSideConfig, expectation, start_learner_side, start_rollouts};
 use garla_actors::{RunFolder, TransportConfig};
 use garla_protocol::{Control, ControlCommand, Message};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::commands::run_setup::{open_io, sender_id, task_setup};
+use crate::commands::run_setup::{open_io, rollout_config, sender_id, task_setup};
 use crate::config::GarlaConfig;
 
 /// Options of `garla train` and `garla learner`.
@@ -169,21 +167,17 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
                 io.transport.clone(),
                 io.metrics.clone(),
                 io.drops.clone(),
-                RolloutSideConfig {
-                    env: config.env.clone(),
-                    controller: config.grasps.controller.clone(),
-                    table: task.table.clone(),
-                    selector: config.learner.selector.clone(),
-                    togc: config.learner.togc.clone(),
+                rollout_config(
+                    &config,
+                    &task,
                     actors,
-                    seed: garla_actors::run_config::actor_seed(
+                    garla_actors::run_config::actor_seed(
                         config.run.seed,
                         1_000 * resumed_from.resumes,
                     ),
-                    dims: task.dims,
-                    control: control.clone(),
-                    local_metrics: None,
-                },
+                    control.clone(),
+                    None,
+                ),
             )
             .await?,
         ),
