@@ -81,6 +81,26 @@ impl GarlaConfig {
         Self::parse(&text, &path.display().to_string())
     }
 
+    /// Reads a config file with `overrides` merged over it key by key (a table of the same
+    /// shape as the file, e.g. an experiment's `[overrides.learner.td3]`), then validates the
+    /// result; errors name both origins.
+    pub fn load_with_overrides(
+        path: &Path,
+        overrides: &toml::Table,
+        overrides_origin: &str,
+    ) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read config file {}", path.display()))?;
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|e| garla_envs::EnvError::ConfigParse {
+                origin: path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        merge_tables(&mut table, overrides);
+        let origin = format!("{} with {overrides_origin}", path.display());
+        Self::parse(&toml::to_string(&table)?, &origin)
+    }
+
     /// Parses and validates config text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
         let config: GarlaConfig =
@@ -127,6 +147,18 @@ impl GarlaConfig {
     }
 }
 
+/// Writes every key of `over` into `base`; tables merge recursively, anything else replaces.
+fn merge_tables(base: &mut toml::Table, over: &toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            _ => {
+                base.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -164,6 +196,28 @@ mod tests {
             err.to_string().contains("frame_skp") && err.to_string().contains("x.toml"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn overrides_replace_single_keys_and_keep_the_rest() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("base.toml");
+        std::fs::write(
+            &path,
+            "[env]\ntask = \"door\"\n[learner.td3]\nactor_lr = 3e-5\ngamma = 0.9\n",
+        )
+        .unwrap();
+        let over: toml::Table = toml::from_str("[learner.td3]\nactor_lr = 1e-3\n").unwrap();
+        let c = GarlaConfig::load_with_overrides(&path, &over, "[overrides]").unwrap();
+        assert_eq!(c.learner.td3.actor_lr, 1e-3);
+        assert_eq!(c.learner.td3.gamma, 0.9);
+        assert_eq!(c.env.task, TaskKind::Door);
+        // A misspelt override is refused by name, with where it came from.
+        let bad: toml::Table = toml::from_str("[learner.td3]\nactor_rl = 1e-3\n").unwrap();
+        let err = GarlaConfig::load_with_overrides(&path, &bad, "[overrides] of x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("actor_rl") && err.contains("x.toml"), "{err}");
     }
 
     #[test]

@@ -39,8 +39,8 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     small_switch_config(dir, "experiment-test");
-    let body =
-        "agents = [\"random\", \"garla\"]\nseeds = 2\nepisodes = 6\nroot_seed = 3\nactors = 1\n";
+    let body = "agents = [\"random\", \"garla\"]\nseeds = 2\nepisodes = 6\nroot_seed = 3\nactors = 1\n\
+         [overrides.learner.togc]\nmin_per_class = 3\n";
     let file = write_experiment(dir, "tiny.toml", body);
     let out = dir.join("out");
     let run = garla(&[
@@ -76,6 +76,14 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
         "{summary}"
     );
     assert!(summary.contains("garla experiment --config"), "{summary}");
+    // The overrides reach every run and are stated in the summary; one row per run.
+    assert!(summary.contains("min_per_class = 3"), "{summary}");
+    assert!(
+        summary.contains("| random-seed1 |") && summary.contains("| garla-seed0 |"),
+        "{summary}"
+    );
+    let resolved = std::fs::read_to_string(out.join("runs/garla-seed1/config.toml")).unwrap();
+    assert!(resolved.contains("min_per_class = 3"), "{resolved}");
     let (r0, r1) = (
         grasps_of(&first, "random", "0"),
         grasps_of(&first, "random", "1"),

@@ -50,6 +50,10 @@ impl Agent {
 pub struct ExperimentFile {
     /// The `[experiment]` table.
     pub experiment: ExperimentConfig,
+    /// Keys merged over the base config for every run (same shape as a config file, e.g.
+    /// `[overrides.learner.td3]`); empty by default.
+    #[serde(default)]
+    pub overrides: toml::Table,
 }
 
 fn default_agents() -> Vec<Agent> {
@@ -228,11 +232,18 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
         std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
     let exp: ExperimentFile =
         toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
-    let exp = exp.experiment;
+    let ExperimentFile {
+        experiment: exp,
+        overrides,
+    } = exp;
     exp.validate()
         .with_context(|| format!("in {}", file.display()))?;
     let here = file.parent().unwrap_or(Path::new("."));
-    let base = GarlaConfig::load(&here.join(&exp.base))?;
+    let base = GarlaConfig::load_with_overrides(
+        &here.join(&exp.base),
+        &overrides,
+        &format!("the [overrides] of {}", file.display()),
+    )?;
     std::fs::create_dir_all(out.join("runs"))
         .with_context(|| format!("cannot create {}", out.display()))?;
     let mut oracle: Vec<u64> = match &exp.oracle_file {
@@ -301,8 +312,26 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             })?;
         }
     }
-    write_outputs(out, &exp, &runs, file)?;
+    write_outputs(out, &exp, &runs, file, &overrides)?;
     Ok(out.join("summary.md"))
+}
+
+/// What a finished run's `summary.json` says about it, for the per-run table.
+#[derive(Debug, Deserialize)]
+struct RunFacts {
+    classifier_trainings: u64,
+    grasp_dataset: u64,
+    /// Seconds of the process that finished the run (not counting earlier resumes).
+    wall_seconds: f64,
+}
+
+impl RunFacts {
+    fn read(run_dir: &Path) -> anyhow::Result<Self> {
+        let path = run_dir.join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{} is malformed", path.display()))
+    }
 }
 
 fn write_outputs(
@@ -310,19 +339,37 @@ fn write_outputs(
     exp: &ExperimentConfig,
     runs: &BTreeMap<(Agent, u64), PathBuf>,
     file: &Path,
+    overrides: &toml::Table,
 ) -> anyhow::Result<()> {
     let mut episodes = String::from("agent,seed,episode,grasp_id,success,steps,policy_version\n");
     let mut curves = String::from("agent,episode,mean,stderr,seeds\n");
     let mut summary = format!(
         "# Experiment {}\n\nCommand: `garla experiment --config {} --out {}`\n\n\
-         {} seeds × {} episodes per agent, seeds split from root seed {}.\n\n\
-         | agent | mean smoothed success | final smoothed success | episodes to 60 % |\n|---|---|---|---|\n",
+         {} seeds × {} episodes per agent, seeds split from root seed {}.\n\n",
         file.display(),
         file.display(),
         out.display(),
         exp.seeds,
         exp.episodes,
         exp.root_seed
+    );
+    if !overrides.is_empty() {
+        write!(
+            summary,
+            "Overrides over the base config `{}`:\n\n```toml\n{}```\n\n",
+            exp.base.display(),
+            toml::to_string(overrides)?
+        )?;
+    }
+    summary.push_str(
+        "Success is smoothed over the last 200 episodes of each run, then averaged over seeds \
+         (± standard error over seeds).\n\n\
+         | agent | mean smoothed success | final smoothed success | episodes to 60 % |\n\
+         |---|---|---|---|\n",
+    );
+    let mut per_run = String::from(
+        "\n| run | successes | final smoothed success | classifier trainings | grasps tried | \
+         wall seconds |\n|---|---|---|---|---|---|\n",
     );
     for &agent in &exp.agents {
         let mut per_seed = Vec::new();
@@ -341,7 +388,20 @@ fn write_outputs(
                 )?;
             }
             let s: Vec<bool> = rows.iter().map(|r| r.success).collect();
-            per_seed.push(smoothed(&s, garla_actors::metrics::SUCCESS_WINDOW));
+            let curve = smoothed(&s, garla_actors::metrics::SUCCESS_WINDOW);
+            let run = RunFacts::read(&runs[&(agent, k)])?;
+            writeln!(
+                per_run,
+                "| {}-seed{k} | {} / {} | {:.1} % | {} | {} | {:.0} |",
+                agent.name(),
+                s.iter().filter(|&&x| x).count(),
+                s.len(),
+                100.0 * curve.last().copied().unwrap_or(0.0),
+                run.classifier_trainings,
+                run.grasp_dataset,
+                run.wall_seconds
+            )?;
+            per_seed.push(curve);
         }
         let len = per_seed.iter().map(Vec::len).min().unwrap_or(0);
         let mut means = Vec::with_capacity(len);
@@ -357,20 +417,31 @@ fn write_outputs(
                 at.len()
             )?;
         }
-        let overall = means.iter().sum::<f64>() / means.len().max(1) as f64;
-        let last = means.last().copied().unwrap_or(0.0);
+        let seed_means: Vec<f64> = per_seed
+            .iter()
+            .map(|c| c[..len].iter().sum::<f64>() / len.max(1) as f64)
+            .collect();
+        let (overall, overall_se) = mean_and_stderr(&seed_means);
+        let seed_lasts: Vec<f64> = per_seed
+            .iter()
+            .map(|c| c[..len].last().copied().unwrap_or(0.0))
+            .collect();
+        let (last, last_se) = mean_and_stderr(&seed_lasts);
         let to60 = means
             .iter()
             .position(|&m| m >= 0.6)
             .map_or("not reached".to_string(), |e| (e + 1).to_string());
         writeln!(
             summary,
-            "| {} | {:.1} % | {:.1} % | {to60} |",
+            "| {} | {:.1} ± {:.1} % | {:.1} ± {:.1} % | {to60} |",
             agent.name(),
             100.0 * overall,
-            100.0 * last
+            100.0 * overall_se,
+            100.0 * last,
+            100.0 * last_se
         )?;
     }
+    summary.push_str(&per_run);
     for (name, text) in [
         ("episodes.csv", &episodes),
         ("curves.csv", &curves),
@@ -398,7 +469,7 @@ mod tests {
 
     #[test]
     fn the_shipped_presets_parse_and_validate() {
-        for name in ["paper-switch", "paper-door"] {
+        for name in ["paper-switch", "paper-door", "quick-switch", "quick-door"] {
             let path = format!(
                 "{}/configs/experiments/{name}.toml",
                 env!("CARGO_MANIFEST_DIR")
@@ -406,15 +477,20 @@ mod tests {
             let text = std::fs::read_to_string(&path).expect("preset");
             let file: ExperimentFile = toml::from_str(&text).expect("parses");
             file.experiment.validate().expect("valid");
-            assert_eq!(
-                (file.experiment.seeds, file.experiment.episodes),
-                (5, 20_000)
-            );
+            if name.starts_with("paper") {
+                // The seed's scale and hyper-parameters: nothing overridden.
+                assert_eq!(
+                    (file.experiment.seeds, file.experiment.episodes),
+                    (5, 20_000)
+                );
+                assert!(file.overrides.is_empty(), "{name}");
+            }
             let base = std::path::Path::new(&path)
                 .parent()
                 .unwrap()
                 .join(&file.experiment.base);
-            GarlaConfig::load(&base).expect("the base config loads");
+            GarlaConfig::load_with_overrides(&base, &file.overrides, name)
+                .expect("the base config loads with the overrides");
         }
     }
 
