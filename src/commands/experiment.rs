@@ -316,6 +316,14 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     Ok(out.join("summary.md"))
 }
 
+/// How many different grasps the last `window` episodes used: how far the selector has
+/// narrowed its choice.
+pub fn distinct_recent_grasps(rows: &[Row], window: usize) -> usize {
+    let start = rows.len().saturating_sub(window);
+    let ids: std::collections::BTreeSet<u64> = rows[start..].iter().map(|r| r.grasp_id).collect();
+    ids.len()
+}
+
 /// What a finished run's `summary.json` says about it, for the per-run table.
 #[derive(Debug, Deserialize)]
 struct RunFacts {
@@ -369,7 +377,7 @@ fn write_outputs(
     );
     let mut per_run = String::from(
         "\n| run | successes | final smoothed success | classifier trainings | grasps tried | \
-         wall seconds |\n|---|---|---|---|---|---|\n",
+         distinct grasps in the last 200 | wall seconds |\n|---|---|---|---|---|---|---|\n",
     );
     for &agent in &exp.agents {
         let mut per_seed = Vec::new();
@@ -392,13 +400,14 @@ fn write_outputs(
             let run = RunFacts::read(&runs[&(agent, k)])?;
             writeln!(
                 per_run,
-                "| {}-seed{k} | {} / {} | {:.1} % | {} | {} | {:.0} |",
+                "| {}-seed{k} | {} / {} | {:.1} % | {} | {} | {} | {:.0} |",
                 agent.name(),
                 s.iter().filter(|&&x| x).count(),
                 s.len(),
                 100.0 * curve.last().copied().unwrap_or(0.0),
                 run.classifier_trainings,
                 run.grasp_dataset,
+                distinct_recent_grasps(&rows, garla_actors::metrics::SUCCESS_WINDOW),
                 run.wall_seconds
             )?;
             per_seed.push(curve);
@@ -512,5 +521,8 @@ mod tests {
         ];
         assert_eq!(final_successful_grasps(&rows, 2), vec![8, 5]);
         assert_eq!(final_successful_grasps(&rows, 9), vec![8, 5, 7]);
+        assert_eq!(distinct_recent_grasps(&rows, 3), 3);
+        assert_eq!(distinct_recent_grasps(&rows, 2), 2);
+        assert_eq!(distinct_recent_grasps(&rows, 100), 4);
     }
 }
