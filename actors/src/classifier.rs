@@ -162,6 +162,18 @@ impl Actor for ClassifierActor {
             }
             ClassifierMsg::Train => {
                 state.train_pending = false;
+                // CRUCIAL: outcomes that arrived since this training was scheduled may have
+                // overwritten positives with negatives (or the reverse), so the dataset can
+                // fall below min_per_class again; the selector then keeps the last weights.
+                if !state.args.togc.ready() {
+                    let (positives, negatives) = state.args.togc.class_counts();
+                    tracing::debug!(
+                        positives,
+                        negatives,
+                        "classifier training skipped: too few of one class since it was scheduled"
+                    );
+                    return Ok(());
+                }
                 state.refresh_policy()?;
                 let mean_weight = tokio::task::block_in_place(|| state.train())?;
                 state.args.version += 1;
@@ -194,5 +206,90 @@ impl Actor for ClassifierActor {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use garla_envs::osc::Pose;
+    use garla_learner::{POSE_DIM, TogcConfig};
+    use nalgebra::{Rotation3, Vector3};
+    use ractor::call;
+
+    use super::*;
+    use crate::{GraspEntry, TransportConfig};
+
+    fn outcome(grasp_id: u32, label: bool) -> ClassifierMsg {
+        ClassifierMsg::Outcome(GraspOutcome {
+            grasp_id,
+            s_g: vec![0.0; 4],
+            label,
+        })
+    }
+
+    /// A training scheduled when the dataset was ready, reached after an outcome that
+    /// overwrote a positive with a negative, is skipped: the actor keeps running and keeps
+    /// its version. (Messages from one sender arrive in order, so the explicit `Train` stands
+    /// for the one the fourth outcome scheduled.)
+    #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
+    async fn a_training_that_finds_too_few_of_one_class_is_skipped_not_failed() {
+        let entries = (0..4)
+            .map(|id| GraspEntry {
+                id,
+                togc_pose: [id as f32; POSE_DIM],
+                world_pose: Pose {
+                    position: Vector3::zeros(),
+                    rotation: Rotation3::identity(),
+                },
+            })
+            .collect();
+        let table = GraspTable::new(entries);
+        let mut togc = Togc::new(
+            TogcConfig {
+                min_per_class: 2,
+                ..TogcConfig::default()
+            },
+            &Device::flex(),
+        )
+        .unwrap();
+        // Ready: 2 positives, 2 negatives.
+        for (id, label) in [(0, true), (1, true), (2, false), (3, false)] {
+            togc.record(id, [id as f32; POSE_DIM], vec![0.0; 4], label);
+        }
+        assert!(togc.ready());
+        let transport = Transport::open(&TransportConfig::default(), "classifier-test", "t")
+            .await
+            .unwrap();
+        let (_policy_tx, policy) = tokio::sync::watch::channel(None);
+        let (actor, handle) = Actor::spawn(
+            None,
+            ClassifierActor,
+            ClassifierArgs {
+                togc,
+                version: 0,
+                weighting: WeightGraspConfig::default(),
+                table: Arc::new(table),
+                policy,
+                transport: Arc::new(transport),
+                metrics: Metrics::new(),
+            },
+        )
+        .await
+        .unwrap();
+        // Grasp 0 turns negative, then the training scheduled before it arrives.
+        actor.cast(outcome(0, false)).unwrap();
+        actor.cast(ClassifierMsg::Train).unwrap();
+        let status = call!(actor, ClassifierMsg::Status).expect("the classifier is alive");
+        assert_eq!(
+            status,
+            ClassifierStatus {
+                version: 0,
+                dataset: 4,
+                positives: 1,
+                negatives: 3,
+            }
+        );
+        actor.stop(None);
+        handle.await.unwrap();
     }
 }
