@@ -316,6 +316,16 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     Ok(out.join("summary.md"))
 }
 
+/// The first episode (1-based) at which `curve` reaches `level` with a full smoothing
+/// window: earlier points average fewer than `window` episodes and are too noisy to count.
+pub fn episodes_to_reach(curve: &[f64], level: f64, window: usize) -> Option<usize> {
+    let start = window.saturating_sub(1).min(curve.len());
+    curve[start..]
+        .iter()
+        .position(|&m| m >= level)
+        .map(|i| start + i + 1)
+}
+
 /// How many different grasps the last `window` episodes used: how far the selector has
 /// narrowed its choice.
 pub fn distinct_recent_grasps(rows: &[Row], window: usize) -> usize {
@@ -371,7 +381,8 @@ fn write_outputs(
     }
     summary.push_str(
         "Success is smoothed over the last 200 episodes of each run, then averaged over seeds \
-         (± standard error over seeds).\n\n\
+         (± standard error over seeds); episodes to 60 % counts from the first full \
+         window.\n\n\
          | agent | mean smoothed success | final smoothed success | episodes to 60 % |\n\
          |---|---|---|---|\n",
     );
@@ -436,10 +447,8 @@ fn write_outputs(
             .map(|c| c[..len].last().copied().unwrap_or(0.0))
             .collect();
         let (last, last_se) = mean_and_stderr(&seed_lasts);
-        let to60 = means
-            .iter()
-            .position(|&m| m >= 0.6)
-            .map_or("not reached".to_string(), |e| (e + 1).to_string());
+        let to60 = episodes_to_reach(&means, 0.6, garla_actors::metrics::SUCCESS_WINDOW)
+            .map_or("not reached".to_string(), |e| e.to_string());
         writeln!(
             summary,
             "| {} | {:.1} ± {:.1} % | {:.1} ± {:.1} % | {to60} |",
@@ -521,6 +530,12 @@ mod tests {
         ];
         assert_eq!(final_successful_grasps(&rows, 2), vec![8, 5]);
         assert_eq!(final_successful_grasps(&rows, 9), vec![8, 5, 7]);
+        assert_eq!(
+            episodes_to_reach(&[0.9, 0.1, 0.5, 0.7, 0.8], 0.6, 3),
+            Some(4)
+        );
+        assert_eq!(episodes_to_reach(&[0.9, 0.1], 0.6, 3), None);
+        assert_eq!(episodes_to_reach(&[0.1, 0.7], 0.6, 1), Some(2));
         assert_eq!(distinct_recent_grasps(&rows, 3), 3);
         assert_eq!(distinct_recent_grasps(&rows, 2), 2);
         assert_eq!(distinct_recent_grasps(&rows, 100), 4);
