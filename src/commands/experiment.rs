@@ -487,7 +487,13 @@ mod tests {
 
     #[test]
     fn the_shipped_presets_parse_and_validate() {
-        for name in ["paper-switch", "paper-door", "quick-switch", "quick-door"] {
+        for name in [
+            "paper-switch",
+            "paper-door",
+            "quick-switch",
+            "quick-door",
+            "quick-switch-c1",
+        ] {
             let path = format!(
                 "{}/configs/experiments/{name}.toml",
                 env!("CARGO_MANIFEST_DIR")
