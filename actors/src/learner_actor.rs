@@ -13,6 +13,7 @@ use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 use crate::classifier::ClassifierMsg;
 use crate::replay_actor::ReplayMsg;
 use crate::run_folder::{CheckpointFiles, RunCounters, RunFolder};
+use crate::system::call_within;
 use crate::{LatestValue, Metrics, RuntimeError, Transport};
 
 /// How long the learner waits before asking again when the replay has no batch for it.
@@ -86,24 +87,24 @@ impl LearnerState {
     }
 
     async fn checkpoint(&mut self) -> Result<CheckpointInfo, RuntimeError> {
-        let replay = self
-            .args
-            .replay
-            .call(ReplayMsg::Snapshot, Some(SNAPSHOT_TIMEOUT))
-            .await
-            .map_err(RuntimeError::actor("replay"))?
-            .success_or_err()?;
+        let replay = call_within(
+            &self.args.replay,
+            ReplayMsg::Snapshot,
+            "replay",
+            SNAPSHOT_TIMEOUT,
+        )
+        .await?;
         let (replay_bytes, mut counters) = replay.map_err(|e| RuntimeError::Actor {
             actor: "replay",
             problem: e,
         })?;
-        let classifier = self
-            .args
-            .classifier
-            .call(ClassifierMsg::Snapshot, Some(SNAPSHOT_TIMEOUT))
-            .await
-            .map_err(RuntimeError::actor("classifier"))?
-            .success_or_err()?;
+        let classifier = call_within(
+            &self.args.classifier,
+            ClassifierMsg::Snapshot,
+            "classifier",
+            SNAPSHOT_TIMEOUT,
+        )
+        .await?;
         let (classifier_bytes, classifier_version) =
             classifier.map_err(|e| RuntimeError::Actor {
                 actor: "classifier",
@@ -141,26 +142,6 @@ impl LearnerState {
 }
 
 /// `Result<Result<T, E>, CallResult>`-style unwrapping of a ractor call's outcome.
-trait CallOutcome<T> {
-    fn success_or_err(self) -> Result<T, RuntimeError>;
-}
-
-impl<T> CallOutcome<T> for ractor::rpc::CallResult<T> {
-    fn success_or_err(self) -> Result<T, RuntimeError> {
-        match self {
-            ractor::rpc::CallResult::Success(v) => Ok(v),
-            ractor::rpc::CallResult::Timeout => Err(RuntimeError::Actor {
-                actor: "learner",
-                problem: "a call timed out".into(),
-            }),
-            ractor::rpc::CallResult::SenderError => Err(RuntimeError::Actor {
-                actor: "learner",
-                problem: "the called actor stopped before answering".into(),
-            }),
-        }
-    }
-}
-
 impl Actor for LearnerActor {
     type Msg = LearnerMsg;
     type State = LearnerState;
@@ -197,12 +178,13 @@ impl Actor for LearnerActor {
                 if state.paused {
                     return Ok(());
                 }
-                let batch = state
-                    .args
-                    .replay
-                    .call(ReplayMsg::Sample, Some(SNAPSHOT_TIMEOUT))
-                    .await?
-                    .success_or_err()?;
+                let batch = call_within(
+                    &state.args.replay,
+                    ReplayMsg::Sample,
+                    "replay",
+                    SNAPSHOT_TIMEOUT,
+                )
+                .await?;
                 let Some(batch) = batch else {
                     myself.send_after(NO_BATCH_RETRY, || LearnerMsg::Step);
                     return Ok(());

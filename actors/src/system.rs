@@ -280,6 +280,7 @@ impl LearnerSide {
     }
 }
 
+/// [`call_within`] with the control calls' timeout, [`CALL_TIMEOUT`].
 async fn call<M, T>(
     actor: &ActorRef<M>,
     build: impl FnOnce(ractor::RpcReplyPort<T>) -> M,
@@ -289,15 +290,30 @@ where
     M: ractor::Message,
     T: Send + 'static,
 {
+    call_within(actor, build, name, CALL_TIMEOUT).await
+}
+
+/// Asks actor `name` and waits up to `timeout` for the answer; a stopped actor or a timeout
+/// is an error that names it.
+pub(crate) async fn call_within<M, T>(
+    actor: &ActorRef<M>,
+    build: impl FnOnce(ractor::RpcReplyPort<T>) -> M,
+    name: &'static str,
+    timeout: Duration,
+) -> Result<T, RuntimeError>
+where
+    M: ractor::Message,
+    T: Send + 'static,
+{
     match actor
-        .call(build, Some(CALL_TIMEOUT))
+        .call(build, Some(timeout))
         .await
         .map_err(RuntimeError::actor(name))?
     {
         ractor::rpc::CallResult::Success(v) => Ok(v),
         ractor::rpc::CallResult::Timeout => Err(RuntimeError::Actor {
             actor: name,
-            problem: format!("did not answer within {} s", CALL_TIMEOUT.as_secs()),
+            problem: format!("did not answer within {} s", timeout.as_secs()),
         }),
         ractor::rpc::CallResult::SenderError => Err(RuntimeError::Actor {
             actor: name,
