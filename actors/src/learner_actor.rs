@@ -87,29 +87,10 @@ impl LearnerState {
     }
 
     async fn checkpoint(&mut self) -> Result<CheckpointInfo, RuntimeError> {
-        let replay = call_within(
-            &self.args.replay,
-            ReplayMsg::Snapshot,
-            "replay",
-            SNAPSHOT_TIMEOUT,
-        )
-        .await?;
-        let (replay_bytes, mut counters) = replay.map_err(|e| RuntimeError::Actor {
-            actor: "replay",
-            problem: e,
-        })?;
-        let classifier = call_within(
-            &self.args.classifier,
-            ClassifierMsg::Snapshot,
-            "classifier",
-            SNAPSHOT_TIMEOUT,
-        )
-        .await?;
+        let (replay_bytes, mut counters) =
+            snapshot_of(&self.args.replay, ReplayMsg::Snapshot, "replay").await?;
         let (classifier_bytes, classifier_version) =
-            classifier.map_err(|e| RuntimeError::Actor {
-                actor: "classifier",
-                problem: e,
-            })?;
+            snapshot_of(&self.args.classifier, ClassifierMsg::Snapshot, "classifier").await?;
         let td3 = &self.args.td3;
         counters.updates = td3.updates();
         counters.policy_version = td3.policy_version();
@@ -142,6 +123,25 @@ impl LearnerState {
 }
 
 /// `Result<Result<T, E>, CallResult>`-style unwrapping of a ractor call's outcome.
+/// Asks actor `name` for its checkpoint part; a refusal (its `Err` text) becomes an error
+/// naming it, like a timeout or a stopped actor.
+async fn snapshot_of<M, T>(
+    actor: &ActorRef<M>,
+    build: impl FnOnce(RpcReplyPort<Result<T, String>>) -> M,
+    name: &'static str,
+) -> Result<T, RuntimeError>
+where
+    M: ractor::Message,
+    T: Send + 'static,
+{
+    call_within(actor, build, name, SNAPSHOT_TIMEOUT)
+        .await?
+        .map_err(|problem| RuntimeError::Actor {
+            actor: name,
+            problem,
+        })
+}
+
 impl Actor for LearnerActor {
     type Msg = LearnerMsg;
     type State = LearnerState;
