@@ -18,6 +18,17 @@ fn write_experiment(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
     path
 }
 
+/// Runs `garla experiment --config file --out out`.
+fn experiment(file: &Path, out: &Path) -> std::process::Output {
+    garla(&[
+        "experiment",
+        "--config",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+}
+
 fn rows(out: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(out.join("episodes.csv"))
         .unwrap()
@@ -43,13 +54,7 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
          [overrides.learner.togc]\nmin_per_class = 3\n";
     let file = write_experiment(dir, "tiny.toml", body);
     let out = dir.join("out");
-    let run = garla(&[
-        "experiment",
-        "--config",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = experiment(&file, &out);
     assert!(
         run.status.success(),
         "{}",
@@ -92,26 +97,14 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
 
     // Run again (into a fresh folder): the same root seed gives the same random sequences.
     let again = dir.join("again");
-    let run = garla(&[
-        "experiment",
-        "--config",
-        file.to_str().unwrap(),
-        "--out",
-        again.to_str().unwrap(),
-    ]);
+    let run = experiment(&file, &again);
     assert!(run.status.success());
     let second = rows(&again);
     assert_eq!(grasps_of(&second, "random", "0"), r0);
     assert_eq!(grasps_of(&second, "random", "1"), r1);
 
     // Into the same folder: finished runs are kept, not rerun.
-    let rerun = garla(&[
-        "experiment",
-        "--config",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let rerun = experiment(&file, &out);
     assert!(rerun.status.success());
     assert!(String::from_utf8_lossy(&rerun.stderr).contains("done before, kept"));
     assert_eq!(rows(&out), first);
@@ -126,13 +119,7 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
     let body = "agents = [\"oracle\"]\nseeds = 1\nepisodes = 5\nactors = 1\noracle_file = \"oracle.json\"\n";
     let file = write_experiment(dir, "oracle.toml", body);
     let out = dir.join("oracle-out");
-    let run = garla(&[
-        "experiment",
-        "--config",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let run = experiment(&file, &out);
     assert!(
         run.status.success(),
         "{}",
@@ -148,13 +135,7 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
         "bad.toml",
         "agents = [\"oracle\"]\nseeds = 1\nepisodes = 1\n",
     );
-    let bad = garla(&[
-        "experiment",
-        "--config",
-        file.to_str().unwrap(),
-        "--out",
-        dir.join("x").to_str().unwrap(),
-    ]);
+    let bad = experiment(&file, &dir.join("x"));
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("oracle_file"));
 }
