@@ -57,7 +57,7 @@ mod tests {
     #[test]
     fn explicit_defaults_parse_to_the_defaults() {
         let text = "[td3]\nactor_lr = 3e-5\nbatch_size = 256\n[replay.her]\nstrategy = \"final\"\n\
-                    [rate_limiter]\nsamples_per_insert = 64.0\n[togc]\nepochs = 10\n\
+                    [rate_limiter]\nsamples_per_insert = 256.0\n[togc]\nepochs = 10\n\
                     [weight_grasp]\nc = 0.1\n[selector]\nkind = \"togc\"\n";
         let config = LearnerConfig::from_toml(text).expect("valid");
         assert_eq!(config, LearnerConfig::default());

@@ -22,11 +22,12 @@ pub use policy::Policy;
 pub use td3::{Losses, Td3, Td3Config};
 pub mod togc;
 pub mod weight_grasp;
-pub use togc::{GraspExample, POSE_DIM, Togc, TogcConfig, canonical_pose};
+pub use togc::{GraspExample, POSE_DIM, Togc, TogcConfig, TrainingGate, canonical_pose};
 pub use weight_grasp::{
     GraspWeights, QValues, WeightGraspConfig, Weighting, flipping_weights, weigh_grasps,
 };
 pub mod checkpoint;
+pub mod scores;
 pub mod selector;
 pub mod testenvs;
 pub use checkpoint::{

@@ -44,6 +44,25 @@ pub fn canonical_pose(position: [f32; 3], quaternion_wxyz: [f32; 4]) -> [f32; PO
     ]
 }
 
+/// Which trainings `min_per_class` gates. The seed says both: §5.4 "*Once* the training set
+/// contains at least 10 positive and 10 negative examples, the classifier is trained for 10
+/// epochs after each episode", §5.3.3 "if this training set contains at least 10 positive and
+/// 10 negative examples, the system retrains". SPEC §1.6 takes §5.4's reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TrainingGate {
+    /// Only the first training waits for `min_per_class` of each class; from then on the TOGC
+    /// trains after every episode whatever the counts (§5.4, SPEC §1.6). Overwritten labels may
+    /// leave one class small or empty: the weighted cross-entropy stays well defined (each
+    /// example's term is `−log p(its label)`, finite for any class mix), and the classifier
+    /// then learns that every stored grasp has the one label it holds.
+    #[default]
+    FirstTraining,
+    /// Every training needs `min_per_class` of each class (§5.3.3's reading, garla's rule
+    /// before 2026-12-16): while overwrites keep one class below it, the last weights stay.
+    EveryTraining,
+}
+
 /// TOGC hyper-parameters (TOML table `[togc]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -58,6 +77,8 @@ pub struct TogcConfig {
     pub epochs: usize,
     /// Positives and negatives each needed before training (seed: 10).
     pub min_per_class: usize,
+    /// Which trainings `min_per_class` gates: the first only (default) or every one.
+    pub gate: TrainingGate,
     /// Seed of the initial weights and of the minibatch shuffling.
     pub seed: u64,
 }
@@ -70,6 +91,7 @@ impl Default for TogcConfig {
             batch_size: 32,
             epochs: 10,
             min_per_class: 10,
+            gate: TrainingGate::FirstTraining,
             seed: 0,
         }
     }
@@ -181,9 +203,19 @@ impl Togc {
     }
 
     /// Whether the dataset holds at least `min_per_class` positives and negatives.
-    pub fn ready(&self) -> bool {
+    pub fn meets_min_per_class(&self) -> bool {
         let (p, n) = self.class_counts();
         p >= self.config.min_per_class && n >= self.config.min_per_class
+    }
+
+    /// Whether a training may run now under the configured [`TrainingGate`]: after the first
+    /// training, with [`TrainingGate::FirstTraining`], whenever the dataset is not empty;
+    /// otherwise when it [meets `min_per_class`](Self::meets_min_per_class).
+    pub fn ready(&self) -> bool {
+        match self.config.gate {
+            TrainingGate::FirstTraining if self.trained_once() => !self.dataset.is_empty(),
+            _ => self.meets_min_per_class(),
+        }
     }
 
     /// Whether it has been trained at least once (the selector then follows its predictions).

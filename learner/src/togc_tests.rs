@@ -80,6 +80,69 @@ fn repeated_grasps_overwrite_and_readiness_needs_ten_of_each() {
     assert!(togc.trained_once());
 }
 
+/// A dataset of 10 positives (ids 0..10) and 10 negatives (ids 10..20) under `gate`.
+fn ten_of_each(gate: TrainingGate) -> Togc {
+    let config = TogcConfig {
+        gate,
+        ..TogcConfig::default()
+    };
+    let mut togc = Togc::new(config, &Device::flex()).expect("valid");
+    for id in 0..20 {
+        togc.record(id, [id as f32 * 0.05; 7], vec![0.0], id < 10);
+    }
+    togc
+}
+
+/// The default gate (§5.4, SPEC §1.6): trained once, the TOGC trains after every later
+/// episode, even when overwrites empty one class, and its loss stays finite.
+#[test]
+fn once_trained_the_default_gate_trains_after_every_episode_even_with_one_class_emptied() {
+    let mut togc = ten_of_each(TrainingGate::default());
+    assert!(togc.ready());
+    togc.train_epochs(1, &[1.0; 20]).expect("first training");
+    // Every positive is overwritten with a negative: one class is empty.
+    for id in 0..10 {
+        togc.record(id, [id as f32 * 0.05; 7], vec![1.0], false);
+        assert!(togc.ready(), "after overwrite of grasp {id}");
+    }
+    assert_eq!(togc.class_counts(), (0, 20));
+    let loss = togc
+        .train_epochs(2, &[1.0; 20])
+        .expect("trains with one class");
+    assert!(loss.is_finite() && loss >= 0.0, "loss {loss}");
+    // It learned the one label it holds: every stored grasp now predicts failure.
+    let poses: Vec<[f32; POSE_DIM]> = togc.dataset().values().map(|e| e.pose).collect();
+    let before = togc.predict_success(&poses);
+    togc.train_epochs(20, &[1.0; 20]).expect("trains again");
+    let after = togc.predict_success(&poses);
+    let mean = |p: &[f32]| p.iter().sum::<f32>() / p.len() as f32;
+    assert!(mean(&after) < mean(&before), "{before:?} → {after:?}");
+}
+
+/// `every_training` (§5.3.3's reading) keeps gating after the first training.
+#[test]
+fn the_every_training_gate_refuses_once_a_class_falls_below_the_minimum() {
+    let mut togc = ten_of_each(TrainingGate::EveryTraining);
+    togc.train_epochs(1, &[1.0; 20]).expect("first training");
+    togc.record(0, [0.0; 7], vec![1.0], false);
+    assert_eq!(togc.class_counts(), (9, 11));
+    assert!(!togc.ready());
+    assert!(matches!(
+        togc.train_epochs(1, &[1.0; 20]),
+        Err(LearnerError::NotReady { .. })
+    ));
+}
+
+/// The gate parses from TOML by name, and a misspelt one is refused by its value.
+#[test]
+fn the_gate_is_a_named_config_value() {
+    let config: TogcConfig = toml::from_str("gate = \"every_training\"").expect("valid");
+    assert_eq!(config.gate, TrainingGate::EveryTraining);
+    assert_eq!(TogcConfig::default().gate, TrainingGate::FirstTraining);
+    let err = toml::from_str::<TogcConfig>("gate = \"always\"").expect_err("unknown");
+    assert!(err.to_string().contains("always"), "{err}");
+}
+
 /// A synthetic grasp: position in the unit cube away from the plane x = 0 (margin 0.1), an
 /// orientation near the identity (candidates of one approach direction, noise 0.2).
 fn random_pose(rng: &mut ChaCha8Rng) -> [f32; POSE_DIM] {

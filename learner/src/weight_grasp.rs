@@ -78,6 +78,11 @@ pub struct GraspWeights {
     pub flipping_probability: Vec<f32>,
     /// `w_g`.
     pub weights: Vec<f32>,
+    /// The fraction of grasps whose critic verdict at `t_D` agrees with the stored label: the
+    /// verdict is "success" when the mean of `q_g` is above `t_D`, "failure" otherwise (a tie
+    /// counts as failure). It measures how far the critics and the labels disagree, for the
+    /// per-training log; the weights do not use it.
+    pub critic_agreement: f32,
 }
 
 /// The median of `values` (mean of the two middle values when their count is even).
@@ -120,7 +125,10 @@ pub fn flipping_weights(
     let mut flipping_mass = Vec::with_capacity(values.len());
     let mut flipping_probability = Vec::with_capacity(values.len());
     let mut weights = Vec::with_capacity(values.len());
+    let mut agreeing = 0usize;
     for (q_g, &l_g) in values.iter().zip(labels) {
+        let mean = q_g.iter().sum::<f32>() / q_g.len().max(1) as f32;
+        agreeing += usize::from((mean > threshold) == l_g);
         let flips = |q: f32| (q < threshold && l_g) || (q > threshold && !l_g);
         let fm_g: f32 = q_g.iter().copied().filter(|&q| flips(q)).sum();
         let total: f32 = q_g.iter().sum();
@@ -140,6 +148,7 @@ pub fn flipping_weights(
         flipping_mass,
         flipping_probability,
         weights,
+        critic_agreement: agreeing as f32 / values.len().max(1) as f32,
     })
 }
 
@@ -152,7 +161,9 @@ pub fn q_vector(pair: &[f32], mode: QValues) -> Vec<f32> {
 }
 
 /// WeightGrasp for a dataset of post-grasp states `s_g` and labels `l_g` with the current
-/// policy and critics (eqs. 5.12–5.17); the unweighted ablation returns `w = 1` everywhere.
+/// policy and critics (eqs. 5.12–5.17). The unweighted ablation returns `w = 1` everywhere;
+/// its threshold, flipping quantities and critic agreement are still computed, so that the
+/// per-training log of both agents shows what the critics said.
 pub fn weigh_grasps(
     policy: &Policy,
     states: &[Vec<f32>],
@@ -160,18 +171,16 @@ pub fn weigh_grasps(
     config: &WeightGraspConfig,
 ) -> Result<GraspWeights, LearnerError> {
     config.validate()?;
-    if config.weighting == Weighting::Unweighted {
-        let n = labels.len();
-        return Ok(GraspWeights {
-            threshold: f32::NAN,
-            flipping_mass: vec![0.0; n],
-            flipping_probability: vec![0.0; n],
-            weights: vec![1.0; n],
-        });
-    }
     let pairs = policy.q_values_of_policy(states)?;
     let values: Vec<Vec<f32>> = pairs.iter().map(|p| q_vector(p, config.q_values)).collect();
-    flipping_weights(&values, labels, config.c)
+    let weighed = flipping_weights(&values, labels, config.c)?;
+    Ok(match config.weighting {
+        Weighting::FlippingMass => weighed,
+        Weighting::Unweighted => GraspWeights {
+            weights: vec![1.0; labels.len()],
+            ..weighed
+        },
+    })
 }
 
 #[cfg(test)]
@@ -196,6 +205,10 @@ mod tests {
         close(&w.flipping_mass, &[1.0, 0.0, 0.0, 4.0]);
         close(&w.flipping_probability, &[1.0, 0.0, 0.0, 1.0]);
         close(&w.weights, &[1.0 / 1.1, 10.0, 10.0, 1.0 / 1.1]);
+        // Verdicts at 2.5: fail, fail, success, success against labels 1, 0, 1, 0.
+        assert_eq!(w.critic_agreement, 0.5);
+        let all_agree = flipping_weights(&values, &[false, false, true, true], 0.1).unwrap();
+        assert_eq!(all_agree.critic_agreement, 1.0);
     }
 
     #[test]
@@ -287,6 +300,9 @@ mod tests {
         };
         let w1 = weigh_grasps(&policy, &states, &labels, &unweighted).expect("dims");
         assert_eq!(w1.weights, vec![1.0; 6]);
+        // The critics' view is logged for the ablation too.
+        assert_eq!(w1.threshold, w.threshold);
+        assert_eq!(w1.critic_agreement, w.critic_agreement);
     }
 
     #[test]
