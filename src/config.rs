@@ -126,12 +126,28 @@ impl GarlaConfig {
         Ok(toml::to_string(self)?)
     }
 
-    /// The config of a task: the file if given, else the task's defaults. A task named on
-    /// the command line must agree with the file's.
+    /// The shipped config of a task (`configs/door.toml`, `configs/switch.toml`, embedded in
+    /// the binary): the seed's settings for it.
+    pub fn shipped(task: TaskKind) -> anyhow::Result<Self> {
+        match task {
+            TaskKind::Door => {
+                Self::parse(include_str!("../configs/door.toml"), "configs/door.toml")
+            }
+            TaskKind::Switch => Self::parse(
+                include_str!("../configs/switch.toml"),
+                "configs/switch.toml",
+            ),
+        }
+    }
+
+    /// The config of a task: the file if given, else the task's shipped config (see
+    /// [`GarlaConfig::shipped`]; the defaults when no task is named). A task named on the
+    /// command line must agree with the file's.
     pub fn for_task(path: Option<&Path>, task: Option<TaskKind>) -> anyhow::Result<Self> {
-        let mut config = match path {
-            Some(p) => Self::load(p)?,
-            None => GarlaConfig::default(),
+        let mut config = match (path, task) {
+            (Some(p), _) => Self::load(p)?,
+            (None, Some(task)) => Self::shipped(task)?,
+            (None, None) => GarlaConfig::default(),
         };
         if let Some(task) = task {
             if path.is_some() && config.env.task != task {
@@ -242,6 +258,11 @@ mod tests {
                 .env
                 .task,
             TaskKind::Switch
+        );
+        // A task alone is its shipped config (the door's own learning rate, not the default).
+        assert_eq!(
+            GarlaConfig::for_task(None, Some(TaskKind::Door)).unwrap(),
+            GarlaConfig::shipped(TaskKind::Door).unwrap()
         );
         let missing = dir.path().join("nope.toml");
         let err = GarlaConfig::for_task(Some(&missing), None).unwrap_err();

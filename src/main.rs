@@ -128,6 +128,58 @@ enum Command {
         #[arg(long)]
         cache: Option<PathBuf>,
     },
+    /// The ground truth of one policy: every feasible grasp executed R times with the
+    /// policy's deterministic actions and R times with its training noise; writes each
+    /// grasp's success rates as CSV.
+    Truth {
+        /// The run folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// A checkpoint folder of that run (default: its newest).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Episodes per grasp and per mode.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Seed of the episodes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The CSV to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Does flipping mass help? At each checkpoint a run kept, retrains the classifier on the
+    /// dataset as it stood under each weighting variant and several seeds, and scores it
+    /// against that policy's ground truth; writes study.csv, study.svg and summary.md.
+    WeightingStudy {
+        /// The run folder (trained with run.keep_checkpoint_every_episodes > 0).
+        #[arg(long)]
+        run: PathBuf,
+        /// The study folder (ground truths are cached in it, so a rerun is quicker).
+        #[arg(long)]
+        out: PathBuf,
+        /// Classifier seeds per variant.
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        /// Ground-truth episodes per grasp and mode.
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Epochs of each classifier training.
+        #[arg(long, default_value_t = 50)]
+        epochs: usize,
+        /// Comma-separated variants: unweighted, fm-c<c>-<two|min>.
+        #[arg(long, default_value = commands::weighting_study::DEFAULT_VARIANTS, value_delimiter = ',')]
+        variants: Vec<commands::weighting_study::Variant>,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Comma-separated episodes of the kept checkpoints to study (default: all).
+        #[arg(long, value_delimiter = ',')]
+        checkpoints: Option<Vec<u64>>,
+    },
     /// Throughput benchmarks.
     Bench {
         #[command(subcommand)]
@@ -368,6 +420,47 @@ fn main() -> anyhow::Result<()> {
                 cache,
             };
             commands::grasps::run(&task.load()?, &options)?;
+        }
+        Command::Truth {
+            run,
+            checkpoint,
+            repeats,
+            threads,
+            seed,
+            out,
+        } => {
+            let report = commands::truth::run(&commands::truth::TruthOptions {
+                run,
+                checkpoint,
+                repeats,
+                threads,
+                seed,
+                out,
+            })?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::WeightingStudy {
+            run,
+            out,
+            seeds,
+            repeats,
+            epochs,
+            variants,
+            threads,
+            checkpoints,
+        } => {
+            let summary =
+                commands::weighting_study::run(&commands::weighting_study::StudyOptions {
+                    run,
+                    out,
+                    seeds,
+                    repeats,
+                    epochs,
+                    variants,
+                    threads,
+                    checkpoints,
+                })?;
+            print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Bench {
             command:

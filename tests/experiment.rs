@@ -129,15 +129,40 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
         assert!(ids.contains(&g.parse().unwrap()), "{g} not in {ids:?}");
     }
 
-    // An oracle without a file and without a garla run is refused, naming the key.
+    // An oracle without a file first runs its own source, garla with a seed that is none of
+    // the evaluated ones; here (3 rad in 2 episodes) it never succeeds, and the error says
+    // so, naming the source run and the key that gives a file instead.
     let file = write_experiment(
         dir,
-        "bad.toml",
-        "agents = [\"oracle\"]\nseeds = 1\nepisodes = 1\n",
+        "source.toml",
+        "agents = [\"oracle\"]\nseeds = 1\nepisodes = 2\nactors = 1\n",
     );
-    let bad = experiment(&file, &dir.join("x"));
-    assert!(!bad.status.success());
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("oracle_file"));
+    let source = experiment(&file, &dir.join("x"));
+    assert!(!source.status.success());
+    let stderr = String::from_utf8_lossy(&source.stderr);
+    assert!(
+        stderr.contains("oracle-source") && stderr.contains("oracle_file"),
+        "{stderr}"
+    );
+    // `run.seed` as written (seeds use all 64 bits, more than a TOML integer holds).
+    let run_seed = |run: &Path| {
+        let text = std::fs::read_to_string(run.join("config.toml")).unwrap();
+        let run_table = text.split("\n[run]\n").nth(1).expect("a [run] table");
+        run_table
+            .lines()
+            .find_map(|l| l.strip_prefix("seed = "))
+            .expect("run.seed")
+            .to_string()
+    };
+    assert_ne!(
+        run_seed(&dir.join("x/runs/oracle-source")),
+        run_seed(&out.join("runs/oracle-seed0")),
+        "the source's seed is not the evaluated seed 0"
+    );
+    assert!(
+        !dir.join("x/runs/oracle-seed0").exists(),
+        "no evaluated run before the source"
+    );
 }
 
 #[test]

@@ -24,6 +24,9 @@ fn png_size(path: &Path) -> (u32, u32) {
     (reader.info().width, reader.info().height)
 }
 
+/// `garla grasps --env <task>` (the task's shipped config): at least the 1,000 feasible
+/// candidates per domain of the seed's §4.4.1, most of which the grasp controller holds, with
+/// both labels well represented.
 #[test]
 fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() {
     let dir = tempfile::tempdir().unwrap();
@@ -32,8 +35,8 @@ fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() 
         let png = dir.path().join(format!("{task}.png"));
         let out = garla(&[
             "grasps",
-            "--config",
-            &config(task),
+            "--env",
+            task,
             "--cache",
             cache.to_str().unwrap(),
             "--label",
@@ -43,7 +46,7 @@ fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() 
         ]);
         let r = report(&out);
         let feasible = r["candidates_feasible"].as_u64().unwrap();
-        assert!(feasible >= 200, "{task}: {feasible} feasible");
+        assert!(feasible >= 1000, "{task}: {feasible} feasible");
         assert!(r["candidates_generated"].as_u64().unwrap() > feasible);
         let hold = r["hold_fraction"].as_f64().unwrap();
         assert!(hold >= 0.8, "{task}: the grasp controller held {hold}");

@@ -1,7 +1,8 @@
 //! The classifier actor: holds the grasp dataset (each grasp's latest `s_g` and label),
 //! recomputes WeightGrasp's flipping-mass weights with the newest policy and critics, retrains
 //! the TOGC after new outcomes and broadcasts it. Outcomes that arrive while it trains are
-//! all learned from in the next single training.
+//! all learned from in the next single training. Every training appends a row to the run
+//! folder's `weights.csv` (see [`crate::logs::WeightsRow`]).
 
 use std::sync::Arc;
 
@@ -10,6 +11,7 @@ use garla_protocol::{ClassifierWeights, GraspOutcome, Message, MessageKind};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
 use crate::feeds::WeightsWatch;
+use crate::logs::{CriticView, WeightsLog, WeightsRow};
 use crate::{GraspTable, LatestValue, Metrics, Transport};
 
 /// Everything the classifier actor is built from.
@@ -28,6 +30,10 @@ pub struct ClassifierArgs {
     pub transport: Arc<Transport>,
     /// The run's metrics.
     pub metrics: Metrics,
+    /// `weights.csv` of the run folder.
+    pub log: WeightsLog,
+    /// Episodes stored so far (the checkpoint's count on resume).
+    pub episodes: u64,
 }
 
 /// What the classifier reports about itself.
@@ -48,7 +54,12 @@ pub struct ClassifierStatus {
 pub enum ClassifierMsg {
     /// A grasp outcome: stored (overwriting the grasp's previous one), then a training is
     /// scheduled unless one is already pending.
-    Outcome(GraspOutcome),
+    Outcome {
+        /// The outcome.
+        outcome: GraspOutcome,
+        /// Its episode's number in the run.
+        episode: u64,
+    },
     /// Train once on the dataset as it is now.
     Train,
     /// The TOGC's checkpoint bytes and its version.
@@ -81,17 +92,37 @@ impl ClassifierState {
         Ok(())
     }
 
-    /// WeightGrasp weights and one training of `epochs`; the mean weight.
-    fn train(&mut self) -> Result<f32, ActorProcessingErr> {
+    /// WeightGrasp weights and one training of `epochs`; the row for `weights.csv` (its
+    /// classifier version is the one this training will make).
+    fn train(&mut self) -> Result<WeightsRow, ActorProcessingErr> {
         let (states, labels) = self.args.togc.states_and_labels();
-        let weights = match &self.policy {
-            Some(policy) => weigh_grasps(policy, &states, &labels, &self.args.weighting)?.weights,
+        let (weights, critic, policy_version) = match &self.policy {
+            Some(policy) => {
+                let w = weigh_grasps(policy, &states, &labels, &self.args.weighting)?;
+                let critic = CriticView {
+                    threshold: w.threshold,
+                    agreement: w.critic_agreement,
+                };
+                (w.weights, Some(critic), policy.version())
+            }
             // Before the first policy arrives there are no critics to weigh with.
-            None => vec![1.0; labels.len()],
+            None => (vec![1.0; labels.len()], None, 0),
         };
         let epochs = self.args.togc.config().epochs;
-        self.args.togc.train_epochs(epochs, &weights)?;
-        Ok(weights.iter().sum::<f32>() / weights.len().max(1) as f32)
+        let loss = self.args.togc.train_epochs(epochs, &weights)?;
+        let n = weights.len().max(1) as f32;
+        Ok(WeightsRow {
+            episode: self.args.episodes,
+            classifier_version: self.args.version + 1,
+            policy_version,
+            dataset: labels.len(),
+            positives: labels.iter().filter(|&&l| l).count(),
+            critic,
+            weight_mean: weights.iter().sum::<f32>() / n,
+            weight_min: weights.iter().copied().fold(f32::INFINITY, f32::min),
+            weight_max: weights.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+            loss,
+        })
     }
 }
 
@@ -136,7 +167,8 @@ impl Actor for ClassifierActor {
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
         match message {
-            ClassifierMsg::Outcome(outcome) => {
+            ClassifierMsg::Outcome { outcome, episode } => {
+                state.args.episodes = state.args.episodes.max(episode);
                 let id = u64::from(outcome.grasp_id);
                 let Some(entry) = state.args.table.get(id) else {
                     tracing::warn!(
@@ -162,7 +194,8 @@ impl Actor for ClassifierActor {
             }
             ClassifierMsg::Train => {
                 state.train_pending = false;
-                // CRUCIAL: outcomes that arrived since this training was scheduled may have
+                // CRUCIAL: before the first training (or always, with the `every_training`
+                // gate), outcomes that arrived since this training was scheduled may have
                 // overwritten positives with negatives (or the reverse), so the dataset can
                 // fall below min_per_class again; the selector then keeps the last weights.
                 if !state.args.togc.ready() {
@@ -175,7 +208,8 @@ impl Actor for ClassifierActor {
                     return Ok(());
                 }
                 state.refresh_policy()?;
-                let mean_weight = tokio::task::block_in_place(|| state.train())?;
+                let row = tokio::task::block_in_place(|| state.train())?;
+                state.args.log.append(&row)?;
                 state.args.version += 1;
                 let message = Message::ClassifierWeights(ClassifierWeights {
                     version: state.args.version,
@@ -187,7 +221,7 @@ impl Actor for ClassifierActor {
                     .await?;
                 let m = &state.args.metrics;
                 m.classifier_trainings.inc();
-                m.grasp_weight_mean.set(f64::from(mean_weight));
+                m.grasp_weight_mean.set(f64::from(row.weight_mean));
             }
             ClassifierMsg::Snapshot(reply) => {
                 let bytes = classifier_bytes(&state.args.togc)
@@ -211,28 +245,52 @@ impl Actor for ClassifierActor {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+    use std::time::Duration;
+
     use garla_envs::osc::Pose;
-    use garla_learner::{POSE_DIM, TogcConfig};
+    use garla_learner::{POSE_DIM, Td3, Td3Config, TogcConfig};
     use nalgebra::{Rotation3, Vector3};
     use ractor::call;
+    use tokio::task::JoinHandle;
 
     use super::*;
+    use crate::feeds::VersionedBytes;
+    use crate::logs::{CsvLog, WEIGHTS_CSV_HEADER};
     use crate::{GraspEntry, TransportConfig};
 
-    fn outcome(grasp_id: u32, label: bool) -> ClassifierMsg {
-        ClassifierMsg::Outcome(GraspOutcome {
-            grasp_id,
-            s_g: vec![0.0; 4],
-            label,
-        })
+    fn outcome(grasp_id: u32, label: bool, episode: u64) -> ClassifierMsg {
+        ClassifierMsg::Outcome {
+            outcome: GraspOutcome {
+                grasp_id,
+                s_g: vec![0.0; 4],
+                label,
+            },
+            episode,
+        }
     }
 
-    /// A training scheduled when the dataset was ready, reached after an outcome that
-    /// overwrote a positive with a negative, is skipped: the actor keeps running and keeps
-    /// its version. (Messages from one sender arrive in order, so the explicit `Train` stands
-    /// for the one the fourth outcome scheduled.)
-    #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
-    async fn a_training_that_finds_too_few_of_one_class_is_skipped_not_failed() {
+    /// A TOGC (min_per_class 2) holding grasps 0, 1 positive and 2, 3 negative, each with its
+    /// own `s_g`.
+    fn ready_togc() -> Togc {
+        let config = TogcConfig {
+            min_per_class: 2,
+            ..TogcConfig::default()
+        };
+        let mut togc = Togc::new(config, &Device::flex()).unwrap();
+        for (id, label) in [(0, true), (1, true), (2, false), (3, false)] {
+            togc.record(id, [id as f32; POSE_DIM], vec![id as f32 * 0.3; 4], label);
+        }
+        assert!(togc.ready());
+        togc
+    }
+
+    /// The classifier actor over a 4-grasp table, logging into `dir/weights.csv`.
+    async fn spawn_classifier(
+        togc: Togc,
+        policy: WeightsWatch,
+        dir: &Path,
+    ) -> (ActorRef<ClassifierMsg>, JoinHandle<()>) {
         let entries = (0..4)
             .map(|id| GraspEntry {
                 id,
@@ -243,24 +301,9 @@ mod tests {
                 },
             })
             .collect();
-        let table = GraspTable::new(entries);
-        let mut togc = Togc::new(
-            TogcConfig {
-                min_per_class: 2,
-                ..TogcConfig::default()
-            },
-            &Device::flex(),
-        )
-        .unwrap();
-        // Ready: 2 positives, 2 negatives.
-        for (id, label) in [(0, true), (1, true), (2, false), (3, false)] {
-            togc.record(id, [id as f32; POSE_DIM], vec![0.0; 4], label);
-        }
-        assert!(togc.ready());
         let transport = Transport::open(&TransportConfig::default(), "classifier-test", "t")
             .await
             .unwrap();
-        let (_policy_tx, policy) = tokio::sync::watch::channel(None);
         let (actor, handle) = Actor::spawn(
             None,
             ClassifierActor,
@@ -268,16 +311,30 @@ mod tests {
                 togc,
                 version: 0,
                 weighting: WeightGraspConfig::default(),
-                table: Arc::new(table),
+                table: Arc::new(GraspTable::new(entries)),
                 policy,
                 transport: Arc::new(transport),
                 metrics: Metrics::new(),
+                log: CsvLog::open(&dir.join("weights.csv"), None).unwrap(),
+                episodes: 0,
             },
         )
         .await
         .unwrap();
+        (actor, handle)
+    }
+
+    /// A training scheduled when the dataset was ready, reached after an outcome that
+    /// overwrote a positive with a negative, is skipped: the actor keeps running and keeps
+    /// its version. (Messages from one sender arrive in order, so the explicit `Train` stands
+    /// for the one the fourth outcome scheduled.)
+    #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
+    async fn a_training_that_finds_too_few_of_one_class_is_skipped_not_failed() {
+        let dir = tempfile::tempdir().unwrap();
+        let (_policy_tx, policy) = tokio::sync::watch::channel(None);
+        let (actor, handle) = spawn_classifier(ready_togc(), policy, dir.path()).await;
         // Grasp 0 turns negative, then the training scheduled before it arrives.
-        actor.cast(outcome(0, false)).unwrap();
+        actor.cast(outcome(0, false, 1)).unwrap();
         actor.cast(ClassifierMsg::Train).unwrap();
         let status = call!(actor, ClassifierMsg::Status).expect("the classifier is alive");
         assert_eq!(
@@ -291,5 +348,77 @@ mod tests {
         );
         actor.stop(None);
         handle.await.unwrap();
+        let log = std::fs::read_to_string(dir.path().join("weights.csv")).unwrap();
+        assert_eq!(
+            log,
+            format!("{WEIGHTS_CSV_HEADER}\n"),
+            "no training, no row"
+        );
+    }
+
+    /// A training appends one row to weights.csv whose values are WeightGrasp's, computed
+    /// independently here from the same dataset and policy.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
+    async fn a_training_logs_its_weights_row() {
+        let dir = tempfile::tempdir().unwrap();
+        let td3 = Td3::new(
+            Td3Config {
+                hidden: [8, 8],
+                ..Td3Config::default()
+            },
+            4,
+            6,
+            &Device::flex(),
+        )
+        .unwrap();
+        let (policy_tx, policy) = tokio::sync::watch::channel(None);
+        policy_tx
+            .send(Some(Arc::new(VersionedBytes {
+                version: td3.policy_version(),
+                bytes: td3.export_policy().unwrap(),
+            })))
+            .unwrap();
+        let (actor, handle) = spawn_classifier(ready_togc(), policy, dir.path()).await;
+        // Episode 7's outcome (grasp 0 succeeded again, from s_g = 0) schedules a training.
+        actor.cast(outcome(0, true, 7)).unwrap();
+        let mut status = call!(actor, ClassifierMsg::Status).unwrap();
+        for _ in 0..200 {
+            if status.version == 1 {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(10)).await;
+            status = call!(actor, ClassifierMsg::Status).unwrap();
+        }
+        assert_eq!(status.version, 1, "one training");
+        actor.stop(None);
+        handle.await.unwrap();
+
+        let states: Vec<Vec<f32>> = (0..4).map(|id| vec![id as f32 * 0.3; 4]).collect();
+        let states = [vec![vec![0.0; 4]], states[1..].to_vec()].concat();
+        let labels = [true, true, false, false];
+        let w = weigh_grasps(
+            &td3.policy(),
+            &states,
+            &labels,
+            &WeightGraspConfig::default(),
+        )
+        .unwrap();
+        let log = std::fs::read_to_string(dir.path().join("weights.csv")).unwrap();
+        let lines: Vec<&str> = log.lines().collect();
+        assert_eq!(lines.len(), 2, "{log}");
+        let f: Vec<&str> = lines[1].split(',').collect();
+        let num = |k: usize| f[k].parse::<f32>().unwrap();
+        assert_eq!(&f[..5], &["7", "1", "0", "4", "2"], "{log}");
+        assert_eq!(num(5), w.threshold);
+        let mean = w.weights.iter().sum::<f32>() / 4.0;
+        assert!((num(6) - mean).abs() < 1e-5, "{log} vs {w:?}");
+        assert_eq!(
+            num(7),
+            w.weights.iter().copied().fold(f32::INFINITY, f32::min)
+        );
+        assert_eq!(num(8), w.weights.iter().copied().fold(0.0, f32::max));
+        assert_eq!(num(9), w.critic_agreement);
+        assert!(num(10).is_finite() && num(10) > 0.0, "loss {log}");
+        assert!(num(8) > num(7), "the critics tell the grasps apart: {log}");
     }
 }

@@ -37,6 +37,8 @@ pub struct LearnerArgs {
     pub publish_every_updates: u64,
     /// Checkpoint every this many updates (0: only when asked).
     pub checkpoint_every_updates: u64,
+    /// Keep a checkpoint (without the replay buffer) every this many stored episodes.
+    pub keep_checkpoint_every_episodes: u64,
     /// Where checkpoints go.
     pub folder: RunFolder,
     /// Counters carried over from a resumed run (resumes, wall time so far).
@@ -74,6 +76,8 @@ pub struct LearnerState {
     args: LearnerArgs,
     latest: LatestValue,
     paused: bool,
+    /// Stored episodes at which the next kept checkpoint is due.
+    next_kept: u64,
 }
 
 impl LearnerState {
@@ -120,6 +124,45 @@ impl LearnerState {
         );
         Ok(CheckpointInfo { counters, bytes })
     }
+
+    /// Keeps a checkpoint of the policy, critics and classifier in `checkpoints/` once the
+    /// run has stored `next_kept` episodes.
+    async fn keep_checkpoint_if_due(&mut self) -> Result<(), RuntimeError> {
+        let every = self.args.keep_checkpoint_every_episodes;
+        let episodes = self.args.metrics.episodes_total();
+        if every == 0 || episodes < self.next_kept {
+            return Ok(());
+        }
+        let (classifier, classifier_version) =
+            snapshot_of(&self.args.classifier, ClassifierMsg::Snapshot, "classifier").await?;
+        let td3 = &self.args.td3;
+        let counters = RunCounters {
+            episodes,
+            updates: td3.updates(),
+            policy_version: td3.policy_version(),
+            classifier_version,
+            grasp_dataset: self.args.metrics.grasp_dataset_size.get().max(0) as u64,
+            ..RunCounters::default()
+        };
+        let learner = tokio::task::block_in_place(|| {
+            checkpoint_bytes(td3, None, &std::collections::BTreeMap::new())
+        })?;
+        let files = CheckpointFiles {
+            learner,
+            classifier,
+            replay: Vec::new(),
+            counters,
+        };
+        let dir = tokio::task::block_in_place(|| self.args.folder.keep_checkpoint(&files))?;
+        tracing::info!(episodes, dir = %dir.display(), "checkpoint kept");
+        self.next_kept = next_multiple(episodes, every);
+        Ok(())
+    }
+}
+
+/// The first multiple of `every` above `episodes`.
+fn next_multiple(episodes: u64, every: u64) -> u64 {
+    (episodes / every + 1) * every
 }
 
 /// `Result<Result<T, E>, CallResult>`-style unwrapping of a ractor call's outcome.
@@ -156,10 +199,15 @@ impl Actor for LearnerActor {
             .transport
             .serve_latest(MessageKind::PolicyWeights)
             .await?;
+        let next_kept = next_multiple(
+            args.carried.episodes,
+            args.keep_checkpoint_every_episodes.max(1),
+        );
         let mut state = LearnerState {
             args,
             latest,
             paused: false,
+            next_kept,
         };
         // Rollout actors act only with a published policy: publish the current one at once.
         state.publish_policy().await?;
@@ -178,6 +226,7 @@ impl Actor for LearnerActor {
                 if state.paused {
                     return Ok(());
                 }
+                state.keep_checkpoint_if_due().await?;
                 let batch = call_within(
                     &state.args.replay,
                     ReplayMsg::Sample,

@@ -17,6 +17,7 @@ mod error;
 pub mod feeds;
 mod grasp_table;
 pub mod learner_actor;
+pub mod logs;
 pub mod metrics;
 mod metrics_http;
 pub mod replay_actor;
@@ -26,6 +27,7 @@ pub mod run_folder;
 pub mod supervisor;
 pub mod system;
 pub mod transport;
+pub mod truth;
 
 pub use error::RuntimeError;
 pub use grasp_table::{GraspEntry, GraspTable};

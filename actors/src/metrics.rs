@@ -204,6 +204,14 @@ impl Metrics {
         }
     }
 
+    /// Finished episodes counted so far (both results).
+    pub fn episodes_total(&self) -> u64 {
+        ["success", "failure"]
+            .into_iter()
+            .map(|r| self.episodes.with_label_values(&[r]).get())
+            .sum()
+    }
+
     /// Records a finished episode: its result, its steps, the success rate over the window
     /// and the staleness of the policy that produced it.
     pub fn record_episode(&self, success: bool, steps: u64, policy_version_used: u64) {

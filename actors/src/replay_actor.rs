@@ -18,7 +18,8 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::classifier::ClassifierMsg;
-use crate::run_folder::{EpisodeLog, EpisodeRow, RunCounters};
+use crate::logs::{EpisodeLog, EpisodeRow};
+use crate::run_folder::RunCounters;
 use crate::{Metrics, Transport};
 
 /// A process announcing `actors` rollout actors counts as connected this long after its
@@ -140,7 +141,10 @@ impl ReplayState {
             staleness: self.policy_version.saturating_sub(report.policy_version),
             wall_seconds: c.wall_seconds + a.started.elapsed().as_secs_f64(),
         })?;
-        a.classifier.cast(ClassifierMsg::Outcome(report.grasp))?;
+        a.classifier.cast(ClassifierMsg::Outcome {
+            outcome: report.grasp,
+            episode: c.episodes,
+        })?;
         if a.episodes_target > 0 && c.episodes >= a.episodes_target {
             // The run has its episodes: later ones (from actors still finishing theirs) are
             // not stored, so a run of E episodes holds exactly E.

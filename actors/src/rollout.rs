@@ -10,7 +10,7 @@ use garla_envs::grasp::{self, GraspControllerConfig, GraspPlan};
 use garla_envs::{EnvConfig, ManipulationEnv};
 use garla_learner::{Device, GraspSelector, Policy, Selector, Togc, TogcConfig};
 use garla_protocol::{EpisodeReport, GraspOutcome, Message};
-use garla_types::{Episode, GoalEnv, Transition};
+use garla_types::{Episode, GoalEnv, GoalObs, Transition};
 use ractor::{Actor, ActorProcessingErr, ActorRef};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -146,31 +146,8 @@ impl RolloutState {
             &self.args.controller,
         )?;
         let s_g = execution.s_g.policy_input();
-        let mut obs = execution.s_g;
         let version = policy.version();
-        let mut transitions = Vec::with_capacity(self.env.max_episode_steps());
-        loop {
-            let action = policy.act(&obs.policy_input(), true, &mut self.rng)?;
-            let step = self.env.step(&action)?;
-            let done = step.terminated || step.truncated;
-            transitions.push(Transition {
-                observation: obs.observation,
-                achieved_goal: obs.achieved_goal,
-                desired_goal: obs.desired_goal,
-                action,
-                reward: step.reward,
-                next_observation: step.obs.observation.clone(),
-                next_achieved_goal: step.obs.achieved_goal.clone(),
-                terminated: step.terminated,
-                truncated: step.truncated,
-                policy_version: version,
-            });
-            obs = step.obs;
-            if done {
-                break;
-            }
-        }
-        let episode = Episode { transitions };
+        let episode = play(&mut self.env, policy, execution.s_g, true, &mut self.rng)?;
         let label = episode.succeeded();
         let steps = episode.len() as u64;
         self.episodes += 1;
@@ -188,6 +165,42 @@ impl RolloutState {
             classifier_version: self.classifier_version,
             env_steps: steps,
         })
+    }
+}
+
+/// Runs `policy` from the post-grasp observation `s_g` until success or the step limit (with
+/// `explore`, its exploration noise on every action): the episode, each transition stamped
+/// with the policy's version. The rollout actor and `garla truth` play episodes with it.
+pub fn play(
+    env: &mut ManipulationEnv,
+    policy: &Policy,
+    s_g: GoalObs,
+    explore: bool,
+    rng: &mut ChaCha8Rng,
+) -> Result<Episode, RuntimeError> {
+    let version = policy.version();
+    let mut obs = s_g;
+    let mut transitions = Vec::with_capacity(env.max_episode_steps());
+    loop {
+        let action = policy.act(&obs.policy_input(), explore, rng)?;
+        let step = env.step(&action)?;
+        let done = step.terminated || step.truncated;
+        transitions.push(Transition {
+            observation: obs.observation,
+            achieved_goal: obs.achieved_goal,
+            desired_goal: obs.desired_goal,
+            action,
+            reward: step.reward,
+            next_observation: step.obs.observation.clone(),
+            next_achieved_goal: step.obs.achieved_goal.clone(),
+            terminated: step.terminated,
+            truncated: step.truncated,
+            policy_version: version,
+        });
+        obs = step.obs;
+        if done {
+            return Ok(Episode { transitions });
+        }
     }
 }
 

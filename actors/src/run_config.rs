@@ -26,6 +26,10 @@ pub struct RunConfig {
     pub publish_every_updates: u64,
     /// The learner checkpoints the run every this many TD3 updates (0: only at the end).
     pub checkpoint_every_updates: u64,
+    /// Keep a checkpoint of the policy, critics and classifier dataset (no replay buffer) in
+    /// `checkpoints/episode-N/` each time the run has stored another this many episodes
+    /// (0: keep none). What `garla weighting-study` and `garla truth --checkpoint` read.
+    pub keep_checkpoint_every_episodes: u64,
 }
 
 impl Default for RunConfig {
@@ -38,6 +42,7 @@ impl Default for RunConfig {
             runs_dir: "runs".into(),
             publish_every_updates: 20,
             checkpoint_every_updates: 5000,
+            keep_checkpoint_every_episodes: 0,
         }
     }
 }

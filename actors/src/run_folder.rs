@@ -4,6 +4,7 @@
 //! ```text
 //! <run dir>/config.toml      the config the run used, every default spelled out
 //! <run dir>/episodes.csv     one row per episode that reached the replay buffer
+//! <run dir>/weights.csv      one row per classifier training (see [`crate::logs`])
 //! <run dir>/checkpoint/      learner.ckpt, classifier.ckpt, replay.bin, state.json
 //! <run dir>/summary.json     written when the run ends
 //! ```
@@ -11,13 +12,13 @@
 //! crash at any moment leaves a complete `checkpoint/` (or, between the two renames, a
 //! complete `checkpoint.old/`, which [`RunFolder::read_checkpoint`] falls back to).
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use garla_replay::RateLimiterCounters;
 use serde::{Deserialize, Serialize};
 
 use crate::RuntimeError;
+use crate::logs::{CsvLog, EpisodeLog, WeightsLog};
 
 /// Counters of a run, saved with every checkpoint (`checkpoint/state.json`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -59,65 +60,6 @@ pub struct CheckpointFiles {
     pub replay: Vec<u8>,
     /// The run's counters.
     pub counters: RunCounters,
-}
-
-/// One row of `episodes.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EpisodeRow {
-    /// 1-based index of the episode in the run (arrival order at the replay buffer).
-    pub episode: u64,
-    /// The process that ran it.
-    pub sender: String,
-    /// The grasp candidate executed.
-    pub grasp_id: u32,
-    /// Whether the task succeeded.
-    pub success: bool,
-    /// Policy steps.
-    pub steps: u64,
-    /// The policy version that acted.
-    pub policy_version: u64,
-    /// The classifier version that chose the grasp (0: uniform choice, untrained).
-    pub classifier_version: u64,
-    /// Versions between the newest policy and the one that acted.
-    pub staleness: u64,
-    /// Seconds since the run started.
-    pub wall_seconds: f64,
-}
-
-/// The CSV header of `episodes.csv`.
-pub const EPISODES_CSV_HEADER: &str = "episode,sender,grasp_id,success,steps,policy_version,classifier_version,staleness,wall_seconds";
-
-impl EpisodeRow {
-    fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{:.3}",
-            self.episode,
-            self.sender.replace(',', "_"),
-            self.grasp_id,
-            u8::from(self.success),
-            self.steps,
-            self.policy_version,
-            self.classifier_version,
-            self.staleness,
-            self.wall_seconds
-        )
-    }
-}
-
-/// `episodes.csv`, appended to one flushed row at a time.
-#[derive(Debug)]
-pub struct EpisodeLog {
-    file: std::io::BufWriter<std::fs::File>,
-    path: PathBuf,
-}
-
-impl EpisodeLog {
-    /// Appends one row.
-    pub fn append(&mut self, row: &EpisodeRow) -> Result<(), RuntimeError> {
-        writeln!(self.file, "{}", row.csv())
-            .and_then(|_| self.file.flush())
-            .map_err(RuntimeError::io(&self.path))
-    }
 }
 
 /// A run folder on disk.
@@ -205,43 +147,13 @@ impl RunFolder {
     /// Opens `episodes.csv` for appending. With `keep` (on resume), rows of episodes after the
     /// checkpoint's count are removed first, so the CSV agrees with the restored counters.
     pub fn episode_log(&self, keep: Option<u64>) -> Result<EpisodeLog, RuntimeError> {
-        let path = self.dir.join("episodes.csv");
-        let io = RuntimeError::io(&path);
-        if let Some(keep) = keep
-            && path.exists()
-        {
-            let text = std::fs::read_to_string(&path).map_err(RuntimeError::io(&path))?;
-            let kept: Vec<&str> = text
-                .lines()
-                .enumerate()
-                .filter(|(i, line)| {
-                    *i == 0
-                        || line
-                            .split(',')
-                            .next()
-                            .and_then(|e| e.parse::<u64>().ok())
-                            .is_some_and(|e| e <= keep)
-                })
-                .map(|(_, line)| line)
-                .collect();
-            std::fs::write(&path, kept.join("\n") + "\n").map_err(RuntimeError::io(&path))?;
-        }
-        let fresh = !path.exists();
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .map_err(io)?;
-        let mut log = EpisodeLog {
-            file: std::io::BufWriter::new(file),
-            path,
-        };
-        if fresh {
-            writeln!(log.file, "{EPISODES_CSV_HEADER}")
-                .and_then(|_| log.file.flush())
-                .map_err(RuntimeError::io(&log.path))?;
-        }
-        Ok(log)
+        CsvLog::open(&self.dir.join("episodes.csv"), keep)
+    }
+
+    /// Opens `weights.csv` (one row per classifier training) for appending, cut back on
+    /// resume as [`RunFolder::episode_log`] is.
+    pub fn weights_log(&self, keep: Option<u64>) -> Result<WeightsLog, RuntimeError> {
+        CsvLog::open(&self.dir.join("weights.csv"), keep)
     }
 
     /// Writes a checkpoint (see the module docs for how it stays whole).
@@ -275,6 +187,40 @@ impl RunFolder {
         Ok(())
     }
 
+    /// Writes a kept checkpoint (the learner, the classifier with its dataset, the counters;
+    /// no replay buffer) to `checkpoints/episode-<N>/`; its path.
+    pub fn keep_checkpoint(&self, files: &CheckpointFiles) -> Result<PathBuf, RuntimeError> {
+        let dir = self
+            .dir
+            .join("checkpoints")
+            .join(format!("episode-{:07}", files.counters.episodes));
+        std::fs::create_dir_all(&dir).map_err(RuntimeError::io(&dir))?;
+        let state = serde_json::to_vec_pretty(&files.counters).expect("counters serialize");
+        for (name, bytes) in [
+            ("learner.ckpt", &files.learner[..]),
+            ("classifier.ckpt", &files.classifier[..]),
+            ("state.json", &state[..]),
+        ] {
+            garla_learner::write_atomic(&dir.join(name), bytes)?;
+        }
+        Ok(dir)
+    }
+
+    /// The kept checkpoints (see [`RunFolder::keep_checkpoint`]), oldest first.
+    pub fn kept_checkpoints(&self) -> Result<Vec<PathBuf>, RuntimeError> {
+        let root = self.dir.join("checkpoints");
+        if !root.exists() {
+            return Ok(Vec::new());
+        }
+        let mut dirs: Vec<PathBuf> = std::fs::read_dir(&root)
+            .map_err(RuntimeError::io(&root))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|d| d.join("state.json").exists())
+            .collect();
+        dirs.sort();
+        Ok(dirs)
+    }
+
     /// Reads the newest complete checkpoint.
     pub fn read_checkpoint(&self) -> Result<CheckpointFiles, RuntimeError> {
         let dir = self
@@ -283,6 +229,11 @@ impl RunFolder {
                 path: self.dir.display().to_string(),
                 problem: "holds no complete checkpoint".into(),
             })?;
+        Self::read_checkpoint_dir(&dir)
+    }
+
+    /// Reads the checkpoint in `dir` (a run's `checkpoint/`, or one it kept).
+    pub fn read_checkpoint_dir(dir: &Path) -> Result<CheckpointFiles, RuntimeError> {
         let state_path = dir.join("state.json");
         let counters = serde_json::from_slice(&read(&state_path)?).map_err(|e| {
             RuntimeError::BadRunFolder {
@@ -293,7 +244,11 @@ impl RunFolder {
         Ok(CheckpointFiles {
             learner: read(&dir.join("learner.ckpt"))?,
             classifier: read(&dir.join("classifier.ckpt"))?,
-            replay: read(&dir.join("replay.bin"))?,
+            // A kept checkpoint has no replay buffer.
+            replay: match dir.join("replay.bin") {
+                path if path.exists() => read(&path)?,
+                _ => Vec::new(),
+            },
             counters,
         })
     }
@@ -310,6 +265,7 @@ impl RunFolder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::logs::{EPISODES_CSV_HEADER, EpisodeRow};
 
     fn row(episode: u64) -> EpisodeRow {
         EpisodeRow {

@@ -51,6 +51,8 @@ pub struct LearnerSideConfig {
     pub publish_every_updates: u64,
     /// Checkpoint period, updates (0: only at the end).
     pub checkpoint_every_updates: u64,
+    /// Keep a checkpoint every this many stored episodes (0: none).
+    pub keep_checkpoint_every_episodes: u64,
 }
 
 /// The running learner half: replay, learner and classifier actors.
@@ -176,6 +178,10 @@ pub async fn start_learner_side(
             policy: policy_watch,
             transport: Arc::clone(&transport),
             metrics: metrics.clone(),
+            log: config
+                .folder
+                .weights_log(config.resume.then_some(counters.episodes))?,
+            episodes: counters.episodes,
         },
         escalate.get_cell(),
     )
@@ -191,7 +197,7 @@ pub async fn start_learner_side(
         ReplayArgs {
             buffer,
             limiter,
-            reward: GoalRule::for_task(config.env.task),
+            reward: GoalRule::for_config(&config.env),
             batch_size: lc.td3.batch_size,
             transport: Arc::clone(&transport),
             expect,
@@ -219,6 +225,7 @@ pub async fn start_learner_side(
             metrics,
             publish_every_updates: config.publish_every_updates,
             checkpoint_every_updates: config.checkpoint_every_updates,
+            keep_checkpoint_every_episodes: config.keep_checkpoint_every_episodes,
             folder: config.folder,
             carried: counters,
             started,

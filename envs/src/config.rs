@@ -39,6 +39,23 @@ impl std::str::FromStr for TaskKind {
     }
 }
 
+/// How the door's goal is met (the pure reward rule that HER relabels with, §5.3.2: "the
+/// reward is one if the manipuland had reached this final sub-goal state").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DoorGoalRule {
+    /// The whole configuration counts: the door must have opened at least as far as the
+    /// goal's door angle, and while the goal's door is shut the handle must also have turned
+    /// at least as far as the goal's (either way: the latch releases either way). A goal with
+    /// the door open needs no handle condition: the door cannot open unless the handle was
+    /// turned. For the task's own goal (door 0.5 rad open) this is the door rule alone.
+    #[default]
+    HandleWhileShut,
+    /// Only the door angle counts (garla's rule before 2026-12-16): a relabelled goal from an
+    /// episode whose door never moved is met by almost every state, whatever the handle did.
+    DoorOnly,
+}
+
 /// Gains of the operational-space (impedance) controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -103,6 +120,8 @@ pub struct EnvConfig {
     pub latch_angle: f64,
     /// Switch: angle the lever must turn upwards, radians.
     pub switch_angle: f64,
+    /// Door: how a goal (the task's or a relabelled one) is met.
+    pub door_goal_rule: DoorGoalRule,
     /// Uniform noise added to the arm joints at reset, radians (drawn from the reset seed).
     pub reset_noise: f64,
     /// Operational-space controller gains.
@@ -118,6 +137,7 @@ impl Default for EnvConfig {
             frame_skip: 10,
             max_episode_steps: 200,
             max_delta_position: 0.02,
+            door_goal_rule: DoorGoalRule::HandleWhileShut,
             max_delta_orientation: 0.1,
             door_open_angle: 0.5,
             latch_angle: 1.4,

@@ -91,7 +91,7 @@ impl ManipulationEnv {
         let data = MjData::new(model.clone());
         Ok(ManipulationEnv {
             model,
-            rule: GoalRule::for_task(config.task),
+            rule: GoalRule::for_config(&config),
             desired_goal: desired_goal(&config),
             gripper_command: config.controller.gripper_command,
             config,
@@ -385,7 +385,7 @@ impl GoalReward for ManipulationEnv {
     }
 
     fn goal_dim(&self) -> usize {
-        self.rule.goal_dim
+        self.rule.goal_dim()
     }
 }
 

@@ -13,7 +13,7 @@ pub mod perception;
 pub mod scripted;
 mod task;
 
-pub use config::{ControllerConfig, EnvConfig, TaskKind};
+pub use config::{ControllerConfig, DoorGoalRule, EnvConfig, TaskKind};
 pub use env::{
     ACTION_DIM, ArmStart, HOME_ARM_QPOS, ManipulationEnv, OPEN_FINGER_QPOS, PhysicsInputLog,
 };

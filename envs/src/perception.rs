@@ -45,8 +45,10 @@ impl Default for PerceptionConfig {
     fn default() -> Self {
         let camera = |y: f64| CameraConfig {
             offset: [-0.35, y, 0.15],
-            width: 160,
-            height: 120,
+            // 320 × 240 (since 2026-12-16; 160 × 120 before): dense enough for GEN to find
+            // over 1,000 feasible candidates per task (docs/grasps.md).
+            width: 320,
+            height: 240,
             fov_y_deg: 30.0,
         };
         PerceptionConfig {

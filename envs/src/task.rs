@@ -6,49 +6,55 @@ use mujoco_rs::mujoco_c::mjData;
 use mujoco_rs::prelude::*;
 
 use crate::model::{JointIndex, find, joint};
-use crate::{EnvConfig, EnvError, TaskKind};
+use crate::{DoorGoalRule, EnvConfig, EnvError, TaskKind};
 
-/// The pure success rule of a task: the goal is a target manipuland configuration, and it is
-/// met when every *task* coordinate has turned at least as far as the goal asks (angles are
-/// measured so that the task turns them upwards from 0). Coordinates that are not task
-/// coordinates (the door's handle angle) are carried in the goal but do not decide success.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct GoalRule {
-    /// Length of a goal vector.
-    pub goal_dim: usize,
-    /// Goal coordinates that must be reached.
-    pub task_dims: Vec<usize>,
+/// Door angle below which the door counts as shut: the latch's bolt can engage, and a goal
+/// with its door this far counts the handle (see [`DoorGoalRule::HandleWhileShut`]).
+pub const DOOR_SHUT_BELOW: f64 = 0.01;
+
+/// The pure success rule of a task: the goal is a target manipuland configuration, met when
+/// the manipuland has turned at least as far as the goal asks (angles are measured so that
+/// the task turns them upwards from 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GoalRule {
+    /// `q_o = (lever angle)`: met when the lever has turned at least as far as the goal's.
+    Switch,
+    /// `q_o = (handle angle, door angle)`, met as [`DoorGoalRule`] says.
+    Door(DoorGoalRule),
 }
 
 impl GoalRule {
-    /// The rule of a task; needs no simulation.
-    pub fn for_task(kind: TaskKind) -> Self {
-        match kind {
-            // q_o = (handle angle, door angle): success is the door's opening.
-            TaskKind::Door => GoalRule {
-                goal_dim: 2,
-                task_dims: vec![1],
-            },
-            // q_o = (lever angle).
-            TaskKind::Switch => GoalRule {
-                goal_dim: 1,
-                task_dims: vec![0],
-            },
+    /// The rule of a task under `config`; needs no simulation.
+    pub fn for_config(config: &EnvConfig) -> Self {
+        match config.task {
+            TaskKind::Door => GoalRule::Door(config.door_goal_rule),
+            TaskKind::Switch => GoalRule::Switch,
         }
     }
 }
 
 impl GoalReward for GoalRule {
     fn compute_reward(&self, achieved_goal: &[f32], desired_goal: &[f32]) -> f32 {
-        let met = self
-            .task_dims
-            .iter()
-            .all(|&i| achieved_goal[i] >= desired_goal[i]);
+        let met = match *self {
+            GoalRule::Switch => achieved_goal[0] >= desired_goal[0],
+            GoalRule::Door(rule) => {
+                let door_reached = achieved_goal[1] >= desired_goal[1];
+                let handle_reached = achieved_goal[0].abs() >= desired_goal[0].abs();
+                let goal_shut = f64::from(desired_goal[1]) < DOOR_SHUT_BELOW;
+                match rule {
+                    DoorGoalRule::DoorOnly => door_reached,
+                    DoorGoalRule::HandleWhileShut => door_reached && (handle_reached || !goal_shut),
+                }
+            }
+        };
         if met { 1.0 } else { 0.0 }
     }
 
     fn goal_dim(&self) -> usize {
-        self.goal_dim
+        match self {
+            GoalRule::Switch => 1,
+            GoalRule::Door(_) => 2,
+        }
     }
 }
 
@@ -92,7 +98,7 @@ impl TaskObjects {
                 latch: Some(Latch {
                     equality: find(model, MjtObjBase::mjOBJ_EQUALITY, "latch")?,
                     release_angle: config.latch_angle,
-                    engage_below: 0.01,
+                    engage_below: DOOR_SHUT_BELOW,
                 }),
             },
             TaskKind::Switch => TaskObjects {
@@ -132,17 +138,51 @@ impl TaskObjects {
 mod tests {
     use super::*;
 
+    fn door(rule: DoorGoalRule) -> GoalRule {
+        GoalRule::for_config(&EnvConfig {
+            task: TaskKind::Door,
+            door_goal_rule: rule,
+            ..EnvConfig::default()
+        })
+    }
+
     #[test]
-    fn door_reward_depends_on_the_door_angle_only() {
-        let rule = GoalRule::for_task(TaskKind::Door);
-        assert_eq!(rule.compute_reward(&[0.0, 0.5], &[1.4, 0.5]), 1.0);
-        assert_eq!(rule.compute_reward(&[1.6, 0.49], &[1.4, 0.5]), 0.0);
-        assert_eq!(rule.compute_reward(&[-1.5, 0.7], &[1.4, 0.5]), 1.0);
+    fn the_task_goal_of_the_door_depends_on_the_door_angle_under_both_rules() {
+        for rule in [DoorGoalRule::HandleWhileShut, DoorGoalRule::DoorOnly] {
+            let rule = door(rule);
+            assert_eq!(rule.compute_reward(&[0.0, 0.5], &[1.4, 0.5]), 1.0);
+            assert_eq!(rule.compute_reward(&[1.6, 0.49], &[1.4, 0.5]), 0.0);
+            assert_eq!(rule.compute_reward(&[-1.5, 0.7], &[1.4, 0.5]), 1.0);
+        }
+    }
+
+    #[test]
+    fn a_relabelled_goal_with_a_shut_door_counts_the_handle_unless_door_only() {
+        // The episode ended with the handle turned 0.6 rad and the door still shut.
+        let goal = [0.6, 0.001];
+        let strict = door(DoorGoalRule::HandleWhileShut);
+        assert_eq!(
+            strict.compute_reward(&[0.1, 0.002], &goal),
+            0.0,
+            "handle short"
+        );
+        assert_eq!(strict.compute_reward(&[0.6, 0.001], &goal), 1.0);
+        assert_eq!(
+            strict.compute_reward(&[-0.7, 0.001], &goal),
+            1.0,
+            "either way"
+        );
+        assert_eq!(strict.compute_reward(&[0.9, 0.0], &goal), 0.0, "door short");
+        // The old rule: any state with the door where it was meets it.
+        let old = door(DoorGoalRule::DoorOnly);
+        assert_eq!(old.compute_reward(&[0.1, 0.002], &goal), 1.0);
+        // An opened door needs no handle condition (it could not open without the turn).
+        assert_eq!(strict.compute_reward(&[0.0, 0.25], &[1.2, 0.2]), 1.0);
     }
 
     #[test]
     fn switch_reward_needs_the_full_turn() {
-        let rule = GoalRule::for_task(TaskKind::Switch);
+        let rule = GoalRule::Switch;
         assert_eq!(rule.compute_reward(&[2.99], &[3.0]), 0.0);
         assert_eq!(rule.compute_reward(&[3.0], &[3.0]), 1.0);
         assert!(rule.is_success(&[3.1], &[3.0]));

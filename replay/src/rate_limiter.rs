@@ -12,9 +12,9 @@ use serde::{Deserialize, Serialize};
 use crate::ReplayError;
 
 fn default_samples_per_insert() -> f64 {
-    // One update of 256 per inserted transition would be 256; garla's default is a learner
-    // update of batch 256 every 4 inserted transitions.
-    64.0
+    // The seed's ratio (§5.3.2: "both the actor and critic networks are updated at each time
+    // step"): one update of batch 256 per inserted transition. Other ratios are departures.
+    256.0
 }
 
 fn default_min_size() -> u64 {
@@ -202,7 +202,11 @@ mod tests {
 
     #[test]
     fn a_learner_far_behind_blocks_inserts() {
-        let mut limiter = SampleToInsertRatio::new(RateLimiterConfig::default()).expect("valid");
+        let config = RateLimiterConfig {
+            samples_per_insert: 64.0,
+            ..RateLimiterConfig::default()
+        };
+        let mut limiter = SampleToInsertRatio::new(config).expect("valid");
         limiter.record_insert(1000);
         // diff target is 64 000 ± 2048; each insert adds 64.
         let mut n = 0;

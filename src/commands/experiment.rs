@@ -6,6 +6,11 @@
 //! `episodes.csv` (agent, seed, episode, grasp id, success, steps, policy version),
 //! `curves.csv` (success over the last 200 episodes: mean and standard error over seeds, per
 //! agent and episode), `curves.png` (see `garla plot`), `oracle-grasps.json` and `summary.md`.
+//!
+//! The oracle (§5.4: "the final 15 grasps that another agent was able to complete the task
+//! from … in a previous run") takes its grasps from a file, or from a separate source run
+//! `runs/oracle-source/`: the garla agent with a seed of its own ([`oracle_source_seed`],
+//! none of the evaluated seeds), run to completion before any evaluated run and kept.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -75,8 +80,7 @@ fn default_oracle_grasps() -> usize {
 pub struct ExperimentConfig {
     /// The task config every run starts from, relative to the experiment file.
     pub base: PathBuf,
-    /// The agents, run in this order (the oracle needs a finished `garla` run, or
-    /// `oracle_file`).
+    /// The agents, run in this order.
     #[serde(default = "default_agents")]
     pub agents: Vec<Agent>,
     /// Seeds per agent.
@@ -90,7 +94,7 @@ pub struct ExperimentConfig {
     #[serde(default)]
     pub actors: Option<usize>,
     /// The oracle's grasp list (JSON list of ids), relative to the experiment file; default:
-    /// the final grasps the first seed of `garla` completed the task from.
+    /// the final grasps of the oracle's source run (see the module docs).
     #[serde(default)]
     pub oracle_file: Option<PathBuf>,
     /// How many final successful grasps make the oracle's list.
@@ -106,12 +110,11 @@ impl ExperimentConfig {
         if self.seeds == 0 || self.episodes == 0 {
             anyhow::bail!("config keys `experiment.seeds` and `experiment.episodes` must be ≥ 1");
         }
-        if self.agents.contains(&Agent::Oracle)
-            && self.oracle_file.is_none()
-            && !self.agents.contains(&Agent::Garla)
-        {
+        let source = oracle_source_seed(self.root_seed);
+        if let Some(k) = (0..self.seeds).find(|&k| run_seed(self.root_seed, k) == source) {
             anyhow::bail!(
-                "the oracle agent needs `experiment.oracle_file` or a `garla` agent before it"
+                "the oracle's source seed {source} equals evaluated seed {k}: choose another \
+                 `experiment.root_seed`"
             );
         }
         Ok(())
@@ -121,6 +124,13 @@ impl ExperimentConfig {
 /// The seed of seed index `k` (the same for every agent).
 pub fn run_seed(root: u64, k: u64) -> u64 {
     garla_actors::run_config::actor_seed(root ^ 0x5EED_0FE4, k)
+}
+
+/// The seed of the oracle's source run: split from the root seed apart from the evaluated
+/// seeds, so the oracle's grasps come from a run that shares no initial networks with any
+/// evaluated run (`ExperimentConfig::validate` checks that it differs from each).
+pub fn oracle_source_seed(root: u64) -> u64 {
+    garla_actors::run_config::actor_seed(root ^ 0x0AC1_E5EE, 0)
 }
 
 /// The config of one agent and seed.
@@ -246,7 +256,7 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     )?;
     std::fs::create_dir_all(out.join("runs"))
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let mut oracle: Vec<u64> = match &exp.oracle_file {
+    let oracle: Vec<u64> = match &exp.oracle_file {
         Some(p) => {
             let path = here.join(p);
             let text = std::fs::read_to_string(&path)
@@ -254,66 +264,97 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
             serde_json::from_str(&text)
                 .with_context(|| format!("{} is not a JSON list of grasp ids", path.display()))?
         }
+        None if exp.agents.contains(&Agent::Oracle) => oracle_from_source_run(&base, &exp, out)?,
         None => Vec::new(),
     };
     let mut runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
     for &agent in &exp.agents {
-        if agent == Agent::Oracle && oracle.is_empty() {
-            let source = runs
-                .get(&(Agent::Garla, 0))
-                .context("the oracle's list comes from garla seed 0, which has not run")?;
-            oracle = final_successful_grasps(&read_rows(source)?, exp.oracle_grasps);
-            if oracle.is_empty() {
-                anyhow::bail!(
-                    "garla seed 0 ({}) never completed the task: the oracle has no grasps to \
-                     choose from; give `experiment.oracle_file` or more episodes",
-                    source.display()
-                );
-            }
-            let path = out.join("oracle-grasps.json");
-            std::fs::write(&path, serde_json::to_string(&oracle)? + "\n")
-                .with_context(|| format!("cannot write {}", path.display()))?;
-        }
         for k in 0..exp.seeds {
             let seed = run_seed(exp.root_seed, k);
             let dir = out.join("runs").join(format!("{}-seed{k}", agent.name()));
             runs.insert((agent, k), dir.clone());
-            if dir.join("summary.json").exists() {
-                eprintln!("{} seed {k}: done before, kept", agent.name());
-                continue;
-            }
-            let mut config = agent_config(&base, agent, seed, &oracle);
-            config.run.episodes = exp.episodes;
-            let resume = dir.join("checkpoint").exists();
-            if resume {
-                // The folder's own config is the one to continue; only the target moves.
-                config = GarlaConfig::load(&dir.join("config.toml"))?;
-                config.run.episodes = exp.episodes;
-            }
-            let actors = exp.actors.unwrap_or(config.run.actors);
-            eprintln!(
-                "{} seed {k} (seed {seed}): {} episodes with {actors} actors{}",
-                agent.name(),
-                exp.episodes,
-                if resume { ", resuming" } else { "" }
-            );
-            if !resume && dir.exists() {
-                std::fs::remove_dir_all(&dir)
-                    .with_context(|| format!("cannot clear {}", dir.display()))?;
-            }
-            train(TrainOptions {
-                config,
-                resume: resume.then(|| dir.clone()),
-                run_dir: (!resume).then(|| dir.clone()),
-                embedded_actors: Some(actors),
-                transport: Default::default(),
-                metrics: None,
-                progress: false,
-            })?;
+            let label = format!("{} seed {k} (seed {seed})", agent.name());
+            run_to_completion(
+                agent_config(&base, agent, seed, &oracle),
+                &exp,
+                &dir,
+                &label,
+            )?;
         }
     }
     write_outputs(out, &exp, &runs, file, &overrides)?;
     Ok(out.join("summary.md"))
+}
+
+/// Runs the oracle's source (garla with [`oracle_source_seed`]) to completion in
+/// `out/runs/oracle-source/`, or keeps it when it finished before, and writes its final
+/// successful grasps to `out/oracle-grasps.json`.
+fn oracle_from_source_run(
+    base: &GarlaConfig,
+    exp: &ExperimentConfig,
+    out: &Path,
+) -> anyhow::Result<Vec<u64>> {
+    let seed = oracle_source_seed(exp.root_seed);
+    let dir = out.join("runs").join("oracle-source");
+    let label = format!("oracle source: garla with seed {seed}, not an evaluated seed");
+    run_to_completion(
+        agent_config(base, Agent::Garla, seed, &[]),
+        exp,
+        &dir,
+        &label,
+    )?;
+    let oracle = final_successful_grasps(&read_rows(&dir)?, exp.oracle_grasps);
+    if oracle.is_empty() {
+        anyhow::bail!(
+            "the oracle's source run ({}) never completed the task: the oracle has no grasps \
+             to choose from; give `experiment.oracle_file` or more episodes",
+            dir.display()
+        );
+    }
+    let path = out.join("oracle-grasps.json");
+    std::fs::write(&path, serde_json::to_string(&oracle)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(oracle)
+}
+
+/// Trains `config` for the experiment's episodes in `dir`: kept when it finished before,
+/// resumed from its checkpoint when interrupted, started afresh otherwise.
+fn run_to_completion(
+    mut config: GarlaConfig,
+    exp: &ExperimentConfig,
+    dir: &Path,
+    label: &str,
+) -> anyhow::Result<()> {
+    if dir.join("summary.json").exists() {
+        eprintln!("{label}: done before, kept");
+        return Ok(());
+    }
+    config.run.episodes = exp.episodes;
+    let resume = dir.join("checkpoint").exists();
+    if resume {
+        // The folder's own config is the one to continue; only the target moves.
+        config = GarlaConfig::load(&dir.join("config.toml"))?;
+        config.run.episodes = exp.episodes;
+    }
+    let actors = exp.actors.unwrap_or(config.run.actors);
+    eprintln!(
+        "{label}: {} episodes with {actors} actors{}",
+        exp.episodes,
+        if resume { ", resuming" } else { "" }
+    );
+    if !resume && dir.exists() {
+        std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
+    }
+    train(TrainOptions {
+        config,
+        resume: resume.then(|| dir.to_path_buf()),
+        run_dir: (!resume).then(|| dir.to_path_buf()),
+        embedded_actors: Some(actors),
+        transport: Default::default(),
+        metrics: None,
+        progress: false,
+    })?;
+    Ok(())
 }
 
 /// The first episode (1-based) at which `curve` reaches `level` with a full smoothing
@@ -460,6 +501,21 @@ fn write_outputs(
         )?;
     }
     summary.push_str(&per_run);
+    if exp.agents.contains(&Agent::Oracle) {
+        let source = match &exp.oracle_file {
+            Some(p) => format!("the file `{}`", p.display()),
+            None => format!(
+                "the final {} distinct grasps that the separate source run `runs/oracle-source` \
+                 (garla, seed {}, not an evaluated seed) completed the task from",
+                exp.oracle_grasps,
+                oracle_source_seed(exp.root_seed)
+            ),
+        };
+        write!(
+            summary,
+            "\nThe oracle's grasps (`oracle-grasps.json`): {source}.\n"
+        )?;
+    }
     for (name, text) in [
         ("episodes.csv", &episodes),
         ("curves.csv", &curves),
@@ -493,6 +549,13 @@ mod tests {
             "quick-switch",
             "quick-door",
             "quick-switch-c1",
+            "her-door-handle_while_shut",
+            "her-door-door_only",
+            "weighting-switch",
+            "weighting-door",
+            "paper-probe-switch",
+            "gate-door-first_training",
+            "gate-door-every_training",
         ] {
             let path = format!(
                 "{}/configs/experiments/{name}.toml",
@@ -502,12 +565,15 @@ mod tests {
             let file: ExperimentFile = toml::from_str(&text).expect("parses");
             file.experiment.validate().expect("valid");
             if name.starts_with("paper") {
-                // The seed's scale and hyper-parameters: nothing overridden.
-                assert_eq!(
-                    (file.experiment.seeds, file.experiment.episodes),
-                    (5, 20_000)
-                );
+                // The seed's hyper-parameters: nothing overridden; and, but for the probe of
+                // the seed's regime, the seed's scale.
                 assert!(file.overrides.is_empty(), "{name}");
+                if !name.starts_with("paper-probe") {
+                    assert_eq!(
+                        (file.experiment.seeds, file.experiment.episodes),
+                        (5, 20_000)
+                    );
+                }
             }
             let base = std::path::Path::new(&path)
                 .parent()
@@ -515,6 +581,15 @@ mod tests {
                 .join(&file.experiment.base);
             GarlaConfig::load_with_overrides(&base, &file.overrides, name)
                 .expect("the base config loads with the overrides");
+        }
+    }
+
+    #[test]
+    fn the_oracle_source_seed_is_none_of_the_evaluated_seeds() {
+        for root in 0..50 {
+            let source = oracle_source_seed(root);
+            assert!((0..100).all(|k| run_seed(root, k) != source), "root {root}");
+            assert_ne!(source, oracle_source_seed(root + 1));
         }
     }
 

@@ -89,11 +89,22 @@ pub struct TaskCandidates {
     pub cache_file: PathBuf,
 }
 
+/// Whether a missing candidate cache may be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CacheUse {
+    /// Load the cache, or build and write it (training, `garla grasps`).
+    LoadOrBuild,
+    /// Load the cache; a missing one is an error (commands that study a finished run must
+    /// see the very candidates it trained on).
+    MustExist,
+}
+
 /// Builds (or loads) the task's candidates.
 pub fn task_candidates(
     env: &mut ManipulationEnv,
     config: &GarlaConfig,
     cache: Option<&Path>,
+    cache_use: CacheUse,
 ) -> anyhow::Result<TaskCandidates> {
     let grasps = &config.grasps;
     env.reset(0)?;
@@ -113,6 +124,14 @@ pub fn task_candidates(
     };
     let (feasible, from_cache) = if cache_file.exists() {
         (load_cache(&cache_file, key)?, true)
+    } else if cache_use == CacheUse::MustExist {
+        anyhow::bail!(
+            "the candidate cache {} of this config is missing: run from the folder the run was \
+             started in (grasps.cache_dir = {:?} is relative to it), or rebuild it with \
+             `garla grasps --config <the run's config.toml>` (same config, same candidates)",
+            cache_file.display(),
+            grasps.cache_dir
+        );
     } else {
         let mut reachable = std::collections::HashSet::new();
         for candidate in &geometric.candidates {
@@ -151,7 +170,12 @@ pub fn task_candidates(
 /// Runs `garla grasps`.
 pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<GraspsReport> {
     let mut env = ManipulationEnv::new(config.env.clone())?;
-    let task = task_candidates(&mut env, config, options.cache.as_deref())?;
+    let task = task_candidates(
+        &mut env,
+        config,
+        options.cache.as_deref(),
+        CacheUse::LoadOrBuild,
+    )?;
     let feasible_ids: std::collections::HashSet<u32> =
         task.feasible.candidates.iter().map(|c| c.id).collect();
     let mut labels: Vec<Label> = task

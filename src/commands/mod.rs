@@ -9,4 +9,7 @@ pub mod experiment;
 pub mod grasps;
 pub mod plot;
 pub mod run_setup;
+pub mod study_report;
 pub mod train;
+pub mod truth;
+pub mod weighting_study;

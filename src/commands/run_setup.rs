@@ -9,7 +9,7 @@ use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
 
-use crate::commands::grasps::{task_candidates, world_pose};
+use crate::commands::grasps::{CacheUse, task_candidates, world_pose};
 use crate::config::GarlaConfig;
 
 /// The task as the runtime sees it.
@@ -22,8 +22,13 @@ pub struct TaskSetup {
 
 /// Builds (or loads from the cache) the candidate set of the config's task.
 pub fn task_setup(config: &GarlaConfig) -> anyhow::Result<TaskSetup> {
+    task_setup_with(config, CacheUse::LoadOrBuild)
+}
+
+/// [`task_setup`], with a say over a missing candidate cache.
+pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Result<TaskSetup> {
     let mut env = ManipulationEnv::new(config.env.clone())?;
-    let candidates = task_candidates(&mut env, config, None)?;
+    let candidates = task_candidates(&mut env, config, None, cache_use)?;
     let entries = candidates
         .feasible
         .candidates

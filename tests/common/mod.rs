@@ -167,64 +167,69 @@ pub fn wait_for<T>(
     }
 }
 
+/// Sets `path` (a dotted key as its parts) to `v` in `table`, creating tables on the way.
+pub fn set_key(table: &mut toml::Table, path: &[&str], v: toml::Value) {
+    let mut table = table;
+    for key in &path[..path.len() - 1] {
+        table = table
+            .entry(key.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()))
+            .as_table_mut()
+            .expect("table");
+    }
+    table.insert(path[path.len() - 1].to_string(), v);
+}
+
+/// Rewrites the config file at `path` with `keys` set.
+pub fn edit_config(path: &std::path::Path, keys: &[(&[&str], toml::Value)]) {
+    let text = std::fs::read_to_string(path).expect("config");
+    let mut value: toml::Table = toml::from_str(&text).expect("toml");
+    for (key, v) in keys {
+        set_key(&mut value, key, v.clone());
+    }
+    std::fs::write(path, toml::to_string(&value).expect("toml")).expect("write");
+}
+
 /// A small switch config for cross-process runs (small networks and batches so a few
 /// seconds of training make progress on 2 cores), written to `dir/config.toml`.
 pub fn small_switch_config(dir: &std::path::Path, run_id: &str) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(shipped_config("switch")).expect("switch config");
+    small_config(dir, "switch", run_id)
+}
+
+/// [`small_switch_config`] for either shipped task (`door` or `switch`).
+pub fn small_config(dir: &std::path::Path, task: &str, run_id: &str) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(shipped_config(task)).expect("task config");
     let mut value: toml::Table = toml::from_str(&text).expect("toml");
     let cache = dir.join("cache").display().to_string();
-    let set = |value: &mut toml::Table, path: &[&str], v: toml::Value| {
-        let mut table = value;
-        for key in &path[..path.len() - 1] {
-            table = table
-                .entry(key.to_string())
-                .or_insert_with(|| toml::Value::Table(Default::default()))
-                .as_table_mut()
-                .expect("table");
-        }
-        table.insert(path[path.len() - 1].to_string(), v);
-    };
     use toml::Value::{Float, Integer, String as Str};
-    set(&mut value, &["grasps", "cache_dir"], Str(cache));
-    set(&mut value, &["learner", "td3", "batch_size"], Integer(64));
-    set(
-        &mut value,
-        &["learner", "td3", "hidden"],
-        toml::Value::Array(vec![Integer(64), Integer(64)]),
-    );
-    set(
-        &mut value,
-        &["learner", "replay", "capacity"],
-        Integer(100_000),
-    );
-    set(
-        &mut value,
-        &["learner", "rate_limiter", "samples_per_insert"],
-        Float(16.0),
-    );
-    set(
-        &mut value,
-        &["learner", "rate_limiter", "min_size_to_sample"],
-        Integer(400),
-    );
-    set(
-        &mut value,
-        &["learner", "rate_limiter", "error_buffer"],
-        Float(1024.0),
-    );
-    set(
-        &mut value,
-        &["learner", "togc", "min_per_class"],
-        Integer(1),
-    );
-    set(&mut value, &["run", "id"], Str(run_id.into()));
-    set(&mut value, &["run", "episodes"], Integer(0));
-    set(&mut value, &["run", "publish_every_updates"], Integer(5));
-    set(
-        &mut value,
-        &["run", "checkpoint_every_updates"],
-        Integer(100),
-    );
+    let keys: [(&[&str], toml::Value); 13] = [
+        (&["grasps", "cache_dir"], Str(cache)),
+        // Fewer candidates than the shipped configs' ~1,000: quicker to build in every test.
+        (&["grasps", "generator", "num_centroids"], Integer(500)),
+        (&["learner", "td3", "batch_size"], Integer(64)),
+        (
+            &["learner", "td3", "hidden"],
+            toml::Value::Array(vec![Integer(64), Integer(64)]),
+        ),
+        (&["learner", "replay", "capacity"], Integer(100_000)),
+        (
+            &["learner", "rate_limiter", "samples_per_insert"],
+            Float(16.0),
+        ),
+        (
+            &["learner", "rate_limiter", "min_size_to_sample"],
+            Integer(400),
+        ),
+        (&["learner", "rate_limiter", "error_buffer"], Float(1024.0)),
+        (&["learner", "togc", "min_per_class"], Integer(1)),
+        (&["run", "id"], Str(run_id.into())),
+        (&["run", "episodes"], Integer(0)),
+        (&["run", "publish_every_updates"], Integer(5)),
+        (&["run", "checkpoint_every_updates"], Integer(100)),
+    ];
+    for (key, v) in keys {
+        set_key(&mut value, key, v);
+    }
     let path = dir.join("config.toml");
     std::fs::write(&path, toml::to_string(&value).expect("toml")).expect("write");
     path

@@ -1,0 +1,150 @@
+//! Ground truth for one policy: every candidate grasp executed `repeats` times with the
+//! policy acting deterministically and `repeats` times with its training noise, in parallel
+//! over threads, each thread with its own MuJoCo instance and copy of the policy. The success
+//! rate from a grasp is what a perfect task-oriented grasp classifier for that policy would
+//! predict (`garla truth`, and the weighting study's reference).
+
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use garla_envs::grasp::{self, GraspControllerConfig};
+use garla_envs::{EnvConfig, ManipulationEnv};
+use garla_learner::{Device, Policy};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::rollout::play;
+use crate::run_config::actor_seed;
+use crate::{GraspTable, RuntimeError};
+
+/// How one policy's ground truth is measured.
+#[derive(Debug, Clone)]
+pub struct TruthConfig {
+    /// The task.
+    pub env: EnvConfig,
+    /// The grasp controller.
+    pub controller: GraspControllerConfig,
+    /// Episodes per grasp and per mode (deterministic, with training noise); ≥ 1.
+    pub repeats: usize,
+    /// Worker threads, each with its own environment; ≥ 1.
+    pub threads: usize,
+    /// Seed of the episodes' resets and noise: attempt `r` of grasp `g` in mode `m` is
+    /// seeded from (seed, g, 2r + m), the same whatever the thread count.
+    pub seed: u64,
+}
+
+/// One grasp's measured outcomes for one policy (a row of `garla truth`'s CSV).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GraspTruth {
+    /// The candidate's id.
+    pub grasp_id: u32,
+    /// Episodes per mode.
+    pub repeats: usize,
+    /// Of all `2 · repeats` executions, those where enough fingers touched the part.
+    pub held: usize,
+    /// Successes with deterministic actions.
+    pub deterministic_successes: usize,
+    /// `deterministic_successes / repeats`.
+    pub deterministic_rate: f64,
+    /// Successes with the training's exploration noise.
+    pub noisy_successes: usize,
+    /// `noisy_successes / repeats`.
+    pub noisy_rate: f64,
+}
+
+/// Measures every grasp of `table` for the policy serialized in `policy_bytes`; the rows are
+/// in table order.
+pub fn measure_truth(
+    config: &TruthConfig,
+    table: &GraspTable,
+    policy_bytes: &[u8],
+) -> Result<Vec<GraspTruth>, RuntimeError> {
+    if config.repeats == 0 || config.threads == 0 {
+        return Err(RuntimeError::Actor {
+            actor: "truth",
+            problem: format!(
+                "repeats is {} and threads is {}: both must be ≥ 1",
+                config.repeats, config.threads
+            ),
+        });
+    }
+    let next = AtomicUsize::new(0);
+    let rows: Mutex<Vec<Option<GraspTruth>>> = Mutex::new(vec![None; table.len()]);
+    let ids = table.ids();
+    std::thread::scope(|scope| -> Result<(), RuntimeError> {
+        let workers: Vec<_> = (0..config.threads.min(table.len()).max(1))
+            .map(|_| {
+                scope.spawn(|| -> Result<(), RuntimeError> {
+                    let mut env = ManipulationEnv::new(config.env.clone())?;
+                    let policy = Policy::from_bytes(policy_bytes, &Device::flex())?;
+                    loop {
+                        let k = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&id) = ids.get(k) else {
+                            return Ok(());
+                        };
+                        let row = measure_grasp(&mut env, &policy, table, id, config)?;
+                        rows.lock().expect("no worker panicked holding the lock")[k] = Some(row);
+                    }
+                })
+            })
+            .collect();
+        for worker in workers {
+            worker.join().expect("a truth worker panicked")?;
+        }
+        Ok(())
+    })?;
+    Ok(rows
+        .into_inner()
+        .expect("every worker finished")
+        .into_iter()
+        .map(|r| r.expect("every grasp was measured"))
+        .collect())
+}
+
+fn measure_grasp(
+    env: &mut ManipulationEnv,
+    policy: &Policy,
+    table: &GraspTable,
+    id: u64,
+    config: &TruthConfig,
+) -> Result<GraspTruth, RuntimeError> {
+    let entry = table.get(id).expect("ids come from the table");
+    let plan = grasp::plan(env, &entry.world_pose, &config.controller)?.map_err(|reason| {
+        RuntimeError::Actor {
+            actor: "truth",
+            problem: format!(
+                "grasp {id} of the candidate set is not reachable ({reason:?}): the candidate \
+                 cache does not belong to this config"
+            ),
+        }
+    })?;
+    let mut row = GraspTruth {
+        grasp_id: entry.id,
+        repeats: config.repeats,
+        held: 0,
+        deterministic_successes: 0,
+        deterministic_rate: 0.0,
+        noisy_successes: 0,
+        noisy_rate: 0.0,
+    };
+    for r in 0..config.repeats as u64 {
+        for explore in [false, true] {
+            let seed = actor_seed(config.seed ^ id, 2 * r + u64::from(explore));
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let execution =
+                grasp::execute(env, &plan, &entry.world_pose, seed, &config.controller)?;
+            row.held += usize::from(execution.holds);
+            let success = play(env, policy, execution.s_g, explore, &mut rng)?.succeeded();
+            if explore {
+                row.noisy_successes += usize::from(success);
+            } else {
+                row.deterministic_successes += usize::from(success);
+            }
+        }
+    }
+    let n = config.repeats as f64;
+    row.deterministic_rate = row.deterministic_successes as f64 / n;
+    row.noisy_rate = row.noisy_successes as f64 / n;
+    Ok(row)
+}

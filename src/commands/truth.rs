@@ -1,0 +1,200 @@
+//! `garla truth`: the ground truth of one policy. Loads a run's checkpoint, executes every
+//! feasible candidate grasp R times with the policy's deterministic actions and R times with
+//! its training noise (in parallel over the machine's cores), and writes each grasp's success
+//! rates to a CSV: what a perfect grasp classifier for that policy would predict.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use garla_actors::RunFolder;
+use garla_actors::truth::{GraspTruth, TruthConfig, measure_truth};
+use garla_learner::Device;
+use garla_learner::checkpoint::restore_bytes;
+use serde::Serialize;
+
+use crate::commands::grasps::CacheUse;
+use crate::commands::run_setup::task_setup_with;
+use crate::config::GarlaConfig;
+
+/// What `garla truth` is asked to do.
+#[derive(Debug, Clone)]
+pub struct TruthOptions {
+    /// The run folder (its `config.toml` names the task and the candidates).
+    pub run: PathBuf,
+    /// A checkpoint folder (default: the run's newest, `RUN/checkpoint`).
+    pub checkpoint: Option<PathBuf>,
+    /// Episodes per grasp and per mode.
+    pub repeats: usize,
+    /// Worker threads (default: the machine's cores).
+    pub threads: Option<usize>,
+    /// Seed of the episodes.
+    pub seed: u64,
+    /// The CSV to write.
+    pub out: PathBuf,
+}
+
+/// What `garla truth` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct TruthReport {
+    /// The checkpoint measured.
+    pub checkpoint: String,
+    /// Its policy version (actor updates).
+    pub policy_version: u64,
+    /// Episodes the run had stored when the checkpoint was written.
+    pub episodes: u64,
+    /// Candidates measured.
+    pub grasps: usize,
+    /// Episodes per grasp and per mode.
+    pub repeats: usize,
+    /// Mean over grasps of the deterministic success rate.
+    pub mean_deterministic_rate: f64,
+    /// Mean over grasps of the success rate with training noise.
+    pub mean_noisy_rate: f64,
+    /// Grasps with a deterministic success rate above 0.
+    pub grasps_ever_successful: usize,
+    /// Wall seconds.
+    pub seconds: f64,
+    /// The CSV written.
+    pub out: String,
+}
+
+/// The checkpoint folder to read and the run config it must belong to.
+fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> anyhow::Result<PathBuf> {
+    let Some(dir) = &options.checkpoint else {
+        RunFolder::open(&options.run)?;
+        return Ok(["checkpoint", "checkpoint.old"]
+            .iter()
+            .map(|name| options.run.join(name))
+            .find(|d| d.join("state.json").exists())
+            .expect("RunFolder::open found one"));
+    };
+    // A checkpoint inside another run folder (RUN2/checkpoint, RUN2/checkpoints/…) must come
+    // from a run of the same task and networks.
+    if let Some(other) = dir
+        .ancestors()
+        .skip(1)
+        .find(|d| d.join("config.toml").exists())
+    {
+        let theirs = GarlaConfig::load(&other.join("config.toml"))?;
+        let differs = if theirs.env != config.env {
+            Some("[env]")
+        } else if theirs.learner.td3.hidden != config.learner.td3.hidden {
+            Some("learner.td3.hidden")
+        } else {
+            None
+        };
+        if let Some(table) = differs {
+            anyhow::bail!(
+                "checkpoint {} belongs to the run with config {} (task {}), whose {table} differs \
+                 from {} (task {}): pass a checkpoint of this run",
+                dir.display(),
+                other.join("config.toml").display(),
+                theirs.env.task.name(),
+                options.run.join("config.toml").display(),
+                config.env.task.name()
+            );
+        }
+    }
+    Ok(dir.clone())
+}
+
+/// Runs `garla truth`.
+pub fn run(options: &TruthOptions) -> anyhow::Result<TruthReport> {
+    if options.repeats == 0 {
+        anyhow::bail!("--repeats is 0: give at least 1 episode per grasp and mode");
+    }
+    let config_path = options.run.join("config.toml");
+    let config = GarlaConfig::load(&config_path)
+        .with_context(|| format!("{} is not a garla run folder", options.run.display()))?;
+    let dir = checkpoint_dir(options, &config)?;
+    let files = RunFolder::read_checkpoint_dir(&dir)?;
+    let restored = restore_bytes(&files.learner, &Device::flex())
+        .with_context(|| format!("cannot read {}", dir.join("learner.ckpt").display()))?;
+    let task = task_setup_with(&config, CacheUse::MustExist)?;
+    let expected = task.dims.policy_input_dim();
+    if restored.td3.obs_dim() != expected || restored.td3.action_dim() != task.dims.action_dim {
+        anyhow::bail!(
+            "checkpoint {} holds a policy for inputs of {} and actions of {}, but {} (task {}) \
+             needs {expected} and {}: pass a checkpoint of this run",
+            dir.display(),
+            restored.td3.obs_dim(),
+            restored.td3.action_dim(),
+            config_path.display(),
+            config.env.task.name(),
+            task.dims.action_dim
+        );
+    }
+    let started = Instant::now();
+    let rows = measure_truth(
+        &truth_config(&config, options.repeats, options.threads, options.seed),
+        &task.table,
+        &restored.td3.export_policy()?,
+    )?;
+    write_rows(&options.out, &rows)?;
+    let n = rows.len().max(1) as f64;
+    Ok(TruthReport {
+        checkpoint: dir.display().to_string(),
+        policy_version: restored.td3.policy_version(),
+        episodes: files.counters.episodes,
+        grasps: rows.len(),
+        repeats: options.repeats,
+        mean_deterministic_rate: rows.iter().map(|r| r.deterministic_rate).sum::<f64>() / n,
+        mean_noisy_rate: rows.iter().map(|r| r.noisy_rate).sum::<f64>() / n,
+        grasps_ever_successful: rows
+            .iter()
+            .filter(|r| r.deterministic_successes > 0)
+            .count(),
+        seconds: started.elapsed().as_secs_f64(),
+        out: options.out.display().to_string(),
+    })
+}
+
+/// Worker threads: `threads`, or one per core of the machine.
+pub fn threads_or_cores(threads: Option<usize>) -> usize {
+    threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    })
+}
+
+/// How to measure the ground truth of a policy of the run configured by `config`.
+pub fn truth_config(
+    config: &GarlaConfig,
+    repeats: usize,
+    threads: Option<usize>,
+    seed: u64,
+) -> TruthConfig {
+    TruthConfig {
+        env: config.env.clone(),
+        controller: config.grasps.controller.clone(),
+        repeats,
+        threads: threads_or_cores(threads),
+        seed,
+    }
+}
+
+/// Writes the rows as CSV (one per grasp, header from [`GraspTruth`]'s fields).
+pub fn write_rows(path: &Path, rows: &[GraspTruth]) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
+    for row in rows {
+        w.serialize(row)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+/// Reads a CSV written by [`write_rows`].
+pub fn read_rows(path: &Path) -> anyhow::Result<Vec<GraspTruth>> {
+    let mut r = csv::Reader::from_path(path)
+        .with_context(|| format!("cannot read the ground truth {}", path.display()))?;
+    r.deserialize()
+        .enumerate()
+        .map(|(i, row)| row.with_context(|| format!("{} row {}", path.display(), i + 2)))
+        .collect()
+}
