@@ -13,8 +13,11 @@ use plotters::prelude::*;
 use crate::commands::experiment::mean_and_stderr;
 use crate::commands::weighting_study::{StudyOptions, StudyRow};
 
+/// How to read one score from a row (`None`: undefined there).
+type ScoreOf = fn(&StudyRow) -> Option<f64>;
+
 /// The scores, with how to read each from a row.
-const SCORES: [(&str, fn(&StudyRow) -> Option<f64>); 4] = [
+const SCORES: [(&str, ScoreOf); 4] = [
     ("accuracy", |r| Some(r.accuracy)),
     ("precision", |r| r.precision),
     ("PoMS", |r| Some(r.poms)),
@@ -100,7 +103,7 @@ pub fn write(
             let Some(first) = of.values().next() else {
                 continue;
             };
-            let cell = |f: fn(&StudyRow) -> Option<f64>| {
+            let cell = |f: ScoreOf| {
                 let v: Vec<f64> = of.values().filter_map(|r| f(r)).collect();
                 if v.is_empty() {
                     return "–".to_string();
@@ -158,7 +161,7 @@ fn paired_diffs(
     variant: &str,
     episode: Option<u64>,
     episodes: &[u64],
-    f: fn(&StudyRow) -> Option<f64>,
+    f: ScoreOf,
 ) -> Vec<f64> {
     let at = |e: u64| -> BTreeMap<u64, f64> {
         let (v, u) = (by_seed(rows, variant, e), by_seed(rows, "unweighted", e));
