@@ -137,7 +137,9 @@ impl RunFolder {
         std::fs::read_to_string(&path).map_err(RuntimeError::io(&path))
     }
 
-    fn checkpoint_dir(&self) -> Option<PathBuf> {
+    /// The newest complete checkpoint folder (`checkpoint/`, or `checkpoint.old/` after a
+    /// crash between the swap's renames), if any.
+    pub fn checkpoint_dir(&self) -> Option<PathBuf> {
         ["checkpoint", "checkpoint.old"]
             .iter()
             .map(|name| self.dir.join(name))

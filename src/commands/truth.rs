@@ -62,11 +62,8 @@ pub struct TruthReport {
 /// The checkpoint folder to read and the run config it must belong to.
 fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> anyhow::Result<PathBuf> {
     let Some(dir) = &options.checkpoint else {
-        RunFolder::open(&options.run)?;
-        return Ok(["checkpoint", "checkpoint.old"]
-            .iter()
-            .map(|name| options.run.join(name))
-            .find(|d| d.join("state.json").exists())
+        return Ok(RunFolder::open(&options.run)?
+            .checkpoint_dir()
             .expect("RunFolder::open found one"));
     };
     // A checkpoint inside another run folder (RUN2/checkpoint, RUN2/checkpoints/…) must come
