@@ -88,7 +88,9 @@ fn truth_rates_every_feasible_grasp_and_refuses_a_checkpoint_of_another_config()
             "deterministic_successes",
             "deterministic_rate",
             "noisy_successes",
-            "noisy_rate"
+            "noisy_rate",
+            "q_value",
+            "final_goal_distance"
         ]
     );
     assert_eq!(rows.len(), grasps);
@@ -97,7 +99,17 @@ fn truth_rates_every_feasible_grasp_and_refuses_a_checkpoint_of_another_config()
             let rate: f64 = row[k].parse().unwrap();
             assert!((0.0..=1.0).contains(&rate), "{row:?}");
         }
+        let q: f64 = row[7].parse().unwrap();
+        let distance: f64 = row[8].parse().unwrap();
+        assert!(
+            q.is_finite() && distance.is_finite() && distance >= 0.0,
+            "{row:?}"
+        );
     }
+    assert!(
+        report["mean_q_value"].as_f64().unwrap().is_finite(),
+        "{report}"
+    );
 
     // A door run's checkpoint given for the switch run: refused, naming both configs.
     let door = tiny_run(dir, "door", "door-run", 2);

@@ -3,7 +3,25 @@
 
 mod common;
 
-use common::{garla, json_report, small_switch_config};
+use common::{edit_config, garla, json_report, small_switch_config};
+
+/// The update counts of `learner.csv`'s rows, checking that each has a finite critic loss.
+fn learner_log_updates(dir: &std::path::Path) -> Vec<u64> {
+    let text = std::fs::read_to_string(dir.join("learner.csv")).expect("learner.csv");
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("updates,episode,policy_version,critic_loss,actor_loss,wall_seconds")
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            let critic_loss: f64 = f[3].parse().unwrap();
+            assert!(critic_loss.is_finite() && critic_loss >= 0.0, "{l}");
+            f[0].parse().unwrap()
+        })
+        .collect()
+}
 
 fn csv_episodes(dir: &std::path::Path) -> Vec<u64> {
     std::fs::read_to_string(dir.join("episodes.csv"))
@@ -18,6 +36,13 @@ fn csv_episodes(dir: &std::path::Path) -> Vec<u64> {
 fn train_writes_a_run_folder_and_resume_continues_it() {
     let tmp = tempfile::tempdir().unwrap();
     let config = small_switch_config(tmp.path(), "train-test");
+    edit_config(
+        &config,
+        &[(
+            &["run", "learner_log_every_updates"],
+            toml::Value::Integer(10),
+        )],
+    );
     let run = tmp.path().join("run");
     let run_str = run.to_str().unwrap();
     let first = json_report(&garla(&[
@@ -43,6 +68,14 @@ fn train_writes_a_run_folder_and_resume_continues_it() {
         "every step reached the replay: {first}"
     );
     assert_eq!(csv_episodes(&run), (1..=12).collect::<Vec<u64>>());
+    // The learner's loss log: a row every 10 updates, up to the final count.
+    let logged = learner_log_updates(&run);
+    let updates = first["updates"].as_u64().unwrap();
+    assert_eq!(
+        logged,
+        (1..=updates / 10).map(|k| 10 * k).collect::<Vec<u64>>(),
+        "{first}"
+    );
     // The run folder records the resolved config, which reads back as a valid config.
     let resolved = std::fs::read_to_string(run.join("config.toml")).unwrap();
     assert!(resolved.contains("[learner.td3]") && resolved.contains("id = \"train-test\""));
@@ -75,6 +108,14 @@ fn train_writes_a_run_folder_and_resume_continues_it() {
     assert!(second["env_steps"].as_u64() > first["env_steps"].as_u64());
     assert!(second["grasp_dataset"].as_u64() >= first["grasp_dataset"].as_u64());
     assert_eq!(csv_episodes(&run), (1..=20).collect::<Vec<u64>>());
+    // Resumed: rows continue from the checkpoint's update count, none twice.
+    let logged = learner_log_updates(&run);
+    let updates = second["updates"].as_u64().unwrap();
+    assert_eq!(
+        logged,
+        (1..=updates / 10).map(|k| 10 * k).collect::<Vec<u64>>(),
+        "{second}"
+    );
 
     // A folder that is not a run cannot be resumed; the error names it.
     let bad = garla(&["train", "--resume", tmp.path().to_str().unwrap()]);

@@ -11,6 +11,7 @@ use garla_protocol::{Message, MessageKind, PolicyWeights};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
 use crate::classifier::ClassifierMsg;
+use crate::logs::{LearnerLog, LearnerRow, LossWindow};
 use crate::replay_actor::ReplayMsg;
 use crate::run_folder::{CheckpointFiles, RunCounters, RunFolder};
 use crate::system::call_within;
@@ -39,6 +40,8 @@ pub struct LearnerArgs {
     pub checkpoint_every_updates: u64,
     /// Keep a checkpoint (without the replay buffer) every this many stored episodes.
     pub keep_checkpoint_every_episodes: u64,
+    /// `learner.csv` and its period in updates (`None`: no learner log).
+    pub learner_log: Option<(LearnerLog, u64)>,
     /// Where checkpoints go.
     pub folder: RunFolder,
     /// Counters carried over from a resumed run (resumes, wall time so far).
@@ -78,6 +81,8 @@ pub struct LearnerState {
     paused: bool,
     /// Stored episodes at which the next kept checkpoint is due.
     next_kept: u64,
+    /// Losses since the last `learner.csv` row.
+    losses: LossWindow,
 }
 
 impl LearnerState {
@@ -123,6 +128,27 @@ impl LearnerState {
             "checkpoint written"
         );
         Ok(CheckpointInfo { counters, bytes })
+    }
+
+    /// Appends the loss window to `learner.csv` when the update count reaches its period.
+    fn log_losses_if_due(&mut self) -> Result<(), RuntimeError> {
+        let td3 = &self.args.td3;
+        let Some((log, every)) = &mut self.args.learner_log else {
+            return Ok(());
+        };
+        if !td3.updates().is_multiple_of(*every) {
+            return Ok(());
+        }
+        let (critic_loss, actor_loss) = self.losses.take();
+        log.append(&LearnerRow {
+            updates: td3.updates(),
+            episode: self.args.metrics.episodes_total(),
+            policy_version: td3.policy_version(),
+            critic_loss,
+            actor_loss,
+            wall_seconds: self.args.carried.wall_seconds
+                + self.args.started.elapsed().as_secs_f64(),
+        })
     }
 
     /// Keeps a checkpoint of the policy, critics and classifier in `checkpoints/` once the
@@ -208,6 +234,7 @@ impl Actor for LearnerActor {
             latest,
             paused: false,
             next_kept,
+            losses: LossWindow::default(),
         };
         // Rollout actors act only with a published policy: publish the current one at once.
         state.publish_policy().await?;
@@ -242,11 +269,20 @@ impl Actor for LearnerActor {
                 tokio::task::block_in_place(|| td3.update(&batch))?;
                 let m = &state.args.metrics;
                 m.learner_updates.inc();
+                let updates = td3.updates();
                 if let Some(losses) = td3.last_losses() {
                     m.critic_loss.set(f64::from(losses.qf_loss));
                     m.actor_loss.set(f64::from(losses.actor_loss));
+                    // The actor loss is the previous actor step's on critic-only updates:
+                    // count it once, on the update that made it.
+                    let actor_loss = if updates.is_multiple_of(td3.config().policy_delay) {
+                        losses.actor_loss
+                    } else {
+                        f32::NAN
+                    };
+                    state.losses.add(losses.qf_loss, actor_loss);
                 }
-                let updates = td3.updates();
+                state.log_losses_if_due()?;
                 if updates % state.args.publish_every_updates == 0 {
                     state.publish_policy().await?;
                 }
@@ -261,6 +297,9 @@ impl Actor for LearnerActor {
                 let _ = reply.send(result);
             }
             LearnerMsg::Pause(reply) => {
+                // A kept checkpoint due at the run's last episodes is taken before the end,
+                // whether or not another update came after them.
+                state.keep_checkpoint_if_due().await?;
                 state.paused = true;
                 let _ = reply.send(state.args.td3.updates());
             }

@@ -3,9 +3,11 @@
 //! ```text
 //! <run dir>/episodes.csv   one row per episode that reached the replay buffer
 //! <run dir>/weights.csv    one row per classifier training: what WeightGrasp's weights did
+//! <run dir>/learner.csv    one row every `run.learner_log_every_updates` TD3 updates: losses
 //! ```
-//! Both start with the episode number, so that on resume the rows after the checkpoint's
-//! episode count can be cut back (see [`CsvLog::open`]).
+//! Each starts with the run counter it is cut back by on resume (the episode number; the
+//! update count for `learner.csv`), so that the rows after the checkpoint's count can be
+//! removed (see [`CsvLog::open`]).
 
 use std::io::Write;
 use std::marker::PhantomData;
@@ -13,7 +15,8 @@ use std::path::{Path, PathBuf};
 
 use crate::RuntimeError;
 
-/// A row of a run's CSV log: its first field is the episode number.
+/// A row of a run's CSV log: its first field is the run counter (episodes or updates) that
+/// orders it.
 pub trait CsvRow {
     /// The CSV header.
     const HEADER: &'static str;
@@ -128,6 +131,84 @@ impl CsvRow for WeightsRow {
     }
 }
 
+/// One row of `learner.csv`: the TD3 losses over a window of updates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnerRow {
+    /// Critic updates done at the end of the window.
+    pub updates: u64,
+    /// Episodes stored at that moment.
+    pub episode: u64,
+    /// The policy version (actor updates).
+    pub policy_version: u64,
+    /// Mean over the window of `qf1_loss + qf2_loss`.
+    pub critic_loss: f32,
+    /// Mean over the window's actor updates of `−mean qf1(s, π(s))`: minus the critics'
+    /// value of the policy on replayed states (NaN when the window had no actor update).
+    pub actor_loss: f32,
+    /// Seconds since the run started (over every resume).
+    pub wall_seconds: f64,
+}
+
+/// The CSV header of `learner.csv`.
+pub const LEARNER_CSV_HEADER: &str =
+    "updates,episode,policy_version,critic_loss,actor_loss,wall_seconds";
+
+impl CsvRow for LearnerRow {
+    const HEADER: &'static str = LEARNER_CSV_HEADER;
+
+    fn csv(&self) -> String {
+        format!(
+            "{},{},{},{},{},{:.3}",
+            self.updates,
+            self.episode,
+            self.policy_version,
+            self.critic_loss,
+            self.actor_loss,
+            self.wall_seconds
+        )
+    }
+}
+
+/// Sums the losses of the updates since the last `learner.csv` row.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LossWindow {
+    critic_sum: f64,
+    critic_count: u64,
+    actor_sum: f64,
+    actor_count: u64,
+}
+
+impl LossWindow {
+    /// Adds one update's losses (`actor_loss` is NaN on updates without an actor step, and
+    /// is then not counted).
+    pub fn add(&mut self, critic_loss: f32, actor_loss: f32) {
+        self.critic_sum += f64::from(critic_loss);
+        self.critic_count += 1;
+        if !actor_loss.is_nan() {
+            self.actor_sum += f64::from(actor_loss);
+            self.actor_count += 1;
+        }
+    }
+
+    /// The window's means `(critic, actor)` (NaN where nothing was added), and a fresh
+    /// window.
+    pub fn take(&mut self) -> (f32, f32) {
+        let mean = |sum: f64, n: u64| {
+            if n == 0 {
+                f32::NAN
+            } else {
+                (sum / n as f64) as f32
+            }
+        };
+        let means = (
+            mean(self.critic_sum, self.critic_count),
+            mean(self.actor_sum, self.actor_count),
+        );
+        *self = Self::default();
+        means
+    }
+}
+
 /// An append-only CSV log of rows `R`.
 #[derive(Debug)]
 pub struct CsvLog<R> {
@@ -140,11 +221,13 @@ pub struct CsvLog<R> {
 pub type EpisodeLog = CsvLog<EpisodeRow>;
 /// `weights.csv`.
 pub type WeightsLog = CsvLog<WeightsRow>;
+/// `learner.csv`.
+pub type LearnerLog = CsvLog<LearnerRow>;
 
 impl<R: CsvRow> CsvLog<R> {
     /// Opens `path` for appending (writing the header into a new file). With `keep` (on
-    /// resume), rows of episodes after `keep` are removed first, so the log agrees with the
-    /// restored counters.
+    /// resume), rows whose first field (the run counter) is above `keep` are removed first,
+    /// so the log agrees with the restored counters.
     pub fn open(path: &Path, keep: Option<u64>) -> Result<Self, RuntimeError> {
         if let Some(keep) = keep
             && path.exists()
@@ -222,5 +305,56 @@ mod tests {
         assert_eq!(row.csv(), "12,3,40,20,10,0.25,5,0.5,10,0.75,0.125");
         row.critic = None;
         assert_eq!(row.csv(), "12,3,40,20,10,,5,0.5,10,,0.125");
+    }
+
+    #[test]
+    fn a_loss_window_averages_its_updates_and_skips_updates_without_an_actor_step() {
+        let mut window = LossWindow::default();
+        window.add(1.0, f32::NAN);
+        window.add(3.0, -2.0);
+        window.add(5.0, f32::NAN);
+        assert_eq!(window.take(), (3.0, -2.0));
+        let (critic, actor) = window.take();
+        assert!(
+            critic.is_nan() && actor.is_nan(),
+            "a taken window starts afresh"
+        );
+        let row = LearnerRow {
+            updates: 2000,
+            episode: 9,
+            policy_version: 1000,
+            critic_loss: 0.5,
+            actor_loss: -0.25,
+            wall_seconds: 12.0,
+        };
+        assert_eq!(row.csv(), "2000,9,1000,0.5,-0.25,12.000");
+        assert_eq!(LEARNER_CSV_HEADER.split(',').count(), 6);
+    }
+
+    #[test]
+    fn a_resumed_learner_log_keeps_only_rows_up_to_the_checkpoints_update_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("learner.csv");
+        let mut log = LearnerLog::open(&path, None).unwrap();
+        for updates in [1000, 2000, 3000] {
+            let row = LearnerRow {
+                updates,
+                episode: 1,
+                policy_version: updates / 2,
+                critic_loss: 1.0,
+                actor_loss: -1.0,
+                wall_seconds: 1.0,
+            };
+            log.append(&row).unwrap();
+        }
+        drop(log);
+        drop(LearnerLog::open(&path, Some(2500)).unwrap());
+        let text = std::fs::read_to_string(&path).unwrap();
+        let counters: Vec<&str> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap())
+            .collect();
+        assert_eq!(counters, ["1000", "2000"]);
     }
 }

@@ -30,6 +30,9 @@ pub struct RunConfig {
     /// `checkpoints/episode-N/` each time the run has stored another this many episodes
     /// (0: keep none). What `garla weighting-study` and `garla truth --checkpoint` read.
     pub keep_checkpoint_every_episodes: u64,
+    /// The learner appends a row of its mean losses to `learner.csv` every this many TD3
+    /// updates (0: no learner log).
+    pub learner_log_every_updates: u64,
 }
 
 impl Default for RunConfig {
@@ -43,6 +46,7 @@ impl Default for RunConfig {
             publish_every_updates: 20,
             checkpoint_every_updates: 5000,
             keep_checkpoint_every_episodes: 0,
+            learner_log_every_updates: 1000,
         }
     }
 }

@@ -18,7 +18,7 @@ use garla_replay::RateLimiterCounters;
 use serde::{Deserialize, Serialize};
 
 use crate::RuntimeError;
-use crate::logs::{CsvLog, EpisodeLog, WeightsLog};
+use crate::logs::{CsvLog, EpisodeLog, LearnerLog, WeightsLog};
 
 /// Counters of a run, saved with every checkpoint (`checkpoint/state.json`).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -156,6 +156,12 @@ impl RunFolder {
     /// resume as [`RunFolder::episode_log`] is.
     pub fn weights_log(&self, keep: Option<u64>) -> Result<WeightsLog, RuntimeError> {
         CsvLog::open(&self.dir.join("weights.csv"), keep)
+    }
+
+    /// Opens `learner.csv` (the TD3 losses every few updates) for appending. With `keep` (on
+    /// resume: the checkpoint's update count), later rows are removed first.
+    pub fn learner_log(&self, keep: Option<u64>) -> Result<LearnerLog, RuntimeError> {
+        CsvLog::open(&self.dir.join("learner.csv"), keep)
     }
 
     /// Writes a checkpoint (see the module docs for how it stays whole).

@@ -53,6 +53,8 @@ pub struct LearnerSideConfig {
     pub checkpoint_every_updates: u64,
     /// Keep a checkpoint every this many stored episodes (0: none).
     pub keep_checkpoint_every_episodes: u64,
+    /// A `learner.csv` row every this many updates (0: none).
+    pub learner_log_every_updates: u64,
 }
 
 /// The running learner half: replay, learner and classifier actors.
@@ -226,6 +228,14 @@ pub async fn start_learner_side(
             publish_every_updates: config.publish_every_updates,
             checkpoint_every_updates: config.checkpoint_every_updates,
             keep_checkpoint_every_episodes: config.keep_checkpoint_every_episodes,
+            learner_log: (config.learner_log_every_updates > 0)
+                .then(|| {
+                    let log = config
+                        .folder
+                        .learner_log(config.resume.then_some(counters.updates))?;
+                    Ok::<_, RuntimeError>((log, config.learner_log_every_updates))
+                })
+                .transpose()?,
             folder: config.folder,
             carried: counters,
             started,

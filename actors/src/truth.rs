@@ -51,6 +51,12 @@ pub struct GraspTruth {
     pub noisy_successes: usize,
     /// `noisy_successes / repeats`.
     pub noisy_rate: f64,
+    /// The critics' value of the policy at the post-grasp state, `min(Q1, Q2)(s_g, π(s_g))`,
+    /// averaged over all `2 · repeats` executions: what the critics expect from this grasp.
+    pub q_value: f64,
+    /// The distance `‖achieved − desired goal‖` at the end of the deterministic episodes,
+    /// averaged: how far the policy got from this grasp (radians for the switch and door).
+    pub final_goal_distance: f64,
 }
 
 /// Measures every grasp of `table` for the policy serialized in `policy_bytes`; the rows are
@@ -127,7 +133,11 @@ fn measure_grasp(
         deterministic_rate: 0.0,
         noisy_successes: 0,
         noisy_rate: 0.0,
+        q_value: 0.0,
+        final_goal_distance: 0.0,
     };
+    let mut q_sum = 0.0;
+    let mut distance_sum = 0.0;
     for r in 0..config.repeats as u64 {
         for explore in [false, true] {
             let seed = actor_seed(config.seed ^ id, 2 * r + u64::from(explore));
@@ -135,16 +145,22 @@ fn measure_grasp(
             let execution =
                 grasp::execute(env, &plan, &entry.world_pose, seed, &config.controller)?;
             row.held += usize::from(execution.holds);
-            let success = play(env, policy, execution.s_g, explore, &mut rng)?.succeeded();
+            let pair = policy.q_values_of_policy(&[execution.s_g.policy_input()])?;
+            q_sum += f64::from(pair[0].iter().copied().fold(f32::INFINITY, f32::min));
+            let episode = play(env, policy, execution.s_g, explore, &mut rng)?;
+            let success = episode.succeeded();
             if explore {
                 row.noisy_successes += usize::from(success);
             } else {
                 row.deterministic_successes += usize::from(success);
+                distance_sum += episode.final_goal_distance();
             }
         }
     }
     let n = config.repeats as f64;
     row.deterministic_rate = row.deterministic_successes as f64 / n;
     row.noisy_rate = row.noisy_successes as f64 / n;
+    row.q_value = q_sum / (2.0 * n);
+    row.final_goal_distance = distance_sum / n;
     Ok(row)
 }

@@ -157,6 +157,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
             publish_every_updates: config.run.publish_every_updates,
             checkpoint_every_updates: config.run.checkpoint_every_updates,
             keep_checkpoint_every_episodes: config.run.keep_checkpoint_every_episodes,
+            learner_log_every_updates: config.run.learner_log_every_updates,
         },
     )
     .await?;

@@ -53,6 +53,10 @@ pub struct TruthReport {
     pub mean_noisy_rate: f64,
     /// Grasps with a deterministic success rate above 0.
     pub grasps_ever_successful: usize,
+    /// Mean over grasps of the critics' value at `s_g` (`min(Q1, Q2)(s_g, π(s_g))`).
+    pub mean_q_value: f64,
+    /// Mean over grasps of the deterministic episodes' final distance to the goal.
+    pub mean_final_goal_distance: f64,
     /// Wall seconds.
     pub seconds: f64,
     /// The CSV written.
@@ -142,6 +146,8 @@ pub fn run(options: &TruthOptions) -> anyhow::Result<TruthReport> {
             .iter()
             .filter(|r| r.deterministic_successes > 0)
             .count(),
+        mean_q_value: rows.iter().map(|r| r.q_value).sum::<f64>() / n,
+        mean_final_goal_distance: rows.iter().map(|r| r.final_goal_distance).sum::<f64>() / n,
         seconds: started.elapsed().as_secs_f64(),
         out: options.out.display().to_string(),
     })

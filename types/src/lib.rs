@@ -203,6 +203,19 @@ impl Episode {
         self.transitions.len()
     }
 
+    /// `‖achieved − desired goal‖` after the last step (0 for an empty episode): how far from
+    /// its goal the episode ended.
+    pub fn final_goal_distance(&self) -> f64 {
+        self.transitions.last().map_or(0.0, |t| {
+            t.next_achieved_goal
+                .iter()
+                .zip(&t.desired_goal)
+                .map(|(a, d)| f64::from(a - d).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+    }
+
     /// Whether the episode holds no step.
     pub fn is_empty(&self) -> bool {
         self.transitions.is_empty()
@@ -212,6 +225,16 @@ impl Episode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_final_goal_distance_is_measured_after_the_last_step() {
+        let mut episode = Episode {
+            transitions: vec![step(false), step(false)],
+        };
+        episode.transitions[1].next_achieved_goal = vec![0.25];
+        assert_eq!(episode.final_goal_distance(), 0.75);
+        assert_eq!(Episode::default().final_goal_distance(), 0.0);
+    }
 
     fn step(terminated: bool) -> Transition {
         Transition {
