@@ -22,6 +22,20 @@ struct Cli {
     command: Command,
 }
 
+/// What `garla experiment` can do besides running one.
+#[derive(Debug, Subcommand)]
+enum ExperimentAction {
+    /// Every run's state, episodes, success over its last 200 episodes and ETA, and the
+    /// experiment's ETA.
+    Status {
+        /// The experiment folder.
+        dir: PathBuf,
+        /// Print it as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Trains in one process: replay, learner, classifier and N rollout actors over an
@@ -82,14 +96,22 @@ enum Command {
         name: Option<String>,
     },
     /// The agents of the seed's §5.4 on one task, S seeds × E episodes each, same seeds for
-    /// every agent; resumable; writes episodes.csv, curves.csv and summary.md.
+    /// every agent, each run its own process; resumable; writes episodes.csv, curves.csv and
+    /// summary.md. `garla experiment status DIR` shows a running or finished one.
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
     Experiment {
+        /// `status DIR`, or nothing to run an experiment.
+        #[command(subcommand)]
+        action: Option<ExperimentAction>,
         /// The experiment file (see configs/experiments/).
-        #[arg(long)]
-        config: PathBuf,
+        #[arg(long, required = true)]
+        config: Option<PathBuf>,
         /// The experiment folder.
-        #[arg(long)]
-        out: PathBuf,
+        #[arg(long, required = true)]
+        out: Option<PathBuf>,
+        /// Runs at once, each its own `garla train` process.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
     },
     /// Redraws an experiment's curves.png from its curves.csv.
     Plot {
@@ -391,8 +413,27 @@ fn main() -> anyhow::Result<()> {
                 name,
             })?;
         }
-        Command::Experiment { config, out } => {
-            let summary = commands::experiment::run(&config, &out)?;
+        Command::Experiment {
+            action: Some(ExperimentAction::Status { dir, json }),
+            ..
+        } => {
+            let progress = commands::experiment_status::progress(&dir)?;
+            if json {
+                println!("{}", serde_json::to_string(&progress)?);
+            } else {
+                print!("{}", commands::experiment_status::table(&progress));
+            }
+        }
+        Command::Experiment {
+            action: None,
+            config,
+            out,
+            jobs,
+        } => {
+            let (Some(config), Some(out)) = (config, out) else {
+                anyhow::bail!("garla experiment needs --config FILE and --out DIR");
+            };
+            let summary = commands::experiment::run(&config, &out, jobs)?;
             print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Plot { dir } => {

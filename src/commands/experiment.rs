@@ -21,7 +21,8 @@ use garla_learner::GraspSelector;
 use garla_learner::weight_grasp::Weighting;
 use serde::{Deserialize, Serialize};
 
-use crate::commands::train::{TrainOptions, run as train};
+use crate::commands::jobs::{FolderLock, JobOptions, RunJob, run_jobs};
+use crate::commands::stats::{compare_paired, mean_and_stderr};
 use crate::config::GarlaConfig;
 
 /// The agents of §5.4.
@@ -100,6 +101,14 @@ pub struct ExperimentConfig {
     /// How many final successful grasps make the oracle's list.
     #[serde(default = "default_oracle_grasps")]
     pub oracle_grasps: usize,
+    /// Processes started per run (the first and its retries from the last checkpoint) before
+    /// the run is reported failed.
+    #[serde(default = "default_max_attempts")]
+    pub max_attempts: u32,
+}
+
+fn default_max_attempts() -> u32 {
+    3
 }
 
 impl ExperimentConfig {
@@ -107,8 +116,11 @@ impl ExperimentConfig {
         if self.agents.is_empty() {
             anyhow::bail!("config key `experiment.agents` is empty: name at least one agent");
         }
-        if self.seeds == 0 || self.episodes == 0 {
-            anyhow::bail!("config keys `experiment.seeds` and `experiment.episodes` must be ≥ 1");
+        if self.seeds == 0 || self.episodes == 0 || self.max_attempts == 0 {
+            anyhow::bail!(
+                "config keys `experiment.seeds`, `experiment.episodes` and \
+                 `experiment.max_attempts` must be ≥ 1"
+            );
         }
         let source = oracle_source_seed(self.root_seed);
         if let Some(k) = (0..self.seeds).find(|&k| run_seed(self.root_seed, k) == source) {
@@ -225,19 +237,12 @@ pub fn smoothed(successes: &[bool], window: usize) -> Vec<f64> {
     out
 }
 
-/// Mean and standard error (of the mean) of `values`.
-pub fn mean_and_stderr(values: &[f64]) -> (f64, f64) {
-    let n = values.len() as f64;
-    let mean = values.iter().sum::<f64>() / n;
-    if values.len() < 2 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
-}
+/// Name of the oracle's source run in `runs/`.
+const ORACLE_SOURCE: &str = "oracle-source";
 
-/// Runs (or continues) the experiment of `file` into `out`.
-pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
+/// Runs (or continues) the experiment of `file` into `out`, its runs `parallel` at a time as
+/// separate processes (see [`crate::commands::jobs`]).
+pub fn run(file: &Path, out: &Path, parallel: usize) -> anyhow::Result<PathBuf> {
     let text =
         std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
     let exp: ExperimentFile =
@@ -256,54 +261,162 @@ pub fn run(file: &Path, out: &Path) -> anyhow::Result<PathBuf> {
     )?;
     std::fs::create_dir_all(out.join("runs"))
         .with_context(|| format!("cannot create {}", out.display()))?;
-    let oracle: Vec<u64> = match &exp.oracle_file {
-        Some(p) => {
-            let path = here.join(p);
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("cannot read the oracle file {}", path.display()))?;
-            serde_json::from_str(&text)
-                .with_context(|| format!("{} is not a JSON list of grasp ids", path.display()))?
-        }
-        None if exp.agents.contains(&Agent::Oracle) => oracle_from_source_run(&base, &exp, out)?,
-        None => Vec::new(),
+    let _lock = FolderLock::take(out)?;
+    let file_oracle: Option<Vec<u64>> =
+        match &exp.oracle_file {
+            Some(p) => {
+                let path = here.join(p);
+                let text = std::fs::read_to_string(&path)
+                    .with_context(|| format!("cannot read the oracle file {}", path.display()))?;
+                Some(serde_json::from_str(&text).with_context(|| {
+                    format!("{} is not a JSON list of grasp ids", path.display())
+                })?)
+            }
+            None => None,
+        };
+    let actors = exp.actors.unwrap_or(base.run.actors);
+    let job = |name: String, config: Option<GarlaConfig>| RunJob {
+        dir: out.join("runs").join(&name),
+        name,
+        config,
+        episodes: exp.episodes,
+        actors,
+        blocked: None,
     };
+    let mut jobs = Vec::new();
+    let needs_source = exp.agents.contains(&Agent::Oracle) && file_oracle.is_none();
+    if needs_source {
+        let seed = oracle_source_seed(exp.root_seed);
+        jobs.push(job(
+            ORACLE_SOURCE.into(),
+            Some(agent_config(&base, Agent::Garla, seed, &[])),
+        ));
+    }
     let mut runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
+    let mut names: BTreeMap<String, (Agent, u64)> = BTreeMap::new();
     for &agent in &exp.agents {
         for k in 0..exp.seeds {
             let seed = run_seed(exp.root_seed, k);
-            let dir = out.join("runs").join(format!("{}-seed{k}", agent.name()));
-            runs.insert((agent, k), dir.clone());
-            let label = format!("{} seed {k} (seed {seed})", agent.name());
-            run_to_completion(
-                agent_config(&base, agent, seed, &oracle),
-                &exp,
-                &dir,
-                &label,
-            )?;
+            let name = format!("{}-seed{k}", agent.name());
+            let config = match (agent, &file_oracle) {
+                (Agent::Oracle, None) => None,
+                (Agent::Oracle, Some(ids)) => Some(agent_config(&base, agent, seed, ids)),
+                _ => Some(agent_config(&base, agent, seed, &[])),
+            };
+            runs.insert((agent, k), out.join("runs").join(&name));
+            names.insert(name.clone(), (agent, k));
+            jobs.push(job(name, config));
         }
     }
-    write_outputs(out, &exp, &runs, file, &overrides)?;
+    let source_dir = out.join("runs").join(ORACLE_SOURCE);
+    let mut finished_runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
+    let mut unblock = |done: &str, jobs: &mut [RunJob]| -> anyhow::Result<()> {
+        if let Some(key) = names.get(done) {
+            // The outputs so far, marked partial, rewritten as each run finishes.
+            finished_runs.insert(*key, runs[key].clone());
+            if finished_runs.len() < runs.len() {
+                let partial = Some(runs.len());
+                let none = BTreeMap::new();
+                write_outputs(out, &exp, &finished_runs, &none, file, &overrides, partial)?;
+            }
+        }
+        if done != ORACLE_SOURCE {
+            return Ok(());
+        }
+        let oracle = oracle_from_source_run(&source_dir, exp.oracle_grasps, out);
+        for job in jobs.iter_mut() {
+            if let Some(&(Agent::Oracle, k)) = names.get(&job.name) {
+                match &oracle {
+                    Ok(ids) => {
+                        let seed = run_seed(exp.root_seed, k);
+                        job.config = Some(agent_config(&base, Agent::Oracle, seed, ids));
+                    }
+                    Err(e) => job.blocked = Some(format!("{e:#}")),
+                }
+            }
+        }
+        Ok(())
+    };
+    let outcome = run_jobs(
+        out,
+        jobs,
+        &JobOptions {
+            jobs: parallel,
+            max_attempts: exp.max_attempts,
+        },
+        &mut unblock,
+    )?;
+    if outcome.interrupted {
+        anyhow::bail!(
+            "interrupted: {} of {} runs finished; every other run stopped at a checkpoint. Run \
+             the same command again to resume them ({} has each run's state)",
+            outcome.done.len(),
+            runs.len() + usize::from(needs_source),
+            out.join(crate::commands::jobs::STATE_FILE).display()
+        );
+    }
+    let failed: BTreeMap<String, String> = outcome.failed.into_iter().collect();
+    runs.retain(|(agent, k), _| !failed.contains_key(&format!("{}-seed{k}", agent.name())));
+    write_outputs(out, &exp, &runs, &failed, file, &overrides, None)?;
+    if !failed.is_empty() {
+        anyhow::bail!(
+            "{} runs failed ({}); summary.md summarises the others. Run the same command again \
+             to retry the failed runs (the finished ones are kept)",
+            failed.len(),
+            failed.keys().cloned().collect::<Vec<_>>().join(", ")
+        );
+    }
     Ok(out.join("summary.md"))
 }
 
-/// Runs the oracle's source (garla with [`oracle_source_seed`]) to completion in
-/// `out/runs/oracle-source/`, or keeps it when it finished before, and writes its final
-/// successful grasps to `out/oracle-grasps.json`.
-fn oracle_from_source_run(
-    base: &GarlaConfig,
-    exp: &ExperimentConfig,
-    out: &Path,
-) -> anyhow::Result<Vec<u64>> {
-    let seed = oracle_source_seed(exp.root_seed);
-    let dir = out.join("runs").join("oracle-source");
-    let label = format!("oracle source: garla with seed {seed}, not an evaluated seed");
-    run_to_completion(
-        agent_config(base, Agent::Garla, seed, &[]),
-        exp,
-        &dir,
-        &label,
-    )?;
-    let oracle = final_successful_grasps(&read_rows(&dir)?, exp.oracle_grasps);
+/// The summary's paired comparisons of every two agents: per-seed differences of mean
+/// smoothed success with Student-t and bootstrap 95 % intervals and the seeds for 80 % power.
+fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> anyhow::Result<String> {
+    let mut text = String::from(
+        "\nPaired by seed: differences of mean smoothed success (first − second), with 95 % \
+         intervals (Student t, and percentile bootstrap of 10,000 resamples), and the seeds a \
+         paired two-sided t-test at α = 0.05 would need for 80 % power at the observed \
+         difference and spread.\n\n\
+         | comparison | seeds | mean difference | 95 % t interval | 95 % bootstrap interval | \
+         seeds for 80 % power |\n|---|---|---|---|---|---|\n",
+    );
+    let mut any = false;
+    for (i, (a, ma)) in means_by_agent.iter().enumerate() {
+        for (b, mb) in &means_by_agent[i + 1..] {
+            let Some(c) = compare_paired(ma, mb, 0) else {
+                continue;
+            };
+            any = true;
+            let t = if c.t_half_width.is_finite() {
+                format!(
+                    "[{:.1}, {:.1}] %",
+                    100.0 * (c.mean - c.t_half_width),
+                    100.0 * (c.mean + c.t_half_width)
+                )
+            } else {
+                "one seed".into()
+            };
+            writeln!(
+                text,
+                "| {} − {} | {} | {:+.1} % | {t} | [{:.1}, {:.1}] % | {} |",
+                a.name(),
+                b.name(),
+                c.seeds,
+                100.0 * c.mean,
+                100.0 * c.bootstrap.0,
+                100.0 * c.bootstrap.1,
+                c.seeds_for_power
+                    .map_or("no difference observed".into(), |n| n.to_string())
+            )?;
+        }
+    }
+    Ok(if any { text } else { String::new() })
+}
+
+/// The oracle's grasps from its finished source run `dir`, written to
+/// `out/oracle-grasps.json`; an error when the source never completed the task.
+fn oracle_from_source_run(dir: &Path, n: usize, out: &Path) -> anyhow::Result<Vec<u64>> {
+    let oracle = final_successful_grasps(&read_rows(dir)?, n);
     if oracle.is_empty() {
         anyhow::bail!(
             "the oracle's source run ({}) never completed the task: the oracle has no grasps \
@@ -315,46 +428,6 @@ fn oracle_from_source_run(
     std::fs::write(&path, serde_json::to_string(&oracle)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(oracle)
-}
-
-/// Trains `config` for the experiment's episodes in `dir`: kept when it finished before,
-/// resumed from its checkpoint when interrupted, started afresh otherwise.
-fn run_to_completion(
-    mut config: GarlaConfig,
-    exp: &ExperimentConfig,
-    dir: &Path,
-    label: &str,
-) -> anyhow::Result<()> {
-    if dir.join("summary.json").exists() {
-        eprintln!("{label}: done before, kept");
-        return Ok(());
-    }
-    config.run.episodes = exp.episodes;
-    let resume = dir.join("checkpoint").exists();
-    if resume {
-        // The folder's own config is the one to continue; only the target moves.
-        config = GarlaConfig::load(&dir.join("config.toml"))?;
-        config.run.episodes = exp.episodes;
-    }
-    let actors = exp.actors.unwrap_or(config.run.actors);
-    eprintln!(
-        "{label}: {} episodes with {actors} actors{}",
-        exp.episodes,
-        if resume { ", resuming" } else { "" }
-    );
-    if !resume && dir.exists() {
-        std::fs::remove_dir_all(dir).with_context(|| format!("cannot clear {}", dir.display()))?;
-    }
-    train(TrainOptions {
-        config,
-        resume: resume.then(|| dir.to_path_buf()),
-        run_dir: (!resume).then(|| dir.to_path_buf()),
-        embedded_actors: Some(actors),
-        transport: Default::default(),
-        metrics: None,
-        progress: false,
-    })?;
-    Ok(())
 }
 
 /// The first episode (1-based) at which `curve` reaches `level` with a full smoothing
@@ -397,8 +470,10 @@ fn write_outputs(
     out: &Path,
     exp: &ExperimentConfig,
     runs: &BTreeMap<(Agent, u64), PathBuf>,
+    failed: &BTreeMap<String, String>,
     file: &Path,
     overrides: &toml::Table,
+    partial_of: Option<usize>,
 ) -> anyhow::Result<()> {
     let mut episodes = String::from("agent,seed,episode,grasp_id,success,steps,policy_version\n");
     let mut curves = String::from("agent,episode,mean,stderr,seeds\n");
@@ -412,6 +487,15 @@ fn write_outputs(
         exp.episodes,
         exp.root_seed
     );
+    if let Some(total) = partial_of {
+        write!(
+            summary,
+            "**Partial**: {} of {total} runs finished so far; this file is rewritten as runs \
+             finish (`garla experiment status {}` shows the others).\n\n",
+            runs.len(),
+            out.display()
+        )?;
+    }
     if !overrides.is_empty() {
         write!(
             summary,
@@ -431,9 +515,13 @@ fn write_outputs(
         "\n| run | successes | final smoothed success | classifier trainings | grasps tried | \
          distinct grasps in the last 200 | wall seconds |\n|---|---|---|---|---|---|---|\n",
     );
+    let mut means_by_agent: Vec<(Agent, BTreeMap<u64, f64>)> = Vec::new();
     for &agent in &exp.agents {
         let mut per_seed = Vec::new();
-        for k in 0..exp.seeds {
+        let seeds: Vec<u64> = (0..exp.seeds)
+            .filter(|&k| runs.contains_key(&(agent, k)))
+            .collect();
+        for &k in &seeds {
             let rows = read_rows(&runs[&(agent, k)])?;
             for r in &rows {
                 writeln!(
@@ -464,6 +552,10 @@ fn write_outputs(
             )?;
             per_seed.push(curve);
         }
+        if per_seed.is_empty() {
+            writeln!(summary, "| {} | no finished run | | |", agent.name())?;
+            continue;
+        }
         let len = per_seed.iter().map(Vec::len).min().unwrap_or(0);
         let mut means = Vec::with_capacity(len);
         for e in 0..len {
@@ -483,6 +575,10 @@ fn write_outputs(
             .map(|c| c[..len].iter().sum::<f64>() / len.max(1) as f64)
             .collect();
         let (overall, overall_se) = mean_and_stderr(&seed_means);
+        means_by_agent.push((
+            agent,
+            seeds.iter().copied().zip(seed_means.clone()).collect(),
+        ));
         let seed_lasts: Vec<f64> = per_seed
             .iter()
             .map(|c| c[..len].last().copied().unwrap_or(0.0))
@@ -501,6 +597,13 @@ fn write_outputs(
         )?;
     }
     summary.push_str(&per_run);
+    summary.push_str(&comparisons(&means_by_agent)?);
+    if !failed.is_empty() {
+        summary.push_str("\nRuns that failed every attempt (not in the tables above):\n\n");
+        for (name, error) in failed {
+            writeln!(summary, "- `{name}`:\n\n```text\n{error}\n```\n")?;
+        }
+    }
     if exp.agents.contains(&Agent::Oracle) {
         let source = match &exp.oracle_file {
             Some(p) => format!("the file `{}`", p.display()),
@@ -537,7 +640,7 @@ mod tests {
         let s = [true, false, true, true];
         let c = smoothed(&s, 2);
         assert_eq!(c, vec![1.0, 0.5, 0.5, 1.0]);
-        let (m, se) = mean_and_stderr(&[0.2, 0.4, 0.6]);
+        let (m, se) = crate::commands::stats::mean_and_stderr(&[0.2, 0.4, 0.6]);
         assert!((m - 0.4).abs() < 1e-12 && (se - (0.04f64 / 3.0).sqrt()).abs() < 1e-12);
     }
 
@@ -565,9 +668,16 @@ mod tests {
             let file: ExperimentFile = toml::from_str(&text).expect("parses");
             file.experiment.validate().expect("valid");
             if name.starts_with("paper") {
-                // The seed's hyper-parameters: nothing overridden; and, but for the probe of
-                // the seed's regime, the seed's scale.
-                assert!(file.overrides.is_empty(), "{name}");
+                // The seed's hyper-parameters: nothing overridden but what a run keeps on
+                // disk; and, but for the probe of the seed's regime, the seed's scale.
+                for (table, keys) in &file.overrides {
+                    let keys = keys.as_table().expect("a table");
+                    assert!(
+                        table == "run"
+                            && keys.keys().all(|k| k == "keep_checkpoint_every_episodes"),
+                        "{name} overrides {table}: {keys:?}"
+                    );
+                }
                 if !name.starts_with("paper-probe") {
                     assert_eq!(
                         (file.experiment.seeds, file.experiment.episodes),

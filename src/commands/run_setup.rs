@@ -40,6 +40,7 @@ pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Res
         })
         .collect();
     let table = Arc::new(GraspTable::new(entries));
+    check_oracle_ids(config, &table)?;
     tracing::info!(
         task = config.env.task.name(),
         candidates = table.len(),
@@ -54,6 +55,30 @@ pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Res
             action_dim: env.action_dim(),
         },
     })
+}
+
+/// Refuses an oracle selector whose grasp ids are not all feasible candidates of the task:
+/// its list was written for another object or candidate config.
+fn check_oracle_ids(config: &GarlaConfig, table: &GraspTable) -> anyhow::Result<()> {
+    if let garla_learner::GraspSelector::Oracle { ids } = &config.learner.selector {
+        let known = table.ids();
+        let unknown: Vec<u64> = ids
+            .iter()
+            .copied()
+            .filter(|id| !known.contains(id))
+            .collect();
+        if ids.is_empty() || !unknown.is_empty() {
+            anyhow::bail!(
+                "config key `learner.selector.ids`: {} of the oracle's {} grasp ids are not \
+                 among the task's {} feasible candidates ({unknown:?}): the list was written for \
+                 another object or candidate config; give the ids of this one",
+                if ids.is_empty() { 0 } else { unknown.len() },
+                ids.len(),
+                table.len()
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The rollout half of a process for `config`'s task: `actors` actors seeded from `seed`.

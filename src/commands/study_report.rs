@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use plotters::prelude::*;
 
-use crate::commands::experiment::mean_and_stderr;
+use crate::commands::stats::{mean_and_stderr, paired_interval};
 use crate::commands::weighting_study::{StudyOptions, StudyRow};
 
 /// How to read one score from a row (`None`: undefined there).
@@ -23,30 +23,6 @@ const SCORES: [(&str, ScoreOf); 4] = [
     ("PoMS", |r| Some(r.poms)),
     ("expected success", |r| Some(r.expected_success)),
 ];
-
-/// The two-sided 95 % quantile of Student's t with `df` degrees of freedom (table to 30;
-/// beyond, the values at 40, 60 and ∞, rounded up, so an interval is never too narrow).
-pub fn t95(df: usize) -> f64 {
-    const TABLE: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => TABLE[df - 1],
-        31..=40 => 2.042,
-        41..=60 => 2.021,
-        61..=120 => 2.000,
-        _ => 1.980,
-    }
-}
-
-/// Mean and 95 % confidence half-width of paired differences.
-pub fn paired_interval(diffs: &[f64]) -> (f64, f64) {
-    let (mean, se) = mean_and_stderr(diffs);
-    (mean, t95(diffs.len().saturating_sub(1)) * se)
-}
 
 /// Rows of one variant at one episode, by classifier seed.
 fn by_seed<'a>(rows: &'a [StudyRow], variant: &str, episode: u64) -> BTreeMap<u64, &'a StudyRow> {
@@ -256,19 +232,4 @@ fn plot(
     root.present()
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_paired_interval_of_a_known_sample() {
-        // Differences 1, 2, 3: mean 2, sd 1, se 1/√3, t(2) = 4.303.
-        let (m, h) = paired_interval(&[1.0, 2.0, 3.0]);
-        assert!((m - 2.0).abs() < 1e-12);
-        assert!((h - 4.303 / 3f64.sqrt()).abs() < 1e-9, "{h}");
-        assert_eq!(t95(19), 2.093);
-        assert!(t95(0).is_nan());
-    }
 }
