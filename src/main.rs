@@ -109,9 +109,11 @@ enum Command {
         /// The experiment folder.
         #[arg(long, required = true)]
         out: Option<PathBuf>,
-        /// Runs at once, each its own `garla train` process.
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
+        /// Runs at once, each its own `garla train` process (default: one per core: a run
+        /// at the seed's update ratio is learner-bound and uses about one core whatever its
+        /// actors; docs/benchmarks.md).
+        #[arg(long)]
+        jobs: Option<usize>,
     },
     /// Redraws an experiment's curves.png from its curves.csv.
     Plot {
@@ -433,6 +435,7 @@ fn main() -> anyhow::Result<()> {
             let (Some(config), Some(out)) = (config, out) else {
                 anyhow::bail!("garla experiment needs --config FILE and --out DIR");
             };
+            let jobs = jobs.unwrap_or_else(|| commands::truth::threads_or_cores(None));
             let summary = commands::experiment::run(&config, &out, jobs)?;
             print!("{}", std::fs::read_to_string(summary)?);
         }

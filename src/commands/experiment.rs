@@ -659,6 +659,8 @@ mod tests {
             "paper-probe-switch",
             "gate-door-first_training",
             "gate-door-every_training",
+            "bench-jobs1-actors2",
+            "bench-jobs2-actors1",
         ] {
             let path = format!(
                 "{}/configs/experiments/{name}.toml",
