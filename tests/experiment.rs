@@ -6,17 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{garla, small_switch_config};
-
-fn write_experiment(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
-    let path = dir.join(name);
-    std::fs::write(
-        &path,
-        format!("[experiment]\nbase = \"config.toml\"\n{body}"),
-    )
-    .unwrap();
-    path
-}
+use common::{garla, small_switch_config, write_experiment};
 
 /// Runs `garla experiment --config file --out out`.
 fn experiment(file: &Path, out: &Path) -> std::process::Output {

@@ -6,21 +6,11 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-use common::{garla, small_switch_config, wait_for};
-
-fn write_experiment(dir: &Path, name: &str, body: &str) -> PathBuf {
-    let path = dir.join(name);
-    std::fs::write(
-        &path,
-        format!("[experiment]\nbase = \"config.toml\"\n{body}"),
-    )
-    .unwrap();
-    path
-}
+use common::{garla, small_switch_config, wait_for, write_experiment};
 
 fn experiment_args<'a>(file: &'a Path, out: &'a Path, jobs: &'a str) -> Vec<&'a str> {
     vec![

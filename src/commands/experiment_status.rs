@@ -51,27 +51,18 @@ pub struct ExperimentProgress {
 /// Episodes per second over the last `window` rows of one process (rows carry the seconds
 /// since the run started; a resumed run's rows restart their clock, so only rows after the
 /// last drop in time count).
-fn recent_rate(rows: &[Row], wall: &[f64], window: usize) -> Option<f64> {
+fn recent_rate(rows: &[Row], window: usize) -> Option<f64> {
+    let wall = |i: usize| rows[i].wall_seconds;
     let mut start = rows.len().saturating_sub(window);
-    if let Some(resumed) = (start + 1..wall.len())
+    if let Some(resumed) = (start + 1..rows.len())
         .rev()
-        .find(|&i| wall[i] < wall[i - 1])
+        .find(|&i| wall(i) < wall(i - 1))
     {
         start = resumed;
     }
-    let span = wall.last()? - wall[start];
+    let span = rows.last()?.wall_seconds - wall(start);
     let episodes = (rows.len() - 1 - start) as f64;
     (span > 0.0 && episodes > 0.0).then(|| episodes / span)
-}
-
-/// The wall-seconds column of a run's `episodes.csv`.
-fn wall_seconds(run_dir: &Path) -> Vec<f64> {
-    std::fs::read_to_string(run_dir.join("episodes.csv"))
-        .unwrap_or_default()
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.rsplit(',').next()?.parse().ok())
-        .collect()
 }
 
 /// Reads the status of the experiment folder `dir`.
@@ -89,7 +80,6 @@ pub fn progress(dir: &Path) -> anyhow::Result<ExperimentProgress> {
     for (name, record) in &state.runs {
         let run_dir = dir.join("runs").join(name);
         let rows = read_rows(&run_dir).unwrap_or_default();
-        let wall = wall_seconds(&run_dir);
         let window = garla_actors::metrics::SUCCESS_WINDOW;
         let recent = &rows[rows.len().saturating_sub(window)..];
         let success_last_200 = if recent.is_empty() {
@@ -97,11 +87,7 @@ pub fn progress(dir: &Path) -> anyhow::Result<ExperimentProgress> {
         } else {
             recent.iter().filter(|r| r.success).count() as f64 / recent.len() as f64
         };
-        let rate = if wall.len() == rows.len() {
-            recent_rate(&rows, &wall, window)
-        } else {
-            None
-        };
+        let rate = recent_rate(&rows, window);
         let target = record.target;
         let episodes = rows.len() as u64;
         let eta_seconds = match (record.status == RunStatus::Running, rate) {
@@ -189,35 +175,33 @@ pub fn table(p: &ExperimentProgress) -> String {
 mod tests {
     use super::*;
 
-    fn row(episode: u64, success: bool) -> Row {
-        Row {
-            episode,
-            grasp_id: 0,
-            success,
-            steps: 1,
-            policy_version: 0,
-        }
+    /// Rows stored at these wall-clock seconds.
+    fn rows(wall: &[f64]) -> Vec<Row> {
+        wall.iter()
+            .enumerate()
+            .map(|(i, &wall_seconds)| Row {
+                episode: i as u64 + 1,
+                grasp_id: 0,
+                success: false,
+                steps: 1,
+                policy_version: 0,
+                wall_seconds,
+            })
+            .collect()
     }
 
     #[test]
     fn the_rate_counts_only_the_current_process_and_the_last_window() {
-        let rows: Vec<Row> = (1..=6).map(|e| row(e, false)).collect();
         // One process: 5 episodes in 10 s.
-        assert_eq!(
-            recent_rate(&rows, &[0.0, 2.0, 4.0, 6.0, 8.0, 10.0], 200),
-            Some(0.5)
-        );
+        let one = rows(&[0.0, 2.0, 4.0, 6.0, 8.0, 10.0]);
+        assert_eq!(recent_rate(&one, 200), Some(0.5));
         // Resumed after episode 3 (its clock restarts): 2 episodes in 2 s.
-        assert_eq!(
-            recent_rate(&rows, &[0.0, 2.0, 4.0, 1.0, 2.0, 3.0], 200),
-            Some(1.0)
-        );
+        let resumed = rows(&[0.0, 2.0, 4.0, 1.0, 2.0, 3.0]);
+        assert_eq!(recent_rate(&resumed, 200), Some(1.0));
         // The last 3 rows only: 2 episodes in 4 s.
-        assert_eq!(
-            recent_rate(&rows, &[0.0, 1.0, 2.0, 6.0, 8.0, 10.0], 3),
-            Some(0.5)
-        );
-        assert_eq!(recent_rate(&rows[..1], &[3.0], 200), None);
+        let late = rows(&[0.0, 1.0, 2.0, 6.0, 8.0, 10.0]);
+        assert_eq!(recent_rate(&late, 3), Some(0.5));
+        assert_eq!(recent_rate(&rows(&[3.0]), 200), None);
         assert_eq!(duration(42.0), "42 s");
         assert_eq!(duration(750.0), "12 min");
         assert_eq!(duration(3900.0), "1 h 05 min");

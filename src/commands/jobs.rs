@@ -187,12 +187,6 @@ pub fn finished(dir: &Path, episodes: u64) -> bool {
         .is_some_and(|end| end.ended_by == "episodes" && end.episodes >= episodes)
 }
 
-fn has_checkpoint(dir: &Path) -> bool {
-    ["checkpoint", "checkpoint.old"]
-        .iter()
-        .any(|name| dir.join(name).join("state.json").exists())
-}
-
 fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -222,7 +216,8 @@ fn start_attempt(job: &RunJob, out: &Path, attempt: u32) -> anyhow::Result<Runni
     let exe = std::env::current_exe().context("cannot find the garla binary to run")?;
     let mut command = Command::new(exe);
     command.arg("train");
-    if has_checkpoint(&job.dir) {
+    // A folder `RunFolder::open` accepts holds a whole checkpoint to resume from.
+    if garla_actors::RunFolder::open(&job.dir).is_ok() {
         command.arg("--resume").arg(&job.dir);
     } else {
         let config = job.config.as_ref().expect("only jobs with a config start");

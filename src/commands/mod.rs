@@ -6,6 +6,7 @@ pub mod bench_learner;
 pub mod bench_transport;
 pub mod env_check;
 pub mod experiment;
+pub mod experiment_report;
 pub mod experiment_status;
 pub mod grasps;
 pub mod jobs;

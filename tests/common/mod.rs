@@ -234,3 +234,15 @@ pub fn small_config(dir: &std::path::Path, task: &str, run_id: &str) -> std::pat
     std::fs::write(&path, toml::to_string(&value).expect("toml")).expect("write");
     path
 }
+
+/// Writes an experiment file `dir/name` whose base is `dir/config.toml`, with `body` after
+/// `[experiment]`'s base line.
+pub fn write_experiment(dir: &std::path::Path, name: &str, body: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    std::fs::write(
+        &path,
+        format!("[experiment]\nbase = \"config.toml\"\n{body}"),
+    )
+    .expect("write the experiment file");
+    path
+}

@@ -1,0 +1,274 @@
+//! What `garla experiment` writes once runs have finished: `episodes.csv`, `curves.csv`,
+//! `curves.png` and `summary.md` (the agents' table, one row per run, the paired comparisons
+//! of every two agents, the failed runs and where the oracle's grasps came from).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use serde::Deserialize;
+
+use crate::commands::experiment::{Agent, ExperimentConfig, Row, oracle_source_seed, read_rows};
+use crate::commands::stats::{compare_paired, mean_and_stderr};
+
+/// Success over the last `window` episodes, per episode.
+pub fn smoothed(successes: &[bool], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(successes.len());
+    let mut sum = 0usize;
+    for (i, &s) in successes.iter().enumerate() {
+        sum += usize::from(s);
+        if i >= window {
+            sum -= usize::from(successes[i - window]);
+        }
+        out.push(sum as f64 / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// The summary's paired comparisons of every two agents: per-seed differences of mean
+/// smoothed success with Student-t and bootstrap 95 % intervals and the seeds for 80 % power.
+fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> anyhow::Result<String> {
+    let mut text = String::from(
+        "\nPaired by seed: differences of mean smoothed success (first − second), with 95 % \
+         intervals (Student t, and percentile bootstrap of 10,000 resamples), and the seeds a \
+         paired two-sided t-test at α = 0.05 would need for 80 % power at the observed \
+         difference and spread.\n\n\
+         | comparison | seeds | mean difference | 95 % t interval | 95 % bootstrap interval | \
+         seeds for 80 % power |\n|---|---|---|---|---|---|\n",
+    );
+    let mut any = false;
+    for (i, (a, ma)) in means_by_agent.iter().enumerate() {
+        for (b, mb) in &means_by_agent[i + 1..] {
+            let Some(c) = compare_paired(ma, mb, 0) else {
+                continue;
+            };
+            any = true;
+            let t = if c.t_half_width.is_finite() {
+                format!(
+                    "[{:.1}, {:.1}] %",
+                    100.0 * (c.mean - c.t_half_width),
+                    100.0 * (c.mean + c.t_half_width)
+                )
+            } else {
+                "one seed".into()
+            };
+            writeln!(
+                text,
+                "| {} − {} | {} | {:+.1} % | {t} | [{:.1}, {:.1}] % | {} |",
+                a.name(),
+                b.name(),
+                c.seeds,
+                100.0 * c.mean,
+                100.0 * c.bootstrap.0,
+                100.0 * c.bootstrap.1,
+                c.seeds_for_power
+                    .map_or("no difference observed".into(), |n| n.to_string())
+            )?;
+        }
+    }
+    Ok(if any { text } else { String::new() })
+}
+
+/// The first episode (1-based) at which `curve` reaches `level` with a full smoothing
+/// window: earlier points average fewer than `window` episodes and are too noisy to count.
+pub fn episodes_to_reach(curve: &[f64], level: f64, window: usize) -> Option<usize> {
+    let start = window.saturating_sub(1).min(curve.len());
+    curve[start..]
+        .iter()
+        .position(|&m| m >= level)
+        .map(|i| start + i + 1)
+}
+
+/// How many different grasps the last `window` episodes used: how far the selector has
+/// narrowed its choice.
+pub fn distinct_recent_grasps(rows: &[Row], window: usize) -> usize {
+    let start = rows.len().saturating_sub(window);
+    let ids: std::collections::BTreeSet<u64> = rows[start..].iter().map(|r| r.grasp_id).collect();
+    ids.len()
+}
+
+/// What a finished run's `summary.json` says about it, for the per-run table.
+#[derive(Debug, Deserialize)]
+struct RunFacts {
+    classifier_trainings: u64,
+    grasp_dataset: u64,
+    /// Seconds of the process that finished the run (not counting earlier resumes).
+    wall_seconds: f64,
+}
+
+impl RunFacts {
+    fn read(run_dir: &Path) -> anyhow::Result<Self> {
+        let path = run_dir.join("summary.json");
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read {}", path.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("{} is malformed", path.display()))
+    }
+}
+
+/// Writes the experiment's outputs from the finished `runs` (and the `failed` ones' errors);
+/// `partial_of` (the number of runs in all) marks them partial.
+pub fn write_outputs(
+    out: &Path,
+    exp: &ExperimentConfig,
+    runs: &BTreeMap<(Agent, u64), PathBuf>,
+    failed: &BTreeMap<String, String>,
+    file: &Path,
+    overrides: &toml::Table,
+    partial_of: Option<usize>,
+) -> anyhow::Result<()> {
+    let mut episodes = String::from("agent,seed,episode,grasp_id,success,steps,policy_version\n");
+    let mut curves = String::from("agent,episode,mean,stderr,seeds\n");
+    let mut summary = format!(
+        "# Experiment {}\n\nCommand: `garla experiment --config {} --out {}`\n\n\
+         {} seeds × {} episodes per agent, seeds split from root seed {}.\n\n",
+        file.display(),
+        file.display(),
+        out.display(),
+        exp.seeds,
+        exp.episodes,
+        exp.root_seed
+    );
+    if let Some(total) = partial_of {
+        write!(
+            summary,
+            "**Partial**: {} of {total} runs finished so far; this file is rewritten as runs \
+             finish (`garla experiment status {}` shows the others).\n\n",
+            runs.len(),
+            out.display()
+        )?;
+    }
+    if !overrides.is_empty() {
+        write!(
+            summary,
+            "Overrides over the base config `{}`:\n\n```toml\n{}```\n\n",
+            exp.base.display(),
+            toml::to_string(overrides)?
+        )?;
+    }
+    summary.push_str(
+        "Success is smoothed over the last 200 episodes of each run, then averaged over seeds \
+         (± standard error over seeds); episodes to 60 % counts from the first full \
+         window.\n\n\
+         | agent | mean smoothed success | final smoothed success | episodes to 60 % |\n\
+         |---|---|---|---|\n",
+    );
+    let mut per_run = String::from(
+        "\n| run | successes | final smoothed success | classifier trainings | grasps tried | \
+         distinct grasps in the last 200 | wall seconds |\n|---|---|---|---|---|---|---|\n",
+    );
+    let mut means_by_agent: Vec<(Agent, BTreeMap<u64, f64>)> = Vec::new();
+    for &agent in &exp.agents {
+        let mut per_seed = Vec::new();
+        let seeds: Vec<u64> = (0..exp.seeds)
+            .filter(|&k| runs.contains_key(&(agent, k)))
+            .collect();
+        for &k in &seeds {
+            let rows = read_rows(&runs[&(agent, k)])?;
+            for r in &rows {
+                writeln!(
+                    episodes,
+                    "{},{k},{},{},{},{},{}",
+                    agent.name(),
+                    r.episode,
+                    r.grasp_id,
+                    u8::from(r.success),
+                    r.steps,
+                    r.policy_version
+                )?;
+            }
+            let s: Vec<bool> = rows.iter().map(|r| r.success).collect();
+            let curve = smoothed(&s, garla_actors::metrics::SUCCESS_WINDOW);
+            let run = RunFacts::read(&runs[&(agent, k)])?;
+            writeln!(
+                per_run,
+                "| {}-seed{k} | {} / {} | {:.1} % | {} | {} | {} | {:.0} |",
+                agent.name(),
+                s.iter().filter(|&&x| x).count(),
+                s.len(),
+                100.0 * curve.last().copied().unwrap_or(0.0),
+                run.classifier_trainings,
+                run.grasp_dataset,
+                distinct_recent_grasps(&rows, garla_actors::metrics::SUCCESS_WINDOW),
+                run.wall_seconds
+            )?;
+            per_seed.push(curve);
+        }
+        if per_seed.is_empty() {
+            writeln!(summary, "| {} | no finished run | | |", agent.name())?;
+            continue;
+        }
+        let len = per_seed.iter().map(Vec::len).min().unwrap_or(0);
+        let mut means = Vec::with_capacity(len);
+        for e in 0..len {
+            let at: Vec<f64> = per_seed.iter().map(|c| c[e]).collect();
+            let (mean, se) = mean_and_stderr(&at);
+            means.push(mean);
+            writeln!(
+                curves,
+                "{},{},{mean:.6},{se:.6},{}",
+                agent.name(),
+                e + 1,
+                at.len()
+            )?;
+        }
+        let seed_means: Vec<f64> = per_seed
+            .iter()
+            .map(|c| c[..len].iter().sum::<f64>() / len.max(1) as f64)
+            .collect();
+        let (overall, overall_se) = mean_and_stderr(&seed_means);
+        means_by_agent.push((
+            agent,
+            seeds.iter().copied().zip(seed_means.clone()).collect(),
+        ));
+        let seed_lasts: Vec<f64> = per_seed
+            .iter()
+            .map(|c| c[..len].last().copied().unwrap_or(0.0))
+            .collect();
+        let (last, last_se) = mean_and_stderr(&seed_lasts);
+        let to60 = episodes_to_reach(&means, 0.6, garla_actors::metrics::SUCCESS_WINDOW)
+            .map_or("not reached".to_string(), |e| e.to_string());
+        writeln!(
+            summary,
+            "| {} | {:.1} ± {:.1} % | {:.1} ± {:.1} % | {to60} |",
+            agent.name(),
+            100.0 * overall,
+            100.0 * overall_se,
+            100.0 * last,
+            100.0 * last_se
+        )?;
+    }
+    summary.push_str(&per_run);
+    summary.push_str(&comparisons(&means_by_agent)?);
+    if !failed.is_empty() {
+        summary.push_str("\nRuns that failed every attempt (not in the tables above):\n\n");
+        for (name, error) in failed {
+            writeln!(summary, "- `{name}`:\n\n```text\n{error}\n```\n")?;
+        }
+    }
+    if exp.agents.contains(&Agent::Oracle) {
+        let source = match &exp.oracle_file {
+            Some(p) => format!("the file `{}`", p.display()),
+            None => format!(
+                "the final {} distinct grasps that the separate source run `runs/oracle-source` \
+                 (garla, seed {}, not an evaluated seed) completed the task from",
+                exp.oracle_grasps,
+                oracle_source_seed(exp.root_seed)
+            ),
+        };
+        write!(
+            summary,
+            "\nThe oracle's grasps (`oracle-grasps.json`): {source}.\n"
+        )?;
+    }
+    for (name, text) in [
+        ("episodes.csv", &episodes),
+        ("curves.csv", &curves),
+        ("summary.md", &summary),
+    ] {
+        let path = out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    crate::commands::plot::run(out)?;
+    Ok(())
+}
