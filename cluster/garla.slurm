@@ -3,6 +3,10 @@
 # learner, every other node runs one `garla actor` process with ACTORS_PER_NODE rollout
 # actors connecting to node 0.
 #
+# It is also the job script of `garla experiment --slurm`, which submits it as a job array
+# with GARLA_EXPERIMENT_TASKS set: each array task is then one whole run of the experiment
+# (`garla train`, on one node), and none of the distributed set-up below applies.
+#
 # Submit from the checkout root (it must be built: bash scripts/setup.sh && cargo build
 # --release) on a filesystem every node sees at the same path:
 #   sbatch cluster/garla.slurm
@@ -34,8 +38,14 @@ RESUME=${GARLA_RESUME:-}                 # a run folder to resume from (after a 
 WAIT_S=${GARLA_WAIT:-120}                # seconds to wait for the learner's port
 
 cd "${SLURM_SUBMIT_DIR:-.}"
-BIN=target/release/garla
+BIN=${GARLA_BIN:-target/release/garla}
 [[ -x $BIN ]] || { echo "garla.slurm: $PWD/$BIN not found; build it first (cargo build --release)" >&2; exit 1; }
+
+# An array task of `garla experiment --slurm`: become that run's `garla train` (signals from
+# Slurm, such as the INT before the time limit or scancel's TERM, reach it directly).
+if [[ -n ${GARLA_EXPERIMENT_TASKS:-} ]]; then
+  exec "$BIN" experiment task --tasks "$GARLA_EXPERIMENT_TASKS" --index "$SLURM_ARRAY_TASK_ID"
+fi
 [[ -f $CONFIG ]] || { echo "garla.slurm: config not found: $PWD/$CONFIG" >&2; exit 1; }
 mkdir -p logs
 

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The whole test suite, from a fresh machine with the Rust toolchain and Python/pip:
-# installs MuJoCo (scripts/setup.sh), then runs every crate's tests and the cluster launcher's
-# self-check, then the lints.
+# installs MuJoCo (scripts/setup.sh) and the servers the tests start (scripts/test-deps.sh:
+# Prometheus), then runs every crate's tests and the cluster launcher's self-check, then the
+# lints.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
+bash scripts/test-deps.sh
 cargo test --workspace --all-targets
 bash cluster/test-launch.sh
 cargo fmt --all -- --check

@@ -75,10 +75,21 @@ impl GraspsConfig {
 
 impl GarlaConfig {
     /// Reads and validates a config file; errors name the file and the bad key.
+    ///
+    /// A file may start with `base = "OTHER.toml"` (a path from the file's folder): it is then
+    /// that config with this file's keys merged over it, key by key.
+    ///
+    /// (A file without `base` is parsed straight into the config, so that seeds above
+    /// `i64::MAX`, which a TOML table cannot hold, still load.)
     pub fn load(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read config file {}", path.display()))?;
-        Self::parse(&text, &path.display().to_string())
+        let has_base = toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("base"));
+        if has_base {
+            Self::load_with_overrides(path, &toml::Table::new(), "no overrides")
+        } else {
+            Self::parse(&text, &path.display().to_string())
+        }
     }
 
     /// Reads a config file with `overrides` merged over it key by key (a table of the same
@@ -89,15 +100,13 @@ impl GarlaConfig {
         overrides: &toml::Table,
         overrides_origin: &str,
     ) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read config file {}", path.display()))?;
-        let mut table: toml::Table =
-            toml::from_str(&text).map_err(|e| garla_envs::EnvError::ConfigParse {
-                origin: path.display().to_string(),
-                message: e.to_string(),
-            })?;
+        let mut table = read_table(path, 0)?;
         merge_tables(&mut table, overrides);
-        let origin = format!("{} with {overrides_origin}", path.display());
+        let origin = if overrides.is_empty() {
+            path.display().to_string()
+        } else {
+            format!("{} with {overrides_origin}", path.display())
+        };
         Self::parse(&toml::to_string(&table)?, &origin)
     }
 
@@ -161,6 +170,41 @@ impl GarlaConfig {
         }
         Ok(config)
     }
+}
+
+/// How many `base` files a config may chain through (a loop is refused at this depth).
+const MAX_BASE_DEPTH: usize = 8;
+
+/// A config file as a table, with its `base` chain (if any) resolved.
+fn read_table(path: &Path, depth: usize) -> anyhow::Result<toml::Table> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config file {}", path.display()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| garla_envs::EnvError::ConfigParse {
+            origin: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+    let Some(base) = table.remove("base") else {
+        return Ok(table);
+    };
+    let Some(base) = base.as_str() else {
+        anyhow::bail!(
+            "{}: base must be the path of another config file, as a string",
+            path.display()
+        );
+    };
+    if depth >= MAX_BASE_DEPTH {
+        anyhow::bail!(
+            "{}: more than {MAX_BASE_DEPTH} configs chained through `base`; do they name \
+             each other in a loop?",
+            path.display()
+        );
+    }
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let mut merged = read_table(&base_path, depth + 1)
+        .with_context(|| format!("in the base of {}", path.display()))?;
+    merge_tables(&mut merged, &table);
+    Ok(merged)
 }
 
 /// Writes every key of `over` into `base`; tables merge recursively, anything else replaces.
@@ -234,6 +278,62 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("actor_rl") && err.contains("x.toml"), "{err}");
+    }
+
+    #[test]
+    fn the_eased_switch_is_the_seeds_switch_but_for_the_keys_it_names() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/switch-eased.toml");
+        let eased = GarlaConfig::load(&path).unwrap();
+        let mut expected = GarlaConfig::shipped(TaskKind::Switch).unwrap();
+        expected.env.switch_angle = 0.75;
+        expected.learner.td3.actor_lr = 3e-4;
+        expected.learner.td3.critic_lr = 3e-4;
+        expected.learner.rate_limiter.samples_per_insert = 16.0;
+        expected.learner.togc.min_per_class = 5;
+        expected.run.id = "switch-eased".into();
+        expected.run.episodes = 2000;
+        assert_eq!(eased, expected);
+    }
+
+    #[test]
+    fn a_config_file_holds_any_u64_seed() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("run.toml");
+        std::fs::write(&path, "[run]\nseed = 16610677807223098294\n").unwrap();
+        assert_eq!(
+            GarlaConfig::load(&path).unwrap().run.seed,
+            16_610_677_807_223_098_294
+        );
+    }
+
+    #[test]
+    fn a_config_with_a_base_is_the_base_with_its_own_keys_over_it() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("task.toml"),
+            "[env]\ntask = \"door\"\n[learner.td3]\nactor_lr = 3e-5\ngamma = 0.9\n",
+        )
+        .unwrap();
+        let eased = dir.path().join("eased.toml");
+        std::fs::write(
+            &eased,
+            "base = \"task.toml\"\n[learner.td3]\nactor_lr = 3e-4\n",
+        )
+        .unwrap();
+        let c = GarlaConfig::load(&eased).unwrap();
+        assert_eq!(c.learner.td3.actor_lr, 3e-4);
+        assert_eq!(c.learner.td3.gamma, 0.9);
+        assert_eq!(c.env.task, TaskKind::Door);
+        // A missing base and a loop are refused by name.
+        std::fs::write(&eased, "base = \"nowhere.toml\"\n").unwrap();
+        let err = format!("{:#}", GarlaConfig::load(&eased).unwrap_err());
+        assert!(
+            err.contains("nowhere.toml") && err.contains("eased.toml"),
+            "{err}"
+        );
+        std::fs::write(&eased, "base = \"eased.toml\"\n").unwrap();
+        let err = format!("{:#}", GarlaConfig::load(&eased).unwrap_err());
+        assert!(err.contains("loop"), "{err}");
     }
 
     #[test]

@@ -34,6 +34,16 @@ enum ExperimentAction {
         #[arg(long)]
         json: bool,
     },
+    /// One array task of `garla experiment --slurm` (what cluster/garla.slurm runs): becomes
+    /// that run's `garla train`.
+    Task {
+        /// The experiment's slurm-tasks.json.
+        #[arg(long)]
+        tasks: PathBuf,
+        /// The task index ($SLURM_ARRAY_TASK_ID).
+        #[arg(long)]
+        index: usize,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -112,8 +122,34 @@ enum Command {
         /// Runs at once, each its own `garla train` process (default: one per core: a run
         /// at the seed's update ratio is learner-bound and uses about one core whatever its
         /// actors; docs/benchmarks.md).
-        #[arg(long)]
+        #[arg(long, conflicts_with_all = ["hosts", "slurm"])]
         jobs: Option<usize>,
+        /// Place the runs on these machines over ssh instead (lines `host DESTINATION
+        /// [SLOTS]`; every host must see this checkout and DIR at the same paths: a shared
+        /// filesystem). See cluster/README.md.
+        #[arg(long, conflicts_with = "slurm")]
+        hosts: Option<PathBuf>,
+        /// Submit the runs to Slurm as one job array (one run per task) with sbatch, from
+        /// cluster/garla.slurm; resubmits a task whose run ended short of its target.
+        #[arg(long)]
+        slurm: bool,
+        /// sbatch --partition of the array.
+        #[arg(long, requires = "slurm")]
+        partition: Option<String>,
+        /// sbatch --time of each task (a run that reaches it is resubmitted from its
+        /// checkpoint).
+        #[arg(long, requires = "slurm")]
+        time: Option<String>,
+        /// More sbatch options, one word each (repeatable): --slurm-arg=--account=lab.
+        #[arg(long = "slurm-arg", requires = "slurm", allow_hyphen_values = true)]
+        slurm_args: Vec<String>,
+        /// The job script (default: the checkout's cluster/garla.slurm).
+        #[arg(long, requires = "slurm")]
+        slurm_template: Option<PathBuf>,
+        /// The address each run serves /metrics on (a free port each; listed in
+        /// DIR/prometheus-targets.json): 0.0.0.0 for a Prometheus on another machine.
+        #[arg(long, default_value = "127.0.0.1")]
+        metrics_bind: String,
     },
     /// Redraws an experiment's curves.png from its curves.csv.
     Plot {
@@ -416,6 +452,10 @@ fn main() -> anyhow::Result<()> {
             })?;
         }
         Command::Experiment {
+            action: Some(ExperimentAction::Task { tasks, index }),
+            ..
+        } => commands::slurm::run_task(&tasks, index)?,
+        Command::Experiment {
             action: Some(ExperimentAction::Status { dir, json }),
             ..
         } => {
@@ -431,12 +471,33 @@ fn main() -> anyhow::Result<()> {
             config,
             out,
             jobs,
+            hosts,
+            slurm,
+            partition,
+            time,
+            slurm_args,
+            slurm_template,
+            metrics_bind,
         } => {
             let (Some(config), Some(out)) = (config, out) else {
                 anyhow::bail!("garla experiment needs --config FILE and --out DIR");
             };
-            let jobs = jobs.unwrap_or_else(|| commands::truth::threads_or_cores(None));
-            let summary = commands::experiment::run(&config, &out, jobs)?;
+            let placement = commands::experiment::Placement {
+                slots: if slurm {
+                    let options = commands::slurm::SlurmOptions {
+                        partition,
+                        time,
+                        extra: slurm_args,
+                        template: slurm_template.unwrap_or_else(commands::slurm::default_template),
+                    };
+                    commands::slurm::check(&options)?;
+                    commands::placement::Slots::Slurm(options)
+                } else {
+                    commands::placement::slots_from(hosts.as_deref(), jobs)?
+                },
+                metrics_bind,
+            };
+            let summary = commands::experiment::run(&config, &out, &placement)?;
             print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Plot { dir } => {

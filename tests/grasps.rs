@@ -55,7 +55,7 @@ fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() 
             (0.2..=0.8).contains(&positive),
             "{task}: positive fraction {positive}"
         );
-        assert_eq!(png_size(&png), (800, 600));
+        assert_eq!(png_size(&png), (1200, 760));
         assert_eq!(r["from_cache"], false);
     }
 }

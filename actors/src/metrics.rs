@@ -1,7 +1,7 @@
 //! The Prometheus metrics of a garla process, with conventional names and base units
 //! (`_total` for counters, seconds and plain counts, no prefixes of scale).
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::{Arc, Mutex};
 
 use prometheus::{Gauge, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
@@ -119,7 +119,20 @@ fn register<C: prometheus::core::Collector + Clone + 'static>(
 impl Metrics {
     /// A fresh registry with every garla metric at zero.
     pub fn new() -> Self {
-        let registry = Registry::new();
+        Self::with_labels(&BTreeMap::new())
+    }
+
+    /// A fresh registry whose every metric carries `labels` as constant labels (`run`,
+    /// `agent`, `seed` in an experiment's runs), so that a Prometheus scraping many runs tells
+    /// their series apart. Label names must be valid Prometheus label names.
+    pub fn with_labels(labels: &BTreeMap<String, String>) -> Self {
+        let registry = if labels.is_empty() {
+            Registry::new()
+        } else {
+            let labels: HashMap<String, String> =
+                labels.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+            Registry::new_custom(None, Some(labels)).expect("valid constant label names")
+        };
         let counter = |name: &str, help: &str| {
             register(
                 &registry,
@@ -321,6 +334,29 @@ mod tests {
         assert!(
             text.contains("garla_episodes_total{result=\"success\"} 1"),
             "{text}"
+        );
+    }
+
+    #[test]
+    fn constant_labels_are_on_every_series() {
+        let labels: BTreeMap<String, String> =
+            [("run", "garla-seed3"), ("agent", "garla"), ("seed", "42")]
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect();
+        let metrics = Metrics::with_labels(&labels);
+        metrics.record_episode(true, 10, 0);
+        let text = metrics.render();
+        let series: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).collect();
+        assert!(!series.is_empty());
+        for line in series {
+            for needle in ["run=\"garla-seed3\"", "agent=\"garla\"", "seed=\"42\""] {
+                assert!(line.contains(needle), "{line} lacks {needle}");
+            }
+        }
+        assert!(
+            text.contains("result=\"success\""),
+            "the variable label stays beside the constant ones: {text}"
         );
     }
 }

@@ -106,6 +106,19 @@ impl PointCloud {
         self.points.iter().sum::<Vector3<f64>>() / self.points.len() as f64
     }
 
+    /// The cloud's principal axes, largest spread first (unit, each with its largest
+    /// component positive): the axes a picture of the cloud is best drawn along.
+    pub fn principal_axes(&self) -> [Vector3<f64>; 3] {
+        let mean = self.centroid();
+        let mut cov = nalgebra::Matrix3::zeros();
+        for p in &self.points {
+            let d = p - mean;
+            cov += d * d.transpose();
+        }
+        let (_, v) = crate::normals::sorted_eigen(&cov);
+        [v[2], v[1], v[0]]
+    }
+
     /// The direction a normal at `p` should face: towards the nearest viewpoint, or away from
     /// the cloud centroid when there is no viewpoint.
     pub fn outward_hint(&self, p: &Vector3<f64>) -> Vector3<f64> {

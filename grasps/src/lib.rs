@@ -7,7 +7,8 @@
 //! around the principal curvature axis), adds the frame turned 90° about the approach, and
 //! prunes candidates whose open [`GripperModel`] collides with the cloud or whose closing
 //! region is empty. The result is a stable, id-numbered [`CandidateSet`] that can be cached
-//! ([`save_cache`], [`load_cache`]) and drawn as a label map ([`render_labels`]).
+//! ([`save_cache`], [`load_cache`]) and labelled by trial ([`Label`]; `garla-plots` draws
+//! the label map).
 //!
 //! Hand frame (the `ee` site of `envs/assets/jaco_like.xml`): z = approach, x = closing
 //! (thumb on −x), y = finger spread. A candidate's rotation has the hand x, y, z axes as
@@ -32,14 +33,12 @@ mod cache;
 mod candidate;
 mod cloud;
 mod config;
-mod font;
 mod generate;
 mod gripper;
 mod kdtree;
+mod label;
 mod normals;
 mod parry_convert;
-pub mod raster;
-mod render;
 pub mod synthetic;
 
 pub use cache::{CacheError, CacheKey, Fnv1a, cache_key, load_cache, save_cache};
@@ -49,5 +48,5 @@ pub use config::{ConfigError, GenConfig};
 pub use generate::{GenError, darboux_frame, generate_candidates};
 pub use gripper::{GripperBox, GripperConfig, GripperModel, PruneReason};
 pub use kdtree::KdTree;
+pub use label::Label;
 pub use normals::{SurfacePatch, estimate_normal};
-pub use render::{Label, RenderError, render_labels};

@@ -8,7 +8,7 @@ use garla_actors::feeds::follow_control;
 use garla_actors::system::{expectation, start_rollouts};
 use garla_actors::{SessionMode, TransportConfig};
 
-use crate::commands::run_setup::{open_io, rollout_config, sender_id, task_setup};
+use crate::commands::run_setup::{metric_labels, open_io, rollout_config, sender_id, task_setup};
 use crate::config::GarlaConfig;
 
 /// Options of `garla actor`.
@@ -46,7 +46,11 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         connect: options.connect.clone(),
     };
     let sender = sender_id("actor", options.name.as_deref());
-    let mut io = open_io(&transport, &config.run.id, &sender).await?;
+    let seed = options.seed.unwrap_or_else(|| {
+        garla_actors::run_config::actor_seed(config.run.seed, u64::from(std::process::id()))
+    });
+    let labels = metric_labels(config, &config.run.id, config.run.seed);
+    let mut io = open_io(&transport, &config.run.id, &sender, &labels).await?;
     let expect = expectation(&config.run.id, task.dims);
     let (control, control_tx, _task) = follow_control(
         &io.transport,
@@ -55,9 +59,6 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         Some(io.metrics.clone()),
     )
     .await?;
-    let seed = options.seed.unwrap_or_else(|| {
-        garla_actors::run_config::actor_seed(config.run.seed, u64::from(std::process::id()))
-    });
     let rollouts = start_rollouts(
         io.transport.clone(),
         io.metrics.clone(),
@@ -116,7 +117,13 @@ pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
             listen: vec![],
             connect: connect.clone(),
         };
-        let io = open_io(&transport, &config.run.id, &sender_id("stop", None)).await?;
+        let io = open_io(
+            &transport,
+            &config.run.id,
+            &sender_id("stop", None),
+            &Default::default(),
+        )
+        .await?;
         io.transport
             .publish(&garla_protocol::Message::Control(garla_protocol::Control {
                 command: garla_protocol::ControlCommand::Stop,

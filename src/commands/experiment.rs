@@ -134,6 +134,15 @@ impl ExperimentConfig {
     }
 }
 
+/// Where an experiment's runs go, from the command line.
+#[derive(Debug, Clone)]
+pub struct Placement {
+    /// Where the runs go: slots on this machine or on a hostfile's hosts.
+    pub slots: crate::commands::placement::Slots,
+    /// The address each run's `/metrics` binds to (see `DIR/prometheus-targets.json`).
+    pub metrics_bind: String,
+}
+
 /// The seed of seed index `k` (the same for every agent).
 pub fn run_seed(root: u64, k: u64) -> u64 {
     garla_actors::run_config::actor_seed(root ^ 0x5EED_0FE4, k)
@@ -235,7 +244,7 @@ const ORACLE_SOURCE: &str = "oracle-source";
 
 /// Runs (or continues) the experiment of `file` into `out`, its runs `parallel` at a time as
 /// separate processes (see [`crate::commands::jobs`]).
-pub fn run(file: &Path, out: &Path, parallel: usize) -> anyhow::Result<PathBuf> {
+pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<PathBuf> {
     let text =
         std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
     let exp: ExperimentFile =
@@ -334,8 +343,9 @@ pub fn run(file: &Path, out: &Path, parallel: usize) -> anyhow::Result<PathBuf> 
         out,
         jobs,
         &JobOptions {
-            jobs: parallel,
+            slots: placement.slots.clone(),
             max_attempts: exp.max_attempts,
+            metrics_bind: placement.metrics_bind.clone(),
         },
         &mut unblock,
     )?;

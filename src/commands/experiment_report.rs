@@ -246,6 +246,36 @@ pub fn write_outputs(
             writeln!(summary, "- `{name}`:\n\n```text\n{error}\n```\n")?;
         }
     }
+    let state = crate::commands::jobs::ExperimentState::read(out)?;
+    let retried: Vec<_> = state
+        .runs
+        .iter()
+        .filter(|(_, r)| !r.retries.is_empty())
+        .collect();
+    if !retried.is_empty() {
+        summary.push_str(
+            "\nRuns whose process ended before its target and was started again from its last \
+             checkpoint (`experiment-state.json` has the whole record, `runs/NAME/garla.log` \
+             every attempt's output):\n\n",
+        );
+        for (name, record) in retried {
+            let last_host = record.host.as_deref().unwrap_or("?");
+            writeln!(
+                summary,
+                "- `{name}`: {} retr{}, last process on {last_host}:",
+                record.retries.len(),
+                if record.retries.len() == 1 {
+                    "y"
+                } else {
+                    "ies"
+                }
+            )?;
+            for retry in &record.retries {
+                let first = retry.lines().next().unwrap_or("");
+                writeln!(summary, "  - {first}")?;
+            }
+        }
+    }
     if exp.agents.contains(&Agent::Oracle) {
         let source = match &exp.oracle_file {
             Some(p) => format!("the file `{}`", p.display()),

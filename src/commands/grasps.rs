@@ -13,7 +13,7 @@ use garla_envs::perception::{self, ObjectCloud};
 use garla_envs::scripted::ScriptedTaskPolicy;
 use garla_grasps::{
     Candidate, CandidateSet, Label, PointCloud, cache_key, generate_candidates, load_cache,
-    render_labels, save_cache,
+    save_cache,
 };
 use garla_types::GoalEnv;
 use nalgebra::Rotation3;
@@ -236,13 +236,13 @@ pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<Gras
         report.label_seconds = Some(started.elapsed().as_secs_f64());
     }
     if let Some(png) = &options.png {
-        render_labels(
+        garla_plots::draw_label_map(
             &task.point_cloud,
             &task.geometric.candidates,
             &labels,
             png,
-            800,
-            600,
+            1200,
+            760,
         )
         .with_context(|| format!("cannot draw the label map to {}", png.display()))?;
     }

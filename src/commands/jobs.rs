@@ -11,15 +11,15 @@
 //! `garla experiment` process works on it.
 
 use std::collections::BTreeMap;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
-use std::os::unix::process::CommandExt as _;
-use std::process::{Child, Command};
 
+use crate::commands::placement::{Placer, Running, Slots};
+use crate::commands::prometheus_targets::PrometheusTargets;
+use crate::commands::train::METRICS_ENDPOINT_FILE;
 use crate::config::GarlaConfig;
 
 /// The experiment folder's record of its runs.
@@ -84,6 +84,9 @@ pub struct RunRecord {
     pub error: Option<String>,
     /// Why earlier attempts were retried, oldest first.
     pub retries: Vec<String>,
+    /// `host:port` of its current process's `/metrics` (while it runs).
+    #[serde(default)]
+    pub metrics: Option<String>,
 }
 
 impl RunRecord {
@@ -98,6 +101,7 @@ impl RunRecord {
             finished_unix: None,
             error: None,
             retries: Vec::new(),
+            metrics: None,
         }
     }
 }
@@ -187,7 +191,7 @@ pub fn finished(dir: &Path, episodes: u64) -> bool {
         .is_some_and(|end| end.ended_by == "episodes" && end.episodes >= episodes)
 }
 
-fn unix_now() -> f64 {
+pub fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
@@ -210,15 +214,22 @@ pub fn last_error(log: &Path) -> String {
     }
 }
 
-/// Starts one attempt of `job`: `garla train --resume` from its checkpoint, or afresh (its
-/// stale folder cleared) with its config written to `configs/<name>.toml` of the experiment.
-fn start_attempt(job: &RunJob, out: &Path, attempt: u32) -> anyhow::Result<Running> {
-    let exe = std::env::current_exe().context("cannot find the garla binary to run")?;
-    let mut command = Command::new(exe);
-    command.arg("train");
+/// The `/metrics` endpoint a run's live process wrote into its folder, once it serves.
+fn read_endpoint(dir: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(dir.join(METRICS_ENDPOINT_FILE)).ok()?;
+    let endpoint = text.trim();
+    (!endpoint.is_empty() && text.ends_with('\n')).then(|| endpoint.to_string())
+}
+
+/// The `garla` command line of one attempt of `job`: `train --resume` from its checkpoint, or
+/// afresh (its stale folder cleared) with its config written to `configs/<name>.toml` of the
+/// experiment.
+fn attempt_args(job: &RunJob, out: &Path, options: &JobOptions) -> anyhow::Result<Vec<String>> {
+    let path = |p: &Path| p.display().to_string();
+    let mut args = vec!["train".to_string()];
     // A folder `RunFolder::open` accepts holds a whole checkpoint to resume from.
     if garla_actors::RunFolder::open(&job.dir).is_ok() {
-        command.arg("--resume").arg(&job.dir);
+        args.extend(["--resume".into(), path(&job.dir)]);
     } else {
         let config = job.config.as_ref().expect("only jobs with a config start");
         if job.dir.exists() {
@@ -228,75 +239,43 @@ fn start_attempt(job: &RunJob, out: &Path, attempt: u32) -> anyhow::Result<Runni
         let configs = out.join("configs");
         std::fs::create_dir_all(&configs)
             .with_context(|| format!("cannot create {}", configs.display()))?;
-        let path = configs.join(format!("{}.toml", job.name));
-        std::fs::write(&path, config.to_toml()?)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        command
-            .arg("--config")
-            .arg(path)
-            .arg("--run-dir")
-            .arg(&job.dir);
+        let file = configs.join(format!("{}.toml", job.name));
+        std::fs::write(&file, config.to_toml()?)
+            .with_context(|| format!("cannot write {}", file.display()))?;
+        args.extend([
+            "--config".into(),
+            path(&file),
+            "--run-dir".into(),
+            path(&job.dir),
+        ]);
     }
-    command
-        .args(["--episodes", &job.episodes.to_string()])
-        .args(["--actors", &job.actors.to_string()])
-        .args(["--no-progress", "--json"]);
+    args.extend([
+        "--episodes".into(),
+        job.episodes.to_string(),
+        "--actors".into(),
+        job.actors.to_string(),
+        "--metrics".into(),
+        format!("{}:0", options.metrics_bind),
+        "--no-progress".into(),
+        "--json".into(),
+    ]);
     std::fs::create_dir_all(&job.dir)
         .with_context(|| format!("cannot create {}", job.dir.display()))?;
-    let log_path = job.dir.join(RUN_LOG);
-    let mut log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log_path)
-        .with_context(|| format!("cannot open {}", log_path.display()))?;
-    writeln!(
-        log,
-        "== attempt {attempt} at unix {:.0}: {command:?}",
-        unix_now()
-    )?;
-    command
-        .stdin(std::process::Stdio::null())
-        .stdout(log.try_clone()?)
-        .stderr(log)
-        // Its own process group: a terminal's Ctrl-C reaches the experiment, which passes it
-        // on, once, to each run.
-        .process_group(0);
-    command
-        .spawn()
-        .map(|child| Running { child })
-        .with_context(|| format!("cannot start the process of run {}", job.name))
-}
-
-/// A run's process, killed when dropped unreaped (the experiment failed on its own), so that
-/// no run outlives the `garla experiment` that placed it.
-struct Running {
-    child: Child,
-}
-
-impl Drop for Running {
-    fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            let _ = self.child.kill();
-            let _ = self.child.wait();
-        }
-    }
-}
-
-/// Sends SIGINT to a child process (it checkpoints and exits).
-fn interrupt(running: &Running) {
-    // SAFETY: kill(2) with the pid of a child this process spawned and has not yet reaped.
-    unsafe {
-        libc::kill(running.child.id() as libc::pid_t, libc::SIGINT);
-    }
+    // An endpoint left by a killed process is stale: this attempt writes its own.
+    let _ = std::fs::remove_file(job.dir.join(METRICS_ENDPOINT_FILE));
+    Ok(args)
 }
 
 /// How an experiment's runs are placed.
 #[derive(Debug, Clone)]
 pub struct JobOptions {
-    /// Runs at once on this machine.
-    pub jobs: usize,
+    /// Where runs go: `--jobs` slots here, or a hostfile's hosts.
+    pub slots: Slots,
     /// Processes started per run before it is reported failed.
     pub max_attempts: u32,
+    /// The address each run's `/metrics` binds to (on a free port): `127.0.0.1` for a
+    /// Prometheus on this machine, `0.0.0.0` for one elsewhere.
+    pub metrics_bind: String,
 }
 
 /// What became of the runs.
@@ -324,10 +303,10 @@ pub fn run_jobs(
     options: &JobOptions,
     unblock: &mut Unblock<'_>,
 ) -> anyhow::Result<JobsOutcome> {
-    if options.jobs == 0 || options.max_attempts == 0 {
+    if matches!(options.slots, Slots::Local(0)) || options.max_attempts == 0 {
         anyhow::bail!(
-            "--jobs is {} and experiment.max_attempts is {}: both must be ≥ 1",
-            options.jobs,
+            "--jobs is {:?} and experiment.max_attempts is {}: both must be ≥ 1",
+            options.slots,
             options.max_attempts
         );
     }
@@ -379,6 +358,8 @@ async fn schedule(
         failed: Vec::new(),
         interrupted: false,
     };
+    let mut targets = PrometheusTargets::create(out)?;
+    let mut placer = Placer::new(options.slots.clone());
     let mut ctrl_c = Box::pin(tokio::signal::ctrl_c());
     let mut poll = tokio::time::interval(Duration::from_millis(200));
     loop {
@@ -396,40 +377,61 @@ async fn schedule(
                 state.write(out)?;
             }
         }
-        while !outcome.interrupted && running.len() < options.jobs {
-            let Some(pos) = queue.iter().position(|&i| jobs[i].config.is_some()) else {
-                break;
-            };
+        // Fill the free slots, in queue order, with jobs whose configs are known.
+        while let Some((pos, slot)) = (!outcome.interrupted)
+            .then(|| {
+                queue.iter().enumerate().find_map(|(pos, &i)| {
+                    jobs[i].config.as_ref()?;
+                    placer.slot_for(&jobs[i].name).map(|slot| (pos, slot))
+                })
+            })
+            .flatten()
+        {
             let i = queue.remove(pos);
             let record = state
                 .runs
                 .get_mut(&jobs[i].name)
                 .expect("every job has a record");
             record.attempts += 1;
-            let child = start_attempt(&jobs[i], out, record.attempts)?;
+            let args = attempt_args(&jobs[i], out, options)?;
+            let child = placer
+                .start(
+                    slot,
+                    i,
+                    jobs[i].actors,
+                    &jobs[i].dir,
+                    &args,
+                    &jobs[i].dir.join(RUN_LOG),
+                    record.attempts,
+                )
+                .with_context(|| format!("cannot start the process of run {}", jobs[i].name))?;
             record.status = RunStatus::Running;
-            record.host = Some("localhost".into());
-            record.pid = Some(child.child.id());
+            record.host = Some(placer.host_name(slot));
+            record.pid = child.pid();
             record.started_unix.get_or_insert_with(unix_now);
             eprintln!(
-                "{}: attempt {} of {} (pid {}), log {}",
+                "{}: attempt {} of {} on {}, log {}",
                 jobs[i].name,
                 record.attempts,
                 options.max_attempts,
-                child.child.id(),
+                placer.host_name(slot),
                 jobs[i].dir.join(RUN_LOG).display()
             );
             running.insert(i, child);
             state.write(out)?;
         }
+        placer.flush(out)?;
         if running.is_empty() {
             // Nothing runs and nothing can start: jobs still queued wait for a config that
-            // never came (their source failed).
+            // never came (their source failed), or every host is down.
             for i in queue.drain(..) {
                 let name = jobs[i].name.clone();
-                let reason = "never started: the run it waits for (the oracle's source) did \
-                              not finish"
-                    .to_string();
+                let reason = if placer.exhausted() {
+                    "never placed: every host of the hostfile stopped answering ssh".to_string()
+                } else {
+                    "never started: the run it waits for (the oracle's source) did not finish"
+                        .to_string()
+                };
                 let record = state.runs.get_mut(&name).expect("record");
                 if outcome.interrupted {
                     record.status = RunStatus::Interrupted;
@@ -447,21 +449,44 @@ async fn schedule(
                 eprintln!("interrupted: asking {} running runs to checkpoint and stop", running.len());
                 outcome.interrupted = true;
                 for child in running.values() {
-                    interrupt(child);
+                    placer.interrupt(child);
                 }
             }
             _ = poll.tick() => {}
         }
         let mut ended = Vec::new();
+        placer.refresh()?;
         for (&i, process) in running.iter_mut() {
-            if let Some(status) = process.child.try_wait()? {
-                ended.push((i, status));
+            if let Some(end) = placer.try_wait(process)? {
+                ended.push((i, end));
+                continue;
+            }
+            let record = state.runs.get_mut(&jobs[i].name).expect("record");
+            let host = placer.host_of(process);
+            if (record.pid.is_none() && process.pid().is_some())
+                || record.host.as_deref() != Some(host.as_str())
+            {
+                record.pid = process.pid();
+                record.host = Some(host);
+                state.write(out)?;
+            }
+            if !targets.contains(&jobs[i].name)
+                && let Some(endpoint) = read_endpoint(&jobs[i].dir)
+            {
+                targets.set(&jobs[i].name, &endpoint)?;
+                let record = state.runs.get_mut(&jobs[i].name).expect("record");
+                record.metrics = Some(endpoint);
+                state.write(out)?;
             }
         }
-        for (i, status) in ended {
-            running.remove(&i);
+        for (i, end) in ended {
+            let process = running.remove(&i).expect("an ended run was running");
             let job = &jobs[i];
+            let host_note = placer.ended(&job.name, &process, &end);
+            drop(process);
+            targets.remove(&job.name)?;
             let record = state.runs.get_mut(&job.name).expect("record");
+            record.metrics = None;
             if finished(&job.dir, job.episodes) {
                 record.status = RunStatus::Done;
                 record.finished_unix = Some(unix_now());
@@ -478,10 +503,13 @@ async fn schedule(
                 state.write(out)?;
                 continue;
             }
+            let host = record.host.clone().unwrap_or_default();
             let error = format!(
-                "attempt {} ({status}): {}",
+                "attempt {} on {host} ({}): {}{}",
                 record.attempts,
-                last_error(&job.dir.join(RUN_LOG))
+                end.description,
+                last_error(&job.dir.join(RUN_LOG)),
+                host_note.map(|n| format!("\n{n}")).unwrap_or_default()
             );
             eprintln!("{}: {error}", job.name);
             if record.attempts < options.max_attempts {

@@ -1,10 +1,12 @@
 //! What every run command sets up the same way: the task's candidate table and dimensions,
 //! logging of the zenoh session, and the run's transport and metrics.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 use garla_actors::{GraspEntry, GraspTable, Metrics, MetricsServer, Transport, TransportConfig};
 use garla_envs::ManipulationEnv;
+use garla_learner::{GraspSelector, Weighting};
 use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
@@ -116,16 +118,46 @@ pub struct RunIo {
     server: Option<MetricsServer>,
 }
 
-/// Opens the zenoh session (the metrics are served later, by [`RunIo::serve_metrics`]).
+/// The agent a config trains, by the names of the seed's §5.4 (`garla`, `unweighted`,
+/// `random`, `oracle`): what its grasp selector and weighting make it.
+pub fn agent_name(config: &GarlaConfig) -> &'static str {
+    match (
+        &config.learner.selector,
+        config.learner.weight_grasp.weighting,
+    ) {
+        (GraspSelector::Togc, Weighting::FlippingMass) => "garla",
+        (GraspSelector::Togc, Weighting::Unweighted) => "unweighted",
+        (GraspSelector::Random, _) => "random",
+        (GraspSelector::Oracle { .. }, _) => "oracle",
+    }
+}
+
+/// The constant labels of a process's metrics: `run` (the run folder's name, or the run id
+/// for an actor process, which has no folder), `agent` and `seed`, so that a Prometheus
+/// scraping every run of an experiment keeps their series apart.
+pub fn metric_labels(config: &GarlaConfig, run: &str, seed: u64) -> BTreeMap<String, String> {
+    [
+        ("run", run.to_string()),
+        ("agent", agent_name(config).to_string()),
+        ("seed", seed.to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
+}
+
+/// Opens the zenoh session (the metrics, with their constant `labels`, are served later, by
+/// [`RunIo::serve_metrics`]).
 pub async fn open_io(
     transport: &TransportConfig,
     run_id: &str,
     sender: &str,
+    labels: &BTreeMap<String, String>,
 ) -> anyhow::Result<RunIo> {
     let transport = Arc::new(Transport::open(transport, run_id, sender).await?);
     Ok(RunIo {
         transport,
-        metrics: Metrics::new(),
+        metrics: Metrics::with_labels(labels),
         drops: Arc::new(DropCounter::new()),
         server: None,
     })
@@ -135,13 +167,39 @@ impl RunIo {
     /// Serves `/metrics` at `addr` (if given) from now on: called once the process's state is
     /// built (a resumed learner has restored its counters), so a scrape never sees a
     /// half-built process.
-    pub async fn serve_metrics(&mut self, addr: Option<&str>) -> anyhow::Result<()> {
-        if let Some(addr) = addr {
-            let server = garla_actors::serve_metrics(addr, self.metrics.clone()).await?;
-            eprintln!("metrics: http://{}/metrics", server.local_addr());
-            self.server = Some(server);
-        }
-        Ok(())
+    /// Returns the endpoint as others reach it (`host:port`, see [`scrape_endpoint`]).
+    pub async fn serve_metrics(&mut self, addr: Option<&str>) -> anyhow::Result<Option<String>> {
+        let Some(addr) = addr else {
+            return Ok(None);
+        };
+        let server = garla_actors::serve_metrics(addr, self.metrics.clone()).await?;
+        let endpoint = scrape_endpoint(server.local_addr());
+        eprintln!("metrics: http://{endpoint}/metrics");
+        self.server = Some(server);
+        Ok(Some(endpoint))
+    }
+}
+
+/// The `host:port` a scraper on another machine uses for a server bound to `local`: the
+/// machine's host name when it listens on every interface (`0.0.0.0` or `::`), else the
+/// address itself.
+pub fn scrape_endpoint(local: std::net::SocketAddr) -> String {
+    if local.ip().is_unspecified() {
+        format!("{}:{}", host_name(), local.port())
+    } else {
+        local.to_string()
+    }
+}
+
+/// This machine's host name (`localhost` if it cannot be read).
+pub fn host_name() -> String {
+    let mut buffer = [0u8; 256];
+    // SAFETY: gethostname(2) writes at most `len` bytes into the buffer it is given.
+    let status = unsafe { libc::gethostname(buffer.as_mut_ptr().cast(), buffer.len()) };
+    let end = buffer.iter().position(|&b| b == 0).unwrap_or(buffer.len());
+    match (status, std::str::from_utf8(&buffer[..end])) {
+        (0, Ok(name)) if !name.is_empty() => name.to_string(),
+        _ => "localhost".into(),
     }
 }
 

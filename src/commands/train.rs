@@ -15,8 +15,22 @@ use garla_protocol::{Control, ControlCommand, Message};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::commands::run_setup::{open_io, rollout_config, sender_id, task_setup};
+use crate::commands::run_setup::{
+    agent_name, metric_labels, open_io, rollout_config, sender_id, task_setup,
+};
 use crate::config::GarlaConfig;
+
+/// The file of a live run folder that names its process's `/metrics` endpoint (`host:port`).
+pub const METRICS_ENDPOINT_FILE: &str = "metrics-endpoint";
+
+/// Removes a file when dropped (however the function that holds it returns).
+struct RemoveOnDrop(PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
+    }
+}
 
 /// Options of `garla train` and `garla learner`.
 #[derive(Debug, Clone)]
@@ -76,6 +90,26 @@ pub struct Summary {
     pub resumes: u64,
     /// Size of the final checkpoint, bytes.
     pub checkpoint_bytes: usize,
+    /// The run's learning curve (success over the last 200 episodes against episodes), drawn
+    /// from its `episodes.csv` at the end; `None` when it could not be drawn (logged).
+    pub curves_png: Option<String>,
+}
+
+/// Draws the run folder's `curves.png` from its `episodes.csv`: success over the last 200
+/// episodes against episodes (the seed's Figure 5.3 for one run).
+pub fn draw_run_curve(dir: &std::path::Path, agent: &str) -> anyhow::Result<PathBuf> {
+    let rows = crate::commands::experiment::read_rows(dir)?;
+    let successes: Vec<bool> = rows.iter().map(|r| r.success).collect();
+    let curve = crate::commands::experiment_report::smoothed(
+        &successes,
+        garla_actors::metrics::SUCCESS_WINDOW,
+    )
+    .into_iter()
+    .map(|mean| (mean, 0.0))
+    .collect();
+    let path = dir.join("curves.png");
+    crate::commands::plot::draw(&[(agent.to_string(), curve)], &path)?;
+    Ok(path)
 }
 
 fn success_rate(recent: &[bool]) -> f64 {
@@ -133,7 +167,19 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     } else {
         "learner"
     };
-    let mut io = open_io(&options.transport, &config.run.id, &sender_id(role, None)).await?;
+    let run_name = folder
+        .dir()
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| config.run.id.clone());
+    let labels = metric_labels(&config, &run_name, config.run.seed);
+    let mut io = open_io(
+        &options.transport,
+        &config.run.id,
+        &sender_id(role, None),
+        &labels,
+    )
+    .await?;
     let expect = expectation(&config.run.id, task.dims);
     let (control, control_tx, _control_task) = follow_control(
         &io.transport,
@@ -162,7 +208,17 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     )
     .await?;
     let resumed_from: RunCounters = side.resumed_from.clone();
-    io.serve_metrics(options.metrics.as_deref()).await?;
+    // A live run folder names its /metrics endpoint, for `garla experiment`'s Prometheus
+    // targets file; removed when the process ends.
+    let endpoint_file = folder.dir().join(METRICS_ENDPOINT_FILE);
+    let _endpoint_file = match io.serve_metrics(options.metrics.as_deref()).await? {
+        Some(endpoint) => {
+            std::fs::write(&endpoint_file, format!("{endpoint}\n"))
+                .with_context(|| format!("cannot write {}", endpoint_file.display()))?;
+            Some(RemoveOnDrop(endpoint_file))
+        }
+        None => None,
+    };
     let rollouts = match options.embedded_actors {
         Some(actors) => Some(
             start_rollouts(
@@ -209,6 +265,8 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     let mut tick = tokio::time::interval(Duration::from_millis(500));
     let mut last_log = Instant::now();
     let m = io.metrics.clone();
+    let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .context("cannot listen for SIGTERM")?;
     let ended_by = loop {
         tokio::select! {
             _ = done.changed() => if *done.borrow() { break "episodes" },
@@ -222,6 +280,9 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
                 }
             }
             _ = tokio::signal::ctrl_c() => break "interrupted",
+            // What Slurm's scancel, a preemption or a time limit sends: checkpoint and stop
+            // like Ctrl-C, so the run resumes from here.
+            _ = terminate.recv() => break "terminated",
             _ = failure.changed() => {
                 let problem = failure.borrow().clone().unwrap_or_default();
                 // Stop the actors of the run; the last checkpoint is where it resumes.
@@ -265,6 +326,13 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
         rollouts.join(Duration::from_secs(30)).await;
     }
     let info = side.finish().await?;
+    let curves_png = match draw_run_curve(folder.dir(), agent_name(&config)) {
+        Ok(path) => Some(path.display().to_string()),
+        Err(e) => {
+            tracing::warn!("no curves.png for this run: {e:#}");
+            None
+        }
+    };
     let c = &info.counters;
     let wall = started.elapsed().as_secs_f64();
     let summary = Summary {
@@ -286,6 +354,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
         episodes_per_second: c.episodes.saturating_sub(resumed_from.episodes) as f64 / wall,
         resumes: c.resumes,
         checkpoint_bytes: info.bytes,
+        curves_png,
     };
     folder.write_summary(&summary)?;
     drop(io);

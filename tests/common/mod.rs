@@ -91,6 +91,9 @@ pub fn free_port() -> u16 {
         .port()
 }
 
+/// The constant labels of every garla process's metrics.
+pub const CONSTANT_LABELS: [&str; 3] = ["run", "agent", "seed"];
+
 /// One scrape of `http://addr/metrics`, parsed as Prometheus text: `name{labels}` → value
 /// (labels sorted, `name` alone when it has none), and the metric types by name.
 pub fn scrape(
@@ -109,9 +112,12 @@ pub fn scrape(
     let parsed = prometheus_parse::Scrape::parse(lines).expect("valid Prometheus text");
     let mut values = std::collections::BTreeMap::new();
     for sample in &parsed.samples {
+        // The constant labels every garla process puts on every series (`run`, `agent`,
+        // `seed`) are left out of the key: tests look series up by name and variable label.
         let mut labels: Vec<String> = sample
             .labels
             .iter()
+            .filter(|(k, _)| !CONSTANT_LABELS.contains(&k.as_str()))
             .map(|(k, v)| format!("{k}=\"{v}\""))
             .collect();
         labels.sort();
@@ -245,4 +251,62 @@ pub fn write_experiment(dir: &std::path::Path, name: &str, body: &str) -> std::p
     )
     .expect("write the experiment file");
     path
+}
+
+/// The episode numbers of a run folder's episodes.csv, in order.
+pub fn episode_numbers(run: &std::path::Path) -> Vec<u64> {
+    std::fs::read_to_string(run.join("episodes.csv"))
+        .expect("episodes.csv")
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+/// An experiment folder's experiment-state.json.
+pub fn experiment_state(out: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(out.join("experiment-state.json")).expect("state file");
+    serde_json::from_str(&text).expect("state JSON")
+}
+
+/// Asserts that each of `runs` in the experiment folder `out` is done with episodes 1..=n in
+/// its episodes.csv, none lost or repeated, and that summary.md records `retry_line`.
+pub fn assert_done_and_whole(out: &std::path::Path, runs: &[&str], n: u64, retry_line: &str) {
+    let state = experiment_state(out);
+    for run in runs {
+        assert_eq!(state["runs"][run]["status"], "done", "{state}");
+        assert_eq!(
+            episode_numbers(&out.join("runs").join(run)),
+            (1..=n).collect::<Vec<u64>>(),
+            "{run}'s episodes.csv is whole"
+        );
+    }
+    let summary = std::fs::read_to_string(out.join("summary.md")).expect("summary.md");
+    assert!(summary.contains(retry_line), "{summary}");
+}
+
+/// Waits (up to `timeout`) for a run of the experiment in `out` whose state record gives
+/// `pick` a value and whose folder holds more than 25 episodes and a checkpoint: a run worth
+/// killing mid-way. Returns the run's name and what `pick` gave.
+pub fn wait_for_run_past_a_checkpoint<T>(
+    out: &std::path::Path,
+    timeout: std::time::Duration,
+    pick: impl Fn(&serde_json::Value) -> Option<T>,
+) -> (String, T) {
+    wait_for("a run with 25 episodes and a checkpoint", timeout, || {
+        let text = std::fs::read_to_string(out.join("experiment-state.json")).ok()?;
+        let state: serde_json::Value = serde_json::from_str(&text).ok()?;
+        state["runs"]
+            .as_object()?
+            .iter()
+            .find_map(|(name, record)| {
+                let picked = pick(record)?;
+                let run = out.join("runs").join(name);
+                let rows = std::fs::read_to_string(run.join("episodes.csv"))
+                    .ok()?
+                    .lines()
+                    .count();
+                (rows > 25 && run.join("checkpoint").is_dir()).then(|| (name.clone(), picked))
+            })
+    })
 }
