@@ -45,9 +45,12 @@ pub enum PlotError {
 }
 
 /// The font family every picture's text uses (DejaVu Sans, registered once).
-const FONT: &str = "sans-serif";
+pub const FONT: &str = "sans-serif";
 
-fn register_font() {
+/// Makes [`FONT`] (DejaVu Sans) known to plotters. Every function here calls it; call it
+/// before drawing text with plotters elsewhere (plotters measures text with the fonts
+/// registered here, whichever its backend). Idempotent.
+pub fn register_font() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
         plotters::style::register_font(

@@ -169,6 +169,7 @@ fn plot(
     names: &[&str],
 ) -> anyhow::Result<()> {
     let path = options.out.join("study.svg");
+    garla_plots::register_font();
     let root = SVGBackend::new(&path, (1100, 800)).into_drawing_area();
     root.fill(&WHITE)?;
     let (lo, hi) = match (episodes.first(), episodes.last()) {
@@ -179,7 +180,7 @@ fn plot(
     let pad = 0.05 * (hi - lo);
     for (panel, (title, f)) in root.split_evenly((2, 2)).iter().zip(SCORES) {
         let mut chart = ChartBuilder::on(panel)
-            .caption(title, ("sans-serif", 20))
+            .caption(title, (garla_plots::FONT, 20))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
