@@ -413,7 +413,7 @@ impl Placer {
 }
 
 /// Opens a run's log for appending.
-fn append_to(log: &Path) -> anyhow::Result<std::fs::File> {
+pub fn append_to(log: &Path) -> anyhow::Result<std::fs::File> {
     std::fs::OpenOptions::new()
         .create(true)
         .append(true)

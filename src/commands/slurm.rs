@@ -247,11 +247,7 @@ pub fn run_task(tasks: &Path, index: usize) -> anyhow::Result<()> {
             tasks.display()
         )
     })?;
-    let log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&task.log)
-        .with_context(|| format!("cannot open {}", task.log.display()))?;
+    let log = crate::commands::placement::append_to(&task.log)?;
     let exe = crate::commands::placement::garla_binary()?;
     let error = Command::new(exe)
         .args(&task.args)
