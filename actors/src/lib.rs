@@ -31,8 +31,10 @@ pub mod truth;
 
 pub use error::RuntimeError;
 pub use grasp_table::{GraspEntry, GraspTable};
-pub use metrics::{Metrics, SuccessWindow};
-pub use metrics_http::{MetricsError, MetricsServer, serve_metrics};
+pub use metrics::{LOCAL_DROP_REASONS, Metrics, SuccessWindow};
+pub use metrics_http::{
+    MetricsError, MetricsServer, ScrapeLimits, serve_metrics, serve_metrics_with,
+};
 pub use run_config::RunConfig;
 pub use run_folder::{RunCounters, RunFolder};
 pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};

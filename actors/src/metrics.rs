@@ -4,7 +4,21 @@
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::{Arc, Mutex};
 
+use garla_protocol::DropReason;
 use prometheus::{Gauge, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
+
+/// Drop reasons counted by the actors themselves, besides the protocol's
+/// [`DropReason::LABELS`]: weights that do not load into the run's networks (`weights`), a
+/// grasp id outside the run's candidate table (`unknown_grasp`), an episode whose rewards are
+/// not the task's (`reward`), weights whose version is implausibly far ahead of the held one
+/// (`version_ahead`), and a Pause that no one renewed (`pause_expired`).
+pub const LOCAL_DROP_REASONS: [&str; 5] = [
+    "weights",
+    "unknown_grasp",
+    "reward",
+    "version_ahead",
+    "pause_expired",
+];
 
 /// Episodes the success rate is computed over (the seed's §5.4 smoothing window).
 pub const SUCCESS_WINDOW: usize = 200;
@@ -97,6 +111,8 @@ pub struct Metrics {
     pub actor_restarts: IntCounter,
     /// Rollout actors currently sending episodes.
     pub connected_actors: IntGauge,
+    /// Connections to `/metrics` closed at once because the endpoint was at its cap.
+    pub scrape_connections_refused: IntCounter,
     window: Arc<Mutex<SuccessWindow>>,
 }
 
@@ -165,6 +181,16 @@ impl Metrics {
         // Both results exist from the start, so a scrape sees them at zero.
         episodes.with_label_values(&["success"]);
         episodes.with_label_values(&["failure"]);
+        let messages_dropped = counter_vec(
+            "garla_messages_dropped_total",
+            "Messages dropped by reason.",
+            "reason",
+        );
+        // Every known reason exists from the first scrape, at 0, so that a dashboard or an
+        // alert on a rate sees 0 rather than "no data" (Prometheus's instrumentation practice).
+        for reason in DropReason::LABELS.into_iter().chain(LOCAL_DROP_REASONS) {
+            messages_dropped.with_label_values(&[reason]);
+        }
         Metrics {
             env_steps: counter("garla_env_steps_total", "Environment control steps taken."),
             episodes,
@@ -199,11 +225,7 @@ impl Metrics {
                 "garla_grasp_dataset_grasps",
                 "Grasps in the classifier's dataset (each with its latest label).",
             ),
-            messages_dropped: counter_vec(
-                "garla_messages_dropped_total",
-                "Messages dropped by reason.",
-                "reason",
-            ),
+            messages_dropped,
             actor_restarts: counter(
                 "garla_actor_restarts_total",
                 "Rollout actors restarted after a panic.",
@@ -211,6 +233,10 @@ impl Metrics {
             connected_actors: int_gauge(
                 "garla_connected_actors",
                 "Rollout actors currently sending episodes.",
+            ),
+            scrape_connections_refused: counter(
+                "garla_scrape_connections_refused_total",
+                "Connections to /metrics closed at once because the endpoint was at its connection cap.",
             ),
             window: Arc::new(Mutex::new(SuccessWindow::new(SUCCESS_WINDOW))),
             registry,
@@ -283,7 +309,8 @@ impl Metrics {
         self.success_rate.set(rate);
     }
 
-    /// Counts one dropped message.
+    /// Counts one dropped message; `reason` is one of [`DropReason::LABELS`] or
+    /// [`LOCAL_DROP_REASONS`] (another label works but is not at 0 before its first drop).
     pub fn record_drop(&self, reason: &str) {
         self.messages_dropped.with_label_values(&[reason]).inc();
     }

@@ -1,10 +1,20 @@
-//! `/metrics` over HTTP: a minimal HTTP/1.1 server on tokio that answers `GET /metrics` with
-//! the text exposition format, and 404 to anything else.
+//! `/metrics` over HTTP with hyper: `GET /metrics` answers the text exposition format,
+//! anything else 404. A shared lab network may hold connections open without sending a
+//! request, so the endpoint bounds what a client can take: at most
+//! [`ScrapeLimits::max_connections`] connections at once (one more is closed at once, never
+//! queued), a deadline for a request's headers and a lifetime for every connection.
 
+use std::convert::Infallible;
 use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
 
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::{TcpListener, TcpStream};
+use http_body_util::Full;
+use hyper::body::{Bytes, Incoming};
+use hyper::{Method, Request, Response, StatusCode, header};
+use hyper_util::rt::{TokioIo, TokioTimer};
+use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
 use crate::Metrics;
@@ -22,6 +32,32 @@ pub enum MetricsError {
         /// The I/O error.
         source: std::io::Error,
     },
+}
+
+/// What one client may take from the endpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ScrapeLimits {
+    /// Connections served at once; one more is accepted and closed at once (counted in
+    /// `garla_scrape_connections_refused_total`), so idle clients never hold file
+    /// descriptors beyond this.
+    pub max_connections: usize,
+    /// Time a client has to send a request's headers, on a new or a kept-alive connection.
+    pub header_read_timeout: Duration,
+    /// Longest a connection stays open, whatever it does (a client that stops reading the
+    /// response is cut here).
+    pub connection_lifetime: Duration,
+}
+
+impl Default for ScrapeLimits {
+    /// 64 connections (a Prometheus server uses one per target), 5 s for the headers, 60 s
+    /// per connection (4 scrapes at Prometheus's default 15 s interval).
+    fn default() -> Self {
+        ScrapeLimits {
+            max_connections: 64,
+            header_read_timeout: Duration::from_secs(5),
+            connection_lifetime: Duration::from_secs(60),
+        }
+    }
 }
 
 /// A running metrics endpoint; dropping it stops the server.
@@ -44,71 +80,90 @@ impl Drop for MetricsServer {
     }
 }
 
-/// Serves `metrics` at `http://<addr>/metrics` until the returned server is dropped. Must be
-/// called inside a tokio runtime.
+/// Serves `metrics` at `http://<addr>/metrics` with the default [`ScrapeLimits`] until the
+/// returned server is dropped. Must be called inside a tokio runtime.
 pub async fn serve_metrics(addr: &str, metrics: Metrics) -> Result<MetricsServer, MetricsError> {
+    serve_metrics_with(addr, metrics, ScrapeLimits::default()).await
+}
+
+/// [`serve_metrics`] with explicit limits.
+pub async fn serve_metrics_with(
+    addr: &str,
+    metrics: Metrics,
+    limits: ScrapeLimits,
+) -> Result<MetricsServer, MetricsError> {
     let bind_error = |source| MetricsError::Bind {
         addr: addr.to_string(),
         source,
     };
     let listener = TcpListener::bind(addr).await.map_err(bind_error)?;
     let local = listener.local_addr().map_err(bind_error)?;
-    tracing::info!(%local, "serving Prometheus metrics at /metrics");
-    let task = tokio::spawn(async move {
-        loop {
-            match listener.accept().await {
-                Ok((stream, _)) => {
-                    let metrics = metrics.clone();
-                    tokio::spawn(async move {
-                        if let Err(e) = answer(stream, &metrics).await {
-                            tracing::debug!(error = %e, "metrics request failed");
-                        }
-                    });
-                }
-                Err(e) => {
-                    tracing::warn!(error = %e, "metrics endpoint could not accept a connection")
-                }
-            }
-        }
-    });
+    tracing::info!(%local, ?limits, "serving Prometheus metrics at /metrics");
+    let task = tokio::spawn(accept_loop(listener, metrics, limits));
     Ok(MetricsServer { addr: local, task })
 }
 
-/// Largest request head read, bytes.
-const MAX_REQUEST: usize = 8 * 1024;
-
-/// Reads one request head and writes one response, then closes the connection.
-async fn answer(mut stream: TcpStream, metrics: &Metrics) -> std::io::Result<()> {
-    let mut head = Vec::with_capacity(512);
-    let mut buf = [0u8; 1024];
-    while !head.windows(4).any(|w| w == b"\r\n\r\n") && head.len() < MAX_REQUEST {
-        let n = stream.read(&mut buf).await?;
-        if n == 0 {
-            break;
-        }
-        head.extend_from_slice(&buf[..n]);
+async fn accept_loop(listener: TcpListener, metrics: Metrics, limits: ScrapeLimits) {
+    let slots = Arc::new(Semaphore::new(limits.max_connections.max(1)));
+    let mut builder = hyper::server::conn::http1::Builder::new();
+    builder
+        .timer(TokioTimer::new())
+        .header_read_timeout(limits.header_read_timeout)
+        .max_buf_size(16 * 1024);
+    loop {
+        let stream = match listener.accept().await {
+            Ok((stream, _)) => stream,
+            Err(e) => {
+                // EMFILE and kin: back off instead of spinning on a failing accept.
+                tracing::warn!(error = %e, "metrics endpoint could not accept a connection");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                continue;
+            }
+        };
+        let Ok(slot) = slots.clone().try_acquire_owned() else {
+            metrics.scrape_connections_refused.inc();
+            drop(stream);
+            continue;
+        };
+        let metrics = metrics.clone();
+        let connection = builder.serve_connection(
+            TokioIo::new(stream),
+            hyper::service::service_fn(move |request| {
+                let metrics = metrics.clone();
+                async move { Ok::<_, Infallible>(answer(&request, &metrics)) }
+            }),
+        );
+        tokio::spawn(async move {
+            // A connection past its lifetime is dropped here (that closes it).
+            if let Ok(Err(e)) = tokio::time::timeout(limits.connection_lifetime, connection).await {
+                tracing::debug!(error = %e, "metrics connection failed");
+            }
+            drop(slot);
+        });
     }
-    let request_line = String::from_utf8_lossy(&head);
-    let mut parts = request_line.split_whitespace();
-    let (method, path) = (parts.next().unwrap_or(""), parts.next().unwrap_or(""));
-    let path = path.split('?').next().unwrap_or("");
-    let (status, content_type, body) = if method == "GET" && path == "/metrics" {
-        (
-            "200 OK",
-            "text/plain; version=0.0.4; charset=utf-8",
-            metrics.render(),
-        )
-    } else {
-        (
-            "404 Not Found",
-            "text/plain; charset=utf-8",
-            "garla serves only GET /metrics\n".to_string(),
-        )
-    };
-    let response = format!(
-        "HTTP/1.1 {status}\r\nContent-Type: {content_type}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
-        body.len()
+}
+
+/// The response to one request.
+fn answer(request: &Request<Incoming>, metrics: &Metrics) -> Response<Full<Bytes>> {
+    let (status, content_type, body) =
+        if request.method() == Method::GET && request.uri().path() == "/metrics" {
+            (
+                StatusCode::OK,
+                "text/plain; version=0.0.4; charset=utf-8",
+                metrics.render(),
+            )
+        } else {
+            (
+                StatusCode::NOT_FOUND,
+                "text/plain; charset=utf-8",
+                "garla serves only GET /metrics\n".to_string(),
+            )
+        };
+    let mut response = Response::new(Full::new(Bytes::from(body)));
+    *response.status_mut() = status;
+    response.headers_mut().insert(
+        header::CONTENT_TYPE,
+        header::HeaderValue::from_static(content_type),
     );
-    stream.write_all(response.as_bytes()).await?;
-    stream.shutdown().await
+    response
 }

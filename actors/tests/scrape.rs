@@ -1,6 +1,8 @@
 //! A real HTTP client scrapes `/metrics` and a real Prometheus text parser reads it.
 
-use garla_actors::{Metrics, serve_metrics};
+use garla_actors::{Metrics, ScrapeLimits, serve_metrics, serve_metrics_with};
+use std::net::TcpStream;
+use std::time::{Duration, Instant};
 
 const COUNTERS: [&str; 6] = [
     "garla_env_steps_total",
@@ -118,4 +120,71 @@ fn a_port_in_use_is_a_clear_error() {
         err.to_string().contains(&addr) && err.to_string().contains("pick a free port"),
         "{err}"
     );
+}
+
+#[test]
+fn every_known_drop_reason_is_at_zero_from_the_first_scrape() {
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let server = runtime
+        .block_on(serve_metrics("127.0.0.1:0", Metrics::new()))
+        .unwrap();
+    let first = scrape(&format!("http://{}/metrics", server.local_addr()));
+    let reasons: Vec<&str> = garla_protocol::DropReason::LABELS
+        .into_iter()
+        .chain(garla_actors::LOCAL_DROP_REASONS)
+        .collect();
+    for reason in reasons {
+        let sample = first
+            .samples
+            .iter()
+            .find(|s| {
+                s.metric == "garla_messages_dropped_total" && s.labels.get("reason") == Some(reason)
+            })
+            .unwrap_or_else(|| panic!("reason {reason} missing before its first drop"));
+        assert!(matches!(sample.value, prometheus_parse::Value::Counter(v) if v == 0.0));
+    }
+}
+
+#[test]
+fn idle_connections_beyond_the_cap_are_closed_and_scrapes_still_answer() {
+    use std::io::Read;
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let metrics = Metrics::new();
+    let limits = ScrapeLimits {
+        max_connections: 8,
+        header_read_timeout: Duration::from_secs(1),
+        connection_lifetime: Duration::from_secs(30),
+    };
+    let server = runtime
+        .block_on(serve_metrics_with("127.0.0.1:0", metrics.clone(), limits))
+        .unwrap();
+    let addr = server.local_addr();
+    // 40 clients connect and never send a byte.
+    let mut idle: Vec<TcpStream> = (0..40).map(|_| TcpStream::connect(addr).unwrap()).collect();
+    // Those past the cap are closed by the server at once: a read sees end of stream.
+    let mut closed = 0;
+    for stream in idle.iter_mut().skip(8) {
+        stream
+            .set_read_timeout(Some(Duration::from_secs(5)))
+            .unwrap();
+        let mut byte = [0u8; 1];
+        if matches!(stream.read(&mut byte), Ok(0)) {
+            closed += 1;
+        }
+    }
+    assert_eq!(closed, 32, "every connection past the cap of 8 is closed");
+    assert_eq!(metrics.scrape_connections_refused.get(), 32);
+    // The 8 held ones time out after the header deadline, and a scrape gets through.
+    let started = Instant::now();
+    let url = format!("http://{addr}/metrics");
+    loop {
+        match ureq::get(&url).call() {
+            Ok(_) => break,
+            Err(_) if started.elapsed() < Duration::from_secs(10) => {
+                std::thread::sleep(Duration::from_millis(100))
+            }
+            Err(e) => panic!("no answer 10 s after the idle clients connected: {e}"),
+        }
+    }
+    drop(idle);
 }
