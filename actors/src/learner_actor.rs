@@ -271,6 +271,7 @@ impl Actor for LearnerActor {
                 m.learner_updates.inc();
                 let updates = td3.updates();
                 if let Some(losses) = td3.last_losses() {
+                    td3.check_losses(&losses)?;
                     m.critic_loss.set(f64::from(losses.qf_loss));
                     m.actor_loss.set(f64::from(losses.actor_loss));
                     // The actor loss is the previous actor step's on critic-only updates:

@@ -41,6 +41,16 @@ pub enum LearnerError {
     /// The grasp selector has no candidate to choose from.
     #[error("grasp selector: {0}")]
     Selector(String),
+    /// A loss or a parameter became NaN or infinite: the networks are lost from here on.
+    #[error(
+        "the learner diverged at update {update}: {what}; nothing from this update on was published. Lower the learning rates or check the rewards and observations, then resume from the last checkpoint"
+    )]
+    Diverged {
+        /// The TD3 update count when it was found.
+        update: u64,
+        /// What was not finite.
+        what: String,
+    },
     /// burn could not encode or decode a record.
     #[error("weights record: {0} (were the weights written by the same network sizes?)")]
     Record(String),

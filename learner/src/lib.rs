@@ -18,7 +18,7 @@ pub mod td3;
 pub use bench::{BenchReport, bench_updates};
 pub use burn::tensor::Device;
 pub use error::LearnerError;
-pub use policy::Policy;
+pub use policy::{MAX_LAYER_WIDTH, Policy, PolicyShape};
 pub use td3::{Losses, Td3, Td3Config};
 pub mod togc;
 pub mod weight_grasp;

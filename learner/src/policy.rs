@@ -14,6 +14,38 @@ use crate::nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
 
 const MAGIC: &[u8; 8] = b"GARLAPO1";
 
+/// Largest layer width, input or action size a snapshot may declare. Sizes are read before
+/// any tensor is built, so a forged header cannot make a reader allocate without bound
+/// (the seed's networks are 256 wide; a 4,096 × 4,096 layer is 64 MiB).
+pub const MAX_LAYER_WIDTH: usize = 4096;
+
+/// The sizes of a run's policy: weights of any other shape are refused before a tensor is
+/// built ([`Policy::from_bytes_expecting`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PolicyShape {
+    /// Policy input width (observation + goal).
+    pub obs_dim: usize,
+    /// Action width.
+    pub action_dim: usize,
+    /// The two hidden layers' widths.
+    pub hidden: [usize; 2],
+}
+
+/// Whether every parameter of `module` is finite.
+fn all_finite<M: Module>(module: &M) -> bool {
+    struct Finite(bool);
+    impl burn::module::ModuleVisitor for Finite {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            if self.0 {
+                self.0 = to_vec(param.val()).iter().all(|v| v.is_finite());
+            }
+        }
+    }
+    let mut visitor = Finite(true);
+    module.visit(&mut visitor);
+    visitor.0
+}
+
 /// Actor `π` and twin critics `[Q1, Q2]` without autodiff.
 #[derive(Debug, Clone)]
 pub struct Policy {
@@ -80,6 +112,11 @@ impl Policy {
             exploration_noise,
             version,
         }
+    }
+
+    /// Whether every parameter of the actor and the critics is finite.
+    pub fn parameters_finite(&self) -> bool {
+        all_finite(&self.actor) && all_finite(&self.qf)
     }
 
     /// The policy version (actor updates of the learner that made it).
@@ -197,18 +234,71 @@ impl Policy {
     }
 
     /// Reads a snapshot written by [`Policy::to_bytes`] onto `device` (e.g. `Device::flex()`).
+    /// Sizes above [`MAX_LAYER_WIDTH`], a non-finite or negative exploration noise and
+    /// non-finite parameters are refused.
     pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<Self, LearnerError> {
+        Self::read(bytes, device, None)
+    }
+
+    /// [`Policy::from_bytes`] that also refuses, before building any tensor, a snapshot of
+    /// another shape than `shape` (what a receiver of untrusted bytes calls).
+    pub fn from_bytes_expecting(
+        bytes: &[u8],
+        device: &Device,
+        shape: &PolicyShape,
+    ) -> Result<Self, LearnerError> {
+        Self::read(bytes, device, Some(shape))
+    }
+
+    fn read(
+        bytes: &[u8],
+        device: &Device,
+        expected: Option<&PolicyShape>,
+    ) -> Result<Self, LearnerError> {
         let mut r = Reader::new(bytes, MAGIC).map_err(LearnerError::Record)?;
         let version = r.u64().map_err(LearnerError::Record)?;
-        let mut dim = || r.u64().map(|v| v as usize).map_err(LearnerError::Record);
+        let mut dim = || {
+            let v = r.u64().map_err(LearnerError::Record)?;
+            usize::try_from(v)
+                .ok()
+                .filter(|&d| (1..=MAX_LAYER_WIDTH).contains(&d))
+                .ok_or_else(|| {
+                    LearnerError::Record(format!(
+                        "declared size {v} is outside 1..={MAX_LAYER_WIDTH}"
+                    ))
+                })
+        };
         let (obs_dim, action_dim, h1, h2) = (dim()?, dim()?, dim()?, dim()?);
+        let found = PolicyShape {
+            obs_dim,
+            action_dim,
+            hidden: [h1, h2],
+        };
+        if let Some(expected) = expected
+            && found != *expected
+        {
+            return Err(LearnerError::Record(format!(
+                "a policy of shape {found:?}, this run's is {expected:?}"
+            )));
+        }
         let exploration_noise = r.f32().map_err(LearnerError::Record)?;
+        if !(exploration_noise.is_finite() && exploration_noise >= 0.0) {
+            return Err(LearnerError::Record(format!(
+                "exploration noise {exploration_noise} is not a finite value ≥ 0"
+            )));
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         let device = device.clone().inner();
         let actor = Mlp3::new(obs_dim, [h1, h2], action_dim, &mut rng, &device);
         let qf = EnsembleMlp3::new(2, obs_dim + action_dim, [h1, h2], 1, &mut rng, &device);
         let actor = load_bytes(actor, r.bytes().map_err(LearnerError::Record)?)?;
         let qf = load_bytes(qf, r.bytes().map_err(LearnerError::Record)?)?;
+        if !(all_finite(&actor) && all_finite(&qf)) {
+            // Checked before `from_parts`, so a bad snapshot never becomes a `Policy`.
+            return Err(LearnerError::Record(
+                "a parameter is NaN or infinite (the sender's learner diverged)".into(),
+            ));
+        }
         Ok(Self::from_parts(
             actor,
             qf,

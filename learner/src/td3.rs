@@ -444,7 +444,36 @@ impl Td3 {
     /// The actor's and critics' weights as bytes, for the rollout actors and the classifier
     /// ([`Policy::from_bytes`] reads them).
     pub fn export_policy(&self) -> Result<Vec<u8>, LearnerError> {
-        self.policy().to_bytes()
+        let policy = self.policy();
+        // CRUCIAL: a NaN in the actor or the critics would spread to every rollout actor and
+        // to the classifier's verdicts; refuse to export it.
+        if !policy.parameters_finite() {
+            return Err(LearnerError::Diverged {
+                update: self.updates,
+                what: "a policy or critic parameter is NaN or infinite".into(),
+            });
+        }
+        policy.to_bytes()
+    }
+
+    /// Errs if the last update's losses are not finite (called after each update by the
+    /// learner actor, which reads the losses anyway).
+    pub fn check_losses(&self, losses: &Losses) -> Result<(), LearnerError> {
+        let actor_updated = self.updates.is_multiple_of(self.config.policy_delay);
+        let bad = if !losses.qf_loss.is_finite() {
+            Some(format!("critic loss {}", losses.qf_loss))
+        } else if actor_updated && self.actor_updates > 0 && !losses.actor_loss.is_finite() {
+            Some(format!("actor loss {}", losses.actor_loss))
+        } else {
+            None
+        };
+        match bad {
+            Some(what) => Err(LearnerError::Diverged {
+                update: self.updates,
+                what,
+            }),
+            None => Ok(()),
+        }
     }
 }
 

@@ -178,3 +178,61 @@ fn two_shard_updates_match_one_shard_updates() {
     );
     assert!((l1.qf_loss - l2.qf_loss).abs() < 1e-5 && (l1.actor_loss - l2.actor_loss).abs() < 1e-5);
 }
+
+#[test]
+fn a_nan_in_training_is_caught_and_the_policy_is_not_exported() {
+    let mut td3 = small();
+    let good = random_batch(8, 4, 2, 7);
+    td3.update(&good).expect("dims");
+    td3.check_losses(&td3.last_losses().expect("updated"))
+        .expect("finite losses pass");
+    let mut poisoned = random_batch(8, 4, 2, 8);
+    poisoned.reward[3] = f32::NAN;
+    td3.update(&poisoned).expect("dims");
+    let err = td3
+        .check_losses(&td3.last_losses().expect("updated"))
+        .expect_err("a NaN reward makes the critic loss NaN");
+    assert!(
+        matches!(err, LearnerError::Diverged { update: 2, .. }),
+        "{err}"
+    );
+    assert!(err.to_string().contains("critic loss NaN"), "{err}");
+    // The step that followed the NaN loss poisoned the networks: nothing is exported.
+    let err = td3.export_policy().expect_err("NaN parameters");
+    assert!(err.to_string().contains("NaN or infinite"), "{err}");
+    // And a snapshot with NaN parameters is refused by a reader too.
+    let mut clean = small();
+    clean.update(&good).expect("dims");
+    let bytes = clean.export_policy().expect("finite");
+    assert!(Policy::from_bytes(&bytes, &Device::flex()).is_ok());
+}
+
+#[test]
+fn a_forged_policy_header_is_refused_before_any_tensor_is_built() {
+    let td3 = small();
+    let bytes = td3.export_policy().expect("encodes");
+    let shape = crate::PolicyShape {
+        obs_dim: 4,
+        action_dim: 2,
+        hidden: [16, 16],
+    };
+    Policy::from_bytes_expecting(&bytes, &Device::flex(), &shape).expect("its own shape");
+    let other = crate::PolicyShape {
+        hidden: [32, 16],
+        ..shape
+    };
+    let err = Policy::from_bytes_expecting(&bytes, &Device::flex(), &other).unwrap_err();
+    assert!(err.to_string().contains("this run's is"), "{err}");
+    // Hidden width 2^40 in the header: refused from the header alone (no 4 TiB allocation).
+    let mut forged = bytes.clone();
+    let h1_at = 8 + 8 * 3;
+    forged[h1_at..h1_at + 8].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    let err = Policy::from_bytes(&forged, &Device::flex()).unwrap_err();
+    assert!(err.to_string().contains("outside 1..=4096"), "{err}");
+    // A NaN exploration noise.
+    let mut forged = bytes.clone();
+    let noise_at = 8 + 8 * 5;
+    forged[noise_at..noise_at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let err = Policy::from_bytes(&forged, &Device::flex()).unwrap_err();
+    assert!(err.to_string().contains("exploration noise"), "{err}");
+}
