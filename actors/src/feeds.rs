@@ -35,6 +35,14 @@ pub struct RunControl {
     pub checkpoint_requests: u64,
 }
 
+/// How long a Pause holds without being renewed. The replay republishes its Pause every
+/// [`PAUSE_RENEW_EVERY`] while the learner is behind; a Pause nobody renews (a peer's, or one
+/// of a replay that died) expires, is counted as a `pause_expired` drop, and actors go on.
+pub const PAUSE_LEASE: Duration = Duration::from_secs(10);
+
+/// How often the replay renews a Pause that still holds.
+pub const PAUSE_RENEW_EVERY: Duration = Duration::from_secs(2);
+
 /// The run's control state.
 pub type ControlWatch = watch::Receiver<RunControl>;
 
@@ -75,6 +83,17 @@ fn accept(
     }
 }
 
+/// Largest version step accepted over the weights held. A learner publishes a version per
+/// few updates and does well under 10⁵ updates an hour here, so a legitimate step this large
+/// would mean days of missed broadcasts; a bigger one is a peer trying to lock the actors onto
+/// its weights (every real version would then look old), and is dropped as `version_ahead`.
+pub const MAX_VERSION_STEP: u64 = 1_000_000;
+
+/// Whether `version` is implausibly far ahead of the held `current`.
+fn too_far_ahead(version: u64, current: Option<u64>) -> bool {
+    current.is_some_and(|c| version > c.saturating_add(MAX_VERSION_STEP))
+}
+
 /// Follows the weights of `kind` (policy or classifier): subscribes, asks the run for the
 /// current value (so a late joiner has it before its first episode), then keeps the newest
 /// version whose bytes pass `check`. The task ends when the session closes.
@@ -103,7 +122,15 @@ pub async fn follow_weights(
             let Some(v) = versioned(decoded.message) else {
                 continue;
             };
-            let newer = tx.borrow().as_ref().is_none_or(|c| v.version > c.version);
+            let held = tx.borrow().as_ref().map(|c| c.version);
+            if too_far_ahead(v.version, held) {
+                tracing::warn!(sender = %decoded.header.sender, version = v.version, ?held, "weights version implausibly far ahead of the held one; dropped");
+                if let Some(m) = &metrics {
+                    m.record_drop("version_ahead");
+                }
+                continue;
+            }
+            let newer = held.is_none_or(|c| v.version > c);
             if !newer || !accept(&v, &decoded.header.sender, &check, metrics.as_ref()) {
                 continue;
             }
@@ -119,24 +146,63 @@ pub async fn follow_weights(
     Ok((rx, task))
 }
 
-/// Follows the run's control key.
+/// Follows the run's control key; a Pause lapses after [`PAUSE_LEASE`] unless renewed.
 pub async fn follow_control(
     transport: &Arc<Transport>,
     expect: Expectation,
     drops: Arc<DropCounter>,
     metrics: Option<Metrics>,
 ) -> Result<(ControlWatch, watch::Sender<RunControl>, JoinHandle<()>), RuntimeError> {
+    follow_control_with_lease(transport, expect, drops, metrics, PAUSE_LEASE).await
+}
+
+/// [`follow_control`] with another Pause lease.
+pub async fn follow_control_with_lease(
+    transport: &Arc<Transport>,
+    expect: Expectation,
+    drops: Arc<DropCounter>,
+    metrics: Option<Metrics>,
+    lease: Duration,
+) -> Result<(ControlWatch, watch::Sender<RunControl>, JoinHandle<()>), RuntimeError> {
+    let metrics_for_lease = metrics.clone();
     let inbox = transport
         .subscribe(MessageKind::Control, expect, drops, metrics)
         .await?;
     let (tx, rx) = watch::channel(RunControl::default());
     let sender = tx.clone();
     let task = tokio::spawn(async move {
-        while let Ok(decoded) = inbox.recv().await {
-            let Message::Control(control) = decoded.message else {
-                continue;
+        let mut lease_ends: Option<tokio::time::Instant> = None;
+        loop {
+            let expiry = async {
+                match lease_ends {
+                    Some(at) => tokio::time::sleep_until(at).await,
+                    None => std::future::pending().await,
+                }
             };
-            tx.send_modify(|state| match control.command {
+            let command = tokio::select! {
+                received = inbox.recv() => match received {
+                    Ok(decoded) => match decoded.message {
+                        Message::Control(control) => control.command,
+                        _ => continue,
+                    },
+                    Err(_) => break,
+                },
+                () = expiry => {
+                    lease_ends = None;
+                    tracing::warn!("a Pause was not renewed within {lease:?}; rollout actors go on");
+                    if let Some(m) = &metrics_for_lease {
+                        m.record_drop("pause_expired");
+                    }
+                    tx.send_modify(|state| state.paused = false);
+                    continue;
+                }
+            };
+            match command {
+                ControlCommand::Pause => lease_ends = Some(tokio::time::Instant::now() + lease),
+                ControlCommand::Resume => lease_ends = None,
+                ControlCommand::Stop | ControlCommand::Checkpoint => {}
+            }
+            tx.send_modify(|state| match command {
                 ControlCommand::Stop => state.stopped = true,
                 ControlCommand::Pause => state.paused = true,
                 ControlCommand::Resume => state.paused = false,
@@ -145,4 +211,92 @@ pub async fn follow_control(
         }
     });
     Ok((rx, sender, task))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use garla_protocol::Control;
+
+    async fn wait_until(rx: &mut ControlWatch, what: &str, pred: impl Fn(&RunControl) -> bool) {
+        tokio::time::timeout(Duration::from_secs(10), rx.wait_for(|c| pred(c)))
+            .await
+            .unwrap_or_else(|_| panic!("timed out waiting for {what}"))
+            .expect("open");
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_pause_nobody_renews_lapses_and_a_renewed_one_holds() {
+        let transport = Arc::new(
+            Transport::open(&crate::TransportConfig::default(), "lease-test", "t")
+                .await
+                .unwrap(),
+        );
+        let metrics = Metrics::new();
+        let lease = Duration::from_millis(600);
+        let (mut rx, _tx, _task) = follow_control_with_lease(
+            &transport,
+            Expectation::new("lease-test", 1, 1, 1, 1),
+            Arc::new(DropCounter::new()),
+            Some(metrics.clone()),
+            lease,
+        )
+        .await
+        .unwrap();
+        let pause = Message::Control(Control {
+            command: ControlCommand::Pause,
+        });
+        transport.publish(&pause).await.unwrap();
+        wait_until(&mut rx, "the pause", |c| c.paused).await;
+        let paused_at = std::time::Instant::now();
+        wait_until(&mut rx, "the lease to lapse", |c| !c.paused).await;
+        assert!(paused_at.elapsed() >= lease / 2, "lapsed too early");
+        assert_eq!(
+            metrics
+                .messages_dropped
+                .with_label_values(&["pause_expired"])
+                .get(),
+            1
+        );
+
+        // Renewed every lease/4 for 3 leases: it holds the whole time, then a Resume ends it.
+        transport.publish(&pause).await.unwrap();
+        wait_until(&mut rx, "the second pause", |c| c.paused).await;
+        for _ in 0..12 {
+            tokio::time::sleep(lease / 4).await;
+            assert!(rx.borrow().paused, "a renewed pause lapsed");
+            transport.publish(&pause).await.unwrap();
+        }
+        transport
+            .publish(&Message::Control(Control {
+                command: ControlCommand::Resume,
+            }))
+            .await
+            .unwrap();
+        wait_until(&mut rx, "the resume", |c| !c.paused).await;
+        tokio::time::sleep(lease).await;
+        assert_eq!(
+            metrics
+                .messages_dropped
+                .with_label_values(&["pause_expired"])
+                .get(),
+            1,
+            "a resumed pause does not lapse"
+        );
+    }
+
+    #[test]
+    fn a_version_far_ahead_of_the_held_one_is_refused() {
+        assert!(
+            !too_far_ahead(u64::MAX, None),
+            "nothing held: the first is taken"
+        );
+        assert!(!too_far_ahead(10 + MAX_VERSION_STEP, Some(10)));
+        assert!(too_far_ahead(11 + MAX_VERSION_STEP, Some(10)));
+        assert!(too_far_ahead(
+            u64::MAX,
+            Some(u64::MAX - 1 - MAX_VERSION_STEP)
+        ));
+        assert!(!too_far_ahead(u64::MAX, Some(u64::MAX)));
+    }
 }

@@ -13,11 +13,13 @@ use garla_protocol::{
     Control, ControlCommand, DropCounter, EpisodeReport, Expectation, Message, MessageKind, Role,
 };
 use garla_replay::{Batch, ReplayBuffer, SampleToInsertRatio};
+use garla_types::GoalReward;
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::classifier::ClassifierMsg;
+use crate::feeds::PAUSE_RENEW_EVERY;
 use crate::logs::{EpisodeLog, EpisodeRow};
 use crate::run_folder::RunCounters;
 use crate::{Metrics, Transport};
@@ -91,6 +93,9 @@ pub enum ReplayMsg {
     Snapshot(RpcReplyPort<Result<(Vec<u8>, RunCounters), String>>),
     /// The counters.
     Status(RpcReplyPort<ReplayStatus>),
+    /// Timer: republish the Pause while it still holds, so it does not lapse
+    /// ([`crate::feeds::PAUSE_LEASE`]).
+    RenewPause,
     /// Stop taking episodes (before the final checkpoint, so the checkpoint, the counters and
     /// `episodes.csv` agree).
     Close(RpcReplyPort<()>),
@@ -114,6 +119,11 @@ impl ReplayState {
     fn ingest(&mut self, report: EpisodeReport, sender: String) -> Result<(), ActorProcessingErr> {
         let a = &mut self.args;
         let steps = report.episode.len() as u64;
+        if let Err(problem) = check_rewards(&report.episode, &a.reward) {
+            tracing::warn!(%sender, %problem, "episode whose rewards are not the task's; dropped");
+            a.metrics.record_drop("reward");
+            return Ok(());
+        }
         if let Err(e) = a.buffer.insert_episode(&report.episode) {
             tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped");
             a.metrics.record_drop("dimension");
@@ -192,6 +202,30 @@ impl ReplayState {
             .retain(|_, (seen, _)| now.duration_since(*seen) < CONNECTED_FOR);
         self.hellos.values().map(|(_, n)| i64::from(*n)).sum()
     }
+}
+
+/// The replay does not trust a sender's rewards: each transition's reward must be the task's
+/// own `compute_reward(next_achieved_goal, desired_goal)` (bit for bit: the actors compute it
+/// with the same function), and a transition ends the episode as terminated exactly when
+/// that reward is a success.
+fn check_rewards(episode: &garla_types::Episode, rule: &GoalRule) -> Result<(), String> {
+    for (i, t) in episode.transitions.iter().enumerate() {
+        let reward = rule.compute_reward(&t.next_achieved_goal, &t.desired_goal);
+        if reward.to_bits() != t.reward.to_bits() {
+            return Err(format!(
+                "transition {i} reports reward {} where its goals give {reward}",
+                t.reward
+            ));
+        }
+        if t.terminated != (reward > 0.5) {
+            return Err(format!(
+                "transition {i} is {}terminated but its goals say the task is {}met",
+                if t.terminated { "" } else { "not " },
+                if reward > 0.5 { "" } else { "not " }
+            ));
+        }
+    }
+    Ok(())
 }
 
 async fn forward_episodes(
@@ -277,12 +311,13 @@ impl Actor for ReplayActor {
 
     async fn post_start(
         &self,
-        _myself: ActorRef<Self::Msg>,
+        myself: ActorRef<Self::Msg>,
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
         // Actors still paused by a learner that died are released by the one that resumes.
         let behind = state.learner_behind();
         state.set_paused(behind).await;
+        myself.send_interval(PAUSE_RENEW_EVERY, || ReplayMsg::RenewPause);
         Ok(())
     }
 
@@ -352,6 +387,11 @@ impl Actor for ReplayActor {
                     .map(|()| (bytes, state.counters()))
                     .map_err(|e| e.to_string());
                 let _ = reply.send(result);
+            }
+            ReplayMsg::RenewPause => {
+                if state.paused && !state.closed {
+                    state.set_paused(true).await;
+                }
             }
             ReplayMsg::Close(reply) => {
                 state.closed = true;

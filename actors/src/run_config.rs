@@ -33,6 +33,15 @@ pub struct RunConfig {
     /// The learner appends a row of its mean losses to `learner.csv` every this many TD3
     /// updates (0: no learner log).
     pub learner_log_every_updates: u64,
+    /// Rollout actors a process may restart after failures (a panic, an unstable simulation)
+    /// before it stops with the last error: a fault that repeats ends the run instead of
+    /// looping.
+    pub restart_budget: u32,
+    /// Wait before a failed rollout actor's first restart, seconds; doubles per failure of the
+    /// same actor.
+    pub restart_backoff_seconds: f64,
+    /// Longest wait before a restart, seconds.
+    pub restart_backoff_max_seconds: f64,
 }
 
 impl Default for RunConfig {
@@ -47,6 +56,9 @@ impl Default for RunConfig {
             checkpoint_every_updates: 5000,
             keep_checkpoint_every_episodes: 0,
             learner_log_every_updates: 1000,
+            restart_budget: 10,
+            restart_backoff_seconds: 1.0,
+            restart_backoff_max_seconds: 60.0,
         }
     }
 }
@@ -73,7 +85,36 @@ impl RunConfig {
                 "= 0: the policy must be published at least every N updates (N ≥ 1)".into(),
             );
         }
+        if !(self.restart_backoff_seconds.is_finite() && self.restart_backoff_seconds > 0.0) {
+            return bad(
+                "restart_backoff_seconds",
+                format!(
+                    "= {} must be a positive number of seconds",
+                    self.restart_backoff_seconds
+                ),
+            );
+        }
+        if !(self.restart_backoff_max_seconds.is_finite()
+            && self.restart_backoff_max_seconds >= self.restart_backoff_seconds)
+        {
+            return bad(
+                "restart_backoff_max_seconds",
+                format!(
+                    "= {} must be at least run.restart_backoff_seconds = {}",
+                    self.restart_backoff_max_seconds, self.restart_backoff_seconds
+                ),
+            );
+        }
         Ok(())
+    }
+
+    /// The rollout supervisor's restart policy from these settings.
+    pub fn restart_policy(&self) -> crate::supervisor::RestartPolicy {
+        crate::supervisor::RestartPolicy {
+            budget: self.restart_budget,
+            backoff: std::time::Duration::from_secs_f64(self.restart_backoff_seconds),
+            max_backoff: std::time::Duration::from_secs_f64(self.restart_backoff_max_seconds),
+        }
     }
 }
 

@@ -1,10 +1,13 @@
 //! A one-for-one supervisor: starts its children linked, restarts one that failed (a panic
-//! or an error in a handler) with fresh arguments and counts the restart, and stops when every
-//! child has stopped normally.
+//! or an error in a handler) with fresh arguments after an exponential backoff and counts the
+//! restart, gives up once its restart budget is spent (a fault that repeats: a diverging
+//! simulation, a config mistake), and stops when every child has stopped normally.
 
 use std::collections::HashMap;
+use std::time::Duration;
 
 use ractor::{Actor, ActorId, ActorProcessingErr, ActorRef, SupervisionEvent};
+use tokio::sync::watch;
 
 use crate::Metrics;
 
@@ -15,12 +18,39 @@ pub trait Restartable: Actor + Clone + Default {
     fn for_restart(args: &Self::Arguments, restart: u64) -> Self::Arguments;
 }
 
+/// When and how often a [`Supervisor`] restarts (RLlib's restart limits and delays).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestartPolicy {
+    /// Restarts allowed over the supervisor's life, all children together; the next failure
+    /// ends the supervisor with the error.
+    pub budget: u32,
+    /// Wait before a child's first restart; it doubles with each further failure of the same
+    /// child.
+    pub backoff: Duration,
+    /// Longest wait before a restart.
+    pub max_backoff: Duration,
+}
+
+impl RestartPolicy {
+    /// The wait before restarting a child that has failed `failures` times (≥ 1).
+    pub fn delay(&self, failures: u32) -> Duration {
+        let doublings = failures.saturating_sub(1).min(30);
+        self.backoff
+            .saturating_mul(1u32 << doublings)
+            .min(self.max_backoff)
+    }
+}
+
 /// Arguments of a [`Supervisor`].
 pub struct SupervisorArgs<A: Restartable> {
     /// One entry per child.
     pub children: Vec<A::Arguments>,
     /// Where restarts are counted (`garla_actor_restarts_total`).
     pub metrics: Metrics,
+    /// Backoff and budget.
+    pub policy: RestartPolicy,
+    /// Set, once, to why the supervisor gave up (its budget spent), before it stops.
+    pub gave_up: watch::Sender<Option<String>>,
 }
 
 /// The supervisor's messages.
@@ -28,6 +58,8 @@ pub struct SupervisorArgs<A: Restartable> {
 pub enum SupervisorMsg {
     /// Reply with the number of children alive.
     Alive(ractor::RpcReplyPort<usize>),
+    /// Timer: restart child `index`, whose backoff has passed.
+    Restart(usize),
 }
 
 /// A one-for-one supervisor of actors of type `A`.
@@ -37,8 +69,14 @@ pub struct Supervisor<A>(std::marker::PhantomData<fn() -> A>);
 /// The supervisor's state.
 pub struct SupervisorState<A: Restartable> {
     children: HashMap<ActorId, (usize, A::Arguments)>,
+    /// Children waiting out their backoff, by index.
+    pending: HashMap<usize, A::Arguments>,
+    /// Failures so far, by child index.
+    failures: HashMap<usize, u32>,
     restarts: u64,
     metrics: Metrics,
+    policy: RestartPolicy,
+    gave_up: watch::Sender<Option<String>>,
 }
 
 async fn start_child<A: Restartable>(
@@ -73,20 +111,30 @@ where
         }
         Ok(SupervisorState {
             children,
+            pending: HashMap::new(),
+            failures: HashMap::new(),
             restarts: 0,
             metrics: args.metrics,
+            policy: args.policy,
+            gave_up: args.gave_up,
         })
     }
 
     async fn handle(
         &self,
-        _myself: ActorRef<Self::Msg>,
+        myself: ActorRef<Self::Msg>,
         message: Self::Msg,
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
         match message {
             SupervisorMsg::Alive(reply) => {
                 let _ = reply.send(state.children.len());
+            }
+            SupervisorMsg::Restart(index) => {
+                if let Some(args) = state.pending.remove(&index) {
+                    let id = start_child::<A>(&myself, args.clone()).await?;
+                    state.children.insert(id, (index, args));
+                }
             }
         }
         Ok(())
@@ -103,18 +151,43 @@ where
                 let Some((index, args)) = state.children.remove(&cell.get_id()) else {
                     return Ok(());
                 };
+                let failures = state.failures.entry(index).or_insert(0);
+                *failures += 1;
+                let failures = *failures;
+                if state.restarts >= u64::from(state.policy.budget) {
+                    let why = format!(
+                        "actor {index} failed again after {} restarts, the run's restart budget \
+                         (run.restart_budget = {}), so the fault repeats rather than passes; \
+                         its last error: {error}",
+                        state.restarts, state.policy.budget
+                    );
+                    tracing::error!("{why}");
+                    state.gave_up.send_if_modified(|g| {
+                        let first = g.is_none();
+                        if first {
+                            *g = Some(why.clone());
+                        }
+                        first
+                    });
+                    state.pending.clear();
+                    myself.stop_children(None);
+                    myself.stop(Some(why));
+                    return Ok(());
+                }
                 state.restarts += 1;
                 state.metrics.actor_restarts.inc();
-                tracing::error!(child = index, restart = state.restarts, %error, "actor failed; restarting it");
-                let args = A::for_restart(&args, state.restarts);
-                let id = start_child::<A>(&myself, args.clone()).await?;
-                state.children.insert(id, (index, args));
+                let delay = state.policy.delay(failures);
+                tracing::error!(child = index, restart = state.restarts, ?delay, %error, "actor failed; restarting it after the backoff");
+                state
+                    .pending
+                    .insert(index, A::for_restart(&args, state.restarts));
+                myself.send_after(delay, move || SupervisorMsg::Restart(index));
             }
             SupervisionEvent::ActorTerminated(cell, _, reason) => {
                 if let Some((index, _)) = state.children.remove(&cell.get_id()) {
                     tracing::debug!(child = index, ?reason, "actor stopped");
                 }
-                if state.children.is_empty() {
+                if state.children.is_empty() && state.pending.is_empty() {
                     myself.stop(Some("every child stopped".into()));
                 }
             }
@@ -235,6 +308,7 @@ mod tests {
             seeds: Arc::default(),
         };
         let metrics = Metrics::new();
+        let (gave_up, gave_up_rx) = watch::channel(None);
         let (_sup, handle) = Actor::spawn(
             None,
             Supervisor::<Flaky>::default(),
@@ -247,6 +321,8 @@ mod tests {
                     },
                 ],
                 metrics: metrics.clone(),
+                policy: quick_policy(3),
+                gave_up,
             },
         )
         .await
@@ -268,6 +344,64 @@ mod tests {
             seeds.len(),
             "every restart has a new seed: {seeds:?}"
         );
+        assert_eq!(*gave_up_rx.borrow(), None, "3 restarts fit a budget of 3");
+    }
+
+    fn quick_policy(budget: u32) -> RestartPolicy {
+        RestartPolicy {
+            budget,
+            backoff: Duration::from_millis(20),
+            max_backoff: Duration::from_millis(50),
+        }
+    }
+
+    #[test]
+    fn the_backoff_doubles_per_failure_up_to_its_cap() {
+        let policy = RestartPolicy {
+            budget: 10,
+            backoff: Duration::from_secs(1),
+            max_backoff: Duration::from_secs(60),
+        };
+        let delays: Vec<u64> = (1..=8).map(|f| policy.delay(f).as_secs()).collect();
+        assert_eq!(delays, [1, 2, 4, 8, 16, 32, 60, 60]);
+        assert_eq!(policy.delay(u32::MAX), Duration::from_secs(60));
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_fault_that_repeats_spends_the_budget_and_ends_the_supervisor_with_the_error() {
+        let args = FlakyArgs {
+            panics_left: Arc::new(AtomicU64::new(u64::MAX)),
+            starts: Arc::new(AtomicU64::new(0)),
+            seed: 1,
+            seeds: Arc::default(),
+        };
+        let metrics = Metrics::new();
+        let (gave_up, gave_up_rx) = watch::channel(None);
+        let (_sup, handle) = Actor::spawn(
+            None,
+            Supervisor::<Flaky>::default(),
+            SupervisorArgs {
+                children: vec![args.clone()],
+                metrics: metrics.clone(),
+                policy: quick_policy(4),
+                gave_up,
+            },
+        )
+        .await
+        .expect("starts");
+        tokio::time::timeout(std::time::Duration::from_secs(10), handle)
+            .await
+            .expect("the supervisor gives up and stops")
+            .expect("joins");
+        assert_eq!(metrics.actor_restarts.get(), 4);
+        assert_eq!(
+            args.starts.load(Ordering::SeqCst),
+            5,
+            "1 start + 4 restarts"
+        );
+        let why = gave_up_rx.borrow().clone().expect("the reason is reported");
+        assert!(why.contains("run.restart_budget = 4"), "{why}");
+        assert!(why.contains("injected failure"), "{why}");
     }
 
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -24,7 +24,9 @@ use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg, ReplayStatus};
 use crate::rollout::{RolloutActor, RolloutArgs};
 use crate::run_config::actor_seed;
 use crate::run_folder::{RunCounters, RunFolder};
-use crate::supervisor::{Escalate, FailureWatch, Supervisor, SupervisorArgs, SupervisorMsg};
+use crate::supervisor::{
+    Escalate, FailureWatch, RestartPolicy, Supervisor, SupervisorArgs, SupervisorMsg,
+};
 use crate::{GraspTable, Metrics, RuntimeError, Transport};
 
 /// How often a rollout process says hello (the learner counts connected actors from it).
@@ -74,31 +76,33 @@ pub struct LearnerSide {
 }
 
 /// The expectation every message of a run must meet.
-pub fn expectation(run_id: &str, dims: ReplayDims) -> Expectation {
-    Expectation::new(run_id, dims.obs_dim, dims.goal_dim, dims.action_dim)
+pub fn expectation(run_id: &str, dims: ReplayDims, max_episode_steps: usize) -> Expectation {
+    Expectation::new(
+        run_id,
+        dims.obs_dim,
+        dims.goal_dim,
+        dims.action_dim,
+        max_episode_steps,
+    )
 }
 
 fn spawn_error(actor: &'static str) -> impl FnOnce(ractor::SpawnErr) -> RuntimeError {
     RuntimeError::actor(actor)
 }
 
-/// The check of policy weights: they decode into a `Policy` with the run's input and action
-/// widths.
-pub fn policy_check(dims: ReplayDims) -> WeightsCheck {
+/// The check of policy weights: their declared shape is the run's (input, action and hidden
+/// widths) before any tensor is built, and every parameter is finite.
+pub fn policy_check(dims: ReplayDims, hidden: [usize; 2]) -> WeightsCheck {
     let device = Device::flex();
+    let shape = garla_learner::PolicyShape {
+        obs_dim: dims.policy_input_dim(),
+        action_dim: dims.action_dim,
+        hidden,
+    };
     Arc::new(move |bytes| {
-        let policy =
-            garla_learner::Policy::from_bytes(bytes, &device).map_err(|e| e.to_string())?;
-        if policy.obs_dim() != dims.policy_input_dim() || policy.action_dim() != dims.action_dim {
-            return Err(format!(
-                "a policy for input {} and action {}, this run has {} and {}",
-                policy.obs_dim(),
-                policy.action_dim(),
-                dims.policy_input_dim(),
-                dims.action_dim
-            ));
-        }
-        Ok(())
+        garla_learner::Policy::from_bytes_expecting(bytes, &device, &shape)
+            .map(|_| ())
+            .map_err(|e| e.to_string())
     })
 }
 
@@ -121,7 +125,11 @@ pub async fn start_learner_side(
     let device = Device::flex();
     let lc = &config.learner;
     let dims = config.dims;
-    let expect = expectation(transport.keys().run_id(), dims);
+    let expect = expectation(
+        transport.keys().run_id(),
+        dims,
+        config.env.max_episode_steps,
+    );
     let (td3, togc, buffer, limiter, mut counters) = if config.resume {
         let files = tokio::task::block_in_place(|| config.folder.read_checkpoint())?;
         let restored = restore_bytes(&files.learner, &device)?;
@@ -166,7 +174,7 @@ pub async fn start_learner_side(
         expect.clone(),
         Arc::clone(&drops),
         Some(metrics.clone()),
-        policy_check(dims),
+        policy_check(dims, lc.td3.hidden),
     )
     .await?;
     let (classifier, classifier_handle) = Actor::spawn_linked(
@@ -362,11 +370,18 @@ pub struct RolloutSideConfig {
     /// This process's own episode metrics (`None` when the learner half in the same
     /// process counts them).
     pub local_metrics: Option<Metrics>,
+    /// Backoff and budget of rollout actor restarts.
+    pub restarts: RestartPolicy,
+    /// The run's TD3 hidden widths: policy weights of another shape are refused unread.
+    pub policy_hidden: [usize; 2],
 }
 
 /// The running rollout half: a supervisor of the rollout actors plus the heartbeat.
 pub struct RolloutSide {
     supervisor: ActorRef<SupervisorMsg>,
+    /// Why the rollout supervisor gave up (its restart budget spent), once it has: the
+    /// process must then stop with this error.
+    pub failure: FailureWatch,
     /// `None` once the supervisor has been seen to stop.
     handle: Option<ractor::concurrency::JoinHandle<()>>,
     tasks: Vec<JoinHandle<()>>,
@@ -379,14 +394,18 @@ pub async fn start_rollouts(
     drops: Arc<DropCounter>,
     config: RolloutSideConfig,
 ) -> Result<RolloutSide, RuntimeError> {
-    let expect = expectation(transport.keys().run_id(), config.dims);
+    let expect = expectation(
+        transport.keys().run_id(),
+        config.dims,
+        config.env.max_episode_steps,
+    );
     let (policy, policy_task) = follow_weights(
         &transport,
         MessageKind::PolicyWeights,
         expect.clone(),
         Arc::clone(&drops),
         Some(metrics.clone()),
-        policy_check(config.dims),
+        policy_check(config.dims, config.policy_hidden),
     )
     .await?;
     let (classifier, classifier_task) = follow_weights(
@@ -417,10 +436,16 @@ pub async fn start_rollouts(
             metrics: config.local_metrics.clone(),
         })
         .collect();
+    let (gave_up, failure) = watch::channel(None);
     let (supervisor, handle) = Actor::spawn(
         None,
         Supervisor::<RolloutActor>::default(),
-        SupervisorArgs { children, metrics },
+        SupervisorArgs {
+            children,
+            metrics,
+            policy: config.restarts,
+            gave_up,
+        },
     )
     .await
     .map_err(spawn_error("rollout supervisor"))?;
@@ -440,6 +465,7 @@ pub async fn start_rollouts(
     });
     Ok(RolloutSide {
         supervisor,
+        failure,
         handle: Some(handle),
         tasks: vec![policy_task, classifier_task, heartbeat],
     })

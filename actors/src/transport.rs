@@ -52,6 +52,12 @@ pub enum TransportError {
     /// The run id cannot be used in key expressions.
     #[error(transparent)]
     RunId(#[from] garla_protocol::RunIdError),
+    /// The sender id would be refused by every receiver.
+    #[error(
+        "sender id {0:?} cannot be used: an id is 1 to 64 of {chars} (pass another --name)",
+        chars = garla_protocol::SENDER_ID_CHARS
+    )]
+    SenderId(String),
     /// The message could not be encoded.
     #[error(transparent)]
     Encode(#[from] garla_protocol::EncodeError),
@@ -174,6 +180,9 @@ impl Transport {
         sender: &str,
     ) -> Result<Self, TransportError> {
         let keys = Keys::new(run_id)?;
+        if !garla_protocol::is_valid_sender_id(sender) {
+            return Err(TransportError::SenderId(sender.to_string()));
+        }
         let session =
             zenoh::open(config.zenoh_config()?)
                 .await

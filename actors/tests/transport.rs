@@ -40,7 +40,7 @@ fn client(port: u16) -> TransportConfig {
 
 /// The test's task: observation 2, goal 1, action 1.
 fn expectation() -> Expectation {
-    Expectation::new(RUN, 2, 1, 1)
+    Expectation::new(RUN, 2, 1, 1, 1)
 }
 
 fn report(env_steps: u64) -> Message {

@@ -11,6 +11,7 @@
 //! | 7 | … | bincode-2 (serde, `config::standard()`) [`Header`], then the [`Message`] body |
 
 use crate::drop::{DropReason, clip};
+use crate::keys::{SENDER_ID_CHARS, is_valid_sender_id};
 use crate::message::{Message, MessageKind};
 use crate::validate::{Expectation, validate};
 use serde::{Deserialize, Serialize};
@@ -157,6 +158,15 @@ pub fn decode(bytes: &[u8], expect: &Expectation) -> Result<Decoded, Dropped> {
         sender: sender.clone(),
         reason,
     };
+    if !is_valid_sender_id(&header.sender) {
+        return Err(Dropped {
+            sender: None,
+            reason: DropReason::Sender {
+                found: clip(&header.sender),
+                allowed: SENDER_ID_CHARS,
+            },
+        });
+    }
     if header.run_id != expect.run_id {
         return Err(dropped(DropReason::RunId {
             found: clip(&header.run_id),

@@ -101,11 +101,32 @@ pub enum DropReason {
         /// Which payload, for example `episode` or `policy weights`.
         field: String,
     },
+    /// An episode that no rollout actor of this run can have played: longer than the task's
+    /// step limit, ended before it without success, a label that disagrees with its end, or
+    /// transitions of another policy version than the report's.
+    #[error(
+        "episode refused: {detail} (the sender is not a rollout actor of this run's task and config)"
+    )]
+    EpisodeShape {
+        /// What is wrong, for example `3 transitions, ended before the step limit of 200 without success`.
+        detail: String,
+    },
+    /// The header's sender id is empty, too long or has characters outside
+    /// [`crate::SENDER_ID_CHARS`].
+    #[error(
+        "sender id {found:?} refused: an id is 1 to 64 of the characters {allowed:?} (set --id, or the process name, to such a name)"
+    )]
+    Sender {
+        /// The id (cut to 64 characters, escaped by `Debug`).
+        found: String,
+        /// [`crate::SENDER_ID_CHARS`], described.
+        allowed: &'static str,
+    },
 }
 
 impl DropReason {
     /// Every label [`DropReason::as_str`] can return, in a fixed order.
-    pub const LABELS: [&'static str; 9] = [
+    pub const LABELS: [&'static str; 11] = [
         "decode",
         "too_large",
         "magic",
@@ -115,6 +136,8 @@ impl DropReason {
         "dimension",
         "non_finite",
         "empty",
+        "episode_shape",
+        "sender",
     ];
 
     /// The stable lowercase label for `garla_messages_dropped_total{reason}`.
@@ -133,6 +156,8 @@ impl DropReason {
             DropReason::Dimension { .. } => 6,
             DropReason::NonFinite { .. } => 7,
             DropReason::Empty { .. } => 8,
+            DropReason::EpisodeShape { .. } => 9,
+            DropReason::Sender { .. } => 10,
         }
     }
 }

@@ -33,6 +33,24 @@ pub enum RunIdError {
     },
 }
 
+/// The characters a sender id may hold, besides ASCII letters and digits. Host names, user
+/// names and pids fit; a comma, quote, newline or control character (which could forge a row
+/// of a run's CSVs or a log line) does not.
+pub const SENDER_ID_CHARS: &str = "ASCII letters, digits and - _ . : @";
+
+/// Longest sender id, in bytes.
+pub const MAX_SENDER_ID_LEN: usize = 64;
+
+/// Whether `sender` is a well-formed sender id: 1 to [`MAX_SENDER_ID_LEN`] characters among
+/// [`SENDER_ID_CHARS`]. Receivers drop messages from any other id; [`crate::decode`] checks it.
+pub fn is_valid_sender_id(sender: &str) -> bool {
+    !sender.is_empty()
+        && sender.len() <= MAX_SENDER_ID_LEN
+        && sender
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b"-_.:@".contains(&b))
+}
+
 /// Checks that `run_id` is non-empty, at most [`MAX_RUN_ID_LEN`] long and only
 /// `[A-Za-z0-9_-]`, so it is one literal chunk of a key expression.
 pub fn validate_run_id(run_id: &str) -> Result<(), RunIdError> {
@@ -143,5 +161,21 @@ impl Keys {
         MessageKind::ALL
             .into_iter()
             .find(|&k| self.for_kind(k) == key)
+    }
+}
+
+#[cfg(test)]
+mod sender_id_tests {
+    use super::*;
+
+    #[test]
+    fn sender_ids_are_bounded_and_plain() {
+        for good in ["train-18614", "actor@lab-3.cs:2", "a"] {
+            assert!(is_valid_sender_id(good), "{good}");
+        }
+        let long = "a".repeat(MAX_SENDER_ID_LEN + 1);
+        for bad in ["", "a,b", "a\nb", "x\"y", "é", long.as_str()] {
+            assert!(!is_valid_sender_id(bad), "{bad:?}");
+        }
     }
 }

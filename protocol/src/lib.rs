@@ -26,7 +26,7 @@
 //! let bytes = encode(&Header::new("door-01", "learner", 0), &stop)?;
 //!
 //! // Receiving side: the run's expectation, the key's kind, and a shared drop counter.
-//! let expect = Expectation::new("door-01", 34, 2, 6);
+//! let expect = Expectation::new("door-01", 34, 2, 6, 200);
 //! let drops = DropCounter::new();
 //! let kind = keys.kind_of(keys.control()).expect("a key of this run");
 //! match decode_kind(&bytes, &expect, kind) {
@@ -51,7 +51,10 @@ pub use codec::{
     decode, decode_kind, encode,
 };
 pub use drop::{DEFAULT_MAX_SENDERS, DropCounter, DropReason};
-pub use keys::{Keys, MAX_RUN_ID_LEN, RunIdError, validate_run_id};
+pub use keys::{
+    Keys, MAX_RUN_ID_LEN, MAX_SENDER_ID_LEN, RunIdError, SENDER_ID_CHARS, is_valid_sender_id,
+    validate_run_id,
+};
 pub use message::{
     ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Hello, Message,
     MessageKind, PolicyWeights, Role,

@@ -15,21 +15,27 @@ pub struct Expectation {
     pub goal_dim: usize,
     /// Length of an action.
     pub action_dim: usize,
+    /// The task's step limit: no episode of this run is longer, and one that ends sooner
+    /// ends with success.
+    pub max_episode_steps: usize,
 }
 
 impl Expectation {
-    /// The expectation of a process serving `run_id` with the given environment dimensions.
+    /// The expectation of a process serving `run_id` with the given environment dimensions
+    /// and step limit.
     pub fn new(
         run_id: impl Into<String>,
         obs_dim: usize,
         goal_dim: usize,
         action_dim: usize,
+        max_episode_steps: usize,
     ) -> Self {
         Self {
             run_id: run_id.into(),
             obs_dim,
             goal_dim,
             action_dim,
+            max_episode_steps,
         }
     }
 
@@ -72,7 +78,72 @@ fn validate_report(report: &EpisodeReport, expect: &Expectation) -> Result<(), D
         || "grasp s_g".to_owned(),
         &report.grasp.s_g,
         expect.policy_input_dim(),
-    )
+    )?;
+    validate_shape(report, expect.max_episode_steps)
+        .map_err(|detail| DropReason::EpisodeShape { detail })
+}
+
+/// What a rollout actor's episode looks like: at most `limit` steps; every step before the
+/// last neither terminated nor truncated; the last terminated (success) or, at exactly the
+/// limit, truncated; the grasp's label is the episode's success; every transition of the
+/// report's policy version. A sender that breaks this is not playing this run's task (a
+/// stream of 1-step episodes would otherwise end a run early).
+fn validate_shape(report: &EpisodeReport, limit: usize) -> Result<(), String> {
+    let transitions = &report.episode.transitions;
+    let len = transitions.len();
+    if len > limit {
+        return Err(format!(
+            "{len} transitions, more than the task's step limit of {limit}"
+        ));
+    }
+    if let Some(i) = transitions[..len - 1]
+        .iter()
+        .position(|t| t.terminated || t.truncated)
+    {
+        return Err(format!(
+            "transition {i} of {len} ends the episode (terminated or truncated) before its last"
+        ));
+    }
+    let last = &transitions[len - 1];
+    match (last.terminated, last.truncated) {
+        (true, true) => return Err("the last transition is both terminated and truncated".into()),
+        (false, false) => {
+            return Err(format!(
+                "the last of {len} transitions is neither terminated nor truncated"
+            ));
+        }
+        (false, true) if len != limit => {
+            return Err(format!(
+                "truncated after {len} transitions, but the task's step limit is {limit}"
+            ));
+        }
+        _ => {}
+    }
+    if report.grasp.label != last.terminated {
+        return Err(format!(
+            "the grasp's label says {} but the episode {}",
+            if report.grasp.label {
+                "success"
+            } else {
+                "failure"
+            },
+            if last.terminated {
+                "succeeded"
+            } else {
+                "failed"
+            }
+        ));
+    }
+    if let Some(i) = transitions
+        .iter()
+        .position(|t| t.policy_version != report.policy_version)
+    {
+        return Err(format!(
+            "transition {i} has policy version {}, the report {}",
+            transitions[i].policy_version, report.policy_version
+        ));
+    }
+    Ok(())
 }
 
 fn validate_transition(i: usize, t: &Transition, expect: &Expectation) -> Result<(), DropReason> {

@@ -33,7 +33,9 @@ fn labels_are_stable() {
             "kind",
             "dimension",
             "non_finite",
-            "empty"
+            "empty",
+            "episode_shape",
+            "sender"
         ]
     );
 }

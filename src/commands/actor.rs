@@ -51,7 +51,7 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
     });
     let labels = metric_labels(config, &config.run.id, config.run.seed);
     let mut io = open_io(&transport, &config.run.id, &sender, &labels).await?;
-    let expect = expectation(&config.run.id, task.dims);
+    let expect = expectation(&config.run.id, task.dims, config.env.max_episode_steps);
     let (control, control_tx, _task) = follow_control(
         &io.transport,
         expect,
@@ -93,7 +93,11 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         }
     };
     eprintln!("{sender}: stopping ({reason})");
+    let gave_up = rollouts.failure.borrow().clone();
     rollouts.join(Duration::from_secs(30)).await;
+    if let Some(why) = gave_up {
+        anyhow::bail!("{sender}: the rollout actors stopped for good: {why}");
+    }
     let m = &io.metrics;
     eprintln!(
         "{sender}: {} episodes, {} env steps, {} restarts",

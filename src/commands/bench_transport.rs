@@ -31,8 +31,21 @@ const ACTION: usize = 6;
 const STEPS: usize = 200;
 const BROADCASTS: usize = 60;
 
+/// The peer process, killed if the bench ends early with an error (an orphaned peer would
+/// keep the caller's stderr open, so a caller waiting for it would wait for ever).
+struct PeerProcess(std::process::Child);
+
+impl Drop for PeerProcess {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
 fn expectation() -> Expectation {
-    Expectation::new(RUN, OBS, GOAL, ACTION)
+    Expectation::new(RUN, OBS, GOAL, ACTION, STEPS)
 }
 
 fn episode() -> Message {
@@ -149,11 +162,13 @@ async fn measure(seconds: f64) -> anyhow::Result<TransportReport> {
         .await?;
     let td3 = Td3::new(Td3Config::default(), OBS + GOAL, ACTION, &Device::flex())?;
     let weights = td3.export_policy()?;
-    let mut peer = Command::new(std::env::current_exe()?)
-        .args(["bench", "transport-peer", "--connect", &endpoint])
-        .stdout(Stdio::piped())
-        .spawn()
-        .context("cannot start the peer process")?;
+    let mut peer = PeerProcess(
+        Command::new(std::env::current_exe()?)
+            .args(["bench", "transport-peer", "--connect", &endpoint])
+            .stdout(Stdio::piped())
+            .spawn()
+            .context("cannot start the peer process")?,
+    );
     let ready = tokio::time::timeout(Duration::from_secs(30), async {
         loop {
             if let Message::Hello(h) = acks.recv().await?.message
@@ -215,7 +230,7 @@ async fn measure(seconds: f64) -> anyhow::Result<TransportReport> {
             command: ControlCommand::Stop,
         }))
         .await?;
-    let stdout = peer.stdout.take().context("peer stdout")?;
+    let stdout = peer.0.stdout.take().context("peer stdout")?;
     let line = tokio::task::spawn_blocking(move || {
         let mut line = String::new();
         std::io::BufReader::new(stdout)
@@ -223,7 +238,7 @@ async fn measure(seconds: f64) -> anyhow::Result<TransportReport> {
             .map(|_| line)
     })
     .await??;
-    let _ = peer.wait();
+    let _ = peer.0.wait();
     let got: PeerReport = serde_json::from_str(line.trim())
         .with_context(|| format!("the peer printed no report: {line:?}"))?;
     times.sort_by(f64::total_cmp);

@@ -103,6 +103,8 @@ pub fn rollout_config(
         dims: task.dims,
         control,
         local_metrics,
+        restarts: config.run.restart_policy(),
+        policy_hidden: config.learner.td3.hidden,
     }
 }
 

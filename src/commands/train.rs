@@ -180,7 +180,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
         &labels,
     )
     .await?;
-    let expect = expectation(&config.run.id, task.dims);
+    let expect = expectation(&config.run.id, task.dims, config.env.max_episode_steps);
     let (control, control_tx, _control_task) = follow_control(
         &io.transport,
         expect,
@@ -260,6 +260,12 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     let bar = progress_bar(options.progress, config.run.episodes, resumed_from.episodes);
     let mut done = side.done.clone();
     let mut failure = side.failure.clone();
+    // The embedded rollout side's supervisor reports here when its restart budget is spent
+    // (without embedded actors, nothing ever does).
+    let (_no_rollouts, idle_rollout_failure) = tokio::sync::watch::channel(None::<String>);
+    let mut rollout_failure = rollouts
+        .as_ref()
+        .map_or(idle_rollout_failure, |r| r.failure.clone());
     let mut control_rx = control.clone();
     let mut checkpoints_seen = 0;
     let mut tick = tokio::time::interval(Duration::from_millis(500));
@@ -289,6 +295,15 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
                 let _ = io.transport.publish(&Message::Control(Control { command: ControlCommand::Stop })).await;
                 anyhow::bail!(
                     "{problem}\nthe run stopped; continue it from its last checkpoint with --resume {}",
+                    folder.dir().display()
+                );
+            }
+            _ = rollout_failure.changed() => {
+                let problem = rollout_failure.borrow().clone().unwrap_or_default();
+                let _ = io.transport.publish(&Message::Control(Control { command: ControlCommand::Stop })).await;
+                side.checkpoint().await?;
+                anyhow::bail!(
+                    "the rollout actors stopped for good: {problem}\nthe run was checkpointed; once the cause is fixed, continue it with --resume {}",
                     folder.dir().display()
                 );
             }

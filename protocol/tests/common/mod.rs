@@ -12,12 +12,14 @@ pub const OBS: usize = 34;
 pub const GOAL: usize = 2;
 /// Action length of the door task.
 pub const ACTION: usize = 6;
+/// The door task's step limit.
+pub const STEP_LIMIT: usize = 200;
 /// The run of the fixtures.
 pub const RUN: &str = "door-test_1";
 
 /// What a receiver of the door run accepts.
 pub fn expectation() -> Expectation {
-    Expectation::new(RUN, OBS, GOAL, ACTION)
+    Expectation::new(RUN, OBS, GOAL, ACTION, STEP_LIMIT)
 }
 
 /// Header of message `sequence` from `actor-0`.
@@ -29,7 +31,8 @@ fn ramp(n: usize, offset: f32) -> Vec<f32> {
     (0..n).map(|i| offset + i as f32 * 0.01).collect()
 }
 
-/// A door episode of `steps` transitions, the last one truncated.
+/// A door episode of `steps` transitions that succeeds at its last (as a rollout actor's
+/// episode ends before the step limit).
 pub fn episode(steps: usize) -> Episode {
     let transitions = (0..steps)
         .map(|t| Transition {
@@ -37,11 +40,11 @@ pub fn episode(steps: usize) -> Episode {
             achieved_goal: ramp(GOAL, 0.5),
             desired_goal: ramp(GOAL, 1.0),
             action: ramp(ACTION, -0.5),
-            reward: 0.0,
+            reward: if t + 1 == steps { 1.0 } else { 0.0 },
             next_observation: ramp(OBS, t as f32 + 1.0),
             next_achieved_goal: ramp(GOAL, 0.6),
-            terminated: false,
-            truncated: t + 1 == steps,
+            terminated: t + 1 == steps,
+            truncated: false,
             policy_version: 7,
         })
         .collect();
@@ -55,7 +58,7 @@ pub fn report(steps: usize) -> EpisodeReport {
         grasp: GraspOutcome {
             grasp_id: 12,
             s_g: ramp(OBS + GOAL, 0.25),
-            label: false,
+            label: true,
         },
         policy_version: 7,
         classifier_version: 3,

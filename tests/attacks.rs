@@ -1,0 +1,246 @@
+//! A stranger on the run's network without TLS, against a real learner process and a real
+//! actor process over loopback: it sends well-formed messages that would take the run over
+//! — a policy version far ahead of the actors' (to lock them onto its weights), a Pause that
+//! is never renewed, an episode whose rewards are not the task's, an episode longer than the
+//! step limit, a 1-step episode (a stream of those would end the run early), and an episode
+//! under a sender name that would forge a row of `episodes.csv`. Each is dropped and counted
+//! by its reason (the Pause outlives its lease at most), and the run completes its episodes,
+//! every one of them the actor's.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use common::{Child, edit_config, free_port, scrape, small_switch_config, wait_for};
+use garla_actors::{SessionMode, Transport, TransportConfig};
+use garla_protocol::{
+    Control, ControlCommand, EpisodeReport, GraspOutcome, Message, PolicyWeights,
+};
+use garla_types::{Episode, Transition};
+
+const RUN: &str = "attack-test";
+/// The switch task's sizes: observation 32, goal 1, action 6; its step limit.
+const OBS: usize = 32;
+const STEP_LIMIT: usize = 200;
+const EPISODES: i64 = 40;
+
+/// A switch episode of `steps` transitions whose lever never moves (achieved 0, goal 3):
+/// `last_claims_success` ends it terminated with reward 1 and a success label, which the goals
+/// contradict; otherwise it is truncated at its last step.
+fn episode(steps: usize, last_claims_success: bool) -> Message {
+    let transitions = (0..steps)
+        .map(|t| {
+            let last = t + 1 == steps;
+            Transition {
+                observation: vec![0.1; OBS],
+                achieved_goal: vec![0.0],
+                desired_goal: vec![3.0],
+                action: vec![0.0; 6],
+                reward: if last && last_claims_success {
+                    1.0
+                } else {
+                    0.0
+                },
+                next_observation: vec![0.1; OBS],
+                next_achieved_goal: vec![0.0],
+                terminated: last && last_claims_success,
+                truncated: last && !last_claims_success,
+                policy_version: 1,
+            }
+        })
+        .collect();
+    Message::EpisodeReport(EpisodeReport {
+        episode: Episode { transitions },
+        grasp: GraspOutcome {
+            grasp_id: 0,
+            s_g: vec![0.0; OBS + 1],
+            label: last_claims_success,
+        },
+        policy_version: 1,
+        classifier_version: 0,
+        env_steps: steps as u64,
+    })
+}
+
+fn drops(metrics: &BTreeMap<String, f64>, reason: &str) -> f64 {
+    metrics
+        .get(&format!(
+            "garla_messages_dropped_total{{reason=\"{reason}\"}}"
+        ))
+        .copied()
+        .unwrap_or(0.0)
+}
+
+async fn stranger(port: u16, name: &str) -> Transport {
+    Transport::open(
+        &TransportConfig {
+            mode: SessionMode::Client,
+            listen: vec![],
+            connect: vec![format!("tcp/127.0.0.1:{port}")],
+        },
+        RUN,
+        name,
+    )
+    .await
+    .expect("connects to the learner")
+}
+
+async fn wait_scrape(
+    what: &'static str,
+    addr: &str,
+    timeout: Duration,
+    check: impl Fn(&BTreeMap<String, f64>) -> bool + Send + 'static,
+) -> BTreeMap<String, f64> {
+    let addr = addr.to_string();
+    tokio::task::spawn_blocking(move || {
+        wait_for(what, timeout, || {
+            let (m, _) = scrape(&addr)?;
+            check(&m).then_some(m)
+        })
+    })
+    .await
+    .unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_completes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let config = small_switch_config(dir, RUN);
+    edit_config(
+        &config,
+        &[(&["run", "episodes"], toml::Value::Integer(EPISODES))],
+    );
+    let port = free_port();
+    let learner_metrics = format!("127.0.0.1:{}", free_port());
+    let actor_metrics = format!("127.0.0.1:{}", free_port());
+    let run_dir = dir.join("run");
+    let mut learner = Child::spawn(
+        &[
+            "learner",
+            "--config",
+            config.to_str().unwrap(),
+            "--listen",
+            &format!("tcp/127.0.0.1:{port}"),
+            "--metrics",
+            &learner_metrics,
+            "--run-dir",
+            run_dir.to_str().unwrap(),
+        ],
+        dir.join("learner.log"),
+    );
+    wait_scrape(
+        "the learner's /metrics",
+        &learner_metrics,
+        Duration::from_secs(60),
+        |_| true,
+    )
+    .await;
+    let mut actor = Child::spawn(
+        &[
+            "actor",
+            "--config",
+            config.to_str().unwrap(),
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+            "--actors",
+            "1",
+            "--metrics",
+            &actor_metrics,
+            "--name",
+            "rollout-1",
+        ],
+        dir.join("actor.log"),
+    );
+    // The actor holds the learner's policy and is playing episodes.
+    wait_scrape(
+        "the actor to play with the learner's policy",
+        &actor_metrics,
+        Duration::from_secs(90),
+        |m| m["garla_policy_version"] > 0.0 && m["garla_env_steps_total"] > 0.0,
+    )
+    .await;
+
+    let vandal = stranger(port, "vandal").await;
+    // Weights far ahead of the held version, and a Pause nobody will renew.
+    vandal
+        .publish(&Message::PolicyWeights(PolicyWeights {
+            version: u64::MAX,
+            bytes: vec![7; 64],
+        }))
+        .await
+        .unwrap();
+    vandal
+        .publish(&Message::Control(Control {
+            command: ControlCommand::Pause,
+        }))
+        .await
+        .unwrap();
+    // Episodes the replay must not store.
+    vandal.publish(&episode(3, true)).await.unwrap();
+    vandal
+        .publish(&episode(STEP_LIMIT + 1, false))
+        .await
+        .unwrap();
+    for _ in 0..5 {
+        vandal.publish(&episode(1, false)).await.unwrap();
+    }
+    // A sender name with a newline and commas: a forged row of episodes.csv if it got there.
+    let forger = stranger(port, "ok").await;
+    let forged = garla_protocol::encode(
+        &garla_protocol::Header::new(RUN, "x\n999,forged,0,true", 0),
+        &episode(STEP_LIMIT, false),
+    )
+    .unwrap();
+    forger
+        .put_bytes(garla_protocol::MessageKind::EpisodeReport, forged)
+        .await
+        .unwrap();
+
+    let m = wait_scrape(
+        "the learner to drop the forged episodes",
+        &learner_metrics,
+        Duration::from_secs(30),
+        |m| {
+            drops(m, "reward") >= 1.0
+                && drops(m, "episode_shape") >= 6.0
+                && drops(m, "sender") >= 1.0
+        },
+    )
+    .await;
+    assert_eq!(
+        drops(&m, "episode_shape"),
+        6.0,
+        "the long one and the 5 short ones"
+    );
+    // The far-ahead version was refused. The Pause either lapses (its 10 s lease, tested in
+    // garla-actors' feeds) or is overridden by the replay's own Resume: either way the run
+    // reaches its episode target below, which a Pause that held for good would prevent.
+    let m = wait_scrape(
+        "the actor to refuse the far-ahead version",
+        &actor_metrics,
+        Duration::from_secs(30),
+        |m| drops(m, "version_ahead") >= 1.0,
+    )
+    .await;
+    assert!(m["garla_policy_version"] < 1e12, "{m:?}");
+
+    // The run ends by itself at its episode target, and every row is the actor's.
+    let status = learner
+        .wait_exit(Duration::from_secs(600))
+        .unwrap_or_else(|| panic!("the learner did not finish: {}", learner.log()));
+    assert!(status.success(), "{}", learner.log());
+    let csv = std::fs::read_to_string(run_dir.join("episodes.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), EPISODES as usize, "{csv}");
+    for (i, row) in rows.iter().enumerate() {
+        let fields: Vec<&str> = row.split(',').collect();
+        assert_eq!(fields[0], (i + 1).to_string(), "{row}");
+        assert!(
+            fields[1].starts_with("rollout-1"),
+            "a stranger's row: {row}"
+        );
+    }
+    actor.kill();
+}
