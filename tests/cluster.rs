@@ -180,7 +180,9 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
         "{senders:?}"
     );
 
-    // kill -9 of one actor: the learner's update counter advances during the next 5 s.
+    // kill -9 of one actor: the learner's update counter advances during the next 5 s, and
+    // the connected-actors gauge drops without waiting for another hello.
+    let connected_before = value(&watch.scrape(), "garla_connected_actors");
     a1.kill();
     let before = value(&watch.scrape(), "garla_learner_updates_total");
     std::thread::sleep(Duration::from_secs(5));
@@ -188,6 +190,11 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
     assert!(
         after > before,
         "updates stalled after an actor died: {before} → {after}"
+    );
+    wait_for(
+        "garla_connected_actors to drop after an actor died",
+        Duration::from_secs(20),
+        || (value(&watch.scrape(), "garla_connected_actors") < connected_before).then_some(()),
     );
 
     // A new actor receives the current weights before its first episode.

@@ -94,8 +94,9 @@ pub enum ReplayMsg {
     /// The counters.
     Status(RpcReplyPort<ReplayStatus>),
     /// Timer: republish the Pause while it still holds, so it does not lapse
-    /// ([`crate::feeds::PAUSE_LEASE`]).
-    RenewPause,
+    /// ([`crate::feeds::PAUSE_LEASE`]), and recount the connected actors, so that actors
+    /// that went silent stop counting even when no process says hello any more.
+    Tick,
     /// Stop taking episodes (before the final checkpoint, so the checkpoint, the counters and
     /// `episodes.csv` agree).
     Close(RpcReplyPort<()>),
@@ -317,7 +318,7 @@ impl Actor for ReplayActor {
         // Actors still paused by a learner that died are released by the one that resumes.
         let behind = state.learner_behind();
         state.set_paused(behind).await;
-        myself.send_interval(PAUSE_RENEW_EVERY, || ReplayMsg::RenewPause);
+        myself.send_interval(PAUSE_RENEW_EVERY, || ReplayMsg::Tick);
         Ok(())
     }
 
@@ -388,10 +389,12 @@ impl Actor for ReplayActor {
                     .map_err(|e| e.to_string());
                 let _ = reply.send(result);
             }
-            ReplayMsg::RenewPause => {
+            ReplayMsg::Tick => {
                 if state.paused && !state.closed {
                     state.set_paused(true).await;
                 }
+                let n = state.connected_actors();
+                state.args.metrics.connected_actors.set(n);
             }
             ReplayMsg::Close(reply) => {
                 state.closed = true;
