@@ -96,14 +96,14 @@ impl LearnerState {
     }
 
     async fn checkpoint(&mut self) -> Result<CheckpointInfo, RuntimeError> {
-        let (replay_bytes, mut counters) =
-            snapshot_of(&self.args.replay, ReplayMsg::Snapshot, "replay").await?;
-        let (classifier_bytes, classifier_version) =
-            snapshot_of(&self.args.classifier, ClassifierMsg::Snapshot, "classifier").await?;
+        // One cut of replay, counters and classifier; the learner itself does not move while
+        // this handler runs.
+        let cut = snapshot_of(&self.args.replay, ReplayMsg::Snapshot, "replay").await?;
+        let mut counters = cut.counters;
         let td3 = &self.args.td3;
         counters.updates = td3.updates();
         counters.policy_version = td3.policy_version();
-        counters.classifier_version = classifier_version;
+        counters.classifier_version = cut.classifier_version;
         counters.grasp_dataset = self.args.metrics.grasp_dataset_size.get().max(0) as u64;
         counters.resumes = self.args.carried.resumes;
         counters.wall_seconds =
@@ -113,8 +113,8 @@ impl LearnerState {
         })?;
         let files = CheckpointFiles {
             learner,
-            classifier: classifier_bytes,
-            replay: replay_bytes,
+            classifier: cut.classifier,
+            replay: cut.replay,
             counters: counters.clone(),
         };
         let bytes = files.learner.len() + files.classifier.len() + files.replay.len();

@@ -246,7 +246,9 @@ impl<R: CsvRow> CsvLog<R> {
                 })
                 .map(|(_, line)| line)
                 .collect();
-            std::fs::write(path, kept.join("\n") + "\n").map_err(RuntimeError::io(path))?;
+            // Write-then-rename: a crash here leaves the old log or the trimmed one, never a
+            // half-written file.
+            garla_learner::write_atomic(path, (kept.join("\n") + "\n").as_bytes())?;
         }
         let fresh = !path.exists();
         let file = std::fs::OpenOptions::new()

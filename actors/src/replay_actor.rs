@@ -60,6 +60,24 @@ pub struct ReplayArgs {
     pub started: Instant,
 }
 
+/// One consistent cut of a run's data, for a checkpoint: the replay buffer, the counters and
+/// the classifier (with its grasp dataset) as of the same episode.
+#[derive(Debug, Clone)]
+pub struct DataCut {
+    /// The replay buffer's snapshot.
+    pub replay: Vec<u8>,
+    /// The run's counters at the cut.
+    pub counters: RunCounters,
+    /// The classifier's snapshot (weights and dataset).
+    pub classifier: Vec<u8>,
+    /// The classifier's version at the cut.
+    pub classifier_version: u64,
+}
+
+/// Longest wait for the classifier's part of a cut (it may be in a training); under the
+/// learner's own 120 s wait for the whole cut, so a slow classifier is named as such.
+const CLASSIFIER_SNAPSHOT_TIMEOUT: Duration = Duration::from_secs(100);
+
 /// What the replay actor reports about itself.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplayStatus {
@@ -89,8 +107,9 @@ pub enum ReplayMsg {
     /// The learner asks for a batch; `None` when the buffer is too small or the rate limiter
     /// says the learner is ahead.
     Sample(RpcReplyPort<Option<Batch>>),
-    /// The buffer's snapshot bytes and the counters, for a checkpoint.
-    Snapshot(RpcReplyPort<Result<(Vec<u8>, RunCounters), String>>),
+    /// The buffer's snapshot, the counters and the classifier's snapshot of the same moment,
+    /// for a checkpoint.
+    Snapshot(RpcReplyPort<Result<DataCut, String>>),
     /// The counters.
     Status(RpcReplyPort<ReplayStatus>),
     /// Timer: republish the Pause while it still holds, so it does not lapse
@@ -163,6 +182,43 @@ impl ReplayState {
             self.closed = true;
         }
         Ok(())
+    }
+
+    /// The replay's and the classifier's snapshots of one moment.
+    async fn cut(&mut self) -> Result<DataCut, String> {
+        let mut replay = Vec::new();
+        self.args
+            .buffer
+            .write_snapshot(&mut replay)
+            .map_err(|e| e.to_string())?;
+        let counters = self.counters();
+        // CRUCIAL: asked from inside this handler, so no episode is ingested in between, and
+        // the classifier handles the outcomes the replay cast it in order: its snapshot holds
+        // exactly the outcomes of the episodes in this buffer (asking it separately, as the
+        // learner did, let episodes arrive between the two snapshots).
+        let answer = self
+            .args
+            .classifier
+            .call(ClassifierMsg::Snapshot, Some(CLASSIFIER_SNAPSHOT_TIMEOUT))
+            .await
+            .map_err(|e| format!("classifier: {e}"))?;
+        let (classifier, classifier_version) = match answer {
+            ractor::rpc::CallResult::Success(part) => part?,
+            ractor::rpc::CallResult::Timeout => {
+                return Err(format!(
+                    "the classifier did not answer within {CLASSIFIER_SNAPSHOT_TIMEOUT:?}"
+                ));
+            }
+            ractor::rpc::CallResult::SenderError => {
+                return Err("the classifier stopped before answering".into());
+            }
+        };
+        Ok(DataCut {
+            replay,
+            counters,
+            classifier,
+            classifier_version,
+        })
     }
 
     /// The limiter refuses even one more transition: the learner is behind. (Actors already
@@ -380,14 +436,7 @@ impl Actor for ReplayActor {
                 }
             }
             ReplayMsg::Snapshot(reply) => {
-                let mut bytes = Vec::new();
-                let result = state
-                    .args
-                    .buffer
-                    .write_snapshot(&mut bytes)
-                    .map(|()| (bytes, state.counters()))
-                    .map_err(|e| e.to_string());
-                let _ = reply.send(result);
+                let _ = reply.send(state.cut().await);
             }
             ReplayMsg::Tick => {
                 if state.paused && !state.closed {

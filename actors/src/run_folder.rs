@@ -189,6 +189,9 @@ impl RunFolder {
             std::fs::rename(&current, &old).map_err(RuntimeError::io(&current))?;
         }
         std::fs::rename(&new, &current).map_err(RuntimeError::io(&new))?;
+        // The swap's renames are entries of the run folder: fsync it before the old
+        // checkpoint goes, so that a power loss cannot leave neither.
+        garla_learner::sync_dir(&self.dir).map_err(RuntimeError::io(&self.dir))?;
         if old.exists() {
             std::fs::remove_dir_all(&old).map_err(RuntimeError::io(&old))?;
         }

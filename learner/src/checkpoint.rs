@@ -174,7 +174,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnerError> {
     file.sync_all().map_err(io)?;
     drop(file);
     std::fs::rename(&tmp, path).map_err(io)?;
-    Ok(())
+    sync_dir(&dir).map_err(io)
+}
+
+/// fsyncs the folder `dir`, so that renames and new entries in it survive a power loss (a
+/// file's own fsync does not cover its name in the folder).
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    std::fs::File::open(dir)?.sync_all()
 }
 
 /// Writes a checkpoint to `path` atomically (see [`write_atomic`]).

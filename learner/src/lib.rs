@@ -32,7 +32,7 @@ pub mod selector;
 pub mod testenvs;
 pub use checkpoint::{
     Restored, classifier_bytes, load_checkpoint, restore_classifier_bytes, save_checkpoint,
-    write_atomic,
+    sync_dir, write_atomic,
 };
 pub use selector::{GraspSelector, Selector};
 pub mod config;
