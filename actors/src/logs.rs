@@ -53,19 +53,32 @@ pub const EPISODES_CSV_HEADER: &str = "episode,sender,grasp_id,success,steps,pol
 impl CsvRow for EpisodeRow {
     const HEADER: &'static str = EPISODES_CSV_HEADER;
 
+    /// Written with the csv crate: the sender is the one field a peer chooses, and whatever it
+    /// holds is quoted rather than able to start a row of its own (receivers also refuse any
+    /// sender id outside `garla_protocol::SENDER_ID_CHARS`).
     fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{},{},{},{:.3}",
-            self.episode,
-            self.sender.replace(',', "_"),
-            self.grasp_id,
-            u8::from(self.success),
-            self.steps,
-            self.policy_version,
-            self.classifier_version,
-            self.staleness,
-            self.wall_seconds
-        )
+        let fields = [
+            self.episode.to_string(),
+            self.sender.clone(),
+            self.grasp_id.to_string(),
+            u8::from(self.success).to_string(),
+            self.steps.to_string(),
+            self.policy_version.to_string(),
+            self.classifier_version.to_string(),
+            self.staleness.to_string(),
+            format!("{:.3}", self.wall_seconds),
+        ];
+        let mut writer = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(Vec::new());
+        writer
+            .write_record(&fields)
+            .expect("writing to memory cannot fail");
+        let bytes = writer.into_inner().expect("writing to memory cannot fail");
+        String::from_utf8(bytes)
+            .expect("every field is UTF-8")
+            .trim_end_matches('\n')
+            .to_string()
     }
 }
 
@@ -282,6 +295,29 @@ impl<R: CsvRow> CsvLog<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_episode_row_is_one_csv_record_whatever_its_sender_holds() {
+        let row = |sender: &str| EpisodeRow {
+            episode: 7,
+            sender: sender.into(),
+            grasp_id: 3,
+            success: true,
+            steps: 40,
+            policy_version: 9,
+            classifier_version: 2,
+            staleness: 1,
+            wall_seconds: 1.5,
+        };
+        assert_eq!(row("actor-1").csv(), "7,actor-1,3,1,40,9,2,1,1.500");
+        let forged = row("x\n999,forged,0,true").csv();
+        let text = format!("{EPISODES_CSV_HEADER}\n{forged}\n");
+        let mut reader = csv::Reader::from_reader(text.as_bytes());
+        let records: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+        assert_eq!(records.len(), 1, "{text}");
+        assert_eq!(&records[0][1], "x\n999,forged,0,true");
+        assert_eq!(&records[0][0], "7");
+    }
 
     #[test]
     fn a_weights_row_writes_its_columns_and_leaves_the_critic_columns_empty_without_one() {

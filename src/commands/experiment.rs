@@ -198,13 +198,13 @@ pub struct Row {
 /// Reads a run folder's `episodes.csv`.
 pub fn read_rows(run_dir: &Path) -> anyhow::Result<Vec<Row>> {
     let path = run_dir.join("episodes.csv");
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    text.lines()
-        .skip(1)
+    let mut reader =
+        csv::Reader::from_path(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    reader
+        .records()
         .enumerate()
-        .map(|(i, line)| {
-            let f: Vec<&str> = line.split(',').collect();
+        .map(|(i, record)| {
+            let f = record.with_context(|| format!("{} line {}", path.display(), i + 2))?;
             let field = |k: usize| -> anyhow::Result<u64> {
                 f.get(k)
                     .and_then(|v| v.parse().ok())
