@@ -46,6 +46,22 @@ impl LearnerConfig {
         };
         self.replay.validate().map_err(replay)?;
         self.rate_limiter.validate().map_err(replay)?;
+        // Inserting needs diff + samples_per_insert ≤ target + error_buffer, sampling a batch
+        // needs diff − batch ≥ target − error_buffer; when 2·error_buffer is smaller than
+        // samples_per_insert + batch, some diff allows neither and the run stalls for good.
+        let spi = self.rate_limiter.samples_per_insert;
+        let batch = self.td3.batch_size as f64;
+        let needed = (spi + batch) / 2.0;
+        if self.rate_limiter.error_buffer < needed {
+            return Err(LearnerError::InvalidConfig {
+                key: "rate_limiter.error_buffer",
+                problem: format!(
+                    "= {} can deadlock the run: with samples_per_insert = {spi} and td3.batch_size = {batch} \
+                     neither an insert nor a sample is allowed at some point; use at least {needed}",
+                    self.rate_limiter.error_buffer
+                ),
+            });
+        }
         Ok(())
     }
 }
@@ -61,6 +77,19 @@ mod tests {
                     [weight_grasp]\nc = 0.1\n[selector]\nkind = \"togc\"\n";
         let config = LearnerConfig::from_toml(text).expect("valid");
         assert_eq!(config, LearnerConfig::default());
+    }
+
+    #[test]
+    fn a_rate_limiter_that_can_deadlock_is_refused_at_load() {
+        let text = "[td3]\nbatch_size = 256\n[rate_limiter]\nsamples_per_insert = 256.0\nerror_buffer = 200.0\n";
+        let err = LearnerConfig::from_toml(text).expect_err("2 × 200 < 256 + 256");
+        assert!(
+            err.to_string().contains("rate_limiter.error_buffer")
+                && err.to_string().contains("at least 256"),
+            "{err}"
+        );
+        let text = "[td3]\nbatch_size = 256\n[rate_limiter]\nsamples_per_insert = 256.0\nerror_buffer = 256.0\n";
+        LearnerConfig::from_toml(text).expect("the smallest safe buffer");
     }
 
     #[test]
