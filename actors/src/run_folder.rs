@@ -334,7 +334,8 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines[0], EPISODES_CSV_HEADER);
         assert_eq!(lines.len(), 5, "{text}");
-        assert_eq!(lines[4], "4,a_b,7,1,200,3,1,0,1.500");
+        // A comma in the sender is quoted by the csv writer, not a new field.
+        assert_eq!(lines[4], "4,\"a,b\",7,1,200,3,1,0,1.500");
         // A folder with a run refuses to be created again; one without a checkpoint cannot resume.
         assert!(RunFolder::create(folder.dir(), "").is_err());
         let err = RunFolder::open(tmp.path()).expect_err("no checkpoint");
