@@ -32,7 +32,7 @@ pub struct PolicyShape {
 }
 
 /// Whether every parameter of `module` is finite.
-fn all_finite<M: Module>(module: &M) -> bool {
+pub(crate) fn all_finite<M: Module>(module: &M) -> bool {
     struct Finite(bool);
     impl burn::module::ModuleVisitor for Finite {
         fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {

@@ -283,7 +283,15 @@ impl Togc {
     /// Replaces the network's weights with bytes from [`Togc::weights_bytes`] and marks it as
     /// trained (a rollout actor's copy then selects by its predictions).
     pub fn load_weights(&mut self, bytes: &[u8]) -> Result<(), LearnerError> {
-        self.net = crate::policy::load_bytes(self.net.clone(), bytes)?;
+        let net = crate::policy::load_bytes(self.net.clone(), bytes)?;
+        // Checked before it replaces the classifier in use: a peer's NaN weights would make
+        // every prediction NaN and the selector's choice arbitrary.
+        if !crate::policy::all_finite(&net) {
+            return Err(LearnerError::Record(
+                "a classifier parameter is NaN or infinite (the sender's training diverged)".into(),
+            ));
+        }
+        self.net = net;
         self.times_trained = self.times_trained.max(1);
         Ok(())
     }

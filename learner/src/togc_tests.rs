@@ -257,3 +257,33 @@ fn weights_travel_as_bytes() {
     ];
     assert_eq!(copy.predict_success(&poses), togc.predict_success(&poses));
 }
+
+#[test]
+fn classifier_weights_with_a_nan_are_refused_and_the_held_net_kept() {
+    let mut poisoned = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+    for id in 0..20 {
+        poisoned.record(
+            id,
+            [id as f32 / 20.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            vec![],
+            id < 10,
+        );
+    }
+    // A NaN weight makes the loss and then every parameter NaN after one step.
+    let mut weights = [1.0; 20];
+    weights[3] = f32::NAN;
+    poisoned.train_epochs(1, &weights).expect("ready");
+    let mut held = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+    let poses = [[0.3, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]];
+    let before = held.predict_success(&poses);
+    let err = held
+        .load_weights(&poisoned.weights_bytes().expect("encodes"))
+        .expect_err("NaN parameters");
+    assert!(err.to_string().contains("NaN or infinite"), "{err}");
+    assert_eq!(
+        held.predict_success(&poses),
+        before,
+        "the held net is unchanged"
+    );
+    assert!(!held.trained_once());
+}
