@@ -9,11 +9,12 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::time::Duration;
 
-use common::{Child, edit_config, free_port, scrape, small_switch_config, wait_for};
-use garla_actors::{SessionMode, Transport, TransportConfig};
+use common::{
+    actor_process, client_transport, dropped, edit_config, free_port, learner_process,
+    small_switch_config, wait_scrape,
+};
 use garla_protocol::{
     Control, ControlCommand, EpisodeReport, GraspOutcome, Message, PolicyWeights,
 };
@@ -63,46 +64,6 @@ fn episode(steps: usize, last_claims_success: bool) -> Message {
     })
 }
 
-fn drops(metrics: &BTreeMap<String, f64>, reason: &str) -> f64 {
-    metrics
-        .get(&format!(
-            "garla_messages_dropped_total{{reason=\"{reason}\"}}"
-        ))
-        .copied()
-        .unwrap_or(0.0)
-}
-
-async fn stranger(port: u16, name: &str) -> Transport {
-    Transport::open(
-        &TransportConfig {
-            mode: SessionMode::Client,
-            listen: vec![],
-            connect: vec![format!("tcp/127.0.0.1:{port}")],
-        },
-        RUN,
-        name,
-    )
-    .await
-    .expect("connects to the learner")
-}
-
-async fn wait_scrape(
-    what: &'static str,
-    addr: &str,
-    timeout: Duration,
-    check: impl Fn(&BTreeMap<String, f64>) -> bool + Send + 'static,
-) -> BTreeMap<String, f64> {
-    let addr = addr.to_string();
-    tokio::task::spawn_blocking(move || {
-        wait_for(what, timeout, || {
-            let (m, _) = scrape(&addr)?;
-            check(&m).then_some(m)
-        })
-    })
-    .await
-    .unwrap()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_completes() {
     let tmp = tempfile::tempdir().unwrap();
@@ -114,21 +75,13 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     );
     let port = free_port();
     let learner_metrics = format!("127.0.0.1:{}", free_port());
-    let actor_metrics = format!("127.0.0.1:{}", free_port());
     let run_dir = dir.join("run");
-    let mut learner = Child::spawn(
-        &[
-            "learner",
-            "--config",
-            config.to_str().unwrap(),
-            "--listen",
-            &format!("tcp/127.0.0.1:{port}"),
-            "--metrics",
-            &learner_metrics,
-            "--run-dir",
-            run_dir.to_str().unwrap(),
-        ],
-        dir.join("learner.log"),
+    let mut learner = learner_process(
+        &config,
+        port,
+        &learner_metrics,
+        &["--run-dir", run_dir.to_str().unwrap()],
+        &dir.join("learner.log"),
     );
     wait_scrape(
         "the learner's /metrics",
@@ -137,22 +90,7 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
         |_| true,
     )
     .await;
-    let mut actor = Child::spawn(
-        &[
-            "actor",
-            "--config",
-            config.to_str().unwrap(),
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-            "--actors",
-            "1",
-            "--metrics",
-            &actor_metrics,
-            "--name",
-            "rollout-1",
-        ],
-        dir.join("actor.log"),
-    );
+    let (mut actor, actor_metrics) = actor_process(&config, port, "rollout-1", dir);
     // The actor holds the learner's policy and is playing episodes.
     wait_scrape(
         "the actor to play with the learner's policy",
@@ -162,7 +100,7 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     )
     .await;
 
-    let vandal = stranger(port, "vandal").await;
+    let vandal = client_transport(port, RUN, "vandal").await;
     // Weights far ahead of the held version, and a Pause nobody will renew.
     vandal
         .publish(&Message::PolicyWeights(PolicyWeights {
@@ -187,7 +125,7 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
         vandal.publish(&episode(1, false)).await.unwrap();
     }
     // A sender name with a newline and commas: a forged row of episodes.csv if it got there.
-    let forger = stranger(port, "ok").await;
+    let forger = client_transport(port, RUN, "ok").await;
     let forged = garla_protocol::encode(
         &garla_protocol::Header::new(RUN, "x\n999,forged,0,true", 0),
         &episode(STEP_LIMIT, false),
@@ -203,14 +141,14 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
         &learner_metrics,
         Duration::from_secs(30),
         |m| {
-            drops(m, "reward") >= 1.0
-                && drops(m, "episode_shape") >= 6.0
-                && drops(m, "sender") >= 1.0
+            dropped(m, "reward") >= 1.0
+                && dropped(m, "episode_shape") >= 6.0
+                && dropped(m, "sender") >= 1.0
         },
     )
     .await;
     assert_eq!(
-        drops(&m, "episode_shape"),
+        dropped(&m, "episode_shape"),
         6.0,
         "the long one and the 5 short ones"
     );
@@ -221,7 +159,7 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
         "the actor to refuse the far-ahead version",
         &actor_metrics,
         Duration::from_secs(30),
-        |m| drops(m, "version_ahead") >= 1.0,
+        |m| dropped(m, "version_ahead") >= 1.0,
     )
     .await;
     assert!(m["garla_policy_version"] < 1e12, "{m:?}");

@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::{Child, free_port, scrape, small_switch_config, wait_for};
+use common::{actor_process, free_port, learner_process, scrape, small_switch_config, wait_for};
 
 const COUNTERS: [&str; 8] = [
     "garla_env_steps_total",
@@ -93,42 +93,6 @@ fn csv_rows(run_dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
-fn actor(config: &Path, port: u16, name: &str, dir: &Path) -> (Child, String) {
-    let metrics = format!("127.0.0.1:{}", free_port());
-    let child = Child::spawn(
-        &[
-            "actor",
-            "--config",
-            config.to_str().unwrap(),
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-            "--actors",
-            "1",
-            "--name",
-            name,
-            "--metrics",
-            &metrics,
-        ],
-        dir.join(format!("{name}.log")),
-    );
-    (child, metrics)
-}
-
-fn learner(config: &Path, port: u16, metrics: &str, run: &[&str], log: &Path) -> Child {
-    let mut args = vec![
-        "learner",
-        "--listen",
-        &*Box::leak(format!("tcp/127.0.0.1:{port}").into_boxed_str()),
-        "--metrics",
-        metrics,
-    ];
-    args.extend_from_slice(run);
-    if !run.contains(&"--resume") {
-        args.extend_from_slice(&["--config", config.to_str().unwrap()]);
-    }
-    Child::spawn(&args, log.to_path_buf())
-}
-
 #[test]
 fn a_cluster_survives_killed_actors_and_a_killed_learner() {
     let tmp = tempfile::tempdir().unwrap();
@@ -137,7 +101,7 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
     let run_dir = dir.join("run");
     let port = free_port();
     let learner_metrics = format!("127.0.0.1:{}", free_port());
-    let mut lp = learner(
+    let mut lp = learner_process(
         &config,
         port,
         &learner_metrics,
@@ -150,8 +114,8 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
     });
 
     // Two actor processes: transitions reach the replay, policy versions advance on both.
-    let (mut a1, a1_metrics) = actor(&config, port, "a1", dir);
-    let (_a2, a2_metrics) = actor(&config, port, "a2", dir);
+    let (mut a1, a1_metrics) = actor_process(&config, port, "a1", dir);
+    let (_a2, a2_metrics) = actor_process(&config, port, "a2", dir);
     let versions = |addr: &str| scrape(addr).map(|(v, _)| value(&v, "garla_policy_version") as u64);
     let first = wait_for(
         "both actors to act with a policy",
@@ -200,7 +164,7 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
     // A new actor receives the current weights before its first episode.
     let version_at_join = value(&watch.scrape(), "garla_policy_version") as u64;
     assert!(version_at_join > 0);
-    let (_a3, _) = actor(&config, port, "a3", dir);
+    let (_a3, _) = actor_process(&config, port, "a3", dir);
     let first_a3 = wait_for(
         "an episode of the new actor",
         Duration::from_secs(90),
@@ -227,7 +191,7 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
     let saved = |k: &str| state[k].as_u64().unwrap();
     assert!(saved("updates") >= 100 && saved("episodes") > 0 && saved("replay_transitions") > 0);
     let resumed_metrics = format!("127.0.0.1:{}", free_port());
-    let mut resumed = learner(
+    let mut resumed = learner_process(
         &config,
         port,
         &resumed_metrics,

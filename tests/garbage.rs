@@ -6,11 +6,12 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::time::Duration;
 
-use common::{Child, free_port, scrape, small_switch_config, wait_for};
-use garla_actors::{SessionMode, Transport, TransportConfig};
+use common::{
+    actor_process, client_transport, dropped, free_port, learner_process, small_switch_config,
+    wait_scrape,
+};
 use garla_protocol::{
     ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Header, Hello,
     Message, MessageKind, PolicyWeights, Role, encode,
@@ -70,15 +71,6 @@ fn one_of_each() -> Vec<Message> {
     ]
 }
 
-fn drops(metrics: &BTreeMap<String, f64>, reason: &str) -> f64 {
-    metrics
-        .get(&format!(
-            "garla_messages_dropped_total{{reason=\"{reason}\"}}"
-        ))
-        .copied()
-        .unwrap_or(0.0)
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_messages_on_every_key_are_dropped_and_counted() {
     let tmp = tempfile::tempdir().unwrap();
@@ -87,39 +79,21 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
     let port = free_port();
     let learner_metrics = format!("127.0.0.1:{}", free_port());
     let run_dir = dir.join("run");
-    let mut learner = Child::spawn(
-        &[
-            "learner",
-            "--config",
-            config.to_str().unwrap(),
-            "--listen",
-            &format!("tcp/127.0.0.1:{port}"),
-            "--metrics",
-            &learner_metrics,
-            "--run-dir",
-            run_dir.to_str().unwrap(),
-        ],
-        dir.join("learner.log"),
+    let mut learner = learner_process(
+        &config,
+        port,
+        &learner_metrics,
+        &["--run-dir", run_dir.to_str().unwrap()],
+        &dir.join("learner.log"),
     );
-    let addr = learner_metrics.clone();
-    tokio::task::spawn_blocking(move || {
-        wait_for("the learner's /metrics", Duration::from_secs(60), || {
-            scrape(&addr)
-        })
-    })
-    .await
-    .unwrap();
-    let sender = Transport::open(
-        &TransportConfig {
-            mode: SessionMode::Client,
-            listen: vec![],
-            connect: vec![format!("tcp/127.0.0.1:{port}")],
-        },
-        RUN,
-        "vandal",
+    wait_scrape(
+        "the learner's /metrics",
+        &learner_metrics,
+        Duration::from_secs(60),
+        |_| true,
     )
-    .await
-    .expect("connects to the learner");
+    .await;
+    let sender = client_transport(port, RUN, "vandal").await;
 
     // Every kind: garbage, another schema version, another run id (on this run's keys).
     for message in one_of_each() {
@@ -145,20 +119,18 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
         .await
         .unwrap();
 
-    let addr = learner_metrics.clone();
-    let m = tokio::task::spawn_blocking(move || {
-        wait_for("the drops to be counted", Duration::from_secs(30), || {
-            let (m, _) = scrape(&addr)?;
-            (drops(&m, "non_finite") >= 1.0 && drops(&m, "weights") >= 1.0).then_some(m)
-        })
-    })
-    .await
-    .unwrap();
+    let m = wait_scrape(
+        "the drops to be counted",
+        &learner_metrics,
+        Duration::from_secs(30),
+        |m| dropped(m, "non_finite") >= 1.0 && dropped(m, "weights") >= 1.0,
+    )
+    .await;
     // The learner listens to episodes, hellos, policy weights and control: 4 keys.
     for reason in ["magic", "schema", "run_id"] {
-        assert!(drops(&m, reason) >= 4.0, "{reason}: {m:?}");
+        assert!(dropped(&m, reason) >= 4.0, "{reason}: {m:?}");
     }
-    assert!(drops(&m, "dimension") >= 1.0, "{m:?}");
+    assert!(dropped(&m, "dimension") >= 1.0, "{m:?}");
     // Nothing was stored and the learner is alive, still at its own policy.
     assert_eq!(m["garla_replay_transitions"], 0.0);
     assert_eq!(
@@ -183,29 +155,14 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
 
     // An actor process: garbage classifier weights (its key) and non-network weights are
     // dropped, and it keeps running episodes without a restart.
-    let actor_metrics = format!("127.0.0.1:{}", free_port());
-    let mut actor = Child::spawn(
-        &[
-            "actor",
-            "--config",
-            config.to_str().unwrap(),
-            "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
-            "--actors",
-            "1",
-            "--metrics",
-            &actor_metrics,
-        ],
-        dir.join("actor.log"),
-    );
-    let addr = actor_metrics.clone();
-    tokio::task::spawn_blocking(move || {
-        wait_for("the actor's /metrics", Duration::from_secs(60), || {
-            scrape(&addr)
-        })
-    })
-    .await
-    .unwrap();
+    let (mut actor, actor_metrics) = actor_process(&config, port, "garbage-actor", dir);
+    wait_scrape(
+        "the actor's /metrics",
+        &actor_metrics,
+        Duration::from_secs(60),
+        |_| true,
+    )
+    .await;
     sender
         .put_bytes(MessageKind::ClassifierWeights, b"garbage".to_vec())
         .await
@@ -217,22 +174,17 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
         }))
         .await
         .unwrap();
-    let addr = actor_metrics.clone();
-    let m = tokio::task::spawn_blocking(move || {
-        wait_for(
-            "the actor to drop and keep working",
-            Duration::from_secs(90),
-            || {
-                let (m, _) = scrape(&addr)?;
-                (drops(&m, "magic") >= 1.0
-                    && drops(&m, "weights") >= 1.0
-                    && m["garla_env_steps_total"] > 0.0)
-                    .then_some(m)
-            },
-        )
-    })
-    .await
-    .unwrap();
+    let m = wait_scrape(
+        "the actor to drop and keep working",
+        &actor_metrics,
+        Duration::from_secs(90),
+        |m| {
+            dropped(m, "magic") >= 1.0
+                && dropped(m, "weights") >= 1.0
+                && m["garla_env_steps_total"] > 0.0
+        },
+    )
+    .await;
     assert_eq!(m["garla_actor_restarts_total"], 0.0, "{}", actor.log());
     assert!(actor.child.try_wait().unwrap().is_none(), "{}", actor.log());
     actor.kill();

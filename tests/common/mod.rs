@@ -310,3 +310,94 @@ pub fn wait_for_run_past_a_checkpoint<T>(
             })
     })
 }
+
+/// `garla actor` with one rollout actor named `name`, connected to the learner on loopback
+/// `port`, its log in `dir/<name>.log`: the process and its metrics address.
+pub fn actor_process(
+    config: &std::path::Path,
+    port: u16,
+    name: &str,
+    dir: &std::path::Path,
+) -> (Child, String) {
+    let metrics = format!("127.0.0.1:{}", free_port());
+    let child = Child::spawn(
+        &[
+            "actor",
+            "--config",
+            config.to_str().unwrap(),
+            "--connect",
+            &format!("tcp/127.0.0.1:{port}"),
+            "--actors",
+            "1",
+            "--name",
+            name,
+            "--metrics",
+            &metrics,
+        ],
+        dir.join(format!("{name}.log")),
+    );
+    (child, metrics)
+}
+
+/// `garla learner` listening on loopback `port`, serving metrics at `metrics`, with `run`
+/// (`--run-dir DIR`, or `--resume DIR`, which takes the folder's config instead of `config`).
+pub fn learner_process(
+    config: &std::path::Path,
+    port: u16,
+    metrics: &str,
+    run: &[&str],
+    log: &std::path::Path,
+) -> Child {
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let mut args = vec!["learner", "--listen", &listen, "--metrics", metrics];
+    args.extend_from_slice(run);
+    if !run.contains(&"--resume") {
+        args.extend_from_slice(&["--config", config.to_str().unwrap()]);
+    }
+    Child::spawn(&args, log.to_path_buf())
+}
+
+/// A zenoh client of run `run_id`, connected to the learner on loopback `port`, sending as
+/// `sender`: what a stranger on the run's network can open.
+pub async fn client_transport(port: u16, run_id: &str, sender: &str) -> garla_actors::Transport {
+    garla_actors::Transport::open(
+        &garla_actors::TransportConfig {
+            mode: garla_actors::SessionMode::Client,
+            listen: vec![],
+            connect: vec![format!("tcp/127.0.0.1:{port}")],
+        },
+        run_id,
+        sender,
+    )
+    .await
+    .expect("connects to the learner")
+}
+
+/// `garla_messages_dropped_total{reason}` in a scrape from [`scrape`] (0 if absent).
+pub fn dropped(metrics: &std::collections::BTreeMap<String, f64>, reason: &str) -> f64 {
+    metrics
+        .get(&format!(
+            "garla_messages_dropped_total{{reason=\"{reason}\"}}"
+        ))
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// [`wait_for`] a scrape of `addr` that passes `check`, off the async runtime's workers;
+/// that scrape.
+pub async fn wait_scrape(
+    what: &'static str,
+    addr: &str,
+    timeout: std::time::Duration,
+    check: impl Fn(&std::collections::BTreeMap<String, f64>) -> bool + Send + 'static,
+) -> std::collections::BTreeMap<String, f64> {
+    let addr = addr.to_string();
+    tokio::task::spawn_blocking(move || {
+        wait_for(what, timeout, || {
+            let (m, _) = scrape(&addr)?;
+            check(&m).then_some(m)
+        })
+    })
+    .await
+    .unwrap()
+}
