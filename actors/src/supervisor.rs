@@ -307,30 +307,14 @@ mod tests {
             seed: 1,
             seeds: Arc::default(),
         };
-        let metrics = Metrics::new();
-        let (gave_up, gave_up_rx) = watch::channel(None);
-        let (_sup, handle) = Actor::spawn(
-            None,
-            Supervisor::<Flaky>::default(),
-            SupervisorArgs {
-                children: vec![
-                    args.clone(),
-                    FlakyArgs {
-                        seed: 2,
-                        ..args.clone()
-                    },
-                ],
-                metrics: metrics.clone(),
-                policy: quick_policy(3),
-                gave_up,
+        let children = vec![
+            args.clone(),
+            FlakyArgs {
+                seed: 2,
+                ..args.clone()
             },
-        )
-        .await
-        .expect("starts");
-        tokio::time::timeout(std::time::Duration::from_secs(10), handle)
-            .await
-            .expect("the supervisor stops once both children stop")
-            .expect("joins");
+        ];
+        let (metrics, gave_up_rx) = supervise_until_stopped(children, 3).await;
         assert_eq!(metrics.actor_restarts.get(), 3);
         assert_eq!(
             args.starts.load(Ordering::SeqCst),
@@ -347,12 +331,36 @@ mod tests {
         assert_eq!(*gave_up_rx.borrow(), None, "3 restarts fit a budget of 3");
     }
 
-    fn quick_policy(budget: u32) -> RestartPolicy {
-        RestartPolicy {
+    /// Supervises `children` with a restart budget of `budget` and 20–50 ms backoffs until
+    /// the supervisor stops (at most 10 s): its metrics and why it gave up, if it did.
+    async fn supervise_until_stopped(
+        children: Vec<FlakyArgs>,
+        budget: u32,
+    ) -> (Metrics, watch::Receiver<Option<String>>) {
+        let metrics = Metrics::new();
+        let (gave_up, gave_up_rx) = watch::channel(None);
+        let policy = RestartPolicy {
             budget,
             backoff: Duration::from_millis(20),
             max_backoff: Duration::from_millis(50),
-        }
+        };
+        let (_sup, handle) = Actor::spawn(
+            None,
+            Supervisor::<Flaky>::default(),
+            SupervisorArgs {
+                children,
+                metrics: metrics.clone(),
+                policy,
+                gave_up,
+            },
+        )
+        .await
+        .expect("starts");
+        tokio::time::timeout(Duration::from_secs(10), handle)
+            .await
+            .expect("the supervisor stops")
+            .expect("joins");
+        (metrics, gave_up_rx)
     }
 
     #[test]
@@ -375,24 +383,7 @@ mod tests {
             seed: 1,
             seeds: Arc::default(),
         };
-        let metrics = Metrics::new();
-        let (gave_up, gave_up_rx) = watch::channel(None);
-        let (_sup, handle) = Actor::spawn(
-            None,
-            Supervisor::<Flaky>::default(),
-            SupervisorArgs {
-                children: vec![args.clone()],
-                metrics: metrics.clone(),
-                policy: quick_policy(4),
-                gave_up,
-            },
-        )
-        .await
-        .expect("starts");
-        tokio::time::timeout(std::time::Duration::from_secs(10), handle)
-            .await
-            .expect("the supervisor gives up and stops")
-            .expect("joins");
+        let (metrics, gave_up_rx) = supervise_until_stopped(vec![args.clone()], 4).await;
         assert_eq!(metrics.actor_restarts.get(), 4);
         assert_eq!(
             args.starts.load(Ordering::SeqCst),
