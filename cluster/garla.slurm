@@ -12,6 +12,10 @@
 #   sbatch cluster/garla.slurm
 #   sbatch --nodes=5 --export=ALL,GARLA_CONFIG=configs/switch.toml cluster/garla.slurm
 #
+# A config with TLS ([transport] root_ca, from `garla certs --learner NODE ...` naming every
+# node that may become node 0, or a wildcard; cluster/README.md, "On a shared network") makes
+# the tcp/ endpoints below tls/ ones in every garla process: nothing to change here.
+#
 # EDIT: the #SBATCH lines below (nodes, CPUs, time, partition, account).
 #SBATCH --job-name=garla
 #SBATCH --nodes=3

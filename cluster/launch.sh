@@ -38,6 +38,10 @@
 #   actor   cpu01 8
 #   actor   alice@cpu02      # 2 rollout actors
 #
+# A config with TLS ([transport] root_ca, made by `garla certs`; cluster/README.md, "On a
+# shared network") secures the run with no option here: every garla process turns the
+# tcp/ endpoints below into tls/ ones, and each machine must hold its role's files.
+#
 # Each remote process runs as
 #   ssh HOST "cd REPO && nohup target/release/garla ... > logs/ROLE-HOST[-i].log 2>&1 &"
 # and leaves its pid in logs/ROLE-HOST[-i].pid next to the log. The remote login shell must

@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use garla_actors::RunConfig;
+use garla_actors::{RunConfig, TransportSecurity};
 use garla_envs::grasp::GraspControllerConfig;
 use garla_envs::perception::PerceptionConfig;
 use garla_envs::{EnvConfig, TaskKind};
@@ -26,6 +26,8 @@ pub struct GarlaConfig {
     pub learner: LearnerConfig,
     /// The `[run]` table: rollout actors, episodes, seeds, broadcast and checkpoint periods.
     pub run: RunConfig,
+    /// The `[transport]` table: TLS, logins and access control for runs on shared networks.
+    pub transport: TransportSecurity,
 }
 
 /// The `[grasps]` table: how the fixed candidate set is made and executed.
@@ -127,6 +129,7 @@ impl GarlaConfig {
         self.grasps.validate()?;
         self.learner.validate()?;
         self.run.validate()?;
+        self.transport.validate()?;
         Ok(())
     }
 

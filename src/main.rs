@@ -156,6 +156,22 @@ enum Command {
         /// The experiment folder.
         dir: PathBuf,
     },
+    /// Makes a run's CA, the learner's and the actors' certificates and passwords, and the
+    /// `[transport]` table that turns on TLS, logins and access control with them.
+    Certs {
+        /// The folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// The learner's host name or IP address as the actors reach it (repeat for more).
+        #[arg(long = "learner", required = true)]
+        learner_hosts: Vec<String>,
+        /// Days the certificates are valid.
+        #[arg(long, default_value_t = 365)]
+        days: u32,
+        /// Replace the files of an earlier set in the folder.
+        #[arg(long)]
+        force: bool,
+    },
     /// Ends every process of a run: publishes a stop on its control key.
     Stop {
         /// The run's config file (names the run id).
@@ -298,8 +314,15 @@ impl RunArgs {
         metrics: Option<String>,
         progress: bool,
     ) -> anyhow::Result<commands::train::TrainOptions> {
+        let config = self.load()?;
+        // The learner's identity and the run's `[transport]` security, whatever the endpoints.
+        let transport = garla_actors::TransportConfig {
+            role: garla_actors::Role::Learner,
+            security: config.transport.clone(),
+            ..transport
+        };
         Ok(commands::train::TrainOptions {
-            config: self.load()?,
+            config,
             resume: self.resume.clone(),
             run_dir: self.run_dir.clone(),
             embedded_actors,
@@ -396,7 +419,31 @@ enum BenchCommand {
     },
 }
 
+/// Bounds glibc malloc's retained memory before any thread starts: at most 2 arenas, and
+/// allocations of 1 MiB or more (weights, checkpoints, replay snapshots) in their own
+/// mappings, returned to the system when freed. With glibc's defaults (an arena per thread,
+/// a mmap threshold that rises to the largest freed block) an embedded run's resident memory
+/// grew from 124 to 150 MiB in 100 s after its replay was full while its heap stayed at
+/// 50–58 MiB; with these it stays at 62–68 MiB (docs/benchmarks.md, "Memory over time").
+/// A `MALLOC_ARENA_MAX` or `MALLOC_MMAP_THRESHOLD_` in the environment wins.
+fn bound_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        let unset = |name: &str| std::env::var_os(name).is_none();
+        // SAFETY: mallopt only sets allocator parameters; nothing else runs yet.
+        unsafe {
+            if unset("MALLOC_ARENA_MAX") {
+                libc::mallopt(libc::M_ARENA_MAX, 2);
+            }
+            if unset("MALLOC_MMAP_THRESHOLD_") {
+                libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
+            }
+        }
+    }
+}
+
 fn main() -> anyhow::Result<()> {
+    bound_allocator();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
@@ -428,6 +475,7 @@ fn main() -> anyhow::Result<()> {
                 mode: garla_actors::SessionMode::Router,
                 listen,
                 connect,
+                ..Default::default()
             };
             let options = run.options(None, transport, metrics, false)?;
             print_summary(&commands::train::run(options)?, json)?;
@@ -502,6 +550,25 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Plot { dir } => {
             println!("{}", commands::plot::run(&dir)?.display());
+        }
+        Command::Certs {
+            out,
+            learner_hosts,
+            days,
+            force,
+        } => {
+            let table = commands::certs::run(&commands::certs::CertsOptions {
+                out: out.clone(),
+                learner_hosts,
+                days,
+                force,
+            })?;
+            eprintln!(
+                "wrote {}: add its transport.toml to the run's config (below), copy the files \
+                 to the machines it names, and use tls/HOST:PORT endpoints",
+                out.display()
+            );
+            print!("{table}");
         }
         Command::Stop { config, connect } => {
             commands::actor::stop(&GarlaConfig::load(&config)?, connect)?;

@@ -12,57 +12,15 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    actor_process, client_transport, dropped, edit_config, free_port, learner_process,
-    small_switch_config, wait_scrape,
+    actor_process, client_transport, dropped, edit_config, forged_switch_episode as episode,
+    free_port, learner_run_digest, learner_up, small_switch_config, wait_scrape,
 };
-use garla_protocol::{
-    Control, ControlCommand, EpisodeReport, GraspOutcome, Message, PolicyWeights,
-};
-use garla_types::{Episode, Transition};
+use garla_protocol::{Control, ControlCommand, Message, PolicyWeights};
 
 const RUN: &str = "attack-test";
-/// The switch task's sizes: observation 32, goal 1, action 6; its step limit.
-const OBS: usize = 32;
+/// The switch task's step limit.
 const STEP_LIMIT: usize = 200;
 const EPISODES: i64 = 40;
-
-/// A switch episode of `steps` transitions whose lever never moves (achieved 0, goal 3):
-/// `last_claims_success` ends it terminated with reward 1 and a success label, which the goals
-/// contradict; otherwise it is truncated at its last step.
-fn episode(steps: usize, last_claims_success: bool) -> Message {
-    let transitions = (0..steps)
-        .map(|t| {
-            let last = t + 1 == steps;
-            Transition {
-                observation: vec![0.1; OBS],
-                achieved_goal: vec![0.0],
-                desired_goal: vec![3.0],
-                action: vec![0.0; 6],
-                reward: if last && last_claims_success {
-                    1.0
-                } else {
-                    0.0
-                },
-                next_observation: vec![0.1; OBS],
-                next_achieved_goal: vec![0.0],
-                terminated: last && last_claims_success,
-                truncated: last && !last_claims_success,
-                policy_version: 1,
-            }
-        })
-        .collect();
-    Message::EpisodeReport(EpisodeReport {
-        episode: Episode { transitions },
-        grasp: GraspOutcome {
-            grasp_id: 0,
-            s_g: vec![0.0; OBS + 1],
-            label: last_claims_success,
-        },
-        policy_version: 1,
-        classifier_version: 0,
-        env_steps: steps as u64,
-    })
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_completes() {
@@ -74,20 +32,12 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
         &[(&["run", "episodes"], toml::Value::Integer(EPISODES))],
     );
     let port = free_port();
-    let learner_metrics = format!("127.0.0.1:{}", free_port());
     let run_dir = dir.join("run");
-    let mut learner = learner_process(
+    let (mut learner, learner_metrics) = learner_up(
         &config,
-        port,
-        &learner_metrics,
+        &format!("tcp/127.0.0.1:{port}"),
         &["--run-dir", run_dir.to_str().unwrap()],
-        &dir.join("learner.log"),
-    );
-    wait_scrape(
-        "the learner's /metrics",
-        &learner_metrics,
-        Duration::from_secs(60),
-        |_| true,
+        dir,
     )
     .await;
     let (mut actor, actor_metrics) = actor_process(&config, port, "rollout-1", dir);
@@ -101,9 +51,12 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     .await;
 
     let vandal = client_transport(port, RUN, "vandal").await;
+    // The run's digest is no secret: the learner tells anyone who asks.
+    let digest = learner_run_digest(&vandal).await;
     // Weights far ahead of the held version, and a Pause nobody will renew.
     vandal
         .publish(&Message::PolicyWeights(PolicyWeights {
+            incarnation: 0,
             version: u64::MAX,
             bytes: vec![7; 64],
         }))
@@ -116,19 +69,19 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
         .await
         .unwrap();
     // Episodes the replay must not store.
-    vandal.publish(&episode(3, true)).await.unwrap();
+    vandal.publish(&episode(3, true, digest)).await.unwrap();
     vandal
-        .publish(&episode(STEP_LIMIT + 1, false))
+        .publish(&episode(STEP_LIMIT + 1, false, digest))
         .await
         .unwrap();
     for _ in 0..5 {
-        vandal.publish(&episode(1, false)).await.unwrap();
+        vandal.publish(&episode(1, false, digest)).await.unwrap();
     }
     // A sender name with a newline and commas: a forged row of episodes.csv if it got there.
     let forger = client_transport(port, RUN, "ok").await;
     let forged = garla_protocol::encode(
         &garla_protocol::Header::new(RUN, "x\n999,forged,0,true", 0),
-        &episode(STEP_LIMIT, false),
+        &episode(STEP_LIMIT, false, digest),
     )
     .unwrap();
     forger

@@ -9,7 +9,7 @@ mod common;
 use std::time::Duration;
 
 use common::{
-    actor_process, client_transport, dropped, free_port, learner_process, small_switch_config,
+    actor_process, client_transport, dropped, free_port, learner_up, small_switch_config,
     wait_scrape,
 };
 use garla_protocol::{
@@ -47,6 +47,7 @@ fn report(obs_len: usize, value: f32) -> Message {
         policy_version: 0,
         classifier_version: 0,
         env_steps: 1,
+        run_digest: 0,
     })
 }
 
@@ -54,10 +55,12 @@ fn one_of_each() -> Vec<Message> {
     vec![
         report(OBS, 0.0),
         Message::PolicyWeights(PolicyWeights {
+            incarnation: 0,
             version: 1,
             bytes: vec![1],
         }),
         Message::ClassifierWeights(ClassifierWeights {
+            incarnation: 0,
             version: 1,
             bytes: vec![1],
         }),
@@ -67,6 +70,11 @@ fn one_of_each() -> Vec<Message> {
         Message::Hello(Hello {
             role: Role::Rollout,
             actors: 1,
+            fingerprint: garla_protocol::RunFingerprint {
+                task: "switch".into(),
+                candidates: 0,
+                candidates_digest: 0,
+            },
         }),
     ]
 }
@@ -77,20 +85,12 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
     let dir = tmp.path();
     let config = small_switch_config(dir, RUN);
     let port = free_port();
-    let learner_metrics = format!("127.0.0.1:{}", free_port());
     let run_dir = dir.join("run");
-    let mut learner = learner_process(
+    let (mut learner, learner_metrics) = learner_up(
         &config,
-        port,
-        &learner_metrics,
+        &format!("tcp/127.0.0.1:{port}"),
         &["--run-dir", run_dir.to_str().unwrap()],
-        &dir.join("learner.log"),
-    );
-    wait_scrape(
-        "the learner's /metrics",
-        &learner_metrics,
-        Duration::from_secs(60),
-        |_| true,
+        dir,
     )
     .await;
     let sender = client_transport(port, RUN, "vandal").await;
@@ -113,6 +113,7 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
     sender.publish(&report(OBS, f32::NAN)).await.unwrap();
     sender
         .publish(&Message::PolicyWeights(PolicyWeights {
+            incarnation: 0,
             version: 1_000_000,
             bytes: vec![7; 64],
         }))
@@ -169,6 +170,7 @@ async fn bad_messages_on_every_key_are_dropped_and_counted() {
         .unwrap();
     sender
         .publish(&Message::ClassifierWeights(ClassifierWeights {
+            incarnation: 0,
             version: 5,
             bytes: vec![3; 100],
         }))

@@ -34,6 +34,8 @@ pub struct ClassifierArgs {
     pub log: WeightsLog,
     /// Episodes stored so far (the checkpoint's count on resume).
     pub episodes: u64,
+    /// The learner process's incarnation (its run's resumes so far), sent with the weights.
+    pub incarnation: u64,
 }
 
 /// What the classifier reports about itself.
@@ -144,6 +146,7 @@ impl Actor for ClassifierActor {
             // A resumed classifier serves its weights at once.
             let message = Message::ClassifierWeights(ClassifierWeights {
                 version: args.version,
+                incarnation: args.incarnation,
                 bytes: args.togc.weights_bytes()?,
             });
             latest.publish(&args.transport, &message).await?;
@@ -213,6 +216,7 @@ impl Actor for ClassifierActor {
                 state.args.version += 1;
                 let message = Message::ClassifierWeights(ClassifierWeights {
                     version: state.args.version,
+                    incarnation: state.args.incarnation,
                     bytes: state.args.togc.weights_bytes()?,
                 });
                 state
@@ -317,6 +321,7 @@ mod tests {
                 metrics: Metrics::new(),
                 log: CsvLog::open(&dir.join("weights.csv"), None).unwrap(),
                 episodes: 0,
+                incarnation: 0,
             },
         )
         .await
@@ -375,6 +380,7 @@ mod tests {
         policy_tx
             .send(Some(Arc::new(VersionedBytes {
                 version: td3.policy_version(),
+                incarnation: 0,
                 bytes: td3.export_policy().unwrap(),
             })))
             .unwrap();

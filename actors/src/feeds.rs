@@ -17,6 +17,8 @@ use crate::{Metrics, RuntimeError, Transport};
 pub struct VersionedBytes {
     /// The sender's version (policy: actor updates; classifier: trainings).
     pub version: u64,
+    /// The learner process's incarnation (0 fresh, one more per resume).
+    pub incarnation: u64,
     /// The serialized network.
     pub bytes: Vec<u8>,
 }
@@ -54,10 +56,12 @@ fn versioned(message: Message) -> Option<VersionedBytes> {
     match message {
         Message::PolicyWeights(w) => Some(VersionedBytes {
             version: w.version,
+            incarnation: w.incarnation,
             bytes: w.bytes,
         }),
         Message::ClassifierWeights(w) => Some(VersionedBytes {
             version: w.version,
+            incarnation: w.incarnation,
             bytes: w.bytes,
         }),
         _ => None,
@@ -89,9 +93,23 @@ fn accept(
 /// its weights (every real version would then look old), and is dropped as `version_ahead`.
 pub const MAX_VERSION_STEP: u64 = 1_000_000;
 
-/// Whether `version` is implausibly far ahead of the held `current`.
-fn too_far_ahead(version: u64, current: Option<u64>) -> bool {
-    current.is_some_and(|c| version > c.saturating_add(MAX_VERSION_STEP))
+/// The largest step in incarnation (the learner's resumes) a receiver takes: a run resumed
+/// this often is implausible; a bigger step is a peer trying to lock the actors onto its
+/// weights, and is dropped as `version_ahead`.
+pub const MAX_INCARNATION_STEP: u64 = 1_000;
+
+/// Whether `(incarnation, version)` is implausibly far ahead of the held `current`: within
+/// one incarnation by more than [`MAX_VERSION_STEP`] versions; across incarnations by more
+/// than [`MAX_INCARNATION_STEP`] (a later incarnation may have any version: a resumed
+/// learner starts again from its checkpoint's).
+fn too_far_ahead((incarnation, version): (u64, u64), current: Option<(u64, u64)>) -> bool {
+    current.is_some_and(|(held_incarnation, held_version)| {
+        if incarnation == held_incarnation {
+            version > held_version.saturating_add(MAX_VERSION_STEP)
+        } else {
+            incarnation > held_incarnation.saturating_add(MAX_INCARNATION_STEP)
+        }
+    })
 }
 
 /// Follows the weights of `kind` (policy or classifier): subscribes, asks the run for the
@@ -122,20 +140,22 @@ pub async fn follow_weights(
             let Some(v) = versioned(decoded.message) else {
                 continue;
             };
-            let held = tx.borrow().as_ref().map(|c| c.version);
-            if too_far_ahead(v.version, held) {
-                tracing::warn!(sender = %decoded.header.sender, version = v.version, ?held, "weights version implausibly far ahead of the held one; dropped");
+            let held = tx.borrow().as_ref().map(|c| (c.incarnation, c.version));
+            if too_far_ahead((v.incarnation, v.version), held) {
+                tracing::warn!(sender = %decoded.header.sender, incarnation = v.incarnation, version = v.version, ?held, "weights implausibly far ahead of the held ones (incarnation or version); dropped");
                 if let Some(m) = &metrics {
                     m.record_drop("version_ahead");
                 }
                 continue;
             }
-            let newer = held.is_none_or(|c| v.version > c);
+            let newer = held.is_none_or(|c| (v.incarnation, v.version) > c);
             if !newer || !accept(&v, &decoded.header.sender, &check, metrics.as_ref()) {
                 continue;
             }
             tx.send_if_modified(|current| {
-                let newer = current.as_ref().is_none_or(|c| v.version > c.version);
+                let newer = current
+                    .as_ref()
+                    .is_none_or(|c| (v.incarnation, v.version) > (c.incarnation, c.version));
                 if newer {
                     *current = Some(Arc::new(v.clone()));
                 }
@@ -288,15 +308,31 @@ mod tests {
     #[test]
     fn a_version_far_ahead_of_the_held_one_is_refused() {
         assert!(
-            !too_far_ahead(u64::MAX, None),
+            !too_far_ahead((0, u64::MAX), None),
             "nothing held: the first is taken"
         );
-        assert!(!too_far_ahead(10 + MAX_VERSION_STEP, Some(10)));
-        assert!(too_far_ahead(11 + MAX_VERSION_STEP, Some(10)));
+        assert!(!too_far_ahead((0, 10 + MAX_VERSION_STEP), Some((0, 10))));
+        assert!(too_far_ahead((0, 11 + MAX_VERSION_STEP), Some((0, 10))));
         assert!(too_far_ahead(
-            u64::MAX,
-            Some(u64::MAX - 1 - MAX_VERSION_STEP)
+            (3, u64::MAX),
+            Some((3, u64::MAX - 1 - MAX_VERSION_STEP))
         ));
-        assert!(!too_far_ahead(u64::MAX, Some(u64::MAX)));
+        assert!(!too_far_ahead((0, u64::MAX), Some((0, u64::MAX))));
+    }
+
+    #[test]
+    fn a_resumed_learner_s_lower_versions_replace_the_dead_one_s_but_not_a_forged_incarnation() {
+        // The resumed learner (incarnation 1) starts again from its checkpoint's version 40,
+        // below the 90 the actor holds from incarnation 0: taken, being later.
+        let held = Some((0, 90));
+        assert!(!too_far_ahead((1, 40), held));
+        assert!(
+            (1, 40) > (0, 90),
+            "a later incarnation is newer whatever its version"
+        );
+        // A peer claiming a far later incarnation is refused like a far-ahead version.
+        assert!(!too_far_ahead((MAX_INCARNATION_STEP, 0), held));
+        assert!(too_far_ahead((MAX_INCARNATION_STEP + 1, 0), held));
+        assert!(too_far_ahead((u64::MAX, 0), held));
     }
 }

@@ -35,6 +35,23 @@ impl GraspTable {
         }
     }
 
+    /// The run fingerprint of this candidate set for `task`: its size and a digest of every
+    /// candidate's id and TOGC pose, in table order.
+    pub fn fingerprint(&self, task: &str) -> garla_protocol::RunFingerprint {
+        let mut digest = garla_protocol::Fnv1a::default();
+        for (id, pose) in self.ids.iter().zip(&self.poses) {
+            digest.write(&id.to_le_bytes());
+            for v in pose {
+                digest.write(&v.to_bits().to_le_bytes());
+            }
+        }
+        garla_protocol::RunFingerprint {
+            task: task.to_string(),
+            candidates: self.entries.len() as u32,
+            candidates_digest: digest.finish(),
+        }
+    }
+
     /// Every candidate id, in table order.
     pub fn ids(&self) -> &[u64] {
         &self.ids

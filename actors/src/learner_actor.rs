@@ -89,7 +89,11 @@ impl LearnerState {
     async fn publish_policy(&mut self) -> Result<(), RuntimeError> {
         let version = self.args.td3.policy_version();
         let bytes = tokio::task::block_in_place(|| self.args.td3.export_policy())?;
-        let message = Message::PolicyWeights(PolicyWeights { version, bytes });
+        let message = Message::PolicyWeights(PolicyWeights {
+            version,
+            incarnation: self.args.carried.resumes,
+            bytes,
+        });
         self.latest.publish(&self.args.transport, &message).await?;
         self.args.metrics.policy_version.set(version as i64);
         Ok(())

@@ -27,6 +27,7 @@ pub mod run_folder;
 pub mod supervisor;
 pub mod system;
 pub mod transport;
+pub mod transport_security;
 pub mod truth;
 
 pub use error::RuntimeError;
@@ -38,3 +39,4 @@ pub use metrics_http::{
 pub use run_config::RunConfig;
 pub use run_folder::{RunCounters, RunFolder};
 pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};
+pub use transport_security::{Identity, Role, SecurityError, TransportSecurity};

@@ -107,6 +107,9 @@ pub struct Metrics {
     pub grasp_dataset_size: IntGauge,
     /// Messages dropped by `reason` (decode, schema, run_id, dimension, non_finite, ...).
     pub messages_dropped: IntCounterVec,
+    /// Messages that reached one of the process's subscriptions, by `kind`, before they were
+    /// decoded: each is then handed on or counted in `messages_dropped`.
+    pub messages_received: IntCounterVec,
     /// Rollout actors restarted by their supervisor after a panic.
     pub actor_restarts: IntCounter,
     /// Rollout actors currently sending episodes.
@@ -191,6 +194,14 @@ impl Metrics {
         for reason in DropReason::LABELS.into_iter().chain(LOCAL_DROP_REASONS) {
             messages_dropped.with_label_values(&[reason]);
         }
+        let messages_received = counter_vec(
+            "garla_messages_received_total",
+            "Messages received by the process's subscriptions, by kind, before decoding.",
+            "kind",
+        );
+        for kind in garla_protocol::MessageKind::ALL {
+            messages_received.with_label_values(&[kind.as_str()]);
+        }
         Metrics {
             env_steps: counter("garla_env_steps_total", "Environment control steps taken."),
             episodes,
@@ -226,6 +237,7 @@ impl Metrics {
                 "Grasps in the classifier's dataset (each with its latest label).",
             ),
             messages_dropped,
+            messages_received,
             actor_restarts: counter(
                 "garla_actor_restarts_total",
                 "Rollout actors restarted after a panic.",
@@ -313,6 +325,13 @@ impl Metrics {
     /// [`LOCAL_DROP_REASONS`] (another label works but is not at 0 before its first drop).
     pub fn record_drop(&self, reason: &str) {
         self.messages_dropped.with_label_values(&[reason]).inc();
+    }
+
+    /// Counts one message received on a subscription of `kind`.
+    pub fn record_received(&self, kind: garla_protocol::MessageKind) {
+        self.messages_received
+            .with_label_values(&[kind.as_str()])
+            .inc();
     }
 
     /// The text exposition of every metric, as `/metrics` serves it.

@@ -130,25 +130,39 @@ pub struct ReplayState {
     args: ReplayArgs,
     paused: bool,
     hellos: HashMap<String, (Instant, u32)>,
+    /// (sender, reason) pairs whose drop was logged; later ones are only counted.
+    logged_drops: std::collections::HashSet<(String, &'static str)>,
     forwarders: Vec<JoinHandle<()>>,
     policy_version: u64,
     closed: bool,
 }
 
 impl ReplayState {
+    /// Whether this is the first drop of `reason` from `sender`, to be logged (remembered for
+    /// at most 1,024 pairs, so forged sender names cannot grow it without bound).
+    fn first_drop(&mut self, sender: &str, reason: &'static str) -> bool {
+        // Past 1,024 pairs nothing more is logged (only counted): forged sender names must
+        // not flood the log either.
+        self.logged_drops.len() < 1024 && self.logged_drops.insert((sender.to_string(), reason))
+    }
+
     fn ingest(&mut self, report: EpisodeReport, sender: String) -> Result<(), ActorProcessingErr> {
-        let a = &mut self.args;
         let steps = report.episode.len() as u64;
-        if let Err(problem) = check_rewards(&report.episode, &a.reward) {
-            tracing::warn!(%sender, %problem, "episode whose rewards are not the task's; dropped");
-            a.metrics.record_drop("reward");
+        if let Err(problem) = check_rewards(&report.episode, &self.args.reward) {
+            if self.first_drop(&sender, "reward") {
+                tracing::warn!(%sender, %problem, "episode whose rewards are not the task's; dropped (further ones from this sender are only counted)");
+            }
+            self.args.metrics.record_drop("reward");
             return Ok(());
         }
-        if let Err(e) = a.buffer.insert_episode(&report.episode) {
-            tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped");
-            a.metrics.record_drop("dimension");
+        if let Err(e) = self.args.buffer.insert_episode(&report.episode) {
+            if self.first_drop(&sender, "dimension") {
+                tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped (further ones from this sender are only counted)");
+            }
+            self.args.metrics.record_drop("dimension");
             return Ok(());
         }
+        let a = &mut self.args;
         a.limiter.record_insert(steps);
         let success = report.episode.succeeded();
         let c = &mut a.counters;
@@ -360,6 +374,7 @@ impl Actor for ReplayActor {
             args,
             paused: false,
             hellos: HashMap::new(),
+            logged_drops: Default::default(),
             forwarders,
             policy_version: 0,
             closed: false,

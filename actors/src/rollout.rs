@@ -50,6 +50,9 @@ pub struct RolloutArgs {
     /// Where this process counts its own episodes (`None` when the process's replay actor
     /// counts them, as in `garla train`).
     pub metrics: Option<Metrics>,
+    /// [`garla_protocol::RunFingerprint::digest`] of the task and candidate set, sent with
+    /// every episode.
+    pub run_digest: u64,
 }
 
 /// The rollout actor's messages.
@@ -164,6 +167,7 @@ impl RolloutState {
             policy_version: version,
             classifier_version: self.classifier_version,
             env_steps: steps,
+            run_digest: self.args.run_digest,
         })
     }
 }

@@ -73,6 +73,8 @@ pub struct LearnerSide {
     /// The first failure of the replay, learner or classifier actor, if any.
     pub failure: FailureWatch,
     escalate: ActorRef<()>,
+    /// The learner's hello, answered while the side lives.
+    _hello: crate::LatestValue,
 }
 
 /// The expectation every message of a run must meet.
@@ -125,11 +127,26 @@ pub async fn start_learner_side(
     let device = Device::flex();
     let lc = &config.learner;
     let dims = config.dims;
+    let fingerprint = config.table.fingerprint(config.env.task.name());
     let expect = expectation(
         transport.keys().run_id(),
         dims,
         config.env.max_episode_steps,
-    );
+    )
+    .with_fingerprint(fingerprint.clone());
+    // The learner's own hello, answered to every actor process that asks as it starts, so
+    // that one started with another config is told what differs.
+    let hello = transport.serve_latest(MessageKind::Hello).await?;
+    hello
+        .publish(
+            &transport,
+            &Message::Hello(Hello {
+                role: Role::Learner,
+                actors: 0,
+                fingerprint,
+            }),
+        )
+        .await?;
     let (td3, togc, buffer, limiter, mut counters) = if config.resume {
         let files = tokio::task::block_in_place(|| config.folder.read_checkpoint())?;
         let restored = restore_bytes(&files.learner, &device)?;
@@ -192,6 +209,7 @@ pub async fn start_learner_side(
                 .folder
                 .weights_log(config.resume.then_some(counters.episodes))?,
             episodes: counters.episodes,
+            incarnation: counters.resumes,
         },
         escalate.get_cell(),
     )
@@ -262,6 +280,7 @@ pub async fn start_learner_side(
         resumed_from,
         failure,
         escalate,
+        _hello: hello,
     })
 }
 
@@ -394,11 +413,14 @@ pub async fn start_rollouts(
     drops: Arc<DropCounter>,
     config: RolloutSideConfig,
 ) -> Result<RolloutSide, RuntimeError> {
+    let fingerprint = config.table.fingerprint(config.env.task.name());
+    let run_digest = fingerprint.digest();
     let expect = expectation(
         transport.keys().run_id(),
         config.dims,
         config.env.max_episode_steps,
-    );
+    )
+    .with_fingerprint(fingerprint.clone());
     let (policy, policy_task) = follow_weights(
         &transport,
         MessageKind::PolicyWeights,
@@ -434,6 +456,7 @@ pub async fn start_rollouts(
             classifier: classifier.clone(),
             control: config.control.clone(),
             metrics: config.local_metrics.clone(),
+            run_digest,
         })
         .collect();
     let (gave_up, failure) = watch::channel(None);
@@ -457,6 +480,7 @@ pub async fn start_rollouts(
             let hello = Message::Hello(Hello {
                 role: Role::Rollout,
                 actors,
+                fingerprint: fingerprint.clone(),
             });
             if let Err(e) = transport.publish(&hello).await {
                 tracing::debug!(error = %e, "hello not sent");

@@ -71,6 +71,9 @@ pub enum TransportError {
         /// zenoh's message.
         message: String,
     },
+    /// The `[transport]` table or a file it names was refused.
+    #[error(transparent)]
+    Security(#[from] crate::SecurityError),
     /// The session closed while waiting for a message.
     #[error("the zenoh session closed while waiting on `{key}`")]
     Closed {
@@ -115,30 +118,47 @@ impl SessionMode {
     }
 }
 
-/// Where a process's zenoh session listens and connects.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
+/// Where a process's zenoh session listens and connects, as whom, and how it is secured.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct TransportConfig {
-    /// The session's role.
+    /// The session's zenoh mode.
     pub mode: SessionMode,
-    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447`.
+    /// Endpoints to listen on, e.g. `tcp/0.0.0.0:7447` (which is `tls/0.0.0.0:7447` when
+    /// `security` turns TLS on).
     pub listen: Vec<String>,
     /// Endpoints to connect to, e.g. `tcp/learner-host:7447`.
     pub connect: Vec<String>,
+    /// The process's role: which identity of `security` it presents.
+    pub role: crate::Role,
+    /// The run config's `[transport]` table: TLS, logins, access control.
+    pub security: crate::TransportSecurity,
 }
 
+/// zenoh's receive limit: the protocol's largest message plus room for zenoh's own framing
+/// (key expression, encoding, attachments), so that a bigger one is dropped by zenoh before
+/// it is reassembled, not after.
+pub const ZENOH_MAX_MESSAGE_BYTES: usize = garla_protocol::MAX_MESSAGE_BYTES + (64 << 10);
+
 impl TransportConfig {
-    /// The zenoh config: the endpoints given, multicast scouting off (it waits about 0.5 s per
-    /// session and finds peers anywhere on the LAN), nothing else.
-    pub fn zenoh_config(&self) -> Result<zenoh::Config, TransportError> {
-        let mut config = zenoh::Config::default();
+    /// The zenoh config for run `keys`: the user's zenoh file if `[transport]` names one (or
+    /// zenoh's defaults), then the endpoints given, multicast scouting off (it waits about
+    /// 0.5 s per session and finds peers anywhere on the LAN), the receive size limit, and the
+    /// TLS, login and access-control keys of `[transport]`.
+    pub fn zenoh_config(&self, keys: &Keys) -> Result<zenoh::Config, TransportError> {
+        let listen = self.security.endpoints(&self.listen)?;
+        let connect = self.security.endpoints(&self.connect)?;
+        let mut config = self.security.base_config()?;
         let quote = |v: &[String]| serde_json_list(v);
-        let settings: [(&'static str, String); 5] = [
+        let settings: [(&'static str, String); 6] = [
             ("mode", self.mode.as_json().to_string()),
             ("scouting/multicast/enabled", "false".to_string()),
             ("scouting/gossip/enabled", "false".to_string()),
-            ("listen/endpoints", quote(&self.listen)),
-            ("connect/endpoints", quote(&self.connect)),
+            ("listen/endpoints", quote(&listen)),
+            ("connect/endpoints", quote(&connect)),
+            (
+                "transport/link/rx/max_message_size",
+                ZENOH_MAX_MESSAGE_BYTES.to_string(),
+            ),
         ];
         for (key, value) in settings {
             config
@@ -149,6 +169,8 @@ impl TransportConfig {
                     message: e.to_string(),
                 })?;
         }
+        self.security
+            .apply(self.role, !self.listen.is_empty(), keys, &mut config)?;
         Ok(config)
     }
 }
@@ -183,15 +205,24 @@ impl Transport {
         if !garla_protocol::is_valid_sender_id(sender) {
             return Err(TransportError::SenderId(sender.to_string()));
         }
-        let session =
-            zenoh::open(config.zenoh_config()?)
-                .await
-                .map_err(|e| TransportError::Open {
-                    mode: config.mode,
-                    listen: config.listen.clone(),
-                    connect: config.connect.clone(),
-                    message: e.to_string(),
-                })?;
+        let session = zenoh::open(config.zenoh_config(&keys)?)
+            .await
+            .map_err(|e| TransportError::Open {
+                mode: config.mode,
+                listen: config.listen.clone(),
+                connect: config.connect.clone(),
+                message: e.to_string(),
+            })?;
+        let security = &config.security;
+        if security.tls() || security.password_dictionary.is_some() {
+            tracing::info!(
+                identity = security.name(config.role),
+                tls = security.tls(),
+                logins = security.password_dictionary.is_some(),
+                access_control = !config.listen.is_empty() && security.access_control_on(),
+                "zenoh session secured"
+            );
+        }
         Ok(Transport {
             session,
             keys,
@@ -385,6 +416,9 @@ impl Inbox {
                     .map_err(|_| TransportError::Closed {
                         key: self.key.clone(),
                     })?;
+            if let Some(metrics) = &self.metrics {
+                metrics.record_received(self.kind);
+            }
             match decode_kind(&sample.payload().to_bytes(), &self.expect, self.kind) {
                 Ok(decoded) => return Ok(decoded),
                 Err(dropped) => {

@@ -27,6 +27,7 @@ fn router(port: u16) -> TransportConfig {
         mode: SessionMode::Router,
         listen: vec![format!("tcp/127.0.0.1:{port}")],
         connect: vec![],
+        ..Default::default()
     }
 }
 
@@ -35,6 +36,7 @@ fn client(port: u16) -> TransportConfig {
         mode: SessionMode::Client,
         listen: vec![],
         connect: vec![format!("tcp/127.0.0.1:{port}")],
+        ..Default::default()
     }
 }
 
@@ -68,6 +70,7 @@ fn report(env_steps: u64) -> Message {
         policy_version: 3,
         classifier_version: 0,
         env_steps,
+        run_digest: 0,
     })
 }
 
@@ -172,6 +175,7 @@ fn a_late_joiner_gets_the_current_weights_without_waiting_for_a_broadcast() {
             .await
             .unwrap();
         let weights = Message::PolicyWeights(PolicyWeights {
+            incarnation: 0,
             version: 7,
             bytes: vec![1, 2, 3, 4],
         });
@@ -214,6 +218,7 @@ fn a_malformed_endpoint_is_a_clear_error() {
         mode: SessionMode::Client,
         listen: vec![],
         connect: vec!["not-an-endpoint".to_string()],
+        ..Default::default()
     };
     let err = runtime
         .block_on(Transport::open(&config, RUN, "x"))

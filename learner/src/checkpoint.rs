@@ -132,6 +132,16 @@ fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
     let mut r = Reader::new(bytes, MAGIC)?;
     let meta: Meta = serde_json::from_slice(r.bytes()?).map_err(|e| e.to_string())?;
     let e = |e: LearnerError| e.to_string();
+    // Sizes are checked before any network is built from them (the config's widths are
+    // checked by Td3::new): a damaged file must not make the process allocate without bound.
+    for (what, d) in [("obs_dim", meta.obs_dim), ("action_dim", meta.action_dim)] {
+        if !(1..=crate::MAX_LAYER_WIDTH).contains(&d) {
+            return Err(format!(
+                "{what} {d} is outside 1..={}",
+                crate::MAX_LAYER_WIDTH
+            ));
+        }
+    }
     let mut td3 = Td3::new(meta.td3_config, meta.obs_dim, meta.action_dim, device).map_err(e)?;
     td3.actor = load_bytes(td3.actor, r.bytes()?).map_err(e)?;
     td3.actor_target = load_bytes(td3.actor_target, r.bytes()?).map_err(e)?;
@@ -360,5 +370,91 @@ mod tests {
         let err = load_checkpoint(&path, &Device::flex()).expect_err("garbage");
         assert!(err.to_string().contains("not written by"), "{err}");
         assert!(load_checkpoint(&dir.path().join("missing"), &Device::flex()).is_err());
+    }
+
+    /// Decodes `n` mutations of `valid` with `decode`: each is a value or an error, never a
+    /// panic; how many were refused.
+    fn refused_mutations<T, E>(
+        valid: &[u8],
+        n: usize,
+        mut decode: impl FnMut(&[u8]) -> Result<T, E>,
+    ) -> usize {
+        let mut mutator = garla_protocol::fuzz::Mutator::new(valid.len() as u64);
+        (0..n)
+            .filter(|_| decode(&mutator.mutate(valid)).is_err())
+            .count()
+    }
+
+    #[test]
+    fn mutated_checkpoints_classifiers_and_policies_are_refused_or_read_never_a_panic() {
+        let td3 = small_td3();
+        let mut togc = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+        togc.record(1, [0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], vec![0.5; 5], true);
+        let device = Device::flex();
+        let checkpoint = checkpoint_bytes(&td3, Some(&togc), &BTreeMap::new()).expect("encodes");
+        let refused = refused_mutations(&checkpoint, 400, |b| restore_bytes(b, &device));
+        eprintln!("{refused} of 400 mutated checkpoints refused");
+        assert!(
+            refused >= 100,
+            "{refused} of 400 mutated checkpoints refused"
+        );
+        let classifier = classifier_bytes(&togc).expect("encodes");
+        let refused = refused_mutations(&classifier, 400, |b| {
+            restore_classifier_bytes(b, &device, "t")
+        });
+        eprintln!("{refused} of 400 mutated classifiers refused");
+        assert!(
+            refused >= 100,
+            "{refused} of 400 mutated classifiers refused"
+        );
+        let weights = togc.weights_bytes().expect("encodes");
+        let mut held = Togc::new(TogcConfig::default(), &device).expect("valid");
+        let refused = refused_mutations(&weights, 1000, |b| held.load_weights(b));
+        eprintln!("{refused} of 1,000 mutated classifier weights refused");
+        assert!(
+            refused >= 100,
+            "{refused} of 1,000 mutated classifier weights refused"
+        );
+        let policy = td3.export_policy().expect("encodes");
+        let shape = crate::PolicyShape {
+            obs_dim: 5,
+            action_dim: 2,
+            hidden: [32, 32],
+        };
+        let refused = refused_mutations(&policy, 1000, |b| {
+            crate::Policy::from_bytes_expecting(b, &device, &shape)
+        });
+        eprintln!("{refused} of 1,000 mutated policies refused");
+        assert!(
+            refused >= 100,
+            "{refused} of 1,000 mutated policies refused"
+        );
+    }
+
+    #[test]
+    fn a_checkpoint_declaring_huge_sizes_is_refused_before_building_networks() {
+        let td3 = small_td3();
+        let bytes = checkpoint_bytes(&td3, None, &BTreeMap::new()).expect("encodes");
+        // The frame: magic (8 bytes), the meta's length (u64), the meta's JSON, the records.
+        let len = u64::from_le_bytes(bytes[8..16].try_into().unwrap()) as usize;
+        let meta = String::from_utf8(bytes[16..16 + len].to_vec()).expect("json");
+        let forged_meta = meta.replacen("\"obs_dim\":5", "\"obs_dim\":1099511627776", 1);
+        assert_ne!(forged_meta, meta, "the meta names obs_dim");
+        let mut forged = bytes[..8].to_vec();
+        forged.extend_from_slice(&(forged_meta.len() as u64).to_le_bytes());
+        forged.extend_from_slice(forged_meta.as_bytes());
+        forged.extend_from_slice(&bytes[16 + len..]);
+        let Err(err) = restore_bytes(&forged, &Device::flex()) else {
+            panic!("a checkpoint declaring obs_dim 2^40 was read");
+        };
+        assert!(err.to_string().contains("obs_dim"), "{err}");
+        let config = Td3Config {
+            hidden: [1 << 20, 32],
+            ..Td3Config::default()
+        };
+        let Err(err) = Td3::new(config, 5, 2, &Device::flex()) else {
+            panic!("a hidden width of 2^20 was accepted");
+        };
+        assert!(err.to_string().contains("td3.hidden"), "{err}");
     }
 }

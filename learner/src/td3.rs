@@ -110,6 +110,16 @@ impl Td3Config {
         if self.hidden.contains(&0) {
             return bad("td3.hidden", "has a 0 width; use e.g. [256, 256]".into());
         }
+        if let Some(w) = self.hidden.iter().find(|&&w| w > crate::MAX_LAYER_WIDTH) {
+            return bad(
+                "td3.hidden",
+                format!(
+                    "has a width of {w}, above the {} that every receiver of the policy \
+                     accepts",
+                    crate::MAX_LAYER_WIDTH
+                ),
+            );
+        }
         if self.threads == 0 || self.threads > self.batch_size {
             return bad(
                 "td3.threads",

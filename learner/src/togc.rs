@@ -110,6 +110,16 @@ impl TogcConfig {
         if self.hidden.contains(&0) {
             return bad("togc.hidden", "has a 0 width; use e.g. [64, 64]".into());
         }
+        if let Some(w) = self.hidden.iter().find(|&&w| w > crate::MAX_LAYER_WIDTH) {
+            return bad(
+                "togc.hidden",
+                format!(
+                    "has a width of {w}, above the {} that every receiver of the \
+                     classifier accepts",
+                    crate::MAX_LAYER_WIDTH
+                ),
+            );
+        }
         Ok(())
     }
 }

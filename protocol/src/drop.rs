@@ -122,11 +122,31 @@ pub enum DropReason {
         /// [`crate::SENDER_ID_CHARS`], described.
         allowed: &'static str,
     },
+    /// A finite float beyond ±[`crate::MAX_ABS_VALUE`]: no observation, goal, action or
+    /// reward of the tasks comes near it, and one such value squared in a loss overflows.
+    #[error(
+        "{field} is {value:e}, beyond ±{limit:e} (the sender's simulation diverged, or it is not a rollout actor of this run)"
+    )]
+    OutOfRange {
+        /// Which value.
+        field: String,
+        /// The offending value.
+        value: f32,
+        /// The bound.
+        limit: f32,
+    },
+    /// A hello or an episode of another task or candidate set than this run's (a process
+    /// started with another config file).
+    #[error("refused: {detail} (start every process of a run with the same config file)")]
+    Fingerprint {
+        /// What differs.
+        detail: String,
+    },
 }
 
 impl DropReason {
     /// Every label [`DropReason::as_str`] can return, in a fixed order.
-    pub const LABELS: [&'static str; 11] = [
+    pub const LABELS: [&'static str; 13] = [
         "decode",
         "too_large",
         "magic",
@@ -138,6 +158,8 @@ impl DropReason {
         "empty",
         "episode_shape",
         "sender",
+        "fingerprint",
+        "out_of_range",
     ];
 
     /// The stable lowercase label for `garla_messages_dropped_total{reason}`.
@@ -158,6 +180,8 @@ impl DropReason {
             DropReason::Empty { .. } => 8,
             DropReason::EpisodeShape { .. } => 9,
             DropReason::Sender { .. } => 10,
+            DropReason::Fingerprint { .. } => 11,
+            DropReason::OutOfRange { .. } => 12,
         }
     }
 }

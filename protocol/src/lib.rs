@@ -42,6 +42,7 @@
 mod bytes;
 mod codec;
 mod drop;
+pub mod fuzz;
 mod keys;
 mod message;
 mod validate;
@@ -56,10 +57,10 @@ pub use keys::{
     validate_run_id,
 };
 pub use message::{
-    ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Hello, Message,
-    MessageKind, PolicyWeights, Role,
+    ClassifierWeights, Control, ControlCommand, EpisodeReport, Fnv1a, GraspOutcome, Hello, Message,
+    MessageKind, PolicyWeights, Role, RunFingerprint,
 };
-pub use validate::{Expectation, validate};
+pub use validate::{Expectation, MAX_ABS_VALUE, validate};
 
 /// Re-exported so that users of the protocol name the same episode types.
 pub use garla_types::{Episode, Transition};

@@ -47,6 +47,81 @@ pub struct EpisodeReport {
     pub classifier_version: u64,
     /// The actor's total environment steps so far, this episode included.
     pub env_steps: u64,
+    /// [`RunFingerprint::digest`] of the config the actor played with: the replay refuses an
+    /// episode of another task or candidate set.
+    pub run_digest: u64,
+}
+
+/// What processes of one run must agree on beyond the run id and the sizes: the task and
+/// the candidate set (grasp ids index it, and the classifier learns over it). Exchanged in
+/// every [`Hello`]; its digest travels in every [`EpisodeReport`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RunFingerprint {
+    /// The task's name (`door`, `switch`).
+    pub task: String,
+    /// How many feasible grasp candidates the config yields.
+    pub candidates: u32,
+    /// A digest of the candidates' ids and poses, in order.
+    pub candidates_digest: u64,
+}
+
+impl RunFingerprint {
+    /// A 64-bit FNV-1a digest of the whole fingerprint (stable across builds and machines).
+    pub fn digest(&self) -> u64 {
+        let mut d = Fnv1a::default();
+        d.write(self.task.as_bytes());
+        d.write(&[0]);
+        d.write(&self.candidates.to_le_bytes());
+        d.write(&self.candidates_digest.to_le_bytes());
+        d.finish()
+    }
+
+    /// What differs between `self` (this process's) and `theirs`, in words; `None` if they
+    /// agree.
+    pub fn difference(&self, theirs: &RunFingerprint) -> Option<String> {
+        let mut parts = Vec::new();
+        if self.task != theirs.task {
+            parts.push(format!("task {} here, {} there", self.task, theirs.task));
+        }
+        if self.candidates != theirs.candidates {
+            parts.push(format!(
+                "{} grasp candidates here, {} there",
+                self.candidates, theirs.candidates
+            ));
+        } else if self.candidates_digest != theirs.candidates_digest {
+            parts.push(format!(
+                "the same number of grasp candidates ({}) but other ones (digest {:016x} here, \
+                 {:016x} there)",
+                self.candidates, self.candidates_digest, theirs.candidates_digest
+            ));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
+}
+
+/// 64-bit FNV-1a, for digests that must be the same in every build (std's hasher is not
+/// guaranteed to be).
+#[derive(Debug, Clone)]
+pub struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv1a {
+    /// Adds `bytes`.
+    pub fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+
+    /// The digest so far.
+    pub fn finish(&self) -> u64 {
+        self.0
+    }
 }
 
 /// One labelled grasp for the classifier's dataset.
@@ -65,6 +140,10 @@ pub struct GraspOutcome {
 pub struct PolicyWeights {
     /// Monotonic version: the learner's update count or publication count.
     pub version: u64,
+    /// Which start of the learner made them: 0 for a fresh run, one more per resume. Versions
+    /// are compared within one incarnation; a later incarnation's weights replace an earlier
+    /// one's whatever their versions (a resumed learner goes back to its checkpoint's).
+    pub incarnation: u64,
     /// The network's parameters in the learner's own record format.
     #[serde(with = "crate::bytes")]
     pub bytes: Vec<u8>,
@@ -75,6 +154,8 @@ pub struct PolicyWeights {
 pub struct ClassifierWeights {
     /// Monotonic version: the number of trainings so far.
     pub version: u64,
+    /// Which start of the learner process made them (see [`PolicyWeights::incarnation`]).
+    pub incarnation: u64,
     /// The classifier's parameters in its own record format.
     #[serde(with = "crate::bytes")]
     pub bytes: Vec<u8>,
@@ -109,6 +190,8 @@ pub struct Hello {
     pub role: Role,
     /// How many rollout actors the process runs (0 for other roles).
     pub actors: u32,
+    /// The process's task and candidate set.
+    pub fingerprint: RunFingerprint,
 }
 
 /// The roles of a garla process.

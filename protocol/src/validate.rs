@@ -1,7 +1,7 @@
 //! What a receiver accepts: the run it serves and its environment's dimensions.
 
 use crate::drop::DropReason;
-use crate::message::{EpisodeReport, Message};
+use crate::message::{EpisodeReport, Message, RunFingerprint};
 use garla_types::{Transition, TransitionDims, TransitionFault};
 
 /// The receiver's side of the contract: [`crate::decode`] drops anything that does not fit.
@@ -18,6 +18,9 @@ pub struct Expectation {
     /// The task's step limit: no episode of this run is longer, and one that ends sooner
     /// ends with success.
     pub max_episode_steps: usize,
+    /// The run's task and candidate set; when set, a hello or an episode of another is
+    /// dropped (`fingerprint`).
+    pub fingerprint: Option<RunFingerprint>,
 }
 
 impl Expectation {
@@ -36,7 +39,14 @@ impl Expectation {
             goal_dim,
             action_dim,
             max_episode_steps,
+            fingerprint: None,
         }
+    }
+
+    /// This expectation, also refusing hellos and episodes of another task or candidate set.
+    pub fn with_fingerprint(mut self, fingerprint: RunFingerprint) -> Self {
+        self.fingerprint = Some(fingerprint);
+        self
     }
 
     /// Length of a grasp outcome's `s_g`, the policy input `observation ++ desired_goal`.
@@ -52,7 +62,14 @@ pub fn validate(message: &Message, expect: &Expectation) -> Result<(), DropReaso
         Message::EpisodeReport(report) => validate_report(report, expect),
         Message::PolicyWeights(w) => non_empty("policy weights", &w.bytes),
         Message::ClassifierWeights(w) => non_empty("classifier weights", &w.bytes),
-        Message::Control(_) | Message::Hello(_) => Ok(()),
+        Message::Hello(hello) => match &expect.fingerprint {
+            Some(ours) => match ours.difference(&hello.fingerprint) {
+                Some(detail) => Err(DropReason::Fingerprint { detail }),
+                None => Ok(()),
+            },
+            None => Ok(()),
+        },
+        Message::Control(_) => Ok(()),
     }
 }
 
@@ -80,7 +97,23 @@ fn validate_report(report: &EpisodeReport, expect: &Expectation) -> Result<(), D
         expect.policy_input_dim(),
     )?;
     validate_shape(report, expect.max_episode_steps)
-        .map_err(|detail| DropReason::EpisodeShape { detail })
+        .map_err(|detail| DropReason::EpisodeShape { detail })?;
+    // Last: a well-formed episode of this run's sizes, but played with another config.
+    if let Some(ours) = &expect.fingerprint
+        && report.run_digest != ours.digest()
+    {
+        return Err(DropReason::Fingerprint {
+            detail: format!(
+                "an episode played with another task or candidate set (digest {:016x}; this \
+                 run's {:016x}, {} with {} candidates): its sender's hello says what differs",
+                report.run_digest,
+                ours.digest(),
+                ours.task,
+                ours.candidates
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// What a rollout actor's episode looks like: at most `limit` steps; every step before the
@@ -178,10 +211,37 @@ fn validate_transition(i: usize, t: &Transition, expect: &Expectation) -> Result
             field: format!("transition {i}: {field}"),
             value,
         },
-    })
+    })?;
+    let vectors: [(&str, &[f32]); 6] = [
+        ("observation", &t.observation),
+        ("achieved_goal", &t.achieved_goal),
+        ("desired_goal", &t.desired_goal),
+        ("action", &t.action),
+        ("next_observation", &t.next_observation),
+        ("next_achieved_goal", &t.next_achieved_goal),
+    ];
+    for (name, values) in vectors {
+        check_range(|| format!("transition {i}: {name}"), values)?;
+    }
+    check_range(|| format!("transition {i}: reward"), &[t.reward])
 }
 
-/// Length, then finiteness; `field` is only built when something is wrong.
+/// The largest magnitude a float of an episode may have (see [`DropReason::OutOfRange`]).
+pub const MAX_ABS_VALUE: f32 = 1e6;
+
+/// Refuses a value of `values` beyond ±[`MAX_ABS_VALUE`].
+fn check_range(field: impl Fn() -> String, values: &[f32]) -> Result<(), DropReason> {
+    match values.iter().position(|v| v.abs() > MAX_ABS_VALUE) {
+        Some(index) => Err(DropReason::OutOfRange {
+            field: format!("{}[{index}]", field()),
+            value: values[index],
+            limit: MAX_ABS_VALUE,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Length, then finiteness, then range; `field` is only built when something is wrong.
 fn check_vector(
     field: impl Fn() -> String,
     values: &[f32],
@@ -200,5 +260,5 @@ fn check_vector(
             value,
         });
     }
-    Ok(())
+    check_range(field, values)
 }

@@ -30,15 +30,16 @@ fn every_message_kind_round_trips() {
 
 #[test]
 fn door_episode_of_200_steps_encodes_to_about_66_kb() {
-    // Measured: 66,782 bytes for 200 steps (observation 34, goal 2, action 6), i.e. 333
+    // Measured: 66,791 bytes for 200 steps (observation 34, goal 2, action 6), i.e. 333
     // bytes per transition (each f32 is 4 raw bytes and each vector has a 1-byte length:
     // 2×137 + 3×9 + 25 for the vectors, 4 for the reward, 2 for the flags, 1 for the
     // varint policy version) plus 145 for the grasp's 36-value s_g and 37 for the envelope
-    // (7-byte prefix, 21-byte header here) and the report's scalars. A 1 Gbit/s link carries
+    // (7-byte prefix, 21-byte header here) and the report's scalars, and 9 for the run
+    // digest (a varint of a full 64-bit value). A 1 Gbit/s link carries
     // ~1,900 such episodes per second.
     let bytes = encode_report(report(200));
     println!("200-step door episode report: {} bytes", bytes.len());
-    assert_eq!(bytes.len(), 66_782);
+    assert_eq!(bytes.len(), 66_791);
     assert!(decode(&bytes, &expectation()).is_ok());
 }
 
@@ -216,6 +217,7 @@ fn empty_episodes_and_empty_weights_are_dropped() {
     let r = reason(&encode_report(report(0)));
     assert_eq!(r.as_str(), "empty");
     let weights = Message::PolicyWeights(PolicyWeights {
+        incarnation: 0,
         version: 1,
         bytes: vec![],
     });
@@ -250,6 +252,7 @@ fn decode_kind_drops_a_message_on_the_wrong_key() {
 #[test]
 fn oversized_messages_are_refused_on_both_sides() {
     let huge = Message::PolicyWeights(PolicyWeights {
+        incarnation: 0,
         version: 1,
         bytes: vec![7; MAX_MESSAGE_BYTES],
     });
@@ -279,19 +282,109 @@ fn a_forged_length_prefix_does_not_allocate_it() {
 }
 
 #[test]
-fn corrupted_bytes_never_panic() {
-    let original = encode_report(report(20));
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    for _ in 0..3000 {
-        let mut bytes = original.clone();
-        for _ in 0..3 {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            let at = (state >> 33) as usize % bytes.len();
-            bytes[at] = (state >> 20) as u8;
+fn mutated_messages_of_every_kind_decode_or_drop_by_a_known_reason_never_panic() {
+    // 20,000 mutations of a valid message of each kind (and of pure noise), seeded: each is
+    // a message or a counted drop, never a panic or an allocation of what a length claims.
+    let drops = garla_protocol::DropCounter::default();
+    let mut mutator = garla_protocol::fuzz::Mutator::new(13);
+    let mut originals: Vec<Vec<u8>> = every_message()
+        .iter()
+        .map(|m| encode(&header(1), m).unwrap())
+        .collect();
+    originals.push(encode_report(report(20)));
+    originals.push(Vec::new());
+    let (mut accepted, mut dropped) = (0u64, 0u64);
+    for original in &originals {
+        for _ in 0..20_000 {
+            let bytes = mutator.mutate(original);
+            match decode(&bytes, &expectation()) {
+                Ok(_) => accepted += 1,
+                Err(d) => {
+                    drops.record_dropped(&d);
+                    dropped += 1;
+                }
+            }
         }
-        // Either a valid (if altered) message or a drop; never a panic.
-        let _ = decode(&bytes, &expectation());
     }
+    assert_eq!(drops.total(), dropped, "every drop is counted");
+    assert!(
+        dropped > accepted,
+        "mutations mostly break a message: {accepted} accepted"
+    );
+    // The mutations reach past the prefix checks into the body's.
+    let reasons = drops.counts();
+    let hit: Vec<_> = reasons.iter().filter(|(_, n)| **n > 0).collect();
+    assert!(hit.len() >= 6, "reasons reached: {reasons:?}");
+}
+
+#[test]
+fn a_hello_or_an_episode_of_another_task_or_candidate_set_is_a_fingerprint_drop_naming_it() {
+    let ours = common::fingerprint();
+    let expect = expectation().with_fingerprint(ours.clone());
+    // Ours passes.
+    assert!(decode(&encode_report(report(5)), &expect).is_ok());
+    // A hello with other candidates: the drop says what differs.
+    let theirs = garla_protocol::RunFingerprint {
+        candidates: 274,
+        ..ours.clone()
+    };
+    let hello = Message::Hello(garla_protocol::Hello {
+        role: garla_protocol::Role::Rollout,
+        actors: 1,
+        fingerprint: theirs.clone(),
+    });
+    let dropped = decode(&encode(&header(1), &hello).unwrap(), &expect).unwrap_err();
+    assert_eq!(dropped.reason.as_str(), "fingerprint");
+    let text = dropped.reason.to_string();
+    assert!(
+        text.contains("3 grasp candidates here, 274 there"),
+        "{text}"
+    );
+    // The same count but other candidates, or another task, are named too.
+    let other = garla_protocol::RunFingerprint {
+        candidates_digest: 1,
+        ..ours.clone()
+    };
+    assert!(ours.difference(&other).unwrap().contains("other ones"));
+    let switch = garla_protocol::RunFingerprint {
+        task: "switch".into(),
+        ..ours.clone()
+    };
+    assert!(
+        ours.difference(&switch)
+            .unwrap()
+            .contains("task door here, switch there")
+    );
+    // An episode played with another candidate set.
+    let mut foreign = report(5);
+    foreign.run_digest = theirs.digest();
+    let dropped = decode(&encode_report(foreign), &expect).unwrap_err();
+    assert_eq!(dropped.reason.as_str(), "fingerprint");
+    // Without a fingerprint in the expectation nothing is checked (tools, benchmarks).
+    assert!(decode(&encode(&header(1), &hello).unwrap(), &expectation()).is_ok());
+}
+
+#[test]
+fn a_finite_value_beyond_the_range_of_any_task_is_an_out_of_range_drop() {
+    // 1e30 is finite, but squared in a critic loss it is inf: the learner would stop.
+    let mut r = report(5);
+    r.episode.transitions[2].next_observation[4] = 1e30;
+    let d = decode(&encode_report(r), &expectation()).unwrap_err();
+    assert_eq!(d.reason.as_str(), "out_of_range");
+    assert!(
+        d.reason
+            .to_string()
+            .contains("transition 2: next_observation[4]"),
+        "{}",
+        d.reason
+    );
+    let mut r = report(5);
+    r.grasp.s_g[0] = -2e6;
+    assert_eq!(reason(&encode_report(r)).as_str(), "out_of_range");
+    let mut r = report(5);
+    r.episode.transitions[0].observation[0] = garla_protocol::MAX_ABS_VALUE;
+    assert!(
+        decode(&encode_report(r), &expectation()).is_ok(),
+        "the bound itself passes"
+    );
 }

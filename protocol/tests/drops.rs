@@ -35,7 +35,9 @@ fn labels_are_stable() {
             "non_finite",
             "empty",
             "episode_shape",
-            "sender"
+            "sender",
+            "fingerprint",
+            "out_of_range"
         ]
     );
 }

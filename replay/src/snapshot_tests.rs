@@ -621,3 +621,23 @@ fn rate_limiter_counters_round_trip_and_restore_the_same_decisions() {
 /// The ignored benchmark of a million-transition snapshot, with its door-task fixtures.
 #[path = "snapshot_bench.rs"]
 mod bench;
+
+#[test]
+fn mutated_snapshots_are_refused_or_restored_never_a_panic() {
+    // 3,000 seeded mutations of a wrapped buffer's snapshot (forged lengths, counts, ring
+    // positions, cuts, splices): each restores a buffer or is an error, and a restored one
+    // passes the same consistency checks as any other (it samples without panicking).
+    let valid = snapshot(&wrapped(GoalStrategy::Final));
+    let mut mutator = garla_protocol::fuzz::Mutator::new(5);
+    let mut refused = 0;
+    for _ in 0..3_000 {
+        let bytes = mutator.mutate(&valid);
+        match ReplayBuffer::read_snapshot(&mut bytes.as_slice()) {
+            Err(_) => refused += 1,
+            Ok(mut restored) => {
+                let _ = restored.sample(8, &Plane);
+            }
+        }
+    }
+    assert!(refused >= 1_000, "{refused} of 3,000 refused");
+}

@@ -6,7 +6,7 @@ use std::time::Duration;
 use anyhow::Context;
 use garla_actors::feeds::follow_control;
 use garla_actors::system::{expectation, start_rollouts};
-use garla_actors::{SessionMode, TransportConfig};
+use garla_actors::{Role, SessionMode, TransportConfig};
 
 use crate::commands::run_setup::{metric_labels, open_io, rollout_config, sender_id, task_setup};
 use crate::config::GarlaConfig;
@@ -44,6 +44,8 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         mode: SessionMode::Client,
         listen: vec![],
         connect: options.connect.clone(),
+        role: Role::Actor,
+        security: config.transport.clone(),
     };
     let sender = sender_id("actor", options.name.as_deref());
     let seed = options.seed.unwrap_or_else(|| {
@@ -52,6 +54,7 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
     let labels = metric_labels(config, &config.run.id, config.run.seed);
     let mut io = open_io(&transport, &config.run.id, &sender, &labels).await?;
     let expect = expectation(&config.run.id, task.dims, config.env.max_episode_steps);
+    check_learner_fingerprint(&io.transport, &expect, &task, config).await?;
     let (control, control_tx, _task) = follow_control(
         &io.transport,
         expect,
@@ -109,6 +112,50 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Asks the run's learner for its hello and refuses to start when its task or candidate set
+/// is not this config's (the learner would drop every episode). A learner that does not
+/// answer within 10 s (not up yet) is not waited for: it drops mismatched episodes itself.
+async fn check_learner_fingerprint(
+    transport: &garla_actors::Transport,
+    expect: &garla_protocol::Expectation,
+    task: &crate::commands::run_setup::TaskSetup,
+    config: &GarlaConfig,
+) -> anyhow::Result<()> {
+    let ours = task.table.fingerprint(config.env.task.name());
+    let drops = garla_protocol::DropCounter::default();
+    let answer = transport
+        .fetch_latest(
+            garla_protocol::MessageKind::Hello,
+            expect,
+            Duration::from_secs(10),
+            &drops,
+        )
+        .await?;
+    match answer.map(|d| d.message) {
+        Some(garla_protocol::Message::Hello(hello))
+            if hello.role == garla_protocol::Role::Learner =>
+        {
+            if let Some(difference) = ours.difference(&hello.fingerprint) {
+                anyhow::bail!(
+                    "refused by run {}'s learner: {difference} (here = this actor's config, \
+                     there = the learner's); start the actor with the run's config file",
+                    config.run.id
+                );
+            }
+            tracing::info!(
+                task = %ours.task,
+                candidates = ours.candidates,
+                "the learner runs the same task and candidate set"
+            );
+        }
+        _ => tracing::warn!(
+            "the learner did not say its task and candidates within 10 s; going on (it drops \
+             episodes of another config, counted as `fingerprint`)"
+        ),
+    }
+    Ok(())
+}
+
 /// `garla stop`: publishes a stop on the run's control key.
 pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -116,10 +163,13 @@ pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
         .build()
         .context("cannot start the tokio runtime")?;
     runtime.block_on(async {
+        // A stop is a learner's command: with access control on, only its identity may send it.
         let transport = TransportConfig {
             mode: SessionMode::Client,
             listen: vec![],
             connect: connect.clone(),
+            role: Role::Learner,
+            security: config.transport.clone(),
         };
         let io = open_io(
             &transport,

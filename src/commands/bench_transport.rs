@@ -73,6 +73,7 @@ fn episode() -> Message {
         policy_version: 1,
         classifier_version: 0,
         env_steps: STEPS as u64,
+        run_digest: 0,
     })
 }
 
@@ -154,6 +155,7 @@ async fn measure(seconds: f64) -> anyhow::Result<TransportReport> {
         mode: SessionMode::Router,
         listen: vec![endpoint.clone()],
         connect: vec![],
+        ..Default::default()
     };
     let transport = Transport::open(&config, RUN, "bench-router").await?;
     let drops = Arc::new(DropCounter::new());
@@ -199,6 +201,7 @@ async fn measure(seconds: f64) -> anyhow::Result<TransportReport> {
     let mut times = Vec::with_capacity(BROADCASTS);
     let weight_bytes = transport
         .envelope(&Message::PolicyWeights(PolicyWeights {
+            incarnation: 0,
             version: 1,
             bytes: weights.clone(),
         }))?
@@ -207,6 +210,7 @@ async fn measure(seconds: f64) -> anyhow::Result<TransportReport> {
         let t = Instant::now();
         transport
             .publish(&Message::PolicyWeights(PolicyWeights {
+                incarnation: 0,
                 version,
                 bytes: weights.clone(),
             }))
@@ -267,6 +271,7 @@ pub fn peer(connect: String) -> anyhow::Result<()> {
             mode: SessionMode::Client,
             listen: vec![],
             connect: vec![connect],
+            ..Default::default()
         };
         let transport = Arc::new(Transport::open(&config, RUN, "bench-peer").await?);
         let drops = Arc::new(DropCounter::new());
@@ -293,6 +298,7 @@ pub fn peer(connect: String) -> anyhow::Result<()> {
             Message::Hello(Hello {
                 role: Role::Rollout,
                 actors,
+                fingerprint: bench_fingerprint(),
             })
         };
         let announcer = {
@@ -346,4 +352,13 @@ pub fn peer(connect: String) -> anyhow::Result<()> {
         );
         anyhow::Ok(())
     })
+}
+
+/// The fingerprint the benchmark's hellos carry (no task, no candidates).
+fn bench_fingerprint() -> garla_protocol::RunFingerprint {
+    garla_protocol::RunFingerprint {
+        task: "bench".into(),
+        candidates: 0,
+        candidates_digest: 0,
+    }
 }

@@ -4,6 +4,7 @@ pub mod actor;
 pub mod bench_env;
 pub mod bench_learner;
 pub mod bench_transport;
+pub mod certs;
 pub mod env_check;
 pub mod experiment;
 pub mod experiment_report;

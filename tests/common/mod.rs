@@ -40,8 +40,13 @@ pub struct Child {
 impl Child {
     /// Starts `garla args`, stderr to `log`.
     pub fn spawn(args: &[&str], log: std::path::PathBuf) -> Child {
+        Child::spawn_binary(env!("CARGO_BIN_EXE_garla"), args, log)
+    }
+
+    /// Starts `bin args` (another build of garla), stderr to `log`.
+    pub fn spawn_binary(bin: &str, args: &[&str], log: std::path::PathBuf) -> Child {
         let file = std::fs::File::create(&log).expect("log file");
-        let child = Command::new(env!("CARGO_BIN_EXE_garla"))
+        let child = Command::new(bin)
             .args(args)
             .env("RUST_BACKTRACE", "1")
             .env("RUST_LOG", "info")
@@ -319,6 +324,16 @@ pub fn actor_process(
     name: &str,
     dir: &std::path::Path,
 ) -> (Child, String) {
+    actor_process_at(config, &format!("tcp/127.0.0.1:{port}"), name, dir)
+}
+
+/// [`actor_process`] connecting to the endpoint `connect` (e.g. `tls/127.0.0.1:PORT`).
+pub fn actor_process_at(
+    config: &std::path::Path,
+    connect: &str,
+    name: &str,
+    dir: &std::path::Path,
+) -> (Child, String) {
     let metrics = format!("127.0.0.1:{}", free_port());
     let child = Child::spawn(
         &[
@@ -326,7 +341,7 @@ pub fn actor_process(
             "--config",
             config.to_str().unwrap(),
             "--connect",
-            &format!("tcp/127.0.0.1:{port}"),
+            connect,
             "--actors",
             "1",
             "--name",
@@ -348,13 +363,43 @@ pub fn learner_process(
     run: &[&str],
     log: &std::path::Path,
 ) -> Child {
-    let listen = format!("tcp/127.0.0.1:{port}");
-    let mut args = vec!["learner", "--listen", &listen, "--metrics", metrics];
+    learner_process_at(config, &format!("tcp/127.0.0.1:{port}"), metrics, run, log)
+}
+
+/// [`learner_process`] listening on the endpoint `listen` (e.g. `tls/127.0.0.1:PORT`).
+pub fn learner_process_at(
+    config: &std::path::Path,
+    listen: &str,
+    metrics: &str,
+    run: &[&str],
+    log: &std::path::Path,
+) -> Child {
+    let mut args = vec!["learner", "--listen", listen, "--metrics", metrics];
     args.extend_from_slice(run);
     if !run.contains(&"--resume") {
         args.extend_from_slice(&["--config", config.to_str().unwrap()]);
     }
     Child::spawn(&args, log.to_path_buf())
+}
+
+/// [`learner_process_at`] listening on `listen` with `run`, its log in `dir/learner.log`,
+/// once its `/metrics` answers: the process and its metrics address.
+pub async fn learner_up(
+    config: &std::path::Path,
+    listen: &str,
+    run: &[&str],
+    dir: &std::path::Path,
+) -> (Child, String) {
+    let metrics = format!("127.0.0.1:{}", free_port());
+    let child = learner_process_at(config, listen, &metrics, run, &dir.join("learner.log"));
+    wait_scrape(
+        "the learner's /metrics",
+        &metrics,
+        std::time::Duration::from_secs(60),
+        |_| true,
+    )
+    .await;
+    (child, metrics)
 }
 
 /// A zenoh client of run `run_id`, connected to the learner on loopback `port`, sending as
@@ -365,6 +410,7 @@ pub async fn client_transport(port: u16, run_id: &str, sender: &str) -> garla_ac
             mode: garla_actors::SessionMode::Client,
             listen: vec![],
             connect: vec![format!("tcp/127.0.0.1:{port}")],
+            ..Default::default()
         },
         run_id,
         sender,
@@ -400,4 +446,70 @@ pub async fn wait_scrape(
     })
     .await
     .unwrap()
+}
+
+/// The switch task's observation size.
+pub const SWITCH_OBS: usize = 32;
+
+/// The run digest the learner on `transport`'s run announces in its hello (what any peer can
+/// ask for, and what an episode must carry to be judged rather than refused outright).
+pub async fn learner_run_digest(transport: &garla_actors::Transport) -> u64 {
+    let expect = garla_protocol::Expectation::new(transport.keys().run_id(), SWITCH_OBS, 1, 6, 200);
+    let hello = transport
+        .fetch_latest(
+            garla_protocol::MessageKind::Hello,
+            &expect,
+            std::time::Duration::from_secs(10),
+            &garla_protocol::DropCounter::default(),
+        )
+        .await
+        .unwrap()
+        .expect("the learner answers with its hello");
+    match hello.message {
+        garla_protocol::Message::Hello(h) => h.fingerprint.digest(),
+        other => panic!("not a hello: {other:?}"),
+    }
+}
+
+/// A switch episode of `steps` transitions whose lever never moves (achieved 0, goal 3):
+/// `last_claims_success` ends it terminated with reward 1 and a success label, which the goals
+/// contradict; otherwise it is truncated at its last step.
+pub fn forged_switch_episode(
+    steps: usize,
+    last_claims_success: bool,
+    run_digest: u64,
+) -> garla_protocol::Message {
+    let transitions = (0..steps)
+        .map(|t| {
+            let last = t + 1 == steps;
+            garla_types::Transition {
+                observation: vec![0.1; SWITCH_OBS],
+                achieved_goal: vec![0.0],
+                desired_goal: vec![3.0],
+                action: vec![0.0; 6],
+                reward: if last && last_claims_success {
+                    1.0
+                } else {
+                    0.0
+                },
+                next_observation: vec![0.1; SWITCH_OBS],
+                next_achieved_goal: vec![0.0],
+                terminated: last && last_claims_success,
+                truncated: last && !last_claims_success,
+                policy_version: 1,
+            }
+        })
+        .collect();
+    garla_protocol::Message::EpisodeReport(garla_protocol::EpisodeReport {
+        episode: garla_types::Episode { transitions },
+        grasp: garla_protocol::GraspOutcome {
+            grasp_id: 0,
+            s_g: vec![0.0; SWITCH_OBS + 1],
+            label: last_claims_success,
+        },
+        policy_version: 1,
+        classifier_version: 0,
+        env_steps: steps as u64,
+        run_digest,
+    })
 }

@@ -63,6 +63,16 @@ pub fn report(steps: usize) -> EpisodeReport {
         policy_version: 7,
         classifier_version: 3,
         env_steps: 4200,
+        run_digest: fingerprint().digest(),
+    }
+}
+
+/// The fingerprint of the tests' run: a door with 3 candidates.
+pub fn fingerprint() -> garla_protocol::RunFingerprint {
+    garla_protocol::RunFingerprint {
+        task: "door".into(),
+        candidates: 3,
+        candidates_digest: 0xfeed,
     }
 }
 
@@ -71,10 +81,12 @@ pub fn every_message() -> Vec<Message> {
     vec![
         Message::EpisodeReport(report(5)),
         Message::PolicyWeights(PolicyWeights {
+            incarnation: 0,
             version: 9,
             bytes: (0..=255).collect(),
         }),
         Message::ClassifierWeights(ClassifierWeights {
+            incarnation: 0,
             version: 2,
             bytes: vec![0; 17],
         }),
@@ -87,6 +99,7 @@ pub fn every_message() -> Vec<Message> {
         Message::Hello(Hello {
             role: Role::Rollout,
             actors: 4,
+            fingerprint: fingerprint(),
         }),
     ]
 }

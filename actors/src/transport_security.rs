@@ -1,0 +1,556 @@
+//! Securing a run's zenoh sessions on a shared network, from the config's `[transport]` table:
+//! TLS with mutual authentication (every process presents a certificate signed by the run's
+//! CA), user/password logins, and an access-control policy at the learner that lets each
+//! identity put, subscribe and query only what its role needs. `garla certs` makes the files.
+//!
+//! Two identities per run: the learner's (also used by `garla stop`) and the actors'. An
+//! identity's `name` is both its certificate's common name and its login user, which is how
+//! the learner's access control tells them apart.
+
+use std::path::Path;
+
+use garla_protocol::Keys;
+use serde::{Deserialize, Serialize};
+
+/// The role a process plays on the network: it picks the identity the process presents and
+/// the files it reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Role {
+    /// The learner (and `garla train`, and `garla stop`): may put weights and control.
+    #[default]
+    Learner,
+    /// An actor process: may put episodes and hello, and read weights and control.
+    Actor,
+}
+
+impl Role {
+    fn key(self) -> &'static str {
+        match self {
+            Role::Learner => "learner",
+            Role::Actor => "actor",
+        }
+    }
+}
+
+/// Errors of the `[transport]` table and of the files it names.
+#[derive(Debug, thiserror::Error)]
+pub enum SecurityError {
+    /// A key is missing or contradicts another.
+    #[error("transport.{key}: {message}")]
+    Invalid {
+        /// The key, under `[transport]`.
+        key: String,
+        /// What is wrong and how to fix it.
+        message: String,
+    },
+    /// A file the process needs cannot be read.
+    #[error(
+        "transport.{key} = {path:?}: cannot read it ({source}); paths are taken from the working \
+         directory, and `garla certs --out DIR` makes the files"
+    )]
+    File {
+        /// The key, under `[transport]`.
+        key: String,
+        /// The path given.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// zenoh refused a setting (or the user's own zenoh file).
+    #[error("zenoh refused {what}: {message}")]
+    Zenoh {
+        /// The setting or file.
+        what: String,
+        /// zenoh's message.
+        message: String,
+    },
+}
+
+/// One identity of a run: its name and the files that prove it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Identity {
+    /// The certificate's common name and the login user (default: `garla-learner` for the
+    /// learner, `garla-actor` for the actors, the names `garla certs` gives).
+    pub name: Option<String>,
+    /// PEM certificate, signed by `root_ca` (needed when TLS is on).
+    pub certificate: Option<String>,
+    /// PEM private key of the certificate (needed when TLS is on; keep it private).
+    pub key: Option<String>,
+    /// File holding the identity's password (needed when `password_dictionary` is set).
+    pub password_file: Option<String>,
+}
+
+impl Role {
+    /// The identity name of the role when the config gives none.
+    pub fn default_name(self) -> &'static str {
+        match self {
+            Role::Learner => "garla-learner",
+            Role::Actor => "garla-actor",
+        }
+    }
+}
+
+/// The `[transport]` table: how a run's sessions authenticate and what each identity may do.
+/// Everything is off by default (the embedded run and a trusted network need none of it).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransportSecurity {
+    /// PEM certificate of the run's CA. When set, every session is TLS (`tls/HOST:PORT`
+    /// endpoints) and every process must present a certificate this CA signed.
+    pub root_ca: Option<String>,
+    /// File of `user:password` lines the learner accepts. When set, every process that
+    /// connects to the learner must log in as its identity's name.
+    pub password_dictionary: Option<String>,
+    /// The learner's access control: on by default whenever TLS or passwords are (it tells
+    /// identities apart by them). `false` turns it off; `true` without either is refused.
+    pub access_control: Option<bool>,
+    /// A zenoh json5 config of your own (for example with other link or queue settings);
+    /// garla's keys are set over it.
+    pub zenoh_config: Option<String>,
+    /// The learner's identity (`garla learner`, `garla train`, `garla stop`).
+    pub learner: Identity,
+    /// The actor processes' identity (`garla actor`).
+    pub actor: Identity,
+}
+
+/// Every message kind zenoh's access control knows (the learner identity may do all of them).
+const ALL_MESSAGES: [&str; 9] = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
+impl TransportSecurity {
+    /// Whether sessions use TLS.
+    pub fn tls(&self) -> bool {
+        self.root_ca.is_some()
+    }
+
+    /// Whether the learner enforces the access-control policy.
+    pub fn access_control_on(&self) -> bool {
+        self.access_control
+            .unwrap_or(self.tls() || self.password_dictionary.is_some())
+    }
+
+    /// The identity of `role`.
+    pub fn identity(&self, role: Role) -> &Identity {
+        match role {
+            Role::Learner => &self.learner,
+            Role::Actor => &self.actor,
+        }
+    }
+
+    /// The identity name of `role`.
+    pub fn name(&self, role: Role) -> &str {
+        self.identity(role)
+            .name
+            .as_deref()
+            .unwrap_or(role.default_name())
+    }
+
+    /// Checks the table as a whole (each process checks its own files when it opens).
+    pub fn validate(&self) -> Result<(), SecurityError> {
+        let invalid = |key: String, message: String| Err(SecurityError::Invalid { key, message });
+        for role in [Role::Learner, Role::Actor] {
+            let id = self.identity(role);
+            let key = role.key();
+            let name = self.name(role);
+            let good = |c: char| c.is_ascii_alphanumeric() || "-_.@".contains(c);
+            if name.is_empty() || name.len() > 64 || !name.chars().all(good) {
+                return invalid(
+                    format!("{key}.name"),
+                    format!(
+                        "{name:?} cannot be a certificate name and login: use 1 to 64 of \
+                         ASCII letters, digits and - _ . @"
+                    ),
+                );
+            }
+            if self.tls() {
+                for (field, value) in [("certificate", &id.certificate), ("key", &id.key)] {
+                    if value.is_none() {
+                        return invalid(
+                            format!("{key}.{field}"),
+                            "TLS is on (transport.root_ca is set), so every identity needs a \
+                             certificate and its key: `garla certs --out DIR` makes them"
+                                .into(),
+                        );
+                    }
+                }
+            }
+            if self.password_dictionary.is_some() && id.password_file.is_none() {
+                return invalid(
+                    format!("{key}.password_file"),
+                    "passwords are on (transport.password_dictionary is set), so every \
+                     identity needs one: `garla certs --out DIR` makes them"
+                        .into(),
+                );
+            }
+        }
+        if self.access_control == Some(true) && !self.tls() && self.password_dictionary.is_none() {
+            return invalid(
+                "access_control".into(),
+                "access control tells identities apart by their certificates or logins: set \
+                 transport.root_ca or transport.password_dictionary too"
+                    .into(),
+            );
+        }
+        if self.name(Role::Learner) == self.name(Role::Actor) && self.access_control_on() {
+            return invalid(
+                "actor.name".into(),
+                format!(
+                    "the learner and the actors are both {:?}: access control cannot tell them \
+                     apart; give them different names",
+                    self.name(Role::Actor)
+                ),
+            );
+        }
+        Ok(())
+    }
+
+    /// The endpoints a session uses for `given`: with TLS on, `tcp/HOST:PORT` becomes
+    /// `tls/HOST:PORT` (so launchers and job scripts need not know), and any other link is
+    /// refused (a plain listener would let anyone in); with TLS off, a `tls/` endpoint is
+    /// refused, since there is no certificate to present.
+    pub fn endpoints(&self, given: &[String]) -> Result<Vec<String>, SecurityError> {
+        given
+            .iter()
+            .map(|endpoint| {
+                let refuse = |fix: &str| SecurityError::Invalid {
+                    key: "root_ca".into(),
+                    message: format!("endpoint {endpoint:?} refused: {fix}"),
+                };
+                match (self.tls(), endpoint.split_once('/')) {
+                    (true, Some(("tls", _))) => Ok(endpoint.clone()),
+                    (true, Some(("tcp", address))) => Ok(format!("tls/{address}")),
+                    (true, _) => Err(refuse("TLS is on: write tls/HOST:PORT")),
+                    (false, Some(("tls", _))) => Err(refuse(
+                        "TLS is off: write tcp/HOST:PORT, or set transport.root_ca and the \
+                         certificates (`garla certs`)",
+                    )),
+                    (false, _) => Ok(endpoint.clone()),
+                }
+            })
+            .collect()
+    }
+
+    /// The zenoh config to start from: the user's own file, or zenoh's defaults.
+    pub fn base_config(&self) -> Result<zenoh::Config, SecurityError> {
+        match &self.zenoh_config {
+            None => Ok(zenoh::Config::default()),
+            Some(path) => {
+                if let Err(source) = std::fs::metadata(path) {
+                    return Err(SecurityError::File {
+                        key: "zenoh_config".into(),
+                        path: path.clone(),
+                        source,
+                    });
+                }
+                zenoh::Config::from_file(path).map_err(|e| SecurityError::Zenoh {
+                    what: format!("transport.zenoh_config = {path:?}"),
+                    message: e.to_string(),
+                })
+            }
+        }
+    }
+
+    /// Sets the TLS, login and access-control keys of `role` in `config`. `listens` says
+    /// whether the process accepts sessions (only then does it read the password dictionary
+    /// and enforce access control).
+    pub fn apply(
+        &self,
+        role: Role,
+        listens: bool,
+        keys: &Keys,
+        config: &mut zenoh::Config,
+    ) -> Result<(), SecurityError> {
+        let id = self.identity(role);
+        let mut settings: Vec<(String, String)> = Vec::new();
+        if let Some(ca) = &self.root_ca {
+            let cert: &String = id.certificate.as_ref().unwrap_or(ca);
+            let key: &String = id.key.as_ref().unwrap_or(ca);
+            check_readable("root_ca", ca)?;
+            check_readable(&format!("{}.certificate", role.key()), cert)?;
+            check_readable(&format!("{}.key", role.key()), key)?;
+            let tls = "transport/link/tls";
+            for (k, v) in [
+                ("root_ca_certificate", ca),
+                ("listen_certificate", cert),
+                ("listen_private_key", key),
+                ("connect_certificate", cert),
+                ("connect_private_key", key),
+            ] {
+                settings.push((format!("{tls}/{k}"), json_string(v)));
+            }
+            settings.push((format!("{tls}/enable_mtls"), "true".into()));
+            settings.push((format!("{tls}/verify_name_on_connect"), "true".into()));
+            // No plain link can be opened or accepted beside the TLS ones.
+            settings.push(("transport/link/protocols".into(), "[\"tls\"]".into()));
+        }
+        if self.password_dictionary.is_some() {
+            let file = id.password_file.as_deref().unwrap_or_default();
+            let key = format!("{}.password_file", role.key());
+            let password = std::fs::read_to_string(file).map_err(|source| SecurityError::File {
+                key: key.clone(),
+                path: file.to_string(),
+                source,
+            })?;
+            let password = password.trim_end_matches(['\n', '\r']);
+            if password.is_empty() {
+                return Err(SecurityError::Invalid {
+                    key,
+                    message: format!("{file:?} is empty: the password is its first line"),
+                });
+            }
+            settings.push((
+                "transport/auth/usrpwd/user".into(),
+                json_string(self.name(role)),
+            ));
+            settings.push((
+                "transport/auth/usrpwd/password".into(),
+                json_string(password),
+            ));
+            if listens {
+                let dict = self.password_dictionary.as_deref().unwrap_or_default();
+                check_readable("password_dictionary", dict)?;
+                settings.push((
+                    "transport/auth/usrpwd/dictionary_file".into(),
+                    json_string(dict),
+                ));
+            }
+        }
+        if listens && self.access_control_on() {
+            settings.push(("access_control".into(), self.access_policy(keys)));
+        }
+        for (key, value) in settings {
+            config
+                .insert_json5(&key, &value)
+                .map_err(|e| SecurityError::Zenoh {
+                    what: format!("`{key}`"),
+                    message: e.to_string(),
+                })?;
+        }
+        Ok(())
+    }
+
+    /// The learner's access-control policy (zenoh's `access_control` json): everything is
+    /// denied that is not allowed here. The learner identity may do anything under the run's
+    /// keys; the actor identity may put episodes and hello, subscribe to and query the
+    /// weights and subscribe to control, and receive those; nothing else may declare a
+    /// queryable (serve weights) or put weights or control.
+    pub fn access_policy(&self, keys: &Keys) -> String {
+        let json = |v: &[&str]| serde_json::to_string(v).expect("strings");
+        let subject = |id: &str, name: &str| {
+            let mut s = format!("{{\"id\":\"{id}\"");
+            let names = json(&[name]);
+            if self.tls() {
+                s += &format!(",\"cert_common_names\":{names}");
+            }
+            if self.password_dictionary.is_some() {
+                s += &format!(",\"usernames\":{names}");
+            }
+            s + "}"
+        };
+        let rule = |id: &str, messages: &[&str], flows: &[&str], key_exprs: &[&str]| {
+            format!(
+                "{{\"id\":\"{id}\",\"permission\":\"allow\",\"messages\":{},\"flows\":{},\
+                 \"key_exprs\":{}}}",
+                json(messages),
+                json(flows),
+                json(key_exprs)
+            )
+        };
+        let weights = [keys.policy_weights(), keys.classifier_weights()];
+        let from_learner = [
+            keys.policy_weights(),
+            keys.classifier_weights(),
+            keys.control(),
+        ];
+        // The weights, and the learner's hello (its task and candidate set).
+        let asked = [weights[0], weights[1], keys.hello()];
+        let answered = [
+            keys.policy_weights(),
+            keys.classifier_weights(),
+            keys.control(),
+            keys.hello(),
+        ];
+        let rules = [
+            rule(
+                "learner-anything",
+                &ALL_MESSAGES,
+                &["ingress", "egress"],
+                &[keys.all()],
+            ),
+            rule(
+                "actor-sends",
+                &["put"],
+                &["ingress"],
+                &[keys.episodes(), keys.hello()],
+            ),
+            rule(
+                "actor-listens",
+                &["declare_subscriber"],
+                &["ingress"],
+                &from_learner,
+            ),
+            rule("actor-asks", &["query"], &["ingress"], &asked),
+            rule("actor-receives", &["put", "reply"], &["egress"], &answered),
+            // What the actors' sessions learn of the learner's subscribers and queryables
+            // (so that their puts and queries are routed at all).
+            rule(
+                "actor-sees-routes",
+                &["declare_subscriber", "declare_queryable"],
+                &["egress"],
+                &[keys.all()],
+            ),
+        ];
+        format!(
+            "{{\"enabled\":true,\"default_permission\":\"deny\",\"rules\":[{}],\"subjects\":[{},{}],\
+             \"policies\":[{{\"id\":\"learner\",\"rules\":[\"learner-anything\"],\"subjects\":[\"learner\"]}},\
+             {{\"id\":\"actor\",\"rules\":[\"actor-sends\",\"actor-listens\",\"actor-asks\",\
+             \"actor-receives\",\"actor-sees-routes\"],\"subjects\":[\"actor\"]}}]}}",
+            rules.join(","),
+            subject("learner", self.name(Role::Learner)),
+            subject("actor", self.name(Role::Actor)),
+        )
+    }
+}
+
+fn check_readable(key: &str, path: &str) -> Result<(), SecurityError> {
+    std::fs::File::open(Path::new(path))
+        .map(drop)
+        .map_err(|source| SecurityError::File {
+            key: key.to_string(),
+            path: path.to_string(),
+            source,
+        })
+}
+
+fn json_string(s: &str) -> String {
+    serde_json::to_string(s).expect("a string")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn secured() -> TransportSecurity {
+        let mut s = TransportSecurity {
+            root_ca: Some("ca.pem".into()),
+            ..TransportSecurity::default()
+        };
+        for (id, role) in [(&mut s.learner, "learner"), (&mut s.actor, "actor")] {
+            id.certificate = Some(format!("{role}.pem"));
+            id.key = Some(format!("{role}-key.pem"));
+        }
+        s
+    }
+
+    #[test]
+    fn tls_needs_every_identity_s_certificate_and_names_the_missing_key() {
+        assert!(secured().validate().is_ok());
+        let mut s = secured();
+        s.actor.key = None;
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("transport.actor.key"), "{err}");
+        let mut s = secured();
+        s.password_dictionary = Some("users".into());
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("learner.password_file"), "{err}");
+    }
+
+    #[test]
+    fn identities_must_differ_and_be_usable_names() {
+        let mut s = secured();
+        s.actor.name = Some("garla-learner".into());
+        assert!(s.validate().unwrap_err().to_string().contains("apart"));
+        let mut s = secured();
+        s.learner.name = Some("a:b".into());
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("learner.name"), "{err}");
+        // Without access control nothing tells them apart, and nothing needs to.
+        let mut s = TransportSecurity::default();
+        s.actor.name = Some("garla-learner".into());
+        assert!(s.validate().is_ok());
+        s.access_control = Some(true);
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("access_control"), "{err}");
+    }
+
+    #[test]
+    fn endpoints_follow_the_link_asked_for() {
+        let given = vec![
+            "tcp/0.0.0.0:7447".to_string(),
+            "tls/learner:7447".to_string(),
+        ];
+        assert_eq!(
+            secured().endpoints(&given).unwrap(),
+            ["tls/0.0.0.0:7447", "tls/learner:7447"]
+        );
+        let err = secured()
+            .endpoints(&["udp/0.0.0.0:7447".to_string()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("udp/0.0.0.0:7447") && err.contains("tls/"),
+            "{err}"
+        );
+        let off = TransportSecurity::default();
+        assert_eq!(off.endpoints(&given[..1]).unwrap(), ["tcp/0.0.0.0:7447"]);
+        let err = off.endpoints(&given).unwrap_err().to_string();
+        assert!(
+            err.contains("tls/learner:7447") && err.contains("root_ca"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_access_policy_is_a_config_zenoh_accepts_and_scopes_the_actor() {
+        let keys = Keys::new("run-1").unwrap();
+        let s = secured();
+        let policy = s.access_policy(&keys);
+        let parsed: serde_json::Value = serde_json::from_str(&policy).unwrap();
+        assert_eq!(parsed["default_permission"], "deny");
+        assert_eq!(
+            parsed["subjects"][1]["cert_common_names"][0], "garla-actor",
+            "{policy}"
+        );
+        // The actor may put on the episodes and hello keys only.
+        let sends = &parsed["rules"][1];
+        assert_eq!(sends["messages"], serde_json::json!(["put"]));
+        assert_eq!(
+            sends["key_exprs"],
+            serde_json::json!(["garla/run-1/episodes", "garla/run-1/hello"])
+        );
+        let mut config = zenoh::Config::default();
+        config
+            .insert_json5("access_control", &policy)
+            .expect("zenoh parses the policy");
+    }
+
+    #[test]
+    fn a_missing_file_is_named_with_its_key() {
+        let keys = Keys::new("run-1").unwrap();
+        let mut config = zenoh::Config::default();
+        let err = secured()
+            .apply(Role::Actor, false, &keys, &mut config)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("transport.root_ca") && err.contains("ca.pem"),
+            "{err}"
+        );
+        let s = TransportSecurity {
+            zenoh_config: Some("nowhere.json5".into()),
+            ..TransportSecurity::default()
+        };
+        let err = s.base_config().unwrap_err().to_string();
+        assert!(err.contains("transport.zenoh_config"), "{err}");
+    }
+}

@@ -1,0 +1,211 @@
+//! `garla certs`: everything a run needs to be secured on a shared network, in one folder: a
+//! fresh CA, the learner's and the actors' certificates (signed by it, named by the
+//! identities' common names), their passwords and the learner's password dictionary, and
+//! the `[transport]` table that names them. The CA's key is not kept: to add or replace a
+//! certificate, make a new folder (and hand it out again).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use rand::Rng;
+use rcgen::{
+    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
+    KeyUsagePurpose,
+};
+
+/// What `garla certs` makes.
+#[derive(Debug)]
+pub struct CertsOptions {
+    /// The folder to write (created; files already there are refused unless `force`).
+    pub out: PathBuf,
+    /// Host names or IP addresses the actors use to reach the learner (the learner
+    /// certificate's subject alternative names).
+    pub learner_hosts: Vec<String>,
+    /// Days the certificates are valid.
+    pub days: u32,
+    /// Overwrite files already in `out`.
+    pub force: bool,
+}
+
+/// The learner's and the actors' names: the certificates' common names and the logins (the
+/// defaults of `[transport.learner]` and `[transport.actor]`).
+const NAMES: [(&str, &str); 2] = [("learner", "garla-learner"), ("actor", "garla-actor")];
+
+/// Writes the folder; returns the `[transport]` table to add to the run's config.
+pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
+    if options.learner_hosts.is_empty() {
+        anyhow::bail!(
+            "give the learner's host name or address (--learner HOST, as the actors reach it)"
+        );
+    }
+    if options.days == 0 {
+        anyhow::bail!("--days must be at least 1");
+    }
+    let out = &options.out;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let files = [
+        "ca.pem",
+        "learner.pem",
+        "learner-key.pem",
+        "learner.password",
+        "actor.pem",
+        "actor-key.pem",
+        "actor.password",
+        "passwords.txt",
+        "transport.toml",
+    ];
+    if let Some(f) = files.iter().find(|f| out.join(f).exists())
+        && !options.force
+    {
+        anyhow::bail!(
+            "{} exists already: give another --out folder, or --force to replace the whole \
+             set (the processes using the old one must then get the new one)",
+            out.join(f).display()
+        );
+    }
+
+    let now = rcgen::date_time_ymd(1970, 1, 1) + std::time::UNIX_EPOCH.elapsed()?;
+    let validity = |params: &mut CertificateParams| {
+        // A day's slack for machines whose clocks are a little behind.
+        params.not_before = now - std::time::Duration::from_secs(86_400);
+        params.not_after = now + std::time::Duration::from_secs(86_400 * u64::from(options.days));
+    };
+
+    let ca_key = KeyPair::generate()?;
+    let mut ca = CertificateParams::new(Vec::<String>::new())?;
+    ca.distinguished_name
+        .push(DnType::CommonName, "garla run CA");
+    ca.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
+    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    validity(&mut ca);
+    let ca_cert = ca.self_signed(&ca_key)?;
+    write(out, "ca.pem", &ca_cert.pem(), false)?;
+    let issuer = Issuer::new(ca, ca_key);
+
+    let mut dictionary = String::new();
+    for (role, name) in NAMES {
+        let key = KeyPair::generate()?;
+        // The learner listens (server) and may connect (client: `garla stop`, a router);
+        // the actors only connect. Names are checked on the learner's certificate only.
+        let hosts = if role == "learner" {
+            options.learner_hosts.clone()
+        } else {
+            Vec::new()
+        };
+        let mut params = CertificateParams::new(hosts)
+            .with_context(|| format!("--learner {:?}", options.learner_hosts))?;
+        params.distinguished_name.push(DnType::CommonName, name);
+        params.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+        params.extended_key_usages = vec![ExtendedKeyUsagePurpose::ClientAuth];
+        if role == "learner" {
+            params
+                .extended_key_usages
+                .push(ExtendedKeyUsagePurpose::ServerAuth);
+        }
+        validity(&mut params);
+        let cert = params.signed_by(&key, &issuer)?;
+        write(out, &format!("{role}.pem"), &cert.pem(), false)?;
+        write(out, &format!("{role}-key.pem"), &key.serialize_pem(), true)?;
+        let password: String = rand::rng()
+            .sample_iter(rand::distr::Alphanumeric)
+            .take(32)
+            .map(char::from)
+            .collect();
+        write(
+            out,
+            &format!("{role}.password"),
+            &format!("{password}\n"),
+            true,
+        )?;
+        dictionary += &format!("{name}:{password}\n");
+    }
+    write(out, "passwords.txt", &dictionary, true)?;
+
+    let dir = out.display().to_string();
+    let table = format!(
+        "# made by `garla certs` for learner {hosts}: TLS with mutual authentication, logins and\n\
+         # access control. The learner's machine needs ca.pem, learner*, passwords.txt; every\n\
+         # actor machine ca.pem and actor*; the machine that runs `garla stop` the learner's.\n\
+         [transport]\n\
+         root_ca = \"{dir}/ca.pem\"\n\
+         password_dictionary = \"{dir}/passwords.txt\"\n\n\
+         [transport.learner]\n\
+         name = \"garla-learner\"\n\
+         certificate = \"{dir}/learner.pem\"\n\
+         key = \"{dir}/learner-key.pem\"\n\
+         password_file = \"{dir}/learner.password\"\n\n\
+         [transport.actor]\n\
+         name = \"garla-actor\"\n\
+         certificate = \"{dir}/actor.pem\"\n\
+         key = \"{dir}/actor-key.pem\"\n\
+         password_file = \"{dir}/actor.password\"\n",
+        hosts = options.learner_hosts.join(", "),
+    );
+    write(out, "transport.toml", &table, false)?;
+    Ok(table)
+}
+
+/// Writes `out/name`; `secret` files are readable by their owner only.
+fn write(out: &Path, name: &str, text: &str, secret: bool) -> anyhow::Result<()> {
+    let path = out.join(name);
+    let mut open = std::fs::OpenOptions::new();
+    open.write(true).create(true).truncate(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        open.mode(if secret { 0o600 } else { 0o644 });
+    }
+    let mut file = open
+        .open(&path)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    file.write_all(text.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_is_made_once_and_its_table_names_its_files() {
+        let tmp = tempfile::tempdir().unwrap();
+        let options = CertsOptions {
+            out: tmp.path().join("certs"),
+            learner_hosts: vec!["learner.lab".into(), "127.0.0.1".into()],
+            days: 30,
+            force: false,
+        };
+        let table = run(&options).unwrap();
+        let parsed: toml::Table = toml::from_str(&table).unwrap();
+        let transport = parsed["transport"].as_table().unwrap();
+        for key in ["root_ca", "password_dictionary"] {
+            let path = transport[key].as_str().unwrap();
+            assert!(Path::new(path).is_file(), "{key} = {path}");
+        }
+        let dictionary = std::fs::read_to_string(options.out.join("passwords.txt")).unwrap();
+        let actor_password = std::fs::read_to_string(options.out.join("actor.password")).unwrap();
+        assert!(
+            dictionary.contains(&format!("garla-actor:{}", actor_password.trim())),
+            "{dictionary}"
+        );
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(options.out.join("actor-key.pem"))
+                .unwrap()
+                .permissions()
+                .mode();
+            assert_eq!(mode & 0o077, 0, "a key is private: {mode:o}");
+        }
+        // A second run refuses to replace the set unless told to.
+        let err = run(&options).unwrap_err().to_string();
+        assert!(err.contains("--force"), "{err}");
+        let forced = CertsOptions {
+            force: true,
+            ..options
+        };
+        assert!(run(&forced).is_ok());
+    }
+}
