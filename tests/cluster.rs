@@ -240,6 +240,18 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
                 .then_some(())
         },
     );
+    // The actors that outlived the learner took the resumed one's policies (incarnation 1),
+    // though their versions started again from the checkpoint's, below the ones they held.
+    let a2_incarnation = wait_for(
+        "the surviving actor to take the resumed learner's policy",
+        Duration::from_secs(30),
+        || {
+            let (m, _) = scrape(&a2_metrics)?;
+            let incarnation = value(&m, "garla_policy_incarnation");
+            (incarnation >= 1.0).then_some(incarnation)
+        },
+    );
+    assert_eq!(a2_incarnation, 1.0);
     let after: Vec<Vec<String>> = csv_rows(&run_dir)
         .into_iter()
         .filter(|r| r[0].parse::<u64>().unwrap() > saved("episodes"))

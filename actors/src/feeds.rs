@@ -23,6 +23,26 @@ pub struct VersionedBytes {
     pub bytes: Vec<u8>,
 }
 
+/// Which of two weights is newer: a later incarnation (a resumed learner) whatever its
+/// version, then a higher version. Field order is the comparison order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub struct WeightsStamp {
+    /// The learner process's incarnation.
+    pub incarnation: u64,
+    /// The version within it.
+    pub version: u64,
+}
+
+impl VersionedBytes {
+    /// Its place in the order of newness.
+    pub fn stamp(&self) -> WeightsStamp {
+        WeightsStamp {
+            incarnation: self.incarnation,
+            version: self.version,
+        }
+    }
+}
+
 /// The newest weights of one kind, or `None` before any arrived.
 pub type WeightsWatch = watch::Receiver<Option<Arc<VersionedBytes>>>;
 
@@ -318,6 +338,17 @@ mod tests {
             Some((3, u64::MAX - 1 - MAX_VERSION_STEP))
         ));
         assert!(!too_far_ahead((0, u64::MAX), Some((0, u64::MAX))));
+    }
+
+    #[test]
+    fn a_later_incarnation_is_newer_whatever_its_version() {
+        let stamp = |incarnation, version| WeightsStamp {
+            incarnation,
+            version,
+        };
+        assert!(stamp(1, 40) > stamp(0, 90));
+        assert!(stamp(0, 91) > stamp(0, 90));
+        assert!(stamp(1, 40) < stamp(1, 41));
     }
 
     #[test]

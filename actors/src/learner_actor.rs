@@ -96,6 +96,10 @@ impl LearnerState {
         });
         self.latest.publish(&self.args.transport, &message).await?;
         self.args.metrics.policy_version.set(version as i64);
+        self.args
+            .metrics
+            .policy_incarnation
+            .set(self.args.carried.resumes as i64);
         Ok(())
     }
 

@@ -97,6 +97,8 @@ pub struct Metrics {
     pub actor_loss: Gauge,
     /// Version of the newest policy.
     pub policy_version: IntGauge,
+    /// Incarnation (the learner's resumes) of the newest policy.
+    pub policy_incarnation: IntGauge,
     /// Policy versions between the newest policy and the one that produced the last episode.
     pub policy_staleness_versions: IntGauge,
     /// Times the grasp classifier was trained.
@@ -220,6 +222,10 @@ impl Metrics {
             ),
             actor_loss: gauge("garla_actor_loss", "Last actor loss."),
             policy_version: int_gauge("garla_policy_version", "Version of the newest policy."),
+            policy_incarnation: int_gauge(
+                "garla_policy_incarnation",
+                "Incarnation of the newest policy: the resumes of the learner that made it.",
+            ),
             policy_staleness_versions: int_gauge(
                 "garla_policy_staleness_versions",
                 "Policy versions between the newest policy and the one that produced the last episode.",

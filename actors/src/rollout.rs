@@ -15,7 +15,7 @@ use ractor::{Actor, ActorProcessingErr, ActorRef};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::feeds::{ControlWatch, WeightsWatch};
+use crate::feeds::{ControlWatch, WeightsStamp, WeightsWatch};
 use crate::supervisor::Restartable;
 use crate::{GraspTable, Metrics, RuntimeError, Transport};
 
@@ -74,8 +74,13 @@ pub struct RolloutState {
     selector: Selector,
     rng: ChaCha8Rng,
     policy: Option<Policy>,
+    /// Incarnation and version of the held policy: a resumed learner's policies replace a
+    /// dead one's at once, though their versions start again lower.
+    policy_stamp: Option<WeightsStamp>,
     togc: Togc,
     classifier_version: u64,
+    /// Incarnation and version of the held classifier.
+    classifier_stamp: Option<WeightsStamp>,
     predictions: Option<Vec<f32>>,
     episodes: u64,
     device: Device,
@@ -86,7 +91,9 @@ impl RolloutState {
     fn refresh_weights(&mut self) -> Result<(), RuntimeError> {
         let newest = self.args.policy.borrow_and_update().clone();
         if let Some(w) = newest
-            && self.policy.as_ref().is_none_or(|p| w.version > p.version())
+            // CRUCIAL: compare incarnations first; by version alone, an actor that outlived
+            // its learner would ignore the resumed one until it passed the old version.
+            && self.policy_stamp.is_none_or(|held| w.stamp() > held)
         {
             let policy = Policy::from_bytes(&w.bytes, &self.device)?;
             tracing::debug!(
@@ -96,15 +103,18 @@ impl RolloutState {
             );
             if let Some(m) = &self.args.metrics {
                 m.policy_version.set(policy.version() as i64);
+                m.policy_incarnation.set(w.incarnation as i64);
             }
             self.policy = Some(policy);
+            self.policy_stamp = Some(w.stamp());
         }
         let newest = self.args.classifier.borrow_and_update().clone();
         if let Some(w) = newest
-            && w.version > self.classifier_version
+            && self.classifier_stamp.is_none_or(|held| w.stamp() > held)
         {
             self.togc.load_weights(&w.bytes)?;
             self.classifier_version = w.version;
+            self.classifier_stamp = Some(w.stamp());
             self.predictions = None;
         }
         Ok(())
@@ -232,8 +242,10 @@ impl Actor for RolloutActor {
             selector,
             rng,
             policy: None,
+            policy_stamp: None,
             togc,
             classifier_version: 0,
+            classifier_stamp: None,
             predictions: None,
             episodes: 0,
             device,
