@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use anyhow::Context;
-use garla_actors::{RunConfig, TransportSecurity};
+use garla_actors::{RunConfig, ScrapeSecurity, TransportSecurity};
 use garla_envs::grasp::GraspControllerConfig;
 use garla_envs::perception::PerceptionConfig;
 use garla_envs::{EnvConfig, TaskKind};
@@ -28,6 +28,8 @@ pub struct GarlaConfig {
     pub run: RunConfig,
     /// The `[transport]` table: TLS, logins and access control for runs on shared networks.
     pub transport: TransportSecurity,
+    /// The `[scrape]` table: HTTPS and logins for the `/metrics` endpoint.
+    pub scrape: ScrapeSecurity,
 }
 
 /// The `[grasps]` table: how the fixed candidate set is made and executed.
@@ -130,6 +132,7 @@ impl GarlaConfig {
         self.learner.validate()?;
         self.run.validate()?;
         self.transport.validate()?;
+        self.scrape.validate()?;
         Ok(())
     }
 

@@ -29,8 +29,13 @@ impl Drop for Prometheus {
 /// Starts Prometheus with the shipped config copied into `dir` (its `targets/` beside it).
 fn start_prometheus(dir: &Path) -> Prometheus {
     let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("cluster/prometheus.yml");
+    start_prometheus_with(dir, &std::fs::read_to_string(shipped).unwrap())
+}
+
+/// Starts Prometheus with `config` as its prometheus.yml in `dir`.
+fn start_prometheus_with(dir: &Path, config: &str) -> Prometheus {
     std::fs::create_dir_all(dir.join("targets")).unwrap();
-    std::fs::copy(&shipped, dir.join("prometheus.yml")).unwrap();
+    std::fs::write(dir.join("prometheus.yml"), config).unwrap();
     let port = free_port();
     let log = std::fs::File::create(dir.join("prometheus.log")).unwrap();
     let child = Command::new("prometheus")
@@ -213,4 +218,133 @@ fn prometheus_discovers_both_live_runs_and_reads_their_labelled_episode_counts()
         "no run is live once the experiment stopped: {:?}",
         read_targets()
     );
+}
+
+/// `up` of every job Prometheus scrapes: job → 0 or 1.
+fn up_by_job(url: &str) -> BTreeMap<String, f64> {
+    let Ok(mut response) = ureq::get(&format!("{url}/api/v1/query"))
+        .query("query", "up")
+        .call()
+    else {
+        return BTreeMap::new();
+    };
+    let body: serde_json::Value =
+        serde_json::from_str(&response.body_mut().read_to_string().unwrap()).unwrap();
+    body["data"]["result"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|series| {
+            let job = series["metric"]["job"].as_str().unwrap_or("").to_string();
+            (job, series["value"][1].as_str().unwrap().parse().unwrap())
+        })
+        .collect()
+}
+
+/// A run secured by `garla certs` serves /metrics over HTTPS with a login: Prometheus, set
+/// up with the job settings `garla certs` writes (prometheus-tls.yml), scrapes it; the same
+/// job with a wrong password, and one over plain HTTP, are down; the endpoint counts the
+/// refused requests and handshakes.
+#[test]
+fn prometheus_scrapes_a_secured_run_over_https_with_the_login_garla_certs_made() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let config = small_switch_config(dir, "prom-tls");
+    let certs = dir.join("certs");
+    let made = common::garla(&[
+        "certs",
+        "--out",
+        certs.to_str().unwrap(),
+        "--learner",
+        "127.0.0.1",
+    ]);
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let mut text = std::fs::read_to_string(&config).unwrap();
+    text += &std::fs::read_to_string(certs.join("transport.toml")).unwrap();
+    std::fs::write(&config, text).unwrap();
+
+    let port = free_port();
+    let log = std::fs::File::create(dir.join("train.log")).unwrap();
+    let mut train = Command::new(env!("CARGO_BIN_EXE_garla"))
+        .args(["train", "--config", config.to_str().unwrap()])
+        .args([
+            "--episodes",
+            "100000",
+            "--metrics",
+            &format!("127.0.0.1:{port}"),
+        ])
+        // The run folder's name is the series' `run` label.
+        .args(["--run-dir", dir.join("prom-tls").to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(log)
+        .spawn()
+        .unwrap();
+
+    // The job as `garla certs` wrote it, indented under a job entry; then the same job with a
+    // wrong password, and a plain-HTTP one.
+    let job: String = std::fs::read_to_string(certs.join("prometheus-tls.yml"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#'))
+        .map(|l| format!("    {l}\n"))
+        .collect();
+    std::fs::write(dir.join("wrong.password"), "guess\n").unwrap();
+    let wrong = job.replace(
+        &certs.join("scrape.password").display().to_string(),
+        &dir.join("wrong.password").display().to_string(),
+    );
+    let target = format!("    static_configs:\n      - targets: [\"127.0.0.1:{port}\"]\n");
+    let prometheus_config = format!(
+        "global:\n  scrape_interval: 1s\nscrape_configs:\n\
+         \x20 - job_name: secured\n{job}{target}\
+         \x20 - job_name: wrong-password\n{wrong}{target}\
+         \x20 - job_name: plain\n{target}"
+    );
+    let prometheus = start_prometheus_with(&dir.join("prometheus"), &prometheus_config);
+    let up = wait_for(
+        "Prometheus to scrape the secured run",
+        Duration::from_secs(180),
+        || {
+            let up = up_by_job(&prometheus.url);
+            (up.get("secured") == Some(&1.0) && up.len() == 3).then_some(up)
+        },
+    );
+    assert_eq!(up["wrong-password"], 0.0, "{up:?}");
+    assert_eq!(up["plain"], 0.0, "{up:?}");
+    let episodes = wait_for(
+        "the secured run's episodes in Prometheus",
+        Duration::from_secs(120),
+        || {
+            let runs = episodes_by_run(&prometheus.url);
+            runs.get("prom-tls").map(|r| r.2)
+        },
+    );
+    eprintln!("secured run scraped: up {up:?}, {episodes} episodes");
+    let refused = wait_for(
+        "the endpoint to count the refused scrapes",
+        Duration::from_secs(60),
+        || {
+            let mut response = ureq::get(&format!("{}/api/v1/query", prometheus.url))
+                .query(
+                    "query",
+                    "garla_scrape_unauthorized_total + garla_scrape_tls_failures_total",
+                )
+                .call()
+                .ok()?;
+            let body: serde_json::Value =
+                serde_json::from_str(&response.body_mut().read_to_string().ok()?).ok()?;
+            let value: f64 = body["data"]["result"][0]["value"][1]
+                .as_str()?
+                .parse()
+                .ok()?;
+            (value >= 2.0).then_some(value)
+        },
+    );
+    eprintln!("refused scrapes counted: {refused}");
+    let _ = train.kill();
+    let _ = train.wait();
 }

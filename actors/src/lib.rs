@@ -24,6 +24,7 @@ pub mod replay_actor;
 pub mod rollout;
 pub mod run_config;
 pub mod run_folder;
+pub mod scrape_security;
 pub mod supervisor;
 pub mod system;
 pub mod transport;
@@ -38,5 +39,6 @@ pub use metrics_http::{
 };
 pub use run_config::RunConfig;
 pub use run_folder::{RunCounters, RunFolder};
+pub use scrape_security::{ScrapeGuard, ScrapeSecurity, ScrapeSecurityError};
 pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};
 pub use transport_security::{Identity, Role, SecurityError, TransportSecurity};

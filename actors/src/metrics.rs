@@ -118,6 +118,10 @@ pub struct Metrics {
     pub connected_actors: IntGauge,
     /// Connections to `/metrics` closed at once because the endpoint was at its cap.
     pub scrape_connections_refused: IntCounter,
+    /// Requests to `/metrics` answered 401: no login, or a wrong one (`[scrape]` users).
+    pub scrape_unauthorized: IntCounter,
+    /// Connections to an HTTPS `/metrics` whose TLS handshake failed or timed out.
+    pub scrape_tls_failures: IntCounter,
     window: Arc<Mutex<SuccessWindow>>,
 }
 
@@ -255,6 +259,14 @@ impl Metrics {
             scrape_connections_refused: counter(
                 "garla_scrape_connections_refused_total",
                 "Connections to /metrics closed at once because the endpoint was at its connection cap.",
+            ),
+            scrape_unauthorized: counter(
+                "garla_scrape_unauthorized_total",
+                "Requests to /metrics refused (401) for a missing or wrong login.",
+            ),
+            scrape_tls_failures: counter(
+                "garla_scrape_tls_failures_total",
+                "Connections to an HTTPS /metrics whose TLS handshake failed or timed out.",
             ),
             window: Arc::new(Mutex::new(SuccessWindow::new(SUCCESS_WINDOW))),
             registry,

@@ -2,7 +2,8 @@
 //! anything else 404. A shared lab network may hold connections open without sending a
 //! request, so the endpoint bounds what a client can take: at most
 //! [`ScrapeLimits::max_connections`] connections at once (one more is closed at once, never
-//! queued), a deadline for a request's headers and a lifetime for every connection.
+//! queued), a deadline for a request's headers (and a TLS handshake) and a lifetime for every
+//! connection. With a [`ScrapeGuard`] it serves HTTPS and asks for a login.
 
 use std::convert::Infallible;
 use std::net::SocketAddr;
@@ -13,11 +14,12 @@ use http_body_util::Full;
 use hyper::body::{Bytes, Incoming};
 use hyper::{Method, Request, Response, StatusCode, header};
 use hyper_util::rt::{TokioIo, TokioTimer};
-use tokio::net::TcpListener;
+use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
 use crate::Metrics;
+use crate::scrape_security::ScrapeGuard;
 
 /// Errors of the metrics endpoint.
 #[derive(Debug, thiserror::Error)]
@@ -80,17 +82,20 @@ impl Drop for MetricsServer {
     }
 }
 
-/// Serves `metrics` at `http://<addr>/metrics` with the default [`ScrapeLimits`] until the
-/// returned server is dropped. Must be called inside a tokio runtime.
+/// Serves `metrics` at `http://<addr>/metrics` with the default [`ScrapeLimits`], plain
+/// HTTP and no login, until the returned server is dropped. Must be called inside a tokio
+/// runtime.
 pub async fn serve_metrics(addr: &str, metrics: Metrics) -> Result<MetricsServer, MetricsError> {
-    serve_metrics_with(addr, metrics, ScrapeLimits::default()).await
+    serve_metrics_with(addr, metrics, ScrapeLimits::default(), ScrapeGuard::open()).await
 }
 
-/// [`serve_metrics`] with explicit limits.
+/// [`serve_metrics`] with explicit limits and the HTTPS and login checks of `guard` (built
+/// by [`crate::ScrapeSecurity::load`]).
 pub async fn serve_metrics_with(
     addr: &str,
     metrics: Metrics,
     limits: ScrapeLimits,
+    guard: ScrapeGuard,
 ) -> Result<MetricsServer, MetricsError> {
     let bind_error = |source| MetricsError::Bind {
         addr: addr.to_string(),
@@ -98,12 +103,17 @@ pub async fn serve_metrics_with(
     };
     let listener = TcpListener::bind(addr).await.map_err(bind_error)?;
     let local = listener.local_addr().map_err(bind_error)?;
-    tracing::info!(%local, ?limits, "serving Prometheus metrics at /metrics");
-    let task = tokio::spawn(accept_loop(listener, metrics, limits));
+    tracing::info!(%local, ?limits, ?guard, "serving Prometheus metrics at /metrics");
+    let task = tokio::spawn(accept_loop(listener, metrics, limits, guard));
     Ok(MetricsServer { addr: local, task })
 }
 
-async fn accept_loop(listener: TcpListener, metrics: Metrics, limits: ScrapeLimits) {
+async fn accept_loop(
+    listener: TcpListener,
+    metrics: Metrics,
+    limits: ScrapeLimits,
+    guard: ScrapeGuard,
+) {
     let slots = Arc::new(Semaphore::new(limits.max_connections.max(1)));
     let mut builder = hyper::server::conn::http1::Builder::new();
     builder
@@ -125,22 +135,97 @@ async fn accept_loop(listener: TcpListener, metrics: Metrics, limits: ScrapeLimi
             drop(stream);
             continue;
         };
-        let metrics = metrics.clone();
-        let connection = builder.serve_connection(
-            TokioIo::new(stream),
-            hyper::service::service_fn(move |request| {
-                let metrics = metrics.clone();
-                async move { Ok::<_, Infallible>(answer(&request, &metrics)) }
-            }),
-        );
+        let (metrics, builder, guard) = (metrics.clone(), builder.clone(), guard.clone());
         tokio::spawn(async move {
-            // A connection past its lifetime is dropped here (that closes it).
-            if let Ok(Err(e)) = tokio::time::timeout(limits.connection_lifetime, connection).await {
-                tracing::debug!(error = %e, "metrics connection failed");
-            }
+            // A connection past its lifetime is dropped here (that closes it), handshake
+            // included.
+            let served = tokio::time::timeout(
+                limits.connection_lifetime,
+                serve_connection(stream, builder, metrics, guard, limits),
+            );
+            let _ = served.await;
             drop(slot);
         });
     }
+}
+
+/// Serves one accepted connection: the TLS handshake first when the guard asks for HTTPS
+/// (within the header deadline), then HTTP/1.1 requests until the client closes.
+async fn serve_connection(
+    stream: TcpStream,
+    builder: hyper::server::conn::http1::Builder,
+    metrics: Metrics,
+    guard: ScrapeGuard,
+    limits: ScrapeLimits,
+) {
+    let auth = guard.auth.clone();
+    let service = {
+        let metrics = metrics.clone();
+        hyper::service::service_fn(move |request| {
+            let (metrics, auth) = (metrics.clone(), auth.clone());
+            async move {
+                let allowed = match &auth {
+                    None => true,
+                    Some(auth) => {
+                        let header = request
+                            .headers()
+                            .get(header::AUTHORIZATION)
+                            .and_then(|v| v.to_str().ok());
+                        auth.allows(header).await
+                    }
+                };
+                if !allowed {
+                    metrics.scrape_unauthorized.inc();
+                    return Ok::<_, Infallible>(unauthorized());
+                }
+                Ok::<_, Infallible>(answer(&request, &metrics))
+            }
+        })
+    };
+    let result = match &guard.tls {
+        None => {
+            builder
+                .serve_connection(TokioIo::new(stream), service)
+                .await
+        }
+        Some(acceptor) => {
+            let handshake =
+                tokio::time::timeout(limits.header_read_timeout, acceptor.accept(stream));
+            match handshake.await {
+                Ok(Ok(tls)) => builder.serve_connection(TokioIo::new(tls), service).await,
+                Ok(Err(e)) => {
+                    metrics.scrape_tls_failures.inc();
+                    tracing::debug!(error = %e, "metrics TLS handshake failed");
+                    return;
+                }
+                Err(_) => {
+                    metrics.scrape_tls_failures.inc();
+                    return;
+                }
+            }
+        }
+    };
+    if let Err(e) = result {
+        tracing::debug!(error = %e, "metrics connection failed");
+    }
+}
+
+/// The answer to a request without a valid login.
+fn unauthorized() -> Response<Full<Bytes>> {
+    let mut response = Response::new(Full::new(Bytes::from_static(
+        b"garla's /metrics asks for a login ([scrape] basic_auth_users)\n",
+    )));
+    *response.status_mut() = StatusCode::UNAUTHORIZED;
+    let headers = response.headers_mut();
+    headers.insert(
+        header::WWW_AUTHENTICATE,
+        header::HeaderValue::from_static("Basic realm=\"garla metrics\", charset=\"UTF-8\""),
+    );
+    headers.insert(
+        header::CONTENT_TYPE,
+        header::HeaderValue::from_static("text/plain; charset=utf-8"),
+    );
+    response
 }
 
 /// The response to one request.

@@ -1,6 +1,6 @@
 //! A real HTTP client scrapes `/metrics` and a real Prometheus text parser reads it.
 
-use garla_actors::{Metrics, ScrapeLimits, serve_metrics, serve_metrics_with};
+use garla_actors::{Metrics, ScrapeGuard, ScrapeLimits, serve_metrics, serve_metrics_with};
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
@@ -156,7 +156,12 @@ fn idle_connections_beyond_the_cap_are_closed_and_scrapes_still_answer() {
         connection_lifetime: Duration::from_secs(30),
     };
     let server = runtime
-        .block_on(serve_metrics_with("127.0.0.1:0", metrics.clone(), limits))
+        .block_on(serve_metrics_with(
+            "127.0.0.1:0",
+            metrics.clone(),
+            limits,
+            ScrapeGuard::open(),
+        ))
         .unwrap();
     let addr = server.local_addr();
     // 40 clients connect and never send a byte.

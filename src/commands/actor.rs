@@ -76,7 +76,12 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
         ),
     )
     .await?;
-    io.serve_metrics(options.metrics.as_deref()).await?;
+    io.serve_metrics(
+        options.metrics.as_deref(),
+        garla_actors::Role::Actor,
+        config,
+    )
+    .await?;
     eprintln!(
         "{sender}: {} rollout actors joined run {} at {:?}",
         options.actors, config.run.id, options.connect

@@ -53,6 +53,8 @@ pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
         "actor-key.pem",
         "actor.password",
         "passwords.txt",
+        "scrape.password",
+        "prometheus-tls.yml",
         "transport.toml",
     ];
     if let Some(f) = files.iter().find(|f| out.join(f).exists())
@@ -87,31 +89,27 @@ pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
     for (role, name) in NAMES {
         let key = KeyPair::generate()?;
         // The learner listens (server) and may connect (client: `garla stop`, a router);
-        // the actors only connect. Names are checked on the learner's certificate only.
-        let hosts = if role == "learner" {
-            options.learner_hosts.clone()
-        } else {
-            Vec::new()
-        };
+        // the actors only connect. Names are checked on the learner's certificate only
+        // (zenoh), and on each process's certificate when Prometheus scrapes its HTTPS
+        // /metrics (with `server_name` set to the identity's name, which every certificate
+        // also carries, since actors run on hosts not known here).
+        let mut hosts = vec![name.to_string()];
+        if role == "learner" {
+            hosts.extend(options.learner_hosts.iter().cloned());
+        }
         let mut params = CertificateParams::new(hosts)
             .with_context(|| format!("--learner {:?}", options.learner_hosts))?;
         params.distinguished_name.push(DnType::CommonName, name);
         params.key_usages = vec![KeyUsagePurpose::DigitalSignature];
-        params.extended_key_usages = vec![ExtendedKeyUsagePurpose::ClientAuth];
-        if role == "learner" {
-            params
-                .extended_key_usages
-                .push(ExtendedKeyUsagePurpose::ServerAuth);
-        }
+        params.extended_key_usages = vec![
+            ExtendedKeyUsagePurpose::ClientAuth,
+            ExtendedKeyUsagePurpose::ServerAuth,
+        ];
         validity(&mut params);
         let cert = params.signed_by(&key, &issuer)?;
         write(out, &format!("{role}.pem"), &cert.pem(), false)?;
         write(out, &format!("{role}-key.pem"), &key.serialize_pem(), true)?;
-        let password: String = rand::rng()
-            .sample_iter(rand::distr::Alphanumeric)
-            .take(32)
-            .map(char::from)
-            .collect();
+        let password = random_password();
         write(
             out,
             &format!("{role}.password"),
@@ -121,6 +119,14 @@ pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
         dictionary += &format!("{name}:{password}\n");
     }
     write(out, "passwords.txt", &dictionary, true)?;
+    let scrape_password = random_password();
+    write(
+        out,
+        "scrape.password",
+        &format!("{scrape_password}\n"),
+        true,
+    )?;
+    let scrape_hash = bcrypt::hash(&scrape_password, bcrypt::DEFAULT_COST)?;
 
     let dir = out.display().to_string();
     let table = format!(
@@ -139,11 +145,38 @@ pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
          name = \"garla-actor\"\n\
          certificate = \"{dir}/actor.pem\"\n\
          key = \"{dir}/actor-key.pem\"\n\
-         password_file = \"{dir}/actor.password\"\n",
+         password_file = \"{dir}/actor.password\"\n\n\
+         # /metrics over HTTPS with each process's certificate, for the login of\n\
+         # prometheus-tls.yml (its password is in scrape.password).\n\
+         [scrape]\n\
+         tls = true\n\
+         basic_auth_users = {{ {SCRAPE_USER} = \"{scrape_hash}\" }}\n",
         hosts = options.learner_hosts.join(", "),
     );
     write(out, "transport.toml", &table, false)?;
+    let job = format!(
+        "# What a Prometheus scrape job needs to read a run secured by `garla certs` (merge into\n\
+         # the job of cluster/prometheus.yml; copy ca.pem and scrape.password to the\n\
+         # Prometheus machine). server_name is the identity in each certificate: garla-learner\n\
+         # for the learner's endpoint, garla-actor for the actors'.\n\
+         scheme: https\n\
+         tls_config:\n  ca_file: {dir}/ca.pem\n  server_name: garla-learner\n\
+         basic_auth:\n  username: {SCRAPE_USER}\n  password_file: {dir}/scrape.password\n"
+    );
+    write(out, "prometheus-tls.yml", &job, false)?;
     Ok(table)
+}
+
+/// The basic-auth user `garla certs` makes for Prometheus.
+const SCRAPE_USER: &str = "prometheus";
+
+/// 32 random letters and digits.
+fn random_password() -> String {
+    rand::rng()
+        .sample_iter(rand::distr::Alphanumeric)
+        .take(32)
+        .map(char::from)
+        .collect()
 }
 
 /// Writes `out/name`; `secret` files are readable by their owner only.
@@ -190,6 +223,19 @@ mod tests {
             dictionary.contains(&format!("garla-actor:{}", actor_password.trim())),
             "{dictionary}"
         );
+        // The `[scrape]` table is valid and its hash is the one of scrape.password.
+        let scrape: garla_actors::ScrapeSecurity = parsed["scrape"].clone().try_into().unwrap();
+        scrape.validate().unwrap();
+        assert!(scrape.tls);
+        let scrape_password = std::fs::read_to_string(options.out.join("scrape.password")).unwrap();
+        assert!(
+            bcrypt::verify(
+                scrape_password.trim(),
+                &scrape.basic_auth_users["prometheus"]
+            )
+            .unwrap()
+        );
+        assert!(!bcrypt::verify("guess", &scrape.basic_auth_users["prometheus"]).unwrap());
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;

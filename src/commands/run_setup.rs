@@ -4,7 +4,9 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use garla_actors::{GraspEntry, GraspTable, Metrics, MetricsServer, Transport, TransportConfig};
+use garla_actors::{
+    GraspEntry, GraspTable, Metrics, MetricsServer, Role, Transport, TransportConfig,
+};
 use garla_envs::ManipulationEnv;
 use garla_learner::{GraspSelector, Weighting};
 use garla_protocol::DropCounter;
@@ -170,13 +172,28 @@ impl RunIo {
     /// built (a resumed learner has restored its counters), so a scrape never sees a
     /// half-built process.
     /// Returns the endpoint as others reach it (`host:port`, see [`scrape_endpoint`]).
-    pub async fn serve_metrics(&mut self, addr: Option<&str>) -> anyhow::Result<Option<String>> {
+    /// `config`'s `[scrape]` table, with the `[transport]` identity of `role`, says whether it
+    /// is HTTPS and asks for a login.
+    pub async fn serve_metrics(
+        &mut self,
+        addr: Option<&str>,
+        role: Role,
+        config: &GarlaConfig,
+    ) -> anyhow::Result<Option<String>> {
         let Some(addr) = addr else {
             return Ok(None);
         };
-        let server = garla_actors::serve_metrics(addr, self.metrics.clone()).await?;
+        let guard = config.scrape.load(role, &config.transport)?;
+        let server = garla_actors::serve_metrics_with(
+            addr,
+            self.metrics.clone(),
+            garla_actors::ScrapeLimits::default(),
+            guard,
+        )
+        .await?;
         let endpoint = scrape_endpoint(server.local_addr());
-        eprintln!("metrics: http://{endpoint}/metrics");
+        let scheme = if config.scrape.tls { "https" } else { "http" };
+        eprintln!("metrics: {scheme}://{endpoint}/metrics");
         self.server = Some(server);
         Ok(Some(endpoint))
     }

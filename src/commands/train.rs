@@ -211,7 +211,14 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     // A live run folder names its /metrics endpoint, for `garla experiment`'s Prometheus
     // targets file; removed when the process ends.
     let endpoint_file = folder.dir().join(METRICS_ENDPOINT_FILE);
-    let _endpoint_file = match io.serve_metrics(options.metrics.as_deref()).await? {
+    let _endpoint_file = match io
+        .serve_metrics(
+            options.metrics.as_deref(),
+            garla_actors::Role::Learner,
+            &config,
+        )
+        .await?
+    {
         Some(endpoint) => {
             std::fs::write(&endpoint_file, format!("{endpoint}\n"))
                 .with_context(|| format!("cannot write {}", endpoint_file.display()))?;
