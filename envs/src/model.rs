@@ -39,12 +39,36 @@ pub const TOUCH_SENSORS: [&str; 6] = [
 /// The end-effector (grasp centre) site.
 pub const EE_SITE: &str = "ee";
 
+/// Sends MuJoCo's warnings to the log (`tracing`, target `mujoco`) instead of a
+/// `MUJOCO_LOG.TXT` in the working directory, once per process. garla acts on the warnings
+/// that matter (instability) by reading them from `mjData` after each step.
+fn log_mujoco_warnings() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // SAFETY: MuJoCo reads the handler when it warns; it is set once, before any model
+        // of this process is loaded, and the handler only reads the C string it is given.
+        unsafe {
+            mujoco_rs::mujoco_c::mju_user_warning = Some(log_warning);
+        }
+    });
+}
+
+unsafe extern "C" fn log_warning(message: *const std::os::raw::c_char) {
+    if message.is_null() {
+        return;
+    }
+    // SAFETY: MuJoCo passes a NUL-terminated message that lives for the call.
+    let text = unsafe { std::ffi::CStr::from_ptr(message) }.to_string_lossy();
+    tracing::warn!(target: "mujoco", "{text}");
+}
+
 /// Loads the model of `task`: the embedded MJCF, or `model_path` when it is not empty.
 pub fn load_model(
     task: TaskKind,
     model_path: &str,
     timestep: f64,
 ) -> Result<Arc<MjModel>, EnvError> {
+    log_mujoco_warnings();
     let mut model = if model_path.is_empty() {
         let (name, xml) = match task {
             TaskKind::Door => ("door.xml", DOOR_XML),
