@@ -6,10 +6,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use garla_actors::{RunConfig, ScrapeSecurity, TransportSecurity};
-use garla_envs::grasp::GraspControllerConfig;
-use garla_envs::perception::PerceptionConfig;
-use garla_envs::{EnvConfig, TaskKind};
-use garla_grasps::GenConfig;
+use garla_envs::{EnvConfig, GraspsConfig, TaskKind};
 use garla_learner::LearnerConfig;
 use serde::{Deserialize, Serialize};
 
@@ -30,51 +27,6 @@ pub struct GarlaConfig {
     pub transport: TransportSecurity,
     /// The `[scrape]` table: HTTPS and logins for the `/metrics` endpoint.
     pub scrape: ScrapeSecurity,
-}
-
-/// The `[grasps]` table: how the fixed candidate set is made and executed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GraspsConfig {
-    /// Simulated depth views of the graspable part.
-    pub perception: PerceptionConfig,
-    /// GEN: centroid sampling, normals, gripper model and geometric pruning.
-    pub generator: GenConfig,
-    /// The grasp controller (pre-grasp distance, closing).
-    pub controller: GraspControllerConfig,
-    /// Seed of GEN's centroid sampling (the candidate set is fixed by config and seed).
-    pub seed: u64,
-    /// Folder of the candidate caches, relative to the working directory.
-    pub cache_dir: String,
-}
-
-impl Default for GraspsConfig {
-    fn default() -> Self {
-        GraspsConfig {
-            perception: PerceptionConfig::default(),
-            generator: GenConfig::default(),
-            controller: GraspControllerConfig::default(),
-            seed: 0,
-            cache_dir: ".garla-cache".to_string(),
-        }
-    }
-}
-
-impl GraspsConfig {
-    /// Checks every value; the error names the first bad key.
-    pub fn validate(&self) -> anyhow::Result<()> {
-        self.perception.validate()?;
-        self.generator.validate().map_err(|e| {
-            anyhow::anyhow!("config key `grasps.generator.{}`: {}", e.key, e.reason)
-        })?;
-        self.controller.validate()?;
-        if self.cache_dir.is_empty() {
-            anyhow::bail!(
-                "config key `grasps.cache_dir` is empty: name a folder for the candidate caches"
-            );
-        }
-        Ok(())
-    }
 }
 
 impl GarlaConfig {
@@ -156,13 +108,15 @@ impl GarlaConfig {
     }
 
     /// The config of a task: the file if given, else the task's shipped config (see
-    /// [`GarlaConfig::shipped`]; the defaults when no task is named). A task named on the
+    /// [`GarlaConfig::shipped`]; the door's when no task is named). A task named on the
     /// command line must agree with the file's.
     pub fn for_task(path: Option<&Path>, task: Option<TaskKind>) -> anyhow::Result<Self> {
         let mut config = match (path, task) {
             (Some(p), _) => Self::load(p)?,
             (None, Some(task)) => Self::shipped(task)?,
-            (None, None) => GarlaConfig::default(),
+            // No task named: the door's shipped config, so that every command without a
+            // config sees the same defaults as one given `configs/door.toml`.
+            (None, None) => Self::shipped(TaskKind::Door)?,
         };
         if let Some(task) = task {
             if path.is_some() && config.env.task != task {
@@ -369,6 +323,14 @@ mod tests {
         assert_eq!(
             GarlaConfig::for_task(None, Some(TaskKind::Door)).unwrap(),
             GarlaConfig::shipped(TaskKind::Door).unwrap()
+        );
+        // Neither a file nor a task: the door's shipped config too, the very file in
+        // configs/ (so `garla grasps` and `garla grasps --config configs/door.toml` build one
+        // candidate set, not one from the code's defaults and one from the file).
+        let shipped_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/door.toml");
+        assert_eq!(
+            GarlaConfig::for_task(None, None).unwrap(),
+            GarlaConfig::load(&shipped_file).unwrap()
         );
         let missing = dir.path().join("nope.toml");
         let err = GarlaConfig::for_task(Some(&missing), None).unwrap_err();

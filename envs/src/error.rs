@@ -105,6 +105,48 @@ pub enum EnvError {
         /// The graspable group.
         group: usize,
     },
+    /// A `[grasps]` config value is out of its range.
+    #[error("config key `{key}` {reason}")]
+    CandidateConfig {
+        /// The dotted key, e.g. `grasps.generator.num_centroids`.
+        key: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// GEN or the candidate cache refused the cloud or the file (its message says which).
+    #[error("grasp candidates: {0}")]
+    Candidates(String),
+    /// A command that must see a run's own candidates found no cache.
+    #[error(
+        "the candidate cache {path} of this config is missing: run from the folder the run was \
+         started in (grasps.cache_dir = {cache_dir:?} is relative to it), or rebuild it with \
+         `garla grasps --config <the run's config.toml>` (same config, same candidates)"
+    )]
+    CandidateCacheMissing {
+        /// The cache file looked for.
+        path: PathBuf,
+        /// The config's cache folder.
+        cache_dir: String,
+    },
+    /// The cache folder cannot be made.
+    #[error("cannot create the cache folder {path}: {source}")]
+    CacheFolder {
+        /// The folder.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// Every candidate was pruned.
+    #[error(
+        "no feasible grasp candidate for the {task} task ({generated} generated): check the \
+         cameras and the gripper model"
+    )]
+    NoFeasibleCandidate {
+        /// The task.
+        task: &'static str,
+        /// Candidates GEN proposed before reachability pruning.
+        generated: usize,
+    },
     /// `step` was called after the episode ended, or before a reset.
     #[error("step called on a finished episode: call reset first")]
     EpisodeOver,

@@ -1,7 +1,9 @@
 //! MuJoCo environments of garla: a Kinova-Jaco-like arm with a 3-finger gripper, driven in
 //! end-effector space by an operational-space controller, on the door and switch tasks of
-//! the dissertation's chapter 5. Every task implements [`garla_types::GoalEnv`].
+//! the dissertation's chapter 5. Every task implements [`garla_types::GoalEnv`]. A task's
+//! fixed grasp candidate set (depth views, GEN, reachability, cache) is [`candidates`].
 
+pub mod candidates;
 mod config;
 mod env;
 mod error;
@@ -13,6 +15,7 @@ pub mod perception;
 pub mod scripted;
 mod task;
 
+pub use candidates::{CacheUse, GraspsConfig, TaskCandidates, task_candidates, world_pose};
 pub use config::{ControllerConfig, DoorGoalRule, EnvConfig, TaskKind};
 pub use env::{
     ACTION_DIM, ArmStart, HOME_ARM_QPOS, ManipulationEnv, OPEN_FINGER_QPOS, PhysicsInputLog,

@@ -1,22 +1,16 @@
-//! `garla grasps`: the candidate grasps of a task, from the simulated depth views through
-//! GEN and reachability pruning to (optionally) a label per candidate from the grasp
-//! controller and the scripted task policy, a label map picture and a JSON summary.
+//! `garla grasps`: the candidate grasps of a task (`garla_envs::candidates`: the simulated
+//! depth views through GEN and reachability pruning), and optionally a label per candidate
+//! from the grasp controller and the scripted task policy, a label map picture and a JSON
+//! summary.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use garla_envs::ManipulationEnv;
 use garla_envs::grasp::{self, TrialOutcome};
-use garla_envs::osc::Pose;
-use garla_envs::perception::{self, ObjectCloud};
 use garla_envs::scripted::ScriptedTaskPolicy;
-use garla_grasps::{
-    Candidate, CandidateSet, Label, PointCloud, cache_key, generate_candidates, load_cache,
-    save_cache,
-};
-use garla_types::GoalEnv;
-use nalgebra::Rotation3;
+use garla_envs::{CacheUse, ManipulationEnv, task_candidates, world_pose};
+use garla_grasps::Label;
 use serde::Serialize;
 
 use crate::config::GarlaConfig;
@@ -63,116 +57,13 @@ pub struct GraspsReport {
     pub label_seconds: Option<f64>,
 }
 
-/// A candidate's grasp pose in the world, from its object-frame pose.
-pub fn world_pose(cloud: &ObjectCloud, candidate: &Candidate) -> Pose {
-    let world = cloud.object_to_world * candidate.isometry();
-    Pose {
-        position: world.translation.vector,
-        rotation: Rotation3::from(world.rotation),
-    }
-}
-
-/// The candidate set of the config's task: the cloud, every GEN candidate (for drawing), and
-/// the feasible set (cached by config).
-pub struct TaskCandidates {
-    /// The fused cloud with its object-to-world pose.
-    pub cloud: ObjectCloud,
-    /// The cloud as GEN sees it.
-    pub point_cloud: PointCloud,
-    /// Every geometric candidate (before reachability pruning).
-    pub geometric: CandidateSet,
-    /// The feasible candidates, ids as in `geometric`.
-    pub feasible: CandidateSet,
-    /// Whether `feasible` was loaded from the cache.
-    pub from_cache: bool,
-    /// The cache file.
-    pub cache_file: PathBuf,
-}
-
-/// Whether a missing candidate cache may be built.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum CacheUse {
-    /// Load the cache, or build and write it (training, `garla grasps`).
-    LoadOrBuild,
-    /// Load the cache; a missing one is an error (commands that study a finished run must
-    /// see the very candidates it trained on).
-    MustExist,
-}
-
-/// Builds (or loads) the task's candidates.
-pub fn task_candidates(
-    env: &mut ManipulationEnv,
-    config: &GarlaConfig,
-    cache: Option<&Path>,
-    cache_use: CacheUse,
-) -> anyhow::Result<TaskCandidates> {
-    let grasps = &config.grasps;
-    env.reset(0)?;
-    let cloud = perception::capture(env, &grasps.perception)?;
-    let point_cloud = PointCloud::new(cloud.points.clone(), cloud.viewpoints.clone())?;
-    let geometric = generate_candidates(&point_cloud, &grasps.generator, grasps.seed)?;
-    // The feasible set also depends on the robot, the task and the controller.
-    let extra = serde_json::to_vec(&(&config.env, &grasps.controller, &grasps.perception))?;
-    let key = cache_key(&grasps.generator, &point_cloud, grasps.seed, &extra);
-    let cache_file = match cache {
-        Some(path) => path.to_path_buf(),
-        None => PathBuf::from(&grasps.cache_dir).join(format!(
-            "grasps-{}-{:016x}.json",
-            config.env.task.name(),
-            key.0
-        )),
-    };
-    let (feasible, from_cache) = if cache_file.exists() {
-        (load_cache(&cache_file, key)?, true)
-    } else if cache_use == CacheUse::MustExist {
-        anyhow::bail!(
-            "the candidate cache {} of this config is missing: run from the folder the run was \
-             started in (grasps.cache_dir = {:?} is relative to it), or rebuild it with \
-             `garla grasps --config <the run's config.toml>` (same config, same candidates)",
-            cache_file.display(),
-            grasps.cache_dir
-        );
-    } else {
-        let mut reachable = std::collections::HashSet::new();
-        for candidate in &geometric.candidates {
-            if grasp::plan(env, &world_pose(&cloud, candidate), &grasps.controller)?.is_ok() {
-                reachable.insert(candidate.id);
-            }
-        }
-        let mut feasible = geometric.clone();
-        let unreachable = feasible.retain(|c| reachable.contains(&c.id));
-        feasible.stats.unreachable = unreachable;
-        feasible.stats.feasible = feasible.candidates.len();
-        if let Some(dir) = cache_file.parent() {
-            std::fs::create_dir_all(dir)
-                .with_context(|| format!("cannot create the cache folder {}", dir.display()))?;
-        }
-        save_cache(&cache_file, key, &feasible)?;
-        (feasible, false)
-    };
-    if feasible.candidates.is_empty() {
-        anyhow::bail!(
-            "no feasible grasp candidate for the {} task ({} generated): check the cameras and the gripper model",
-            config.env.task.name(),
-            geometric.candidates.len()
-        );
-    }
-    Ok(TaskCandidates {
-        cloud,
-        point_cloud,
-        geometric,
-        feasible,
-        from_cache,
-        cache_file,
-    })
-}
-
 /// Runs `garla grasps`.
 pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<GraspsReport> {
     let mut env = ManipulationEnv::new(config.env.clone())?;
     let task = task_candidates(
         &mut env,
-        config,
+        &config.env,
+        &config.grasps,
         options.cache.as_deref(),
         CacheUse::LoadOrBuild,
     )?;

@@ -7,13 +7,12 @@ use std::sync::Arc;
 use garla_actors::{
     GraspEntry, GraspTable, Metrics, MetricsServer, Role, Transport, TransportConfig,
 };
-use garla_envs::ManipulationEnv;
+use garla_envs::{CacheUse, ManipulationEnv, task_candidates, world_pose};
 use garla_learner::{GraspSelector, Weighting};
 use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
 
-use crate::commands::grasps::{CacheUse, task_candidates, world_pose};
 use crate::config::GarlaConfig;
 
 /// The task as the runtime sees it.
@@ -32,7 +31,7 @@ pub fn task_setup(config: &GarlaConfig) -> anyhow::Result<TaskSetup> {
 /// [`task_setup`], with a say over a missing candidate cache.
 pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Result<TaskSetup> {
     let mut env = ManipulationEnv::new(config.env.clone())?;
-    let candidates = task_candidates(&mut env, config, None, cache_use)?;
+    let candidates = task_candidates(&mut env, &config.env, &config.grasps, None, cache_use)?;
     let entries = candidates
         .feasible
         .candidates

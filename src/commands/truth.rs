@@ -9,11 +9,11 @@ use std::time::Instant;
 use anyhow::Context;
 use garla_actors::RunFolder;
 use garla_actors::truth::{GraspTruth, TruthConfig, measure_truth};
+use garla_envs::CacheUse;
 use garla_learner::Device;
 use garla_learner::checkpoint::restore_bytes;
 use serde::Serialize;
 
-use crate::commands::grasps::CacheUse;
 use crate::commands::run_setup::task_setup_with;
 use crate::config::GarlaConfig;
 

@@ -15,13 +15,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use anyhow::Context;
 use garla_actors::RunFolder;
 use garla_actors::truth::measure_truth;
+use garla_envs::CacheUse;
 use garla_learner::checkpoint::{restore_bytes, restore_classifier_bytes};
 use garla_learner::scores::{PomsConfig, Scores, score};
 use garla_learner::weight_grasp::{QValues, Weighting};
 use garla_learner::{Device, Togc, TogcConfig, WeightGraspConfig, weigh_grasps};
 use serde::{Deserialize, Serialize};
 
-use crate::commands::grasps::CacheUse;
 use crate::commands::run_setup::{TaskSetup, task_setup_with};
 use crate::commands::truth::{
     read_rows as read_truth, threads_or_cores, truth_config, write_rows as write_truth,
