@@ -1,0 +1,39 @@
+//! The crate's errors.
+
+/// What went wrong in ATOG's data, networks or metrics.
+#[derive(Debug, thiserror::Error)]
+pub enum AtogError {
+    /// A config key is out of its range.
+    #[error("config key `atog.{key}`: {problem}")]
+    Config {
+        /// The key under `[atog]`.
+        key: String,
+        /// The allowed range.
+        problem: String,
+    },
+    /// A grasp's crop holds too few cloud points to encode.
+    #[error(
+        "grasp {grasp}: only {found} cloud points inside the crop box, {needed} needed; the \
+         candidate is not on the cloud's graspable part, or atog.crop.min_points is too high"
+    )]
+    TooFewPoints {
+        /// The grasp's id.
+        grasp: u32,
+        /// Points inside the box.
+        found: usize,
+        /// The least allowed.
+        needed: usize,
+    },
+    /// An input is malformed (empty, non-finite, wrong size).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl AtogError {
+    pub(crate) fn config(key: &str, problem: &str) -> Self {
+        AtogError::Config {
+            key: key.to_string(),
+            problem: problem.to_string(),
+        }
+    }
+}

@@ -1,0 +1,22 @@
+//! ATOG, the seed's Augmented Task-Oriented Grasp Detection Network (chapter 4): a frozen,
+//! pre-trained grasp-stability branch (PointConv on the grasp-centred cloud) whose success
+//! probability, with the grasp's pose in the object frame, feeds a small tail that learns from
+//! a few labelled attempts which grasps let a policy complete a task; its baselines (Pose-Net,
+//! the tail without the stability input; PointConv, the branch fine-tuned on the task), and
+//! the grasp-frame crop the branch reads. Its metric, PoMS (§4.4.4), with accuracy and
+//! precision, is `garla_learner::scores`, shared with GARLA's classifier studies.
+
+#![warn(missing_docs)]
+
+mod atog;
+pub mod branch;
+pub mod crop;
+mod error;
+pub mod pointconv;
+pub mod tail;
+
+pub use atog::{Atog, AtogExample};
+pub use branch::{BranchConfig, StabilityNet};
+pub use crop::{CropConfig, crop_for_grasp, to_grasp_frame};
+pub use error::AtogError;
+pub use tail::{Tail, TailConfig, TailExample};
