@@ -59,9 +59,15 @@ fn idle_connections_to_metrics_leave_the_run_training_and_the_endpoint_answering
         || scrape(&addr),
     );
     let waited = flooded.elapsed();
+    // Past the cap of 64 every connection is closed at once; only a held connection that
+    // reached its 5 s header deadline frees a slot, so a loaded machine that takes w seconds
+    // to drain the backlog may seat 64 more per 5 s of w.
+    let rounds = 1 + (waited.as_secs_f64() / 5.0).floor() as usize;
+    let held_at_most = 64 * rounds;
     assert!(
-        m["garla_scrape_connections_refused_total"] >= (IDLE_CLIENTS - 64) as f64,
-        "the endpoint closes what is past its cap of 64: {}",
+        m["garla_scrape_connections_refused_total"]
+            >= IDLE_CLIENTS.saturating_sub(held_at_most) as f64,
+        "the endpoint closes what is past its cap of 64 ({held_at_most} seats in {waited:?}): {}",
         m["garla_scrape_connections_refused_total"]
     );
     // Training went on: more episodes, and the process is alive.

@@ -67,6 +67,37 @@ fn start_prometheus_with(dir: &Path, config: &str) -> Prometheus {
     server
 }
 
+/// A `garla experiment`, interrupted (SIGINT: it stops its runs and exits) if the test ends
+/// before it does, so that a failed assertion leaves no run training behind.
+struct Interrupted(std::process::Child);
+
+impl Interrupted {
+    /// Sends SIGINT and waits for the exit (at most 60 s, then SIGKILL).
+    fn interrupt(&mut self) -> std::process::ExitStatus {
+        // SAFETY: kill(2) on the child this test spawned.
+        unsafe {
+            libc::kill(self.0.id() as libc::pid_t, libc::SIGINT);
+        }
+        let deadline = std::time::Instant::now() + Duration::from_secs(60);
+        while std::time::Instant::now() < deadline {
+            if let Ok(Some(status)) = self.0.try_wait() {
+                return status;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let _ = self.0.kill();
+        self.0.wait().unwrap()
+    }
+}
+
+impl Drop for Interrupted {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            self.interrupt();
+        }
+    }
+}
+
 /// `sum by (run, agent, seed) (garla_episodes_total)` from Prometheus's query API: run name →
 /// (agent, seed, episodes).
 fn episodes_by_run(url: &str) -> BTreeMap<String, (String, String, f64)> {
@@ -140,13 +171,15 @@ fn prometheus_discovers_both_live_runs_and_reads_their_labelled_episode_counts()
     );
     let out = dir.join("exp");
     let log = std::fs::File::create(dir.join("experiment.log")).unwrap();
-    let mut experiment = Command::new(env!("CARGO_BIN_EXE_garla"))
-        .args(["experiment", "--config", file.to_str().unwrap()])
-        .args(["--out", out.to_str().unwrap(), "--jobs", "2"])
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .unwrap();
+    let mut experiment = Interrupted(
+        Command::new(env!("CARGO_BIN_EXE_garla"))
+            .args(["experiment", "--config", file.to_str().unwrap()])
+            .args(["--out", out.to_str().unwrap(), "--jobs", "2"])
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap(),
+    );
     let targets_file = out.join("prometheus-targets.json");
     let read_targets = || -> Vec<serde_json::Value> {
         std::fs::read_to_string(&targets_file)
@@ -204,11 +237,7 @@ fn prometheus_discovers_both_live_runs_and_reads_their_labelled_episode_counts()
     eprintln!("episodes first {first:?}, later {later:?}");
     check_dashboard_queries(&prometheus.url);
 
-    // SAFETY: kill(2) on the child this test spawned.
-    unsafe {
-        libc::kill(experiment.id() as libc::pid_t, libc::SIGINT);
-    }
-    let status = experiment.wait().unwrap();
+    let status = experiment.interrupt();
     assert!(
         !status.success(),
         "an interrupted experiment exits non-zero"
@@ -268,21 +297,23 @@ fn prometheus_scrapes_a_secured_run_over_https_with_the_login_garla_certs_made()
     std::fs::write(&config, text).unwrap();
 
     let port = free_port();
-    let log = std::fs::File::create(dir.join("train.log")).unwrap();
-    let mut train = Command::new(env!("CARGO_BIN_EXE_garla"))
-        .args(["train", "--config", config.to_str().unwrap()])
-        .args([
+    let metrics = format!("127.0.0.1:{port}");
+    // Killed when the test ends, however it ends.
+    let _train = common::Child::spawn(
+        &[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
             "--episodes",
             "100000",
             "--metrics",
-            &format!("127.0.0.1:{port}"),
-        ])
-        // The run folder's name is the series' `run` label.
-        .args(["--run-dir", dir.join("prom-tls").to_str().unwrap()])
-        .stdout(Stdio::null())
-        .stderr(log)
-        .spawn()
-        .unwrap();
+            &metrics,
+            // The run folder's name is the series' `run` label.
+            "--run-dir",
+            dir.join("prom-tls").to_str().unwrap(),
+        ],
+        dir.join("train.log"),
+    );
 
     // The job as `garla certs` wrote it, indented under a job entry; then the same job with a
     // wrong password, and a plain-HTTP one.
@@ -345,6 +376,4 @@ fn prometheus_scrapes_a_secured_run_over_https_with_the_login_garla_certs_made()
         },
     );
     eprintln!("refused scrapes counted: {refused}");
-    let _ = train.kill();
-    let _ = train.wait();
 }

@@ -47,6 +47,16 @@ fn make_pki(dir: &Path) -> Pki {
     }
 }
 
+/// HTTPS with the server certificate of `pki`, nothing else asked.
+fn https(pki: &Pki) -> ScrapeSecurity {
+    ScrapeSecurity {
+        tls: true,
+        certificate: Some(pki.server.0.display().to_string()),
+        key: Some(pki.server.1.display().to_string()),
+        ..Default::default()
+    }
+}
+
 /// An HTTPS agent trusting `ca_pem` (and presenting `client` if given).
 fn agent(ca_pem: &[u8], client: Option<&(String, String)>) -> ureq::Agent {
     #[allow(deprecated)]
@@ -102,15 +112,12 @@ fn https_with_a_login_serves_only_the_right_user_and_counts_the_rest() {
     let tmp = tempfile::tempdir().unwrap();
     let pki = make_pki(tmp.path());
     let security = ScrapeSecurity {
-        tls: true,
-        certificate: Some(pki.server.0.display().to_string()),
-        key: Some(pki.server.1.display().to_string()),
         basic_auth_users: [(
             "prometheus".to_string(),
             bcrypt::hash("correct horse", 4).unwrap(),
         )]
         .into(),
-        ..Default::default()
+        ..https(&pki)
     };
     let metrics = Metrics::new();
     metrics.policy_version.set(11);
@@ -173,11 +180,8 @@ fn with_a_client_ca_only_a_scraper_with_its_certificate_gets_in() {
     let tmp = tempfile::tempdir().unwrap();
     let pki = make_pki(tmp.path());
     let security = ScrapeSecurity {
-        tls: true,
-        certificate: Some(pki.server.0.display().to_string()),
-        key: Some(pki.server.1.display().to_string()),
         client_ca: Some(pki.ca.display().to_string()),
-        ..Default::default()
+        ..https(&pki)
     };
     let metrics = Metrics::new();
     let (_runtime, server) = serve(&security, &metrics);
