@@ -414,6 +414,29 @@ mod tests {
         );
     }
 
+    /// What one login check costs at the cost `garla certs` uses (10) and at bcrypt's
+    /// default (12), a figure for the docs:
+    /// `cargo test --workspace --lib -- --ignored bcrypt_check_time --nocapture`.
+    #[test]
+    #[ignore = "a benchmark: prints the time of one bcrypt check"]
+    fn bcrypt_check_time() {
+        for cost in [10, 12] {
+            let hash = bcrypt::hash("correct horse", cost).unwrap();
+            let mut times: Vec<f64> = (0..7)
+                .map(|_| {
+                    let t = std::time::Instant::now();
+                    assert!(bcrypt::verify("correct horse", &hash).unwrap());
+                    t.elapsed().as_secs_f64() * 1e3
+                })
+                .collect();
+            times.sort_by(f64::total_cmp);
+            eprintln!(
+                "bcrypt verify at cost {cost}: median {:.1} ms (min {:.1}, max {:.1}) over 7",
+                times[3], times[0], times[6]
+            );
+        }
+    }
+
     #[tokio::test]
     async fn only_a_user_s_own_password_passes_and_a_pass_is_remembered() {
         let hash = bcrypt::hash("right horse", 4).unwrap();

@@ -126,7 +126,7 @@ pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
         &format!("{scrape_password}\n"),
         true,
     )?;
-    let scrape_hash = bcrypt::hash(&scrape_password, bcrypt::DEFAULT_COST)?;
+    let scrape_hash = bcrypt::hash(&scrape_password, SCRAPE_HASH_COST)?;
 
     let dir = out.display().to_string();
     let table = format!(
@@ -166,6 +166,10 @@ pub fn run(options: &CertsOptions) -> anyhow::Result<String> {
     write(out, "prometheus-tls.yml", &job, false)?;
     Ok(table)
 }
+
+/// bcrypt's cost for the Prometheus login: the exporters' documented `htpasswd -nBC 10`
+/// (bcrypt's own default, 12, takes four times as long a check).
+const SCRAPE_HASH_COST: u32 = 10;
 
 /// The basic-auth user `garla certs` makes for Prometheus.
 const SCRAPE_USER: &str = "prometheus";
