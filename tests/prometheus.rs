@@ -280,20 +280,8 @@ fn prometheus_scrapes_a_secured_run_over_https_with_the_login_garla_certs_made()
     let dir = tmp.path();
     let config = small_switch_config(dir, "prom-tls");
     let certs = dir.join("certs");
-    let made = common::garla(&[
-        "certs",
-        "--out",
-        certs.to_str().unwrap(),
-        "--learner",
-        "127.0.0.1",
-    ]);
-    assert!(
-        made.status.success(),
-        "{}",
-        String::from_utf8_lossy(&made.stderr)
-    );
     let mut text = std::fs::read_to_string(&config).unwrap();
-    text += &std::fs::read_to_string(certs.join("transport.toml")).unwrap();
+    text += &common::garla_certs(&certs);
     std::fs::write(&config, text).unwrap();
 
     let port = free_port();

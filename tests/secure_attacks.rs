@@ -28,19 +28,7 @@ const RUN: &str = "secure-attack-test";
 
 /// `garla certs --out dir --learner 127.0.0.1`: its `[transport]` table.
 fn make_certs(dir: &Path) -> toml::Value {
-    let out = garla(&[
-        "certs",
-        "--out",
-        dir.to_str().unwrap(),
-        "--learner",
-        "127.0.0.1",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let table: toml::Table = toml::from_str(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    let table: toml::Table = toml::from_str(&common::garla_certs(dir)).unwrap();
     table["transport"].clone()
 }
 

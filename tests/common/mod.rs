@@ -87,6 +87,24 @@ impl Drop for Child {
     }
 }
 
+/// `garla certs --out out --learner 127.0.0.1`: the tables it prints (also its
+/// `transport.toml`), to append to a run's config.
+pub fn garla_certs(out: &std::path::Path) -> String {
+    let made = garla(&[
+        "certs",
+        "--out",
+        out.to_str().unwrap(),
+        "--learner",
+        "127.0.0.1",
+    ]);
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    String::from_utf8(made.stdout).expect("UTF-8 tables")
+}
+
 /// A free TCP port on loopback.
 pub fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0")
