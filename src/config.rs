@@ -93,8 +93,8 @@ impl GarlaConfig {
         Ok(toml::to_string(self)?)
     }
 
-    /// The shipped config of a task (`configs/door.toml`, `configs/switch.toml`, embedded in
-    /// the binary): the seed's settings for it.
+    /// The shipped config of a task (`configs/<task>.toml`, embedded in the binary): the
+    /// seed's settings for it.
     pub fn shipped(task: TaskKind) -> anyhow::Result<Self> {
         match task {
             TaskKind::Door => {
@@ -103,6 +103,15 @@ impl GarlaConfig {
             TaskKind::Switch => Self::parse(
                 include_str!("../configs/switch.toml"),
                 "configs/switch.toml",
+            ),
+            TaskKind::Mug => Self::parse(include_str!("../configs/mug.toml"), "configs/mug.toml"),
+            TaskKind::Pitcher => Self::parse(
+                include_str!("../configs/pitcher.toml"),
+                "configs/pitcher.toml",
+            ),
+            TaskKind::Cylinder => Self::parse(
+                include_str!("../configs/cylinder.toml"),
+                "configs/cylinder.toml",
             ),
         }
     }

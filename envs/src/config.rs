@@ -14,6 +14,15 @@ pub enum TaskKind {
     Door,
     /// Rotate a hinged lever upwards.
     Switch,
+    /// Lift a free mug (a cylinder with a handle that obstructs some grasps) by
+    /// `env.lift_height` (the seed's §4.4.1 mug domain).
+    Mug,
+    /// Lift a free cylindrical container by `env.lift_height` and tilt its opening below the
+    /// horizontal (the seed's §4.4.1 pitcher domain).
+    Pitcher,
+    /// Lift a free cylinder by `env.lift_height`: the grasp-and-lift attempts of the
+    /// stability dataset (the seed's §4.3.2).
+    Cylinder,
 }
 
 impl TaskKind {
@@ -22,20 +31,37 @@ impl TaskKind {
         match self {
             TaskKind::Door => "door",
             TaskKind::Switch => "switch",
+            TaskKind::Mug => "mug",
+            TaskKind::Pitcher => "pitcher",
+            TaskKind::Cylinder => "cylinder",
         }
+    }
+
+    /// Every task, in the order the commands list them.
+    pub const ALL: [TaskKind; 5] = [
+        TaskKind::Door,
+        TaskKind::Switch,
+        TaskKind::Mug,
+        TaskKind::Pitcher,
+        TaskKind::Cylinder,
+    ];
+
+    /// Whether the task's object is a free body standing on a table (its `q_o` is the
+    /// object's height gain and tilt) rather than a hinged part.
+    pub fn is_free_object(self) -> bool {
+        matches!(self, TaskKind::Mug | TaskKind::Pitcher | TaskKind::Cylinder)
     }
 }
 
 impl std::str::FromStr for TaskKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "door" => Ok(TaskKind::Door),
-            "switch" => Ok(TaskKind::Switch),
-            other => Err(format!(
-                "unknown task `{other}`: expected `door` or `switch`"
-            )),
-        }
+        TaskKind::ALL
+            .into_iter()
+            .find(|t| t.name() == s)
+            .ok_or_else(|| {
+                format!("unknown task `{s}`: expected door, switch, mug, pitcher or cylinder")
+            })
     }
 }
 
@@ -94,6 +120,56 @@ impl Default for ControllerConfig {
     }
 }
 
+/// The free object of the mug, pitcher and cylinder tasks: an upright cylinder standing on
+/// the table in front of the robot (the mug adds a handle on its side).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FreeObjectConfig {
+    /// Radius of the cylinder, metres (the open hand spans about 7 cm).
+    pub radius: f64,
+    /// Height of the cylinder, metres.
+    pub height: f64,
+    /// Mass, kilograms.
+    pub mass: f64,
+    /// Sliding friction coefficient of the object's surface (MuJoCo's first friction entry).
+    pub friction: f64,
+}
+
+impl Default for FreeObjectConfig {
+    fn default() -> Self {
+        FreeObjectConfig {
+            // The open hand clears 3 cm near the palm (a grasp from above needs that much).
+            radius: 0.028,
+            height: 0.16,
+            mass: 0.2,
+            friction: 1.0,
+        }
+    }
+}
+
+impl FreeObjectConfig {
+    /// Checks every value; the error names the first bad key.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let check = |key, v: f64, lo: f64, hi: f64, expected| {
+            if v.is_finite() && v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(EnvError::out_of_range(key, v, expected))
+            }
+        };
+        check(
+            "env.object.radius",
+            self.radius,
+            0.005,
+            0.04,
+            "0.005 to 0.04 m (the open hand spans about 7 cm)",
+        )?;
+        check("env.object.height", self.height, 0.03, 0.4, "0.03 to 0.4 m")?;
+        check("env.object.mass", self.mass, 0.005, 3.0, "0.005 to 3 kg")?;
+        check("env.object.friction", self.friction, 0.05, 3.0, "0.05 to 3")
+    }
+}
+
 /// Everything that defines a task environment. Every field has a default, so a config file
 /// names only what it changes; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -122,6 +198,13 @@ pub struct EnvConfig {
     pub switch_angle: f64,
     /// Door: how a goal (the task's or a relabelled one) is met.
     pub door_goal_rule: DoorGoalRule,
+    /// Mug, pitcher, cylinder: the free object.
+    pub object: FreeObjectConfig,
+    /// Mug, pitcher, cylinder: how far the object must rise above its resting height, metres.
+    pub lift_height: f64,
+    /// Pitcher: how far the container's axis must tilt from upright, radians (π/2 puts the
+    /// opening at the horizontal; beyond it, liquid would pour).
+    pub pour_angle: f64,
     /// Uniform noise added to the arm joints at reset, radians (drawn from the reset seed).
     pub reset_noise: f64,
     /// Operational-space controller gains.
@@ -138,6 +221,9 @@ impl Default for EnvConfig {
             max_episode_steps: 200,
             max_delta_position: 0.02,
             door_goal_rule: DoorGoalRule::HandleWhileShut,
+            object: FreeObjectConfig::default(),
+            lift_height: 0.15,
+            pour_angle: std::f64::consts::FRAC_PI_2,
             max_delta_orientation: 0.1,
             door_open_angle: 0.5,
             latch_angle: 1.4,
@@ -243,6 +329,21 @@ impl EnvConfig {
                 "0 to 0.5 rad",
             ));
         }
+        self.object.validate()?;
+        if !(self.lift_height > 0.0 && self.lift_height <= 0.3) {
+            return Err(EnvError::out_of_range(
+                "env.lift_height",
+                self.lift_height,
+                "between 0 and 0.3 m",
+            ));
+        }
+        if !(self.pour_angle > 0.0 && self.pour_angle < 2.5) {
+            return Err(EnvError::out_of_range(
+                "env.pour_angle",
+                self.pour_angle,
+                "between 0 and 2.5 rad",
+            ));
+        }
         let c = &self.controller;
         positive("env.controller.kp_position", c.kp_position)?;
         positive("env.controller.kp_orientation", c.kp_orientation)?;
@@ -282,7 +383,21 @@ mod tests {
     #[test]
     fn defaults_validate() {
         EnvConfig::default().validate().unwrap();
-        EnvConfig::for_task(TaskKind::Switch).validate().unwrap();
+        for task in TaskKind::ALL {
+            EnvConfig::for_task(task).validate().unwrap();
+            assert_eq!(task.name().parse::<TaskKind>().unwrap(), task);
+        }
+        let err = "cup".parse::<TaskKind>().unwrap_err();
+        assert!(err.contains("`cup`") && err.contains("pitcher"), "{err}");
+    }
+
+    #[test]
+    fn a_bad_object_is_named() {
+        let err = EnvConfig::from_toml_str("task = \"pitcher\"\n[object]\nradius = 0.08\n", "x")
+            .unwrap_err();
+        assert!(err.to_string().contains("env.object.radius"), "{err}");
+        let err = EnvConfig::from_toml_str("lift_height = -0.1\n", "x").unwrap_err();
+        assert!(err.to_string().contains("env.lift_height"), "{err}");
     }
 
     #[test]

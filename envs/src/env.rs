@@ -83,7 +83,7 @@ impl ManipulationEnv {
     /// Builds the task of `config` (which is validated first).
     pub fn new(config: EnvConfig) -> Result<Self, EnvError> {
         config.validate()?;
-        let model = load_model(config.task, &config.model_path, config.timestep)?;
+        let model = load_model(&config)?;
         let robot = RobotIndex::new(&model)?;
         let objects = TaskObjects::new(&model, &config)?;
         let controller =
@@ -217,8 +217,10 @@ impl ManipulationEnv {
         self.simulate(delta_position, delta_euler)
     }
 
-    /// Number of contacts between the robot and the task objects if the arm and fingers were
-    /// at these positions, with the object at its current state. Leaves the episode ended.
+    /// Number of contacts of the robot (with the task objects or the table) if the arm and
+    /// fingers were at these positions, with the object at its current state; contacts the
+    /// robot is not part of (a free object on its table) do not count. Leaves the episode
+    /// ended.
     pub fn contacts_at(&mut self, arm_qpos: &[f64; 6], finger_qpos: &[f64; 6]) -> usize {
         self.episode_over = true;
         let model = self.model.ffi();
@@ -234,7 +236,18 @@ impl ManipulationEnv {
             }
             mj_forward(model, data);
         }
-        data.ncon as usize
+        let robot_geom = |geom: i32| {
+            // SAFETY: contact geom ids index this model's geoms and bodies.
+            unsafe {
+                let body = *model.geom_bodyid.add(geom as usize) as usize;
+                *model.body_rootid.add(body) as usize == self.robot.base_body
+            }
+        };
+        (0..data.ncon as usize)
+            // SAFETY: the first ncon contacts are valid after mj_forward.
+            .map(|i| unsafe { &*data.contact.add(i) })
+            .filter(|c| robot_geom(c.geom[0]) || robot_geom(c.geom[1]))
+            .count()
     }
 
     /// Touch readings of the 6 finger links now, newtons.
@@ -272,8 +285,8 @@ impl ManipulationEnv {
             observation.extend(self.robot.arm.iter().map(|j| qvel(j.dof)));
             observation.extend(self.robot.fingers.iter().map(|j| qpos(j.qpos)));
             observation.extend(self.robot.fingers.iter().map(|j| qvel(j.dof)));
-            observation.extend(self.objects.joints.iter().map(|j| qpos(j.qpos)));
-            observation.extend(self.objects.joints.iter().map(|j| qvel(j.dof)));
+            observation.extend(self.objects.coordinates(d));
+            observation.extend(self.objects.velocities(d));
             observation.extend(
                 self.robot
                     .touch_adr

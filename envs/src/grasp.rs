@@ -12,6 +12,27 @@ use crate::ik::IkOptions;
 use crate::osc::Pose;
 use crate::{EnvError, ManipulationEnv};
 
+/// A second start of the inverse kinematics for free objects: the hand pointing down in front
+/// of the robot (from the home posture, the solver stalls 4 cm and 0.24 rad short of a grasp
+/// from above on the mug).
+pub const FROM_ABOVE_ARM_QPOS: [f64; 6] = [0.0, 0.3, 1.9, 0.0, 0.9, 0.0];
+
+/// Arm joints that put the hand at `target`, by inverse kinematics from the home posture and,
+/// for a free object, then from [`FROM_ABOVE_ARM_QPOS`]; the last attempt's error if none
+/// converges. The door's and switch's candidate sets were built from the home posture alone;
+/// a free object is also grasped from above, which the solver does not reach from home.
+pub fn solve_ik_from_rest(
+    env: &mut ManipulationEnv,
+    target: &Pose,
+    options: &IkOptions,
+) -> Result<[f64; 6], EnvError> {
+    let first = env.solve_ik(target, HOME_ARM_QPOS, options);
+    if first.is_ok() || !env.config().task.is_free_object() {
+        return first;
+    }
+    env.solve_ik(target, FROM_ABOVE_ARM_QPOS, options)
+}
+
 /// Settings of the grasp controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -112,7 +133,7 @@ pub fn pregrasp_pose(grasp: &Pose, distance: f64) -> Pose {
 }
 
 /// Plans a grasp at `grasp` (world frame) with the objects at rest: IK from the home posture
-/// to the pre-grasp, then from there to the grasp; both must be collision-free with the hand
+/// (for a free object, also from [`FROM_ABOVE_ARM_QPOS`]) to the pre-grasp, then from there to the grasp; both must be collision-free with the hand
 /// open. Leaves the env reset to rest.
 pub fn plan(
     env: &mut ManipulationEnv,
@@ -123,7 +144,7 @@ pub fn plan(
     env.reset_to(&rest, 0)?;
     let ik = IkOptions::default();
     let pregrasp = pregrasp_pose(grasp, config.pregrasp_distance);
-    let Ok(pregrasp_qpos) = env.solve_ik(&pregrasp, HOME_ARM_QPOS, &ik) else {
+    let Ok(pregrasp_qpos) = solve_ik_from_rest(env, &pregrasp, &ik) else {
         env.reset_to(&rest, 0)?;
         return Ok(Err(Unreachable::PregraspIk));
     };

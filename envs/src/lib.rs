@@ -1,12 +1,14 @@
 //! MuJoCo environments of garla: a Kinova-Jaco-like arm with a 3-finger gripper, driven in
 //! end-effector space by an operational-space controller, on the door and switch tasks of
-//! the dissertation's chapter 5. Every task implements [`garla_types::GoalEnv`]. A task's
+//! the dissertation's chapter 5 and the free-object tasks of its chapter 4 (mug, pitcher, and
+//! the cylinders of the stability dataset). Every task implements [`garla_types::GoalEnv`]. A task's
 //! fixed grasp candidate set (depth views, GEN, reachability, cache) is [`candidates`].
 
 pub mod candidates;
 mod config;
 mod env;
 mod error;
+pub mod free_object;
 pub mod grasp;
 pub mod ik;
 pub mod model;
@@ -16,7 +18,7 @@ pub mod scripted;
 mod task;
 
 pub use candidates::{CacheUse, GraspsConfig, TaskCandidates, task_candidates, world_pose};
-pub use config::{ControllerConfig, DoorGoalRule, EnvConfig, TaskKind};
+pub use config::{ControllerConfig, DoorGoalRule, EnvConfig, FreeObjectConfig, TaskKind};
 pub use env::{
     ACTION_DIM, ArmStart, HOME_ARM_QPOS, ManipulationEnv, OPEN_FINGER_QPOS, PhysicsInputLog,
 };

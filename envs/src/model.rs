@@ -7,7 +7,7 @@ use std::sync::Arc;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::MjVfs;
 
-use crate::{EnvError, TaskKind};
+use crate::{EnvConfig, EnvError, TaskKind};
 
 /// The arm MJCF shared by every task, embedded in the binary.
 const ROBOT_XML: &str = include_str!("../assets/jaco_like.xml");
@@ -62,23 +62,24 @@ unsafe extern "C" fn log_warning(message: *const std::os::raw::c_char) {
     tracing::warn!(target: "mujoco", "{text}");
 }
 
-/// Loads the model of `task`: the embedded MJCF, or `model_path` when it is not empty.
-pub fn load_model(
-    task: TaskKind,
-    model_path: &str,
-    timestep: f64,
-) -> Result<Arc<MjModel>, EnvError> {
+/// Loads the model of `config.task`: the embedded MJCF (for a free-object task, written from
+/// `config.object`), or `config.model_path` when it is not empty.
+pub fn load_model(config: &EnvConfig) -> Result<Arc<MjModel>, EnvError> {
     log_mujoco_warnings();
-    let mut model = if model_path.is_empty() {
-        let (name, xml) = match task {
-            TaskKind::Door => ("door.xml", DOOR_XML),
-            TaskKind::Switch => ("switch.xml", SWITCH_XML),
-        };
-        load_embedded(name, xml)?
+    let mut model = if config.model_path.is_empty() {
+        let task = config.task;
+        let name = format!("{}.xml", task.name());
+        match task {
+            TaskKind::Door => load_embedded(&name, DOOR_XML)?,
+            TaskKind::Switch => load_embedded(&name, SWITCH_XML)?,
+            TaskKind::Mug | TaskKind::Pitcher | TaskKind::Cylinder => {
+                load_embedded(&name, &crate::free_object::scene_xml(task, &config.object))?
+            }
+        }
     } else {
-        load_file(Path::new(model_path))?
+        load_file(Path::new(&config.model_path))?
     };
-    model.opt_mut().timestep = timestep;
+    model.opt_mut().timestep = config.timestep;
     Ok(Arc::new(model))
 }
 
@@ -135,6 +136,8 @@ pub struct RobotIndex {
     pub touch_adr: [usize; 6],
     /// The end-effector site.
     pub ee_site: usize,
+    /// The arm's root body (`base`): a geom belongs to the robot when its body's root is it.
+    pub base_body: usize,
     /// Number of dofs of the whole model.
     pub nv: usize,
 }
@@ -205,6 +208,7 @@ impl RobotIndex {
             finger_actuators: actuators(&FINGER_JOINTS)?,
             touch_adr,
             ee_site: find(model, MjtObjBase::mjOBJ_SITE, EE_SITE)?,
+            base_body: find(model, MjtObjBase::mjOBJ_BODY, "base")?,
             nv: model.ffi().nv as usize,
         })
     }

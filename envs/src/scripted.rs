@@ -1,12 +1,14 @@
-//! Scripted end-effector behaviour for checks and labels: a hand-placed grasp on the handle or
-//! lever, and a task policy that turns the grasped part about its known hinge axes with
-//! waypoints in end-effector space (as the dissertation's §4.4.1 policies do).
+//! Scripted end-effector behaviour for checks and labels: a hand-placed grasp on the handle,
+//! lever or free object, and a task policy with waypoints in end-effector space (as the
+//! dissertation's §4.4.1 policies do): it turns a grasped part about its known hinge axes, or
+//! lifts a free object straight up (and, for the pitcher, then tilts it to pour).
 
 use garla_types::{GoalEnv, StepOutcome};
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 
-use crate::env::{ArmStart, HOME_ARM_QPOS, ManipulationEnv, OPEN_FINGER_QPOS};
+use crate::env::{ArmStart, ManipulationEnv, OPEN_FINGER_QPOS};
+use crate::free_object::OBJECT_BODY;
 use crate::ik::IkOptions;
 use crate::model::find;
 use crate::osc::Pose;
@@ -16,11 +18,14 @@ use crate::{EnvError, TaskKind};
 const DOOR_GRASP_OFFSET: f64 = 0.085;
 /// Distance from the lever's hub to the hand-placed grasp along the bar, metres.
 const SWITCH_GRASP_OFFSET: f64 = 0.15;
+/// How far below the mug's rim the hand-placed grasp from above centres, metres.
+const MUG_RIM_DEPTH: f64 = 0.015;
 /// Control steps the hand is given to close on the part before the policy acts.
 pub const CLOSE_STEPS: usize = 40;
 
 /// The hand-placed grasp of a task: approach along +x (towards the part), fingers closing
-/// across the bar. Read from the model's geometry at rest.
+/// across the bar or the upright body (the mug: from above, see below). Read from the
+/// model's geometry at rest.
 pub fn hand_placed_grasp(env: &ManipulationEnv) -> Result<Pose, EnvError> {
     let model = env.model();
     let data = env.data().ffi();
@@ -48,6 +53,28 @@ pub fn hand_placed_grasp(env: &ManipulationEnv) -> Result<Pose, EnvError> {
                 Vector3::new(0.0, 0.0, 1.0),
             )
         }
+        // A side grasp at the middle of the upright body, the grasp centre on its axis.
+        TaskKind::Pitcher | TaskKind::Cylinder => (
+            xpos(find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?),
+            Vector3::new(0.0, 1.0, 0.0),
+            Vector3::new(0.0, 0.0, 1.0),
+        ),
+        // The mug's handle is in the way of that side grasp: a grasp from above instead, on
+        // the rim, the fingers closing across the diagonal that misses the handle.
+        TaskKind::Mug => {
+            let centre = xpos(find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?);
+            let top = centre + Vector3::z() * (0.5 * env.config().object.height - MUG_RIM_DEPTH);
+            let closing = Vector3::new(1.0, 1.0, 0.0).normalize();
+            let approach = -Vector3::z();
+            return Ok(Pose {
+                position: top,
+                rotation: Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+                    closing,
+                    approach.cross(&closing),
+                    approach,
+                ])),
+            });
+        }
     };
     let approach = Vector3::new(1.0, 0.0, 0.0);
     Ok(Pose {
@@ -58,14 +85,15 @@ pub fn hand_placed_grasp(env: &ManipulationEnv) -> Result<Pose, EnvError> {
     })
 }
 
-/// Puts the hand at `grasp` with open fingers (by inverse kinematics from the home posture),
+/// Puts the hand at `grasp` with open fingers (by inverse kinematics from rest, see
+/// [`crate::grasp::solve_ik_from_rest`]),
 /// then closes it for [`CLOSE_STEPS`] control steps. Returns the episode's start.
 pub fn grasp_by_hand(
     env: &mut ManipulationEnv,
     grasp: &Pose,
     seed: u64,
 ) -> Result<ArmStart, EnvError> {
-    let arm_qpos = env.solve_ik(grasp, HOME_ARM_QPOS, &IkOptions::default())?;
+    let arm_qpos = crate::grasp::solve_ik_from_rest(env, grasp, &IkOptions::default())?;
     let start = ArmStart {
         arm_qpos,
         finger_qpos: OPEN_FINGER_QPOS,
@@ -107,8 +135,10 @@ fn hinge_axis(env: &ManipulationEnv, joint: usize) -> (Vector3<f64>, Vector3<f64
     }
 }
 
-/// A waypoint policy about the known hinge axes of the task: the switch's lever is turned
-/// upwards; the door's handle is turned past the latch, then the door is swung open.
+/// A waypoint policy: the switch's lever is turned upwards about its hinge; the door's handle
+/// is turned past the latch, then the door is swung open; a free object is lifted straight up
+/// and, for the pitcher, once above the lift height, tilted about the world x axis (negatively)
+/// through the hand until it pours.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScriptedTaskPolicy {
     /// Turn per control step about the handle or lever hinge, radians.
@@ -117,6 +147,9 @@ pub struct ScriptedTaskPolicy {
     pub door_rate: f64,
     /// Handle angle beyond the latch angle at which the door phase starts, radians.
     pub handle_overturn: f64,
+    /// Free objects: the lift continues to this far above the lift height before the pitcher
+    /// is tilted, metres.
+    pub lift_margin: f64,
 }
 
 impl Default for ScriptedTaskPolicy {
@@ -125,6 +158,7 @@ impl Default for ScriptedTaskPolicy {
             part_rate: 0.08,
             door_rate: 0.03,
             handle_overturn: 0.1,
+            lift_margin: 0.02,
         }
     }
 }
@@ -138,6 +172,18 @@ impl ScriptedTaskPolicy {
             TaskKind::Switch => {
                 let (point, axis) = hinge_axis(env, joints[0].id);
                 turn_about(env, point, axis, self.part_rate)
+            }
+            TaskKind::Mug | TaskKind::Cylinder => LIFT,
+            TaskKind::Pitcher => {
+                let height = f64::from(q_o[0]);
+                if height < env.config().lift_height + self.lift_margin {
+                    LIFT
+                } else {
+                    // Negative about +x: the hand-placed side grasp starts with the last wrist
+                    // joint at +π/2, 1.3 rad from its upper limit and 4.5 from its lower.
+                    let ee = env.ee_pose().position;
+                    turn_about(env, ee, Vector3::x(), -self.part_rate)
+                }
             }
             TaskKind::Door => {
                 let handle = f64::from(q_o[0]);
@@ -153,6 +199,9 @@ impl ScriptedTaskPolicy {
         }
     }
 }
+
+/// The action that moves the hand straight up as fast as it may, holding its orientation.
+const LIFT: [f32; 6] = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
 
 /// What a scripted episode did.
 #[derive(Debug, Clone, PartialEq)]

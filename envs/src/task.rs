@@ -1,10 +1,12 @@
-//! What distinguishes the door from the switch: the object joints (`q_o`), the goal and its
-//! pure reward rule, and the door's latch.
+//! What distinguishes the tasks: the object coordinates (`q_o`: the hinge angles of the door
+//! and the switch, the height gain and tilt of a free object), the goal and its pure reward
+//! rule, and the door's latch.
 
 use garla_types::GoalReward;
 use mujoco_rs::mujoco_c::mjData;
 use mujoco_rs::prelude::*;
 
+use crate::free_object::FreeBody;
 use crate::model::{JointIndex, find, joint};
 use crate::{DoorGoalRule, EnvConfig, EnvError, TaskKind};
 
@@ -21,6 +23,12 @@ pub enum GoalRule {
     Switch,
     /// `q_o = (handle angle, door angle)`, met as [`DoorGoalRule`] says.
     Door(DoorGoalRule),
+    /// `q_o = (height gain, tilt)` of a free object: met when it has risen at least as high
+    /// as the goal's (mug, cylinder).
+    Lift,
+    /// `q_o = (height gain, tilt)`: met when the container has risen and tilted at least as
+    /// far as the goal's (pitcher).
+    Pour,
 }
 
 impl GoalRule {
@@ -29,6 +37,8 @@ impl GoalRule {
         match config.task {
             TaskKind::Door => GoalRule::Door(config.door_goal_rule),
             TaskKind::Switch => GoalRule::Switch,
+            TaskKind::Mug | TaskKind::Cylinder => GoalRule::Lift,
+            TaskKind::Pitcher => GoalRule::Pour,
         }
     }
 }
@@ -46,6 +56,10 @@ impl GoalReward for GoalRule {
                     DoorGoalRule::HandleWhileShut => door_reached && (handle_reached || !goal_shut),
                 }
             }
+            GoalRule::Lift => achieved_goal[0] >= desired_goal[0],
+            GoalRule::Pour => {
+                achieved_goal[0] >= desired_goal[0] && achieved_goal[1] >= desired_goal[1]
+            }
         };
         if met { 1.0 } else { 0.0 }
     }
@@ -53,7 +67,7 @@ impl GoalReward for GoalRule {
     fn goal_dim(&self) -> usize {
         match self {
             GoalRule::Switch => 1,
-            GoalRule::Door(_) => 2,
+            GoalRule::Door(_) | GoalRule::Lift | GoalRule::Pour => 2,
         }
     }
 }
@@ -65,14 +79,19 @@ pub fn desired_goal(config: &EnvConfig) -> Vec<f32> {
         // unlatching turn for reference only.
         TaskKind::Door => vec![config.latch_angle as f32, config.door_open_angle as f32],
         TaskKind::Switch => vec![config.switch_angle as f32],
+        // The tilt entry of a lift goal is not checked (the object may tilt in the hand).
+        TaskKind::Mug | TaskKind::Cylinder => vec![config.lift_height as f32, 0.0],
+        TaskKind::Pitcher => vec![config.lift_height as f32, config.pour_angle as f32],
     }
 }
 
 /// The task's object joints and mechanisms inside a loaded model.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskObjects {
-    /// Object joints, in `q_o` order.
+    /// Hinged parts' joints, in `q_o` order (empty for a free object).
     pub joints: Vec<JointIndex>,
+    /// Free-object tasks: the object's free joint (`q_o` = its height gain and tilt).
+    pub free_body: Option<FreeBody>,
     /// Door only: the latch constraint id and the handle angle that releases it.
     pub latch: Option<Latch>,
 }
@@ -95,6 +114,7 @@ impl TaskObjects {
         Ok(match config.task {
             TaskKind::Door => TaskObjects {
                 joints: vec![joint(model, "handle_hinge")?, joint(model, "door_hinge")?],
+                free_body: None,
                 latch: Some(Latch {
                     equality: find(model, MjtObjBase::mjOBJ_EQUALITY, "latch")?,
                     release_angle: config.latch_angle,
@@ -103,6 +123,12 @@ impl TaskObjects {
             },
             TaskKind::Switch => TaskObjects {
                 joints: vec![joint(model, "lever_hinge")?],
+                free_body: None,
+                latch: None,
+            },
+            TaskKind::Mug | TaskKind::Pitcher | TaskKind::Cylinder => TaskObjects {
+                joints: Vec::new(),
+                free_body: Some(FreeBody::new(model)?),
                 latch: None,
             },
         })
@@ -110,7 +136,37 @@ impl TaskObjects {
 
     /// Number of object coordinates `k`.
     pub fn dim(&self) -> usize {
-        self.joints.len()
+        if self.free_body.is_some() {
+            2
+        } else {
+            self.joints.len()
+        }
+    }
+
+    /// The object coordinates `q_o` now.
+    pub fn coordinates(&self, data: &mjData) -> Vec<f32> {
+        match &self.free_body {
+            Some(body) => body.coordinates(data).map(|v| v as f32).to_vec(),
+            // SAFETY: joint addresses were looked up in this model.
+            None => self
+                .joints
+                .iter()
+                .map(|j| unsafe { *data.qpos.add(j.qpos) } as f32)
+                .collect(),
+        }
+    }
+
+    /// The rates `q̇_o` now.
+    pub fn velocities(&self, data: &mjData) -> Vec<f32> {
+        match &self.free_body {
+            Some(body) => body.velocities(data).map(|v| v as f32).to_vec(),
+            // SAFETY: as above.
+            None => self
+                .joints
+                .iter()
+                .map(|j| unsafe { *data.qvel.add(j.dof) } as f32)
+                .collect(),
+        }
     }
 
     /// Switches the latch from the current handle and door angles: it holds while the handle
@@ -178,6 +234,17 @@ mod tests {
         assert_eq!(old.compute_reward(&[0.1, 0.002], &goal), 1.0);
         // An opened door needs no handle condition (it could not open without the turn).
         assert_eq!(strict.compute_reward(&[0.0, 0.25], &[1.2, 0.2]), 1.0);
+    }
+
+    #[test]
+    fn a_lift_needs_the_height_and_a_pour_the_tilt_too() {
+        let lift = GoalRule::Lift;
+        assert_eq!(lift.compute_reward(&[0.149, 0.0], &[0.15, 0.0]), 0.0);
+        assert_eq!(lift.compute_reward(&[0.16, 1.0], &[0.15, 0.0]), 1.0);
+        let pour = GoalRule::Pour;
+        assert_eq!(pour.compute_reward(&[0.16, 1.5], &[0.15, 1.57]), 0.0);
+        assert_eq!(pour.compute_reward(&[0.10, 1.8], &[0.15, 1.57]), 0.0);
+        assert_eq!(pour.compute_reward(&[0.16, 1.8], &[0.15, 1.57]), 1.0);
     }
 
     #[test]

@@ -30,6 +30,7 @@ fn depth_views_see_only_the_graspable_part_in_the_object_frame() {
         let axis_end = match task {
             TaskKind::Door => Vector3::new(0.0, -bar_length, 0.0),
             TaskKind::Switch => Vector3::new(0.0, 0.0, -bar_length),
+            _ => unreachable!("hinged tasks only"),
         };
         for p in &cloud.points {
             let t = (p.dot(&axis_end) / axis_end.norm_squared()).clamp(0.0, 1.0);
@@ -40,6 +41,46 @@ fn depth_views_see_only_the_graspable_part_in_the_object_frame() {
             );
         }
     }
+}
+
+#[test]
+fn depth_views_of_a_free_cylinder_lie_on_its_surface_in_its_body_frame() {
+    let mut env = env(TaskKind::Cylinder);
+    let object = env.config().object.clone();
+    let cloud = perception::capture(&mut env, &PerceptionConfig::default()).unwrap();
+    assert!(
+        cloud.points_per_camera.iter().all(|&n| n > 100),
+        "{:?}",
+        cloud.points_per_camera
+    );
+    let half = 0.5 * object.height;
+    for p in &cloud.points {
+        let radial = (p.x * p.x + p.y * p.y).sqrt();
+        let on_side = (radial - object.radius).abs() < 0.003 && p.z.abs() <= half + 0.003;
+        let on_top = (p.z - half).abs() < 0.003 && radial <= object.radius + 0.003;
+        assert!(on_side || on_top, "point {p:?} is off the cylinder");
+    }
+    // The cameras look from above: the top face is seen, the bottom (on the table) is not.
+    assert!(cloud.points.iter().any(|p| (p.z - half).abs() < 0.003));
+    assert!(
+        cloud
+            .points
+            .iter()
+            .all(|p| p.z > -half + 0.003 || (p.x * p.x + p.y * p.y).sqrt() > object.radius - 0.003)
+    );
+}
+
+#[test]
+fn the_mug_handle_is_seen_off_the_body() {
+    let mut env = env(TaskKind::Mug);
+    let radius = env.config().object.radius;
+    let cloud = perception::capture(&mut env, &PerceptionConfig::default()).unwrap();
+    let off_body = cloud
+        .points
+        .iter()
+        .filter(|p| (p.x * p.x + p.y * p.y).sqrt() > radius + 0.01)
+        .count();
+    assert!(off_body > 50, "{off_body} handle points");
 }
 
 #[test]
@@ -94,13 +135,15 @@ fn an_empty_graspable_group_or_a_blind_camera_is_a_clear_error() {
 
 #[test]
 fn the_grasp_controller_forms_a_holding_grasp_and_hands_over_at_step_zero() {
-    for task in [TaskKind::Door, TaskKind::Switch] {
+    // The free objects stand on a table: their contact with it must not make every plan
+    // collide (only the robot's contacts count).
+    for task in TaskKind::ALL {
         let mut env = env(task);
         let config = GraspControllerConfig::default();
         let pose = hand_placed_grasp(&env).unwrap();
         let plan = grasp::plan(&mut env, &pose, &config)
             .unwrap()
-            .expect("the hand-placed grasp is reachable");
+            .unwrap_or_else(|e| panic!("{task:?}: the hand-placed grasp is unreachable: {e:?}"));
         let execution = grasp::execute(&mut env, &plan, &pose, 0, &config).unwrap();
         assert!(execution.holds, "{task:?}: {execution:?}");
         assert!(execution.approach_error < 0.01, "{task:?}: {execution:?}");
@@ -109,6 +152,26 @@ fn the_grasp_controller_forms_a_holding_grasp_and_hands_over_at_step_zero() {
         let outcome = run_episode(&mut env, &ScriptedTaskPolicy::default()).unwrap();
         assert!(outcome.success, "{task:?}: {outcome:?}");
     }
+}
+
+#[test]
+fn a_grasp_through_the_table_collides() {
+    let mut env = env(TaskKind::Cylinder);
+    let config = GraspControllerConfig::default();
+    let mut pose = hand_placed_grasp(&env).unwrap();
+    // Down to the table top: the fingers' lower edge would be inside it.
+    pose.position.z = garla_envs::free_object::TABLE_TOP_Z + 0.01;
+    let verdict = grasp::plan(&mut env, &pose, &config).unwrap();
+    assert!(
+        matches!(
+            verdict,
+            Err(Unreachable::GraspCollision | Unreachable::PregraspCollision)
+        ),
+        "{verdict:?}"
+    );
+    // The same grasp at the middle of the body is free.
+    pose.position.z = hand_placed_grasp(&env).unwrap().position.z;
+    assert!(grasp::plan(&mut env, &pose, &config).unwrap().is_ok());
 }
 
 #[test]

@@ -189,8 +189,8 @@ fn the_latch_blocks_the_door_until_the_handle_is_turned() {
 }
 
 #[test]
-fn the_scripted_policy_completes_both_tasks_from_a_hand_placed_grasp() {
-    for task in [TaskKind::Door, TaskKind::Switch] {
+fn the_scripted_policy_completes_every_task_from_a_hand_placed_grasp() {
+    for task in TaskKind::ALL {
         let mut env = env(task);
         let outcome = check_task(&mut env, 0).unwrap();
         assert!(outcome.success, "{task:?}: {outcome:?}");
@@ -199,6 +199,13 @@ fn the_scripted_policy_completes_both_tasks_from_a_hand_placed_grasp() {
         match task {
             TaskKind::Door => assert!(q_o[1] >= 0.5 && q_o[0].abs() > 1.0, "{q_o:?}"),
             TaskKind::Switch => assert!(q_o[0] >= 3.0, "{q_o:?}"),
+            TaskKind::Mug | TaskKind::Cylinder => assert!(q_o[0] >= 0.15, "{q_o:?}"),
+            TaskKind::Pitcher => {
+                assert!(
+                    q_o[0] >= 0.15 && q_o[1] >= std::f32::consts::FRAC_PI_2,
+                    "{q_o:?}"
+                )
+            }
         }
     }
 }
@@ -206,7 +213,7 @@ fn the_scripted_policy_completes_both_tasks_from_a_hand_placed_grasp() {
 #[test]
 fn holding_still_on_the_grasp_does_not_complete_the_task() {
     // Success is the policy's doing, not the reward's: a grasp held still earns nothing.
-    for task in [TaskKind::Door, TaskKind::Switch] {
+    for task in TaskKind::ALL {
         let mut env = env(task);
         env.reset(0).unwrap();
         let grasp = hand_placed_grasp(&env).unwrap();
@@ -230,7 +237,11 @@ fn holding_still_on_the_grasp_does_not_complete_the_task() {
 
 #[test]
 fn the_observation_has_the_documented_size_and_order() {
-    for (task, k) in [(TaskKind::Door, 2), (TaskKind::Switch, 1)] {
+    for (task, k) in [
+        (TaskKind::Door, 2),
+        (TaskKind::Switch, 1),
+        (TaskKind::Mug, 2),
+    ] {
         let mut env = env(task);
         assert_eq!(env.obs_dim(), 6 + 6 + 6 + 6 + k + k + 6);
         let start = ArmStart {

@@ -1,0 +1,147 @@
+//! The free-object tasks (mug, pitcher, cylinder): their MJCF, written from the
+//! `[env.object]` table, and the object coordinates `q_o = (height gain, tilt)` read from the
+//! free joint.
+
+use mujoco_rs::mujoco_c::mjData;
+use mujoco_rs::prelude::*;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use crate::model::{find, joint};
+use crate::{EnvError, FreeObjectConfig, TaskKind};
+
+/// Height of the table top the object stands on, metres.
+pub const TABLE_TOP_Z: f64 = 0.30;
+/// Where the object's axis stands on the table (x, y), metres: in front of the robot, within
+/// the reach of an approach along +x.
+pub const OBJECT_XY: [f64; 2] = [0.55, 0.0];
+/// Name of the object's free joint.
+pub const FREE_JOINT: &str = "object_free";
+/// Name of the object's body.
+pub const OBJECT_BODY: &str = "object";
+
+/// The MJCF of a free-object task. The cylinder (and the mug's handle) are geom group 1, the
+/// graspable part the depth views see; the table collides with the robot and the object.
+pub fn scene_xml(task: TaskKind, object: &FreeObjectConfig) -> String {
+    let FreeObjectConfig {
+        radius: r,
+        height: h,
+        mass,
+        friction,
+    } = *object;
+    let [x, y] = OBJECT_XY;
+    let z = TABLE_TOP_Z + 0.5 * h;
+    let half_h = 0.5 * h;
+    let handle = if task == TaskKind::Mug {
+        mug_handle(r, h)
+    } else {
+        String::new()
+    };
+    let rgba = match task {
+        TaskKind::Mug => "0.85 0.85 0.8 1",
+        TaskKind::Pitcher => "0.3 0.5 0.8 1",
+        _ => "0.8 0.45 0.2 1",
+    };
+    let table_z = 0.5 * TABLE_TOP_Z;
+    format!(
+        r#"<mujoco model="{name}">
+  <include file="jaco_like.xml"/>
+  <worldbody>
+    <light pos="0.3 0 2.5" dir="0 0 -1"/>
+    <geom name="floor" type="plane" size="2 2 0.05" contype="0" conaffinity="0" rgba="0.85 0.85 0.85 1"/>
+    <geom name="table" type="box" size="0.12 0.25 {table_z}" pos="{x} {y} {table_z}" contype="4" conaffinity="3" group="2" rgba="0.55 0.45 0.35 1"/>
+    <body name="{OBJECT_BODY}" pos="{x} {y} {z}">
+      <freejoint name="{FREE_JOINT}"/>
+      <geom name="object_body" type="cylinder" size="{r} {half_h}" mass="{mass}" group="1" contype="2" conaffinity="1" condim="4" friction="{friction} 0.02 0.001" rgba="{rgba}"/>
+{handle}    </body>
+  </worldbody>
+</mujoco>
+"#,
+        name = task.name(),
+    )
+}
+
+/// Three capsules forming a handle on the mug's −x/+y side (facing the robot's left camera),
+/// so it shadows part of the body and blocks some otherwise stable grasps.
+fn mug_handle(r: f64, h: f64) -> String {
+    let (dx, dy) = (
+        -std::f64::consts::FRAC_1_SQRT_2,
+        std::f64::consts::FRAC_1_SQRT_2,
+    );
+    let inner = r - 0.003;
+    let outer = r + 0.035;
+    let top = 0.25 * h;
+    let p = |d: f64, z: f64| format!("{:.4} {:.4} {z:.4}", d * dx, d * dy);
+    let capsule = |name: &str, a: String, b: String| {
+        format!(
+            "      <geom name=\"{name}\" type=\"capsule\" fromto=\"{a} {b}\" size=\"0.007\" mass=\"0.01\" group=\"1\" contype=\"2\" conaffinity=\"1\" condim=\"4\" rgba=\"0.85 0.85 0.8 1\"/>\n"
+        )
+    };
+    [
+        capsule("handle_top", p(inner, top), p(outer, top)),
+        capsule("handle_bottom", p(inner, -top), p(outer, -top)),
+        capsule("handle_grip", p(outer, top), p(outer, -top)),
+    ]
+    .concat()
+}
+
+/// Where the free object's state lives, and its resting height.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FreeBody {
+    /// Address of the free joint's 7 `qpos` entries (position, then quaternion w, x, y, z).
+    pub qpos: usize,
+    /// Address of its 6 `qvel` entries (linear, then angular velocity).
+    pub dof: usize,
+    /// The object's body id.
+    pub body: usize,
+    /// Height of the body frame at rest (the model's initial pose), metres.
+    pub rest_height: f64,
+}
+
+impl FreeBody {
+    /// Finds the free joint and body of a free-object task.
+    pub fn new(model: &MjModel) -> Result<Self, EnvError> {
+        let j = joint(model, FREE_JOINT)?;
+        let body = find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?;
+        // SAFETY: `qpos0` holds nq entries; the free joint's 7 start at its address.
+        let rest_height = unsafe { *model.ffi().qpos0.add(j.qpos + 2) };
+        Ok(FreeBody {
+            qpos: j.qpos,
+            dof: j.dof,
+            body,
+            rest_height,
+        })
+    }
+
+    /// `q_o` now: how far the object has risen above its resting height (metres) and how
+    /// far its axis has tilted from upright (radians, 0 to π).
+    pub fn coordinates(&self, data: &mjData) -> [f64; 2] {
+        // SAFETY: the free joint's 7 qpos entries are within nq.
+        let q = unsafe { std::slice::from_raw_parts(data.qpos.add(self.qpos), 7) };
+        let rotation = UnitQuaternion::from_quaternion(Quaternion::new(q[3], q[4], q[5], q[6]));
+        let up = rotation * Vector3::z();
+        [q[2] - self.rest_height, up.z.clamp(-1.0, 1.0).acos()]
+    }
+
+    /// The rates of `q_o`: vertical speed (m/s) and angular speed (rad/s).
+    pub fn velocities(&self, data: &mjData) -> [f64; 2] {
+        // SAFETY: the free joint's 6 qvel entries are within nv.
+        let v = unsafe { std::slice::from_raw_parts(data.qvel.add(self.dof), 6) };
+        [v[2], Vector3::new(v[3], v[4], v[5]).norm()]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_mug_has_a_handle_and_the_cylinder_none() {
+        let object = FreeObjectConfig::default();
+        let mug = scene_xml(TaskKind::Mug, &object);
+        let cylinder = scene_xml(TaskKind::Cylinder, &object);
+        assert_eq!(mug.matches("handle_").count(), 3);
+        assert!(!cylinder.contains("handle_"));
+        // The body stands on the table: its centre half a height above the top.
+        assert!(cylinder.contains(&format!("pos=\"0.55 0 {}\"", TABLE_TOP_Z + 0.08)));
+    }
+}
