@@ -51,7 +51,7 @@ pub fn scene_xml(task: TaskKind, object: &FreeObjectConfig) -> String {
     <geom name="table" type="box" size="0.12 0.25 {table_z}" pos="{x} {y} {table_z}" contype="4" conaffinity="3" group="2" rgba="0.55 0.45 0.35 1"/>
     <body name="{OBJECT_BODY}" pos="{x} {y} {z}">
       <freejoint name="{FREE_JOINT}"/>
-      <geom name="object_body" type="cylinder" size="{r} {half_h}" mass="{mass}" group="1" contype="2" conaffinity="1" condim="4" friction="{friction} 0.02 0.001" rgba="{rgba}"/>
+      <geom name="object_body" type="cylinder" size="{r} {half_h}" mass="{mass}" group="1" contype="2" conaffinity="1" condim="4" priority="1" friction="{friction} 0.02 0.001" rgba="{rgba}"/>
 {handle}    </body>
   </worldbody>
 </mujoco>
