@@ -204,6 +204,11 @@ enum Command {
         #[arg(long)]
         cache: Option<PathBuf>,
     },
+    /// Chapter 4's ATOG: the stability dataset and the pre-training of its branch.
+    Atog {
+        #[command(subcommand)]
+        command: AtogCommand,
+    },
     /// The ground truth of one policy: every feasible grasp executed R times with the
     /// policy's deterministic actions and R times with its training noise; writes each
     /// grasp's success rates as CSV.
@@ -357,6 +362,30 @@ impl TaskArgs {
     fn load(&self) -> anyhow::Result<GarlaConfig> {
         GarlaConfig::for_task(self.config.as_deref(), self.task)
     }
+}
+
+#[derive(Debug, Subcommand)]
+enum AtogCommand {
+    /// Builds (or loads from its cache) the stability dataset: a grasp-and-lift attempt at
+    /// every feasible candidate of every cylinder, with its crop; prints a JSON summary.
+    Dataset {
+        /// Chapter-4 config (default: the shipped configs/atog.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Pre-trains the stability branch on the dataset (built first if need be), scoring the
+    /// held-out cylinders after every epoch; writes the checkpoint and prints a JSON summary.
+    Pretrain {
+        /// Chapter-4 config (default: the shipped configs/atog.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The branch checkpoint to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// A CSV of the epochs (loss, accuracies, AUC, seconds).
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -592,6 +621,20 @@ fn main() -> anyhow::Result<()> {
                 cache,
             };
             commands::grasps::run(&task.load()?, &options)?;
+        }
+        Command::Atog {
+            command: AtogCommand::Dataset { config },
+        } => {
+            let config = commands::atog::load_config(config.as_deref())?;
+            let (_, report) = commands::atog::dataset(&config)?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::Atog {
+            command: AtogCommand::Pretrain { config, out, csv },
+        } => {
+            let config = commands::atog::load_config(config.as_deref())?;
+            let report = commands::atog::pretrain_branch(&config, &out, csv.as_ref())?;
+            println!("{}", serde_json::to_string(&report)?);
         }
         Command::Truth {
             run,

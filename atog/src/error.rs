@@ -27,6 +27,22 @@ pub enum AtogError {
     /// An input is malformed (empty, non-finite, wrong size).
     #[error("{0}")]
     Invalid(String),
+    /// A dataset cache or checkpoint file cannot be used.
+    #[error("{path}: {problem}")]
+    Cache {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong and what to do.
+        problem: String,
+    },
+    /// The simulation of a stability-dataset cylinder failed.
+    #[error("stability dataset, cylinder {cylinder}: {message}")]
+    Env {
+        /// Index of the cylinder in `dataset.cylinders`.
+        cylinder: usize,
+        /// The environment's error.
+        message: String,
+    },
 }
 
 impl AtogError {

@@ -10,13 +10,21 @@
 
 mod atog;
 pub mod branch;
+pub mod config;
 pub mod crop;
 mod error;
 pub mod pointconv;
+pub mod pretrain;
+pub mod stability_data;
 pub mod tail;
 
 pub use atog::{Atog, AtogExample};
 pub use branch::{BranchConfig, StabilityNet};
+pub use config::AtogConfig;
 pub use crop::{CropConfig, crop_for_grasp, to_grasp_frame};
 pub use error::AtogError;
+pub use pretrain::{PretrainConfig, Pretrained, load_branch, pretrain, save_branch};
+pub use stability_data::{
+    StabilityDataset, StabilityDatasetConfig, StabilityExample, build_dataset,
+};
 pub use tail::{Tail, TailConfig, TailExample};

@@ -1,6 +1,7 @@
 //! The subcommands of the `garla` binary, one module each.
 
 pub mod actor;
+pub mod atog;
 pub mod bench_env;
 pub mod bench_learner;
 pub mod bench_transport;

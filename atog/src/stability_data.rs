@@ -1,0 +1,530 @@
+//! The stability dataset of the seed's §4.3.2: cylinders of varying height, radius and mass
+//! in MuJoCo, two depth views of each, GEN candidates pruned by reachability, and for every
+//! feasible candidate a grasp-and-lift attempt with the grasp controller whose outcome is the
+//! binary label; with each label the grasp-centred crop of the cylinder's cloud in the grasp
+//! frame (what the branch reads). Cylinders are built in parallel, one per worker at a time,
+//! and each is cached in its own file, so an interrupted build resumes where it stopped.
+
+use std::io::{BufReader, BufWriter};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use garla_envs::grasp::{self, TrialOutcome};
+use garla_envs::scripted::ScriptedTaskPolicy;
+use garla_envs::{
+    CacheUse, EnvConfig, FreeObjectConfig, GraspsConfig, ManipulationEnv, TaskKind,
+    task_candidates, world_pose,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::{AtogError, CropConfig, crop_for_grasp};
+
+/// Format of a cylinder's cache file; bump when [`CylinderData`] changes.
+const FORMAT: u32 = 1;
+
+/// How the stability dataset is made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StabilityDatasetConfig {
+    /// The cylinders (the seed: 10 "with varying heights, radii, and masses").
+    pub cylinders: Vec<FreeObjectConfig>,
+    /// The cylinder task (the lift height, the episode length of the lift).
+    pub env: EnvConfig,
+    /// Depth views, GEN, the grasp controller, the candidate cache folder.
+    pub grasps: GraspsConfig,
+    /// The grasp-centred crop stored with each label.
+    pub crop: CropConfig,
+    /// Threads building cylinders side by side (0: one per core).
+    pub workers: usize,
+    /// Seed of the crops' resampling.
+    pub seed: u64,
+    /// Folder of the dataset's cache files, relative to the working directory.
+    pub cache_dir: String,
+}
+
+/// Ten cylinders spread over radius 1.2–2.2 cm (GEN's hand model closes on at most 5 cm),
+/// height 8–24 cm, mass 0.55–0.95 kg and friction 0.3–0.75, each range cut in ten and the cuts
+/// paired in a fixed shuffled order (a Latin hypercube), so no two share a value.
+fn default_cylinders() -> Vec<FreeObjectConfig> {
+    const RADIUS: [f64; 10] = [
+        0.012, 0.0131, 0.0142, 0.0153, 0.0164, 0.0176, 0.0187, 0.0198, 0.0209, 0.022,
+    ];
+    const HEIGHT: [f64; 10] = [0.20, 0.12, 0.24, 0.08, 0.16, 0.10, 0.22, 0.14, 0.18, 0.09];
+    const MASS: [f64; 10] = [0.60, 0.75, 0.90, 0.65, 0.85, 0.55, 0.70, 0.95, 0.80, 0.78];
+    const FRICTION: [f64; 10] = [0.5, 0.3, 0.65, 0.75, 0.35, 0.6, 0.4, 0.7, 0.45, 0.55];
+    (0..10)
+        .map(|i| FreeObjectConfig {
+            radius: RADIUS[i],
+            height: HEIGHT[i],
+            mass: MASS[i],
+            friction: FRICTION[i],
+        })
+        .collect()
+}
+
+impl Default for StabilityDatasetConfig {
+    fn default() -> Self {
+        let mut grasps = GraspsConfig::default();
+        // About 2,500 labelled attempts per cylinder (100 centroids gave 66 on average).
+        grasps.generator.num_centroids = 3800;
+        StabilityDatasetConfig {
+            cylinders: default_cylinders(),
+            env: EnvConfig {
+                max_episode_steps: 30,
+                ..EnvConfig::for_task(TaskKind::Cylinder)
+            },
+            grasps,
+            crop: CropConfig {
+                points: 256,
+                ..CropConfig::default()
+            },
+            workers: 0,
+            seed: 0,
+            cache_dir: ".garla-cache/stability".to_string(),
+        }
+    }
+}
+
+impl StabilityDatasetConfig {
+    /// Checks every value; the error names the first bad key.
+    pub fn validate(&self) -> Result<(), AtogError> {
+        if self.cylinders.is_empty() {
+            return Err(AtogError::config(
+                "dataset.cylinders",
+                "at least one cylinder",
+            ));
+        }
+        if self.env.task != TaskKind::Cylinder {
+            return Err(AtogError::config(
+                "dataset.env.task",
+                "must be \"cylinder\" (the grasp-and-lift task)",
+            ));
+        }
+        for (i, c) in self.cylinders.iter().enumerate() {
+            let env = EnvConfig {
+                object: c.clone(),
+                ..self.env.clone()
+            };
+            env.validate().map_err(|e| AtogError::Config {
+                key: format!("dataset.cylinders[{i}]"),
+                problem: e.to_string(),
+            })?;
+        }
+        self.grasps.validate().map_err(|e| AtogError::Config {
+            key: "dataset.grasps".into(),
+            problem: e.to_string(),
+        })?;
+        self.crop.validate()?;
+        if self.cache_dir.is_empty() {
+            return Err(AtogError::config("dataset.cache_dir", "name a folder"));
+        }
+        Ok(())
+    }
+
+    /// The env config of cylinder `index`.
+    pub fn cylinder_env(&self, index: usize) -> EnvConfig {
+        EnvConfig {
+            object: self.cylinders[index].clone(),
+            ..self.env.clone()
+        }
+    }
+
+    fn workers(&self) -> usize {
+        match self.workers {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
+    }
+}
+
+/// One labelled grasp-and-lift attempt.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StabilityExample {
+    /// Index of the cylinder in the config.
+    pub cylinder: u16,
+    /// The candidate's id in its cylinder's set.
+    pub candidate: u32,
+    /// The grasp pose in the cylinder's frame, `[px, py, pz, qw, qx, qy, qz]`.
+    pub pose: [f32; 7],
+    /// The grasp-centred crop, `crop.points` points in crop units.
+    pub crop: Vec<[f32; 3]>,
+    /// Whether the lift succeeded (the cylinder rose by the lift height).
+    pub lifted: bool,
+    /// What the attempt did.
+    pub outcome: Attempt,
+}
+
+/// What a grasp-and-lift attempt did (a feasible candidate is always reachable).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Attempt {
+    /// The hand closed but too few fingers touched the cylinder.
+    NoHold,
+    /// The grasp held but the cylinder did not rise by the lift height (it slipped).
+    Slipped,
+    /// The cylinder rose by the lift height.
+    Lifted,
+}
+
+/// One cylinder's share of the dataset and how it was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CylinderData {
+    /// The cylinder.
+    pub object: FreeObjectConfig,
+    /// GEN candidates after geometric pruning.
+    pub generated: usize,
+    /// Feasible candidates (reachable, collision-free), each attempted once.
+    pub feasible: usize,
+    /// Feasible candidates whose crop held too few points (counted, not labelled).
+    pub too_few_points: usize,
+    /// The labelled attempts.
+    pub examples: Vec<StabilityExample>,
+    /// Seconds the cylinder took (candidates and attempts), when built.
+    pub seconds: f64,
+}
+
+impl CylinderData {
+    /// Lifted attempts.
+    pub fn positives(&self) -> usize {
+        self.examples.iter().filter(|e| e.lifted).count()
+    }
+}
+
+/// The whole dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StabilityDataset {
+    /// Per cylinder, in config order.
+    pub cylinders: Vec<CylinderData>,
+    /// How many cylinders came from the cache.
+    pub from_cache: usize,
+}
+
+impl StabilityDataset {
+    /// Every example, cylinder by cylinder.
+    pub fn examples(&self) -> impl Iterator<Item = &StabilityExample> {
+        self.cylinders.iter().flat_map(|c| &c.examples)
+    }
+
+    /// Labelled attempts in all.
+    pub fn len(&self) -> usize {
+        self.cylinders.iter().map(|c| c.examples.len()).sum()
+    }
+
+    /// Whether no attempt was labelled.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Fraction of attempts that lifted.
+    pub fn positive_fraction(&self) -> f64 {
+        let positives: usize = self.cylinders.iter().map(CylinderData::positives).sum();
+        positives as f64 / self.len().max(1) as f64
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+struct CacheFile {
+    format: u32,
+    key: String,
+    data: CylinderData,
+}
+
+/// The cache file of cylinder `index`: named by a hash of everything that shapes its data.
+pub fn cylinder_cache_file(config: &StabilityDatasetConfig, index: usize) -> PathBuf {
+    let key = cylinder_key(config, index);
+    PathBuf::from(&config.cache_dir).join(format!("cylinder-{index}-{key}.bin"))
+}
+
+fn cylinder_key(config: &StabilityDatasetConfig, index: usize) -> String {
+    let shaping = serde_json::to_vec(&(
+        FORMAT,
+        config.cylinder_env(index),
+        &config.grasps.perception,
+        &config.grasps.generator,
+        &config.grasps.controller,
+        config.grasps.seed,
+        &config.crop,
+        config.seed,
+    ))
+    .expect("configs serialise");
+    // FNV-1a, 64 bits: stable across runs and platforms.
+    let hash = shaping.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    format!("{hash:016x}")
+}
+
+fn read_cache(path: &Path, key: &str) -> Result<Option<CylinderData>, AtogError> {
+    let Ok(file) = std::fs::File::open(path) else {
+        return Ok(None);
+    };
+    let cache: CacheFile = bincode::serde::decode_from_std_read(
+        &mut BufReader::new(file),
+        bincode::config::standard(),
+    )
+    .map_err(|e| AtogError::Cache {
+        path: path.to_path_buf(),
+        problem: format!("cannot be decoded ({e}); delete it to rebuild the cylinder"),
+    })?;
+    if cache.format != FORMAT || cache.key != key {
+        return Err(AtogError::Cache {
+            path: path.to_path_buf(),
+            problem: "was written for another config or format; delete it to rebuild".into(),
+        });
+    }
+    Ok(Some(cache.data))
+}
+
+fn write_cache(path: &Path, key: &str, data: &CylinderData) -> Result<(), AtogError> {
+    let io = |e: std::io::Error| AtogError::Cache {
+        path: path.to_path_buf(),
+        problem: format!("cannot be written: {e}"),
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    // Written beside and renamed, so a killed build never leaves half a file under the name.
+    let partial = path.with_extension("partial");
+    let file = std::fs::File::create(&partial).map_err(io)?;
+    let cache = CacheFile {
+        format: FORMAT,
+        key: key.to_string(),
+        data: data.clone(),
+    };
+    bincode::serde::encode_into_std_write(
+        &cache,
+        &mut BufWriter::new(file),
+        bincode::config::standard(),
+    )
+    .map_err(|e| AtogError::Cache {
+        path: partial.clone(),
+        problem: format!("cannot be encoded: {e}"),
+    })?;
+    std::fs::rename(&partial, path).map_err(io)
+}
+
+/// Builds cylinder `index`: its candidates (through the candidate cache), then one
+/// grasp-and-lift attempt per feasible candidate, with the crop of each.
+pub fn build_cylinder(
+    config: &StabilityDatasetConfig,
+    index: usize,
+) -> Result<CylinderData, AtogError> {
+    let started = Instant::now();
+    let env_config = config.cylinder_env(index);
+    let env_error = |e: garla_envs::EnvError| AtogError::Env {
+        cylinder: index,
+        message: e.to_string(),
+    };
+    let mut env = ManipulationEnv::new(env_config.clone()).map_err(env_error)?;
+    let candidates = task_candidates(
+        &mut env,
+        &env_config,
+        &config.grasps,
+        None,
+        CacheUse::LoadOrBuild,
+    )
+    .map_err(env_error)?;
+    let policy = ScriptedTaskPolicy::default();
+    let mut examples = Vec::with_capacity(candidates.feasible.candidates.len());
+    let mut too_few_points = 0;
+    for candidate in &candidates.feasible.candidates {
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            config.seed ^ ((index as u64) << 32) ^ u64::from(candidate.id),
+        );
+        let crop = match crop_for_grasp(
+            &candidates.cloud.points,
+            candidate.id,
+            &candidate.isometry(),
+            &config.crop,
+            &mut rng,
+        ) {
+            Ok(crop) => crop,
+            Err(AtogError::TooFewPoints { .. }) => {
+                too_few_points += 1;
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        let pose = world_pose(&candidates.cloud, candidate);
+        let outcome = grasp::trial(
+            &mut env,
+            &pose,
+            u64::from(candidate.id),
+            &config.grasps.controller,
+            &policy,
+        )
+        .map_err(env_error)?;
+        let outcome = match outcome {
+            TrialOutcome::Success => Attempt::Lifted,
+            TrialOutcome::Failure => Attempt::Slipped,
+            TrialOutcome::NoHold => Attempt::NoHold,
+            // The candidate set holds only plannable grasps, and planning is deterministic.
+            TrialOutcome::Unreachable(reason) => {
+                return Err(AtogError::Env {
+                    cylinder: index,
+                    message: format!(
+                        "feasible candidate {} was unreachable at its attempt ({reason:?}); \
+                         the candidate cache {} is stale: delete it",
+                        candidate.id,
+                        candidates.cache_file.display()
+                    ),
+                });
+            }
+        };
+        examples.push(StabilityExample {
+            cylinder: index as u16,
+            candidate: candidate.id,
+            pose: candidate.togc_input(),
+            crop,
+            lifted: outcome == Attempt::Lifted,
+            outcome,
+        });
+    }
+    Ok(CylinderData {
+        object: config.cylinders[index].clone(),
+        generated: candidates.geometric.candidates.len(),
+        feasible: candidates.feasible.candidates.len(),
+        too_few_points,
+        examples,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Builds (or loads from the cache) every cylinder, `workers` at a time, calling `progress`
+/// with each finished cylinder. Each cylinder's file is written as soon as it is done.
+pub fn build_dataset(
+    config: &StabilityDatasetConfig,
+    progress: &(dyn Fn(usize, &CylinderData, bool) + Sync),
+) -> Result<StabilityDataset, AtogError> {
+    config.validate()?;
+    let next = AtomicUsize::new(0);
+    type Built = Option<Result<(CylinderData, bool), AtogError>>;
+    let results: Mutex<Vec<Built>> =
+        Mutex::new((0..config.cylinders.len()).map(|_| None).collect());
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        for _ in 0..config.workers().min(config.cylinders.len()) {
+            scope.spawn(|| {
+                loop {
+                    let index = next.fetch_add(1, Ordering::SeqCst);
+                    if index >= config.cylinders.len() || failed.load(Ordering::SeqCst) {
+                        return;
+                    }
+                    let file = cylinder_cache_file(config, index);
+                    let key = cylinder_key(config, index);
+                    let result = match read_cache(&file, &key) {
+                        Ok(Some(data)) => Ok((data, true)),
+                        Ok(None) => build_cylinder(config, index).and_then(|data| {
+                            write_cache(&file, &key, &data)?;
+                            Ok((data, false))
+                        }),
+                        Err(e) => Err(e),
+                    };
+                    match &result {
+                        Ok((data, cached)) => progress(index, data, *cached),
+                        Err(_) => failed.store(true, Ordering::SeqCst),
+                    }
+                    results.lock().expect("not poisoned")[index] = Some(result);
+                }
+            });
+        }
+    });
+    let mut cylinders = Vec::with_capacity(config.cylinders.len());
+    let mut from_cache = 0;
+    for result in results.into_inner().expect("not poisoned") {
+        match result {
+            Some(Ok((data, cached))) => {
+                from_cache += usize::from(cached);
+                cylinders.push(data);
+            }
+            Some(Err(e)) => return Err(e),
+            // Not reached: a worker stopped early because another failed (its error is
+            // returned above, in cylinder order, before any gap).
+            None => continue,
+        }
+    }
+    Ok(StabilityDataset {
+        cylinders,
+        from_cache,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_cylinders_share_no_radius_height_mass_or_friction() {
+        let c = default_cylinders();
+        assert_eq!(c.len(), 10);
+        for field in [
+            |o: &FreeObjectConfig| o.radius,
+            |o: &FreeObjectConfig| o.height,
+            |o: &FreeObjectConfig| o.mass,
+            |o: &FreeObjectConfig| o.friction,
+        ] {
+            let mut values: Vec<f64> = c.iter().map(field).collect();
+            values.sort_by(f64::total_cmp);
+            values.dedup();
+            assert_eq!(values.len(), 10);
+        }
+        StabilityDatasetConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn a_cylinder_too_wide_for_the_hand_is_named() {
+        let mut config = StabilityDatasetConfig::default();
+        config.cylinders[3].radius = 0.09;
+        let err = config.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("cylinders[3]") && err.contains("env.object.radius"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn each_cylinder_has_its_own_cache_file_and_a_config_change_renames_it() {
+        let config = StabilityDatasetConfig::default();
+        let a = cylinder_cache_file(&config, 0);
+        assert_ne!(a, cylinder_cache_file(&config, 1));
+        let mut other = config.clone();
+        other.crop.points = 128;
+        assert_ne!(a, cylinder_cache_file(&other, 0));
+    }
+
+    #[test]
+    fn a_cache_file_round_trips_and_one_of_another_config_is_refused() {
+        let dir = std::env::temp_dir().join(format!("garla-stability-{}", std::process::id()));
+        let path = dir.join("cylinder.bin");
+        let data = CylinderData {
+            object: FreeObjectConfig::default(),
+            generated: 3,
+            feasible: 2,
+            too_few_points: 1,
+            examples: vec![StabilityExample {
+                cylinder: 0,
+                candidate: 7,
+                pose: [0.0, 0.0, 0.01, 1.0, 0.0, 0.0, 0.0],
+                crop: vec![[0.1, -0.2, 0.3]; 4],
+                lifted: false,
+                outcome: Attempt::Slipped,
+            }],
+            seconds: 1.5,
+        };
+        write_cache(&path, "key-a", &data).unwrap();
+        assert_eq!(read_cache(&path, "key-a").unwrap(), Some(data));
+        let err = read_cache(&path, "key-b").unwrap_err().to_string();
+        assert!(
+            err.contains("cylinder.bin") && err.contains("another config"),
+            "{err}"
+        );
+        std::fs::write(&path, b"garbage").unwrap();
+        let err = read_cache(&path, "key-a").unwrap_err().to_string();
+        assert!(err.contains("cannot be decoded"), "{err}");
+        assert_eq!(read_cache(&dir.join("absent.bin"), "key-a").unwrap(), None);
+        std::fs::remove_dir_all(dir).ok();
+    }
+}

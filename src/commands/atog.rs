@@ -1,0 +1,193 @@
+//! `garla atog`: chapter 4's ATOG. `dataset` builds (or loads) the stability dataset of
+//! grasp-and-lift attempts on the cylinders; `pretrain` trains the stability branch on it,
+//! scoring held-out cylinders after every epoch, and writes the branch's checkpoint and a
+//! CSV of the epochs.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context;
+use garla_atog::stability_data::CylinderData;
+use garla_atog::{AtogConfig, StabilityDataset, build_dataset, pretrain, save_branch};
+use serde::Serialize;
+
+/// The config of `--config`, or the shipped `configs/atog.toml`.
+pub fn load_config(path: Option<&Path>) -> anyhow::Result<AtogConfig> {
+    Ok(match path {
+        Some(p) => AtogConfig::load(p)?,
+        None => AtogConfig::parse(include_str!("../../configs/atog.toml"), "configs/atog.toml")?,
+    })
+}
+
+/// One cylinder's line of the dataset summary.
+#[derive(Debug, Clone, Serialize)]
+pub struct CylinderSummary {
+    /// Index in `dataset.cylinders`.
+    pub cylinder: usize,
+    /// Radius, m.
+    pub radius: f64,
+    /// Height, m.
+    pub height: f64,
+    /// Mass, kg.
+    pub mass: f64,
+    /// Friction coefficient.
+    pub friction: f64,
+    /// GEN candidates after geometric pruning.
+    pub generated: usize,
+    /// Feasible (attempted) candidates.
+    pub feasible: usize,
+    /// Labelled attempts.
+    pub labelled: usize,
+    /// Of them, lifted.
+    pub lifted: usize,
+    /// Feasible candidates whose crop held too few points.
+    pub too_few_points: usize,
+    /// Seconds the cylinder took when it was built.
+    pub seconds: f64,
+}
+
+fn summary_of(index: usize, c: &CylinderData) -> CylinderSummary {
+    CylinderSummary {
+        cylinder: index,
+        radius: c.object.radius,
+        height: c.object.height,
+        mass: c.object.mass,
+        friction: c.object.friction,
+        generated: c.generated,
+        feasible: c.feasible,
+        labelled: c.examples.len(),
+        lifted: c.positives(),
+        too_few_points: c.too_few_points,
+        seconds: c.seconds,
+    }
+}
+
+/// What `garla atog dataset` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct DatasetReport {
+    /// Per cylinder.
+    pub cylinders: Vec<CylinderSummary>,
+    /// Labelled attempts in all.
+    pub labelled: usize,
+    /// Fraction lifted (the class balance).
+    pub lifted_fraction: f64,
+    /// Cylinders loaded from the cache.
+    pub from_cache: usize,
+    /// Wall seconds of this call.
+    pub seconds: f64,
+    /// Labelled attempts per wall second, over the cylinders built by this call.
+    pub attempts_per_second: Option<f64>,
+}
+
+/// Builds or loads the dataset, logging each cylinder as it finishes.
+pub fn dataset(config: &AtogConfig) -> anyhow::Result<(StabilityDataset, DatasetReport)> {
+    let started = Instant::now();
+    let data = build_dataset(&config.dataset, &|index, c, cached| {
+        tracing::info!(
+            cylinder = index,
+            labelled = c.examples.len(),
+            lifted = c.positives(),
+            cached,
+            seconds = c.seconds,
+            "stability dataset: cylinder done"
+        );
+    })
+    .context("building the stability dataset")?;
+    let seconds = started.elapsed().as_secs_f64();
+    let cylinders: Vec<CylinderSummary> = data
+        .cylinders
+        .iter()
+        .enumerate()
+        .map(|(i, c)| summary_of(i, c))
+        .collect();
+    let built = data.cylinders.len() - data.from_cache;
+    let built_attempts: usize = if data.from_cache == 0 { data.len() } else { 0 };
+    let report = DatasetReport {
+        labelled: data.len(),
+        lifted_fraction: data.positive_fraction(),
+        from_cache: data.from_cache,
+        seconds,
+        attempts_per_second: (built > 0 && built_attempts > 0)
+            .then(|| built_attempts as f64 / seconds),
+        cylinders,
+    };
+    Ok((data, report))
+}
+
+/// What `garla atog pretrain` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct PretrainReport {
+    /// The checkpoint written.
+    pub checkpoint: String,
+    /// Training examples.
+    pub train_examples: usize,
+    /// Held-out examples (whole cylinders).
+    pub held_out_examples: usize,
+    /// The held-out majority-class rate.
+    pub held_out_chance: f64,
+    /// The last epoch's held-out accuracy.
+    pub held_out_accuracy: f64,
+    /// The last epoch's held-out precision.
+    pub held_out_precision: f64,
+    /// The last epoch's held-out ROC AUC.
+    pub held_out_auc: f64,
+    /// Mean training seconds per epoch.
+    pub seconds_per_epoch: f64,
+    /// Training examples per second.
+    pub examples_per_second: f64,
+}
+
+/// Pre-trains the branch on the dataset of `config` (built first if need be), writing the
+/// checkpoint to `out` and the epochs to `csv`.
+pub fn pretrain_branch(
+    config: &AtogConfig,
+    out: &Path,
+    csv: Option<&PathBuf>,
+) -> anyhow::Result<PretrainReport> {
+    let (data, report) = dataset(config)?;
+    tracing::info!(
+        labelled = report.labelled,
+        lifted_fraction = report.lifted_fraction,
+        "stability dataset ready"
+    );
+    let trained = pretrain(&data, &config.pretrain, &|row| {
+        tracing::info!(
+            epoch = row.epoch,
+            loss = row.loss,
+            train_accuracy = row.train_accuracy,
+            held_out_accuracy = row.held_out_accuracy,
+            held_out_auc = row.held_out_auc,
+            seconds = row.seconds,
+            "pre-training"
+        );
+    })
+    .context("pre-training the stability branch")?;
+    save_branch(
+        out,
+        &trained.net,
+        &config.pretrain.branch,
+        &config.dataset.crop,
+    )?;
+    if let Some(csv) = csv {
+        let mut writer = csv::Writer::from_path(csv)
+            .with_context(|| format!("cannot write {}", csv.display()))?;
+        for row in &trained.epochs {
+            writer.serialize(row)?;
+        }
+        writer.flush()?;
+    }
+    let last = trained.epochs.last().expect("at least one epoch");
+    let seconds: f64 = trained.epochs.iter().map(|r| r.seconds).sum();
+    let per_epoch = seconds / trained.epochs.len() as f64;
+    Ok(PretrainReport {
+        checkpoint: out.display().to_string(),
+        train_examples: trained.train_examples,
+        held_out_examples: trained.held_out_examples,
+        held_out_chance: trained.held_out_chance,
+        held_out_accuracy: last.held_out_accuracy,
+        held_out_precision: last.held_out_precision,
+        held_out_auc: last.held_out_auc,
+        seconds_per_epoch: per_epoch,
+        examples_per_second: trained.train_examples as f64 / per_epoch,
+    })
+}
