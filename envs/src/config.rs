@@ -138,8 +138,9 @@ pub struct FreeObjectConfig {
 impl Default for FreeObjectConfig {
     fn default() -> Self {
         FreeObjectConfig {
-            // The open hand clears 3 cm near the palm (a grasp from above needs that much).
-            radius: 0.028,
+            // GEN's hand model (`garla_grasps::GripperConfig`) closes on at most 5 cm: at
+            // 2.8 cm every one of the mug's 1,000 candidates collided with the cloud.
+            radius: 0.022,
             height: 0.16,
             mass: 0.2,
             friction: 1.0,

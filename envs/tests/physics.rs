@@ -227,8 +227,15 @@ fn holding_still_on_the_grasp_does_not_complete_the_task() {
         }
         let last = last.unwrap();
         assert!(last.truncated, "{task:?}");
+        // A free object's tilt may change as the hand closes (the mug's grasp from above
+        // tilts it by 0.5 rad); its height, the goal's coordinate, must not.
+        let moved = if task.is_free_object() {
+            &last.obs.achieved_goal[..1]
+        } else {
+            &last.obs.achieved_goal[..]
+        };
         assert!(
-            last.obs.achieved_goal.iter().all(|q| q.abs() < 0.1),
+            moved.iter().all(|q| q.abs() < 0.1),
             "{task:?}: {:?}",
             last.obs.achieved_goal
         );
