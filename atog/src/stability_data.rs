@@ -17,6 +17,7 @@ use garla_envs::{
     CacheUse, EnvConfig, FreeObjectConfig, GraspsConfig, ManipulationEnv, TaskKind,
     task_candidates, world_pose,
 };
+use garla_grasps::Fnv1a;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -250,11 +251,10 @@ fn cylinder_key(config: &StabilityDatasetConfig, index: usize) -> String {
         config.seed,
     ))
     .expect("configs serialise");
-    // FNV-1a, 64 bits: stable across runs and platforms.
-    let hash = shaping.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
-        (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3)
-    });
-    format!("{hash:016x}")
+    // The candidate cache's hash: stable across runs and platforms.
+    let mut hash = Fnv1a::new();
+    hash.write(&shaping);
+    format!("{:016x}", hash.finish())
 }
 
 fn read_cache(path: &Path, key: &str) -> Result<Option<CylinderData>, AtogError> {
