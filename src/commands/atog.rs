@@ -75,7 +75,7 @@ pub struct DatasetReport {
     pub from_cache: usize,
     /// Wall seconds of this call.
     pub seconds: f64,
-    /// Labelled attempts per wall second, over the cylinders built by this call.
+    /// Labelled attempts per wall second, when this call built every cylinder.
     pub attempts_per_second: Option<f64>,
 }
 
@@ -100,15 +100,14 @@ pub fn dataset(config: &AtogConfig) -> anyhow::Result<(StabilityDataset, Dataset
         .enumerate()
         .map(|(i, c)| summary_of(i, c))
         .collect();
-    let built = data.cylinders.len() - data.from_cache;
-    let built_attempts: usize = if data.from_cache == 0 { data.len() } else { 0 };
     let report = DatasetReport {
         labelled: data.len(),
         lifted_fraction: data.positive_fraction(),
         from_cache: data.from_cache,
         seconds,
-        attempts_per_second: (built > 0 && built_attempts > 0)
-            .then(|| built_attempts as f64 / seconds),
+        // A rate only when this call built every cylinder: cached ones take no time.
+        attempts_per_second: (data.from_cache == 0 && !data.is_empty())
+            .then(|| data.len() as f64 / seconds),
         cylinders,
     };
     Ok((data, report))
