@@ -1,0 +1,438 @@
+//! The `garla` command line: every subcommand and its options (clap), and the few option
+//! groups that turn themselves into configs. `main.rs` dispatches them.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+use garla_envs::TaskKind;
+
+use crate::commands;
+use crate::config::GarlaConfig;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "garla",
+    version,
+    about = "Grasp-Aware Reinforcement-Learning Agent"
+)]
+pub(crate) struct Cli {
+    #[command(subcommand)]
+    pub(crate) command: Command,
+}
+
+/// What `garla experiment` can do besides running one.
+#[derive(Debug, Subcommand)]
+pub(crate) enum ExperimentAction {
+    /// Every run's state, episodes, success over its last 200 episodes and ETA, and the
+    /// experiment's ETA.
+    Status {
+        /// The experiment folder.
+        dir: PathBuf,
+        /// Print it as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// One array task of `garla experiment --slurm` (what cluster/garla.slurm runs): becomes
+    /// that run's `garla train`.
+    Task {
+        /// The experiment's slurm-tasks.json.
+        #[arg(long)]
+        tasks: PathBuf,
+        /// The task index ($SLURM_ARRAY_TASK_ID).
+        #[arg(long)]
+        index: usize,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum Command {
+    /// Trains in one process: replay, learner, classifier and N rollout actors over an
+    /// in-process zenoh session; writes a run folder.
+    Train {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Rollout actors (default: the config's run.actors).
+        #[arg(long)]
+        actors: Option<usize>,
+        /// Serve Prometheus metrics at this address (e.g. 127.0.0.1:9100).
+        #[arg(long)]
+        metrics: Option<String>,
+        /// No progress bar.
+        #[arg(long)]
+        no_progress: bool,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The learner process of a cluster run: replay, learner and classifier; its zenoh
+    /// session is a router that actor processes connect to.
+    Learner {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Endpoints to listen on.
+        #[arg(long, default_value = "tcp/0.0.0.0:7447")]
+        listen: Vec<String>,
+        /// Endpoints of a zenoh router to connect to (instead of, or besides, listening).
+        #[arg(long)]
+        connect: Vec<String>,
+        /// Serve Prometheus metrics at this address (e.g. 0.0.0.0:9100).
+        #[arg(long)]
+        metrics: Option<String>,
+        /// Print the summary as one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Rollout actors joining a running experiment (at any time).
+    Actor {
+        /// The run's config file (the same as the learner's).
+        #[arg(long)]
+        config: PathBuf,
+        /// The learner's (or a router's) endpoint, e.g. tcp/learner-host:7447.
+        #[arg(long, required = true)]
+        connect: Vec<String>,
+        /// Rollout actors in this process (default: the config's run.actors).
+        #[arg(long)]
+        actors: Option<usize>,
+        /// Serve this process's own Prometheus metrics at this address.
+        #[arg(long)]
+        metrics: Option<String>,
+        /// Base seed of this process's actors (default: from run.seed and the pid).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Sender id of this process in logs and episodes.csv (default actor-<pid>).
+        #[arg(long)]
+        name: Option<String>,
+    },
+    /// The agents of the seed's §5.4 on one task, S seeds × E episodes each, same seeds for
+    /// every agent, each run its own process; resumable; writes episodes.csv, curves.csv and
+    /// summary.md. `garla experiment status DIR` shows a running or finished one.
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+    Experiment {
+        /// `status DIR`, or nothing to run an experiment.
+        #[command(subcommand)]
+        action: Option<ExperimentAction>,
+        /// The experiment file (see configs/experiments/).
+        #[arg(long, required = true)]
+        config: Option<PathBuf>,
+        /// The experiment folder.
+        #[arg(long, required = true)]
+        out: Option<PathBuf>,
+        /// Runs at once, each its own `garla train` process (default: one per core: a run
+        /// at the seed's update ratio is learner-bound and uses about one core whatever its
+        /// actors; docs/benchmarks.md).
+        #[arg(long, conflicts_with_all = ["hosts", "slurm"])]
+        jobs: Option<usize>,
+        /// Place the runs on these machines over ssh instead (lines `host DESTINATION
+        /// [SLOTS]`; every host must see this checkout and DIR at the same paths: a shared
+        /// filesystem). See cluster/README.md.
+        #[arg(long, conflicts_with = "slurm")]
+        hosts: Option<PathBuf>,
+        /// Submit the runs to Slurm as one job array (one run per task) with sbatch, from
+        /// cluster/garla.slurm; resubmits a task whose run ended short of its target.
+        #[arg(long)]
+        slurm: bool,
+        /// sbatch --partition of the array.
+        #[arg(long, requires = "slurm")]
+        partition: Option<String>,
+        /// sbatch --time of each task (a run that reaches it is resubmitted from its
+        /// checkpoint).
+        #[arg(long, requires = "slurm")]
+        time: Option<String>,
+        /// More sbatch options, one word each (repeatable): --slurm-arg=--account=lab.
+        #[arg(long = "slurm-arg", requires = "slurm", allow_hyphen_values = true)]
+        slurm_args: Vec<String>,
+        /// The job script (default: the checkout's cluster/garla.slurm).
+        #[arg(long, requires = "slurm")]
+        slurm_template: Option<PathBuf>,
+        /// The address each run serves /metrics on (a free port each; listed in
+        /// DIR/prometheus-targets.json): 0.0.0.0 for a Prometheus on another machine.
+        #[arg(long, default_value = "127.0.0.1")]
+        metrics_bind: String,
+    },
+    /// Redraws an experiment's curves.png from its curves.csv.
+    Plot {
+        /// The experiment folder.
+        dir: PathBuf,
+    },
+    /// Makes a run's CA, the learner's and the actors' certificates and passwords, and the
+    /// `[transport]` table that turns on TLS, logins and access control with them.
+    Certs {
+        /// The folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// The learner's host name or IP address as the actors reach it (repeat for more).
+        #[arg(long = "learner", required = true)]
+        learner_hosts: Vec<String>,
+        /// Days the certificates are valid.
+        #[arg(long, default_value_t = 365)]
+        days: u32,
+        /// Replace the files of an earlier set in the folder.
+        #[arg(long)]
+        force: bool,
+    },
+    /// Ends every process of a run: publishes a stop on its control key.
+    Stop {
+        /// The run's config file (names the run id).
+        #[arg(long)]
+        config: PathBuf,
+        /// The learner's (or a router's) endpoint.
+        #[arg(long, required = true)]
+        connect: Vec<String>,
+    },
+    /// Checks of the simulated tasks.
+    Env {
+        #[command(subcommand)]
+        command: EnvCommand,
+    },
+    /// The fixed grasp candidates of a task: depth views, GEN, reachability; optionally a
+    /// label per candidate from the grasp controller and the scripted policy.
+    Grasps {
+        #[command(flatten)]
+        task: TaskArgs,
+        /// Execute every feasible candidate and record whether the task succeeds.
+        #[arg(long)]
+        label: bool,
+        /// Draw the label map (cloud and candidates coloured by label) to this PNG.
+        #[arg(long)]
+        png: Option<PathBuf>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+        /// Candidate cache file (default: one file per config under grasps.cache_dir).
+        #[arg(long)]
+        cache: Option<PathBuf>,
+    },
+    /// Chapter 4's ATOG: the stability dataset and the pre-training of its branch.
+    Atog {
+        #[command(subcommand)]
+        command: AtogCommand,
+    },
+    /// The ground truth of one policy: every feasible grasp executed R times with the
+    /// policy's deterministic actions and R times with its training noise; writes each
+    /// grasp's success rates as CSV.
+    Truth {
+        /// The run folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// A checkpoint folder of that run (default: its newest).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Episodes per grasp and per mode.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Seed of the episodes.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The CSV to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Does flipping mass help? At each checkpoint a run kept, retrains the classifier on the
+    /// dataset as it stood under each weighting variant and several seeds, and scores it
+    /// against that policy's ground truth; writes study.csv, study.svg and summary.md.
+    WeightingStudy {
+        /// The run folder (trained with run.keep_checkpoint_every_episodes > 0).
+        #[arg(long)]
+        run: PathBuf,
+        /// The study folder (ground truths are cached in it, so a rerun is quicker).
+        #[arg(long)]
+        out: PathBuf,
+        /// Classifier seeds per variant.
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        /// Ground-truth episodes per grasp and mode.
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Epochs of each classifier training.
+        #[arg(long, default_value_t = 50)]
+        epochs: usize,
+        /// Comma-separated variants: unweighted, fm-c<c>-<two|min>.
+        #[arg(long, default_value = commands::weighting_study::DEFAULT_VARIANTS, value_delimiter = ',')]
+        variants: Vec<commands::weighting_study::Variant>,
+        /// Worker threads (default: the machine's cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Comma-separated episodes of the kept checkpoints to study (default: all).
+        #[arg(long, value_delimiter = ',')]
+        checkpoints: Option<Vec<u64>>,
+    },
+    /// Throughput benchmarks.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
+}
+
+/// Options of a training run: a config, or a run folder to resume.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RunArgs {
+    /// A garla TOML config file (see configs/); not needed with --resume.
+    #[arg(long, required_unless_present = "resume")]
+    pub(crate) config: Option<PathBuf>,
+    /// Continue the run in this folder from its checkpoint (with the folder's config.toml).
+    #[arg(long)]
+    pub(crate) resume: Option<PathBuf>,
+    /// The run folder to create (default: <run.runs_dir>/<run.id>-<unix time>).
+    #[arg(long, conflicts_with = "resume")]
+    pub(crate) run_dir: Option<PathBuf>,
+    /// End after this many episodes (overrides run.episodes; 0: until stopped).
+    #[arg(long)]
+    pub(crate) episodes: Option<u64>,
+    /// Root seed (overrides run.seed).
+    #[arg(long)]
+    pub(crate) seed: Option<u64>,
+}
+
+impl RunArgs {
+    pub(crate) fn load(&self) -> anyhow::Result<GarlaConfig> {
+        let mut config = match (&self.resume, &self.config) {
+            (Some(dir), _) => {
+                let path = dir.join("config.toml");
+                let config = GarlaConfig::load(&path)?;
+                if self.config.is_some() {
+                    eprintln!("--resume: using the run's own {}", path.display());
+                }
+                config
+            }
+            (None, Some(path)) => GarlaConfig::load(path)?,
+            (None, None) => anyhow::bail!("pass --config FILE or --resume RUN_DIR"),
+        };
+        if let Some(e) = self.episodes {
+            config.run.episodes = e;
+        }
+        if let Some(s) = self.seed {
+            config.run.seed = s;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub(crate) fn options(
+        &self,
+        embedded_actors: Option<usize>,
+        transport: garla_actors::TransportConfig,
+        metrics: Option<String>,
+        progress: bool,
+    ) -> anyhow::Result<commands::train::TrainOptions> {
+        let config = self.load()?;
+        // The learner's identity and the run's `[transport]` security, whatever the endpoints.
+        let transport = garla_actors::TransportConfig {
+            role: garla_actors::Role::Learner,
+            security: config.transport.clone(),
+            ..transport
+        };
+        Ok(commands::train::TrainOptions {
+            config,
+            resume: self.resume.clone(),
+            run_dir: self.run_dir.clone(),
+            embedded_actors,
+            transport,
+            metrics,
+            progress,
+        })
+    }
+}
+
+/// Options naming a task: a config file, a task name, or both.
+#[derive(Debug, clap::Args)]
+pub(crate) struct TaskArgs {
+    /// The task (defaults to the config file's, else door).
+    #[arg(long = "env")]
+    pub(crate) task: Option<TaskKind>,
+    /// A garla TOML config file (see configs/).
+    #[arg(long)]
+    pub(crate) config: Option<PathBuf>,
+}
+
+impl TaskArgs {
+    pub(crate) fn load(&self) -> anyhow::Result<GarlaConfig> {
+        GarlaConfig::for_task(self.config.as_deref(), self.task)
+    }
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum AtogCommand {
+    /// Builds (or loads from its cache) the stability dataset: a grasp-and-lift attempt at
+    /// every feasible candidate of every cylinder, with its crop; prints a JSON summary.
+    Dataset {
+        /// Chapter-4 config (default: the shipped configs/atog.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Pre-trains the stability branch on the dataset (built first if need be), scoring the
+    /// held-out cylinders after every epoch; writes the checkpoint and prints a JSON summary.
+    Pretrain {
+        /// Chapter-4 config (default: the shipped configs/atog.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The branch checkpoint to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// A CSV of the epochs (loss, accuracies, AUC, seconds).
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum EnvCommand {
+    /// A hand-placed grasp and a scripted end-effector policy must complete the task.
+    Check {
+        #[command(flatten)]
+        task: TaskArgs,
+        /// Reset seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum BenchCommand {
+    /// Full TD3 updates/s (both critics; the delayed actor and target updates amortised) at
+    /// the seed's network sizes for the door policy input.
+    Learner {
+        /// Transitions per update.
+        #[arg(long, default_value_t = 256)]
+        batch: usize,
+        /// Seconds to time.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Episode throughput and policy-broadcast latency between two processes over zenoh on
+    /// loopback (this process and a peer it starts).
+    Transport {
+        /// Seconds of episode throughput.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The peer process of `bench transport` (started by it).
+    #[command(hide = true)]
+    TransportPeer {
+        /// The benchmark's router endpoint.
+        #[arg(long)]
+        connect: String,
+    },
+    /// Env control steps/s against raw physics steps/s of the same model.
+    Env {
+        #[command(flatten)]
+        task: TaskArgs,
+        /// Seconds per measured figure.
+        #[arg(long, default_value_t = 5.0)]
+        seconds: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
