@@ -80,6 +80,10 @@ pub enum DoorGoalRule {
     /// Only the door angle counts (garla's rule before 2026-12-16): a relabelled goal from an
     /// episode whose door never moved is met by almost every state, whatever the handle did.
     DoorOnly,
+    /// Only the handle counts: met when it has turned at least as far as the goal's (either
+    /// way), whatever the door did. The seed's chapter-4 door task ("turn the handle past
+    /// 0.6 rad", §4.4.1) is this rule with `latch_angle` = 0.6 (`garla atog`'s door).
+    HandleOnly,
 }
 
 /// Gains of the operational-space (impedance) controller.

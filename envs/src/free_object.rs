@@ -60,13 +60,13 @@ pub fn scene_xml(task: TaskKind, object: &FreeObjectConfig) -> String {
     )
 }
 
-/// Three capsules forming a handle on the mug's −x/+y side (facing the robot's left camera),
-/// so it shadows part of the body and blocks some otherwise stable grasps.
+/// Three capsules forming a handle on the mug's +x side, away from the robot: grasps from
+/// the robot's side pass it, and it blocks the otherwise stable grasps whose fingers reach
+/// round the body to it (from above, and from the sides near its height). Facing the robot
+/// or at 45° it blocked almost every grasp of GEN's hand model (10 and 61 of 1,000 feasible:
+/// docs/results/atog).
 fn mug_handle(r: f64, h: f64) -> String {
-    let (dx, dy) = (
-        -std::f64::consts::FRAC_1_SQRT_2,
-        std::f64::consts::FRAC_1_SQRT_2,
-    );
+    let (dx, dy) = (1.0, 0.0);
     let inner = r - 0.003;
     let outer = r + 0.035;
     let top = 0.25 * h;

@@ -18,8 +18,6 @@ use crate::{EnvError, TaskKind};
 const DOOR_GRASP_OFFSET: f64 = 0.085;
 /// Distance from the lever's hub to the hand-placed grasp along the bar, metres.
 const SWITCH_GRASP_OFFSET: f64 = 0.15;
-/// How far below the mug's rim the hand-placed grasp from above centres, metres.
-const MUG_RIM_DEPTH: f64 = 0.015;
 /// Control steps the hand is given to close on the part before the policy acts.
 pub const CLOSE_STEPS: usize = 40;
 
@@ -53,28 +51,13 @@ pub fn hand_placed_grasp(env: &ManipulationEnv) -> Result<Pose, EnvError> {
                 Vector3::new(0.0, 0.0, 1.0),
             )
         }
-        // A side grasp at the middle of the upright body, the grasp centre on its axis.
-        TaskKind::Pitcher | TaskKind::Cylinder => (
+        // A side grasp at the middle of the upright body, the grasp centre on its axis (the
+        // mug's handle is on the far side, between the finger tips).
+        TaskKind::Pitcher | TaskKind::Cylinder | TaskKind::Mug => (
             xpos(find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?),
             Vector3::new(0.0, 1.0, 0.0),
             Vector3::new(0.0, 0.0, 1.0),
         ),
-        // The mug's handle is in the way of that side grasp: a grasp from above instead, on
-        // the rim, the fingers closing across the diagonal that misses the handle.
-        TaskKind::Mug => {
-            let centre = xpos(find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?);
-            let top = centre + Vector3::z() * (0.5 * env.config().object.height - MUG_RIM_DEPTH);
-            let closing = Vector3::new(1.0, 1.0, 0.0).normalize();
-            let approach = -Vector3::z();
-            return Ok(Pose {
-                position: top,
-                rotation: Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
-                    closing,
-                    approach.cross(&closing),
-                    approach,
-                ])),
-            });
-        }
     };
     let approach = Vector3::new(1.0, 0.0, 0.0);
     Ok(Pose {

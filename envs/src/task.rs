@@ -54,6 +54,7 @@ impl GoalReward for GoalRule {
                 match rule {
                     DoorGoalRule::DoorOnly => door_reached,
                     DoorGoalRule::HandleWhileShut => door_reached && (handle_reached || !goal_shut),
+                    DoorGoalRule::HandleOnly => handle_reached,
                 }
             }
             GoalRule::Lift => achieved_goal[0] >= desired_goal[0],
@@ -234,6 +235,10 @@ mod tests {
         assert_eq!(old.compute_reward(&[0.1, 0.002], &goal), 1.0);
         // An opened door needs no handle condition (it could not open without the turn).
         assert_eq!(strict.compute_reward(&[0.0, 0.25], &[1.2, 0.2]), 1.0);
+        // Chapter 4's rule: the handle alone, either way, the door wherever it is.
+        let handle = door(DoorGoalRule::HandleOnly);
+        assert_eq!(handle.compute_reward(&[-0.61, 0.0], &[0.6, 0.5]), 1.0);
+        assert_eq!(handle.compute_reward(&[0.59, 0.9], &[0.6, 0.5]), 0.0);
     }
 
     #[test]
