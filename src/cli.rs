@@ -375,6 +375,42 @@ pub(crate) enum AtogCommand {
         #[arg(long)]
         csv: Option<PathBuf>,
     },
+    /// Labels a task domain (or loads its labels from the cache): at every feasible candidate
+    /// of the task, the grasp controller and the task's scripted policy, with
+    /// the candidate's crop; prints a JSON summary with the seed's positive fraction.
+    Domain {
+        /// Chapter-4 config (default: the shipped configs/atog.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The domain: door, switch, mug or pitcher.
+        #[arg(long = "env")]
+        task: TaskKind,
+        /// The domain's garla config (default: what the comparison uses, the task's shipped
+        /// configs/<task>.toml, the door's success the seed's chapter-4 one: the handle past
+        /// 0.6 rad).
+        #[arg(long)]
+        task_config: Option<PathBuf>,
+        /// Draw the label map (green: task done, red: failed, grey: pruned) to this PNG.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
+    /// Runs the seed's §4.5 comparison (ATOG, Pose-Net, PointConv; §4.4.2's procedure) on the
+    /// config's domains, or on those named by --env; writes curves.csv, summary.json,
+    /// summary.md and figure.png to --out.
+    Compare {
+        /// Chapter-4 config (default: the shipped configs/atog.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The pre-trained branch checkpoint (`garla atog pretrain --out`).
+        #[arg(long)]
+        branch: PathBuf,
+        /// Only these domains (repeatable; default: the config's `compare.domains`).
+        #[arg(long = "env")]
+        tasks: Vec<TaskKind>,
+        /// The folder of the results.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -435,4 +471,16 @@ pub(crate) enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_line_is_well_formed() {
+        // clap's own checks (unique names, valid defaults) on every subcommand; a clash
+        // otherwise shows only when that subcommand is run.
+        <Cli as clap::CommandFactory>::command().debug_assert();
+    }
 }

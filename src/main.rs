@@ -25,8 +25,12 @@ fn print_summary(summary: &commands::train::Summary, json: bool) -> anyhow::Resu
 /// a mmap threshold that rises to the largest freed block) an embedded run's resident memory
 /// grew from 124 to 150 MiB in 100 s after its replay was full while its heap stayed at
 /// 50–58 MiB; with these it stays at 62–68 MiB (docs/benchmarks.md, "Memory over time").
-/// A `MALLOC_ARENA_MAX` or `MALLOC_MMAP_THRESHOLD_` in the environment wins.
-fn bound_allocator() {
+/// A `MALLOC_ARENA_MAX` or `MALLOC_MMAP_THRESHOLD_` in the environment wins. Without
+/// `mmap_threshold` (the chapter-4 commands: short-lived, their tensors allocated and freed
+/// every step) glibc's own threshold stays: with 1 MiB two PointConv fine-tuning jobs side by
+/// side spent 20 of 71 CPU seconds in the kernel mapping and zeroing pages and took 32–34 s
+/// each, against 26–28 s and 3 s of kernel time without (one run each, same results).
+fn bound_allocator(mmap_threshold: bool) {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
         let unset = |name: &str| std::env::var_os(name).is_none();
@@ -35,7 +39,7 @@ fn bound_allocator() {
             if unset("MALLOC_ARENA_MAX") {
                 libc::mallopt(libc::M_ARENA_MAX, 2);
             }
-            if unset("MALLOC_MMAP_THRESHOLD_") {
+            if mmap_threshold && unset("MALLOC_MMAP_THRESHOLD_") {
                 libc::mallopt(libc::M_MMAP_THRESHOLD, 1 << 20);
             }
         }
@@ -43,7 +47,9 @@ fn bound_allocator() {
 }
 
 fn main() -> anyhow::Result<()> {
-    bound_allocator();
+    // Parsing starts no thread, so the allocator is still set before any does.
+    let cli = Cli::parse();
+    bound_allocator(!matches!(cli.command, Command::Atog { .. }));
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
@@ -51,7 +57,6 @@ fn main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
-    let cli = Cli::parse();
     match cli.command {
         Command::Train {
             run,
@@ -206,6 +211,38 @@ fn main() -> anyhow::Result<()> {
             let config = commands::atog::load_config(config.as_deref())?;
             let report = commands::atog::pretrain_branch(&config, &out, csv.as_ref())?;
             println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::Atog {
+            command:
+                AtogCommand::Domain {
+                    config,
+                    task,
+                    task_config,
+                    png,
+                },
+        } => {
+            let config = commands::atog::load_config(config.as_deref())?;
+            let task_config = match task_config {
+                Some(file) => GarlaConfig::for_task(Some(&file), Some(task))?,
+                None => commands::atog_compare::chapter4_task(task)?,
+            };
+            let report = commands::atog_compare::domain(&config, &task_config, png.as_deref())?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::Atog {
+            command:
+                AtogCommand::Compare {
+                    config,
+                    branch,
+                    tasks,
+                    out,
+                },
+        } => {
+            let mut config = commands::atog::load_config(config.as_deref())?;
+            if !tasks.is_empty() {
+                config.compare.domains = tasks;
+            }
+            commands::atog_compare::compare(&config, &branch, &out)?;
         }
         Command::Truth {
             run,

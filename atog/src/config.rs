@@ -1,13 +1,15 @@
-//! The chapter-4 config file: the stability dataset and the branch's pre-training, read from
-//! TOML (`configs/atog.toml`), every key defaulted, validated in one place.
+//! The chapter-4 config file: the stability dataset, the branch's pre-training and the §4.5
+//! comparison, read from TOML (`configs/atog.toml`), every key defaulted, validated in one
+//! place.
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::compare::CompareConfig;
 use crate::{AtogError, PretrainConfig, StabilityDatasetConfig};
 
-/// A chapter-4 config: `[dataset]` and `[pretrain]`.
+/// A chapter-4 config: `[dataset]`, `[pretrain]` and `[compare]`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AtogConfig {
@@ -15,6 +17,8 @@ pub struct AtogConfig {
     pub dataset: StabilityDatasetConfig,
     /// How the branch is pre-trained on it.
     pub pretrain: PretrainConfig,
+    /// The §4.5 comparison of ATOG with its baselines on the task domains.
+    pub compare: CompareConfig,
 }
 
 impl AtogConfig {
@@ -41,6 +45,7 @@ impl AtogConfig {
     pub fn validate(&self) -> Result<(), AtogError> {
         self.dataset.validate()?;
         self.pretrain.validate()?;
+        self.compare.validate()?;
         if let Some(&bad) = self
             .pretrain
             .held_out

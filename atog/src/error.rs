@@ -43,6 +43,14 @@ pub enum AtogError {
         /// The environment's error.
         message: String,
     },
+    /// The simulation of a task domain's attempts failed.
+    #[error("domain {task}: {message}")]
+    Domain {
+        /// The task's name.
+        task: String,
+        /// The environment's error.
+        message: String,
+    },
 }
 
 impl AtogError {

@@ -9,9 +9,14 @@
 #![warn(missing_docs)]
 
 mod atog;
+mod attempt;
 pub mod branch;
+mod cache_file;
+pub mod compare;
+pub mod compare_summary;
 pub mod config;
 pub mod crop;
+pub mod domain_data;
 mod error;
 pub mod pointconv;
 pub mod pretrain;
@@ -22,8 +27,11 @@ pub use atog::{Atog, AtogExample};
 pub use branch::{BranchConfig, StabilityNet};
 pub use config::AtogConfig;
 pub use crop::{CropConfig, crop_for_grasp, to_grasp_frame};
+pub use domain_data::{DomainData, DomainExample, DomainSpec, build_domain};
 pub use error::AtogError;
-pub use pretrain::{PretrainConfig, Pretrained, load_branch, pretrain, save_branch};
+pub use pretrain::{
+    PretrainConfig, Pretrained, load_branch, load_frozen_branch, pretrain, save_branch,
+};
 pub use stability_data::{
     StabilityDataset, StabilityDatasetConfig, StabilityExample, build_dataset,
 };

@@ -376,6 +376,14 @@ pub fn load_branch(
     Ok((net, header.branch, header.crop))
 }
 
+/// [`load_branch`] onto the CPU device, for inference (the frozen branch ATOG reads).
+pub fn load_frozen_branch(
+    path: &Path,
+    expect: Option<(&BranchConfig, &CropConfig)>,
+) -> Result<(StabilityNet, BranchConfig, CropConfig), AtogError> {
+    load_branch(path, expect, &Device::flex())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

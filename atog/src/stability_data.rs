@@ -5,24 +5,21 @@
 //! frame (what the branch reads). Cylinders are built in parallel, one per worker at a time,
 //! and each is cached in its own file, so an interrupted build resumes where it stopped.
 
-use std::io::{BufReader, BufWriter};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use garla_envs::grasp::{self, TrialOutcome};
-use garla_envs::scripted::ScriptedTaskPolicy;
+use garla_envs::grasp::TrialOutcome;
 use garla_envs::{
-    CacheUse, EnvConfig, FreeObjectConfig, GraspsConfig, ManipulationEnv, TaskKind,
-    task_candidates, world_pose,
+    CacheUse, EnvConfig, FreeObjectConfig, GraspsConfig, ManipulationEnv, TaskKind, task_candidates,
 };
-use garla_grasps::Fnv1a;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use garla_grasps::CacheKey;
 use serde::{Deserialize, Serialize};
 
-use crate::{AtogError, CropConfig, crop_for_grasp};
+use crate::attempt::attempt;
+use crate::cache_file::{read_cache, write_cache};
+use crate::{AtogError, CropConfig};
 
 /// Format of a cylinder's cache file; bump when [`CylinderData`] changes.
 const FORMAT: u32 = 1;
@@ -226,13 +223,6 @@ impl StabilityDataset {
     }
 }
 
-#[derive(Serialize, Deserialize)]
-struct CacheFile {
-    format: u32,
-    key: String,
-    data: CylinderData,
-}
-
 /// The cache file of cylinder `index`: named by a hash of everything that shapes its data.
 pub fn cylinder_cache_file(config: &StabilityDatasetConfig, index: usize) -> PathBuf {
     let key = cylinder_key(config, index);
@@ -251,59 +241,7 @@ fn cylinder_key(config: &StabilityDatasetConfig, index: usize) -> String {
         config.seed,
     ))
     .expect("configs serialise");
-    // The candidate cache's hash: stable across runs and platforms.
-    let mut hash = Fnv1a::new();
-    hash.write(&shaping);
-    format!("{:016x}", hash.finish())
-}
-
-fn read_cache(path: &Path, key: &str) -> Result<Option<CylinderData>, AtogError> {
-    let Ok(file) = std::fs::File::open(path) else {
-        return Ok(None);
-    };
-    let cache: CacheFile = bincode::serde::decode_from_std_read(
-        &mut BufReader::new(file),
-        bincode::config::standard(),
-    )
-    .map_err(|e| AtogError::Cache {
-        path: path.to_path_buf(),
-        problem: format!("cannot be decoded ({e}); delete it to rebuild the cylinder"),
-    })?;
-    if cache.format != FORMAT || cache.key != key {
-        return Err(AtogError::Cache {
-            path: path.to_path_buf(),
-            problem: "was written for another config or format; delete it to rebuild".into(),
-        });
-    }
-    Ok(Some(cache.data))
-}
-
-fn write_cache(path: &Path, key: &str, data: &CylinderData) -> Result<(), AtogError> {
-    let io = |e: std::io::Error| AtogError::Cache {
-        path: path.to_path_buf(),
-        problem: format!("cannot be written: {e}"),
-    };
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(io)?;
-    }
-    // Written beside and renamed, so a killed build never leaves half a file under the name.
-    let partial = path.with_extension("partial");
-    let file = std::fs::File::create(&partial).map_err(io)?;
-    let cache = CacheFile {
-        format: FORMAT,
-        key: key.to_string(),
-        data: data.clone(),
-    };
-    bincode::serde::encode_into_std_write(
-        &cache,
-        &mut BufWriter::new(file),
-        bincode::config::standard(),
-    )
-    .map_err(|e| AtogError::Cache {
-        path: partial.clone(),
-        problem: format!("cannot be encoded: {e}"),
-    })?;
-    std::fs::rename(&partial, path).map_err(io)
+    CacheKey::of(&shaping).to_string()
 }
 
 /// Builds cylinder `index`: its candidates (through the candidate cache), then one
@@ -314,11 +252,11 @@ pub fn build_cylinder(
 ) -> Result<CylinderData, AtogError> {
     let started = Instant::now();
     let env_config = config.cylinder_env(index);
-    let env_error = |e: garla_envs::EnvError| AtogError::Env {
+    let env_error = |message: String| AtogError::Env {
         cylinder: index,
-        message: e.to_string(),
+        message,
     };
-    let mut env = ManipulationEnv::new(env_config.clone()).map_err(env_error)?;
+    let mut env = ManipulationEnv::new(env_config.clone()).map_err(|e| env_error(e.to_string()))?;
     let candidates = task_candidates(
         &mut env,
         &env_config,
@@ -326,59 +264,34 @@ pub fn build_cylinder(
         None,
         CacheUse::LoadOrBuild,
     )
-    .map_err(env_error)?;
-    let policy = ScriptedTaskPolicy::default();
+    .map_err(|e| env_error(e.to_string()))?;
     let mut examples = Vec::with_capacity(candidates.feasible.candidates.len());
     let mut too_few_points = 0;
     for candidate in &candidates.feasible.candidates {
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            config.seed ^ ((index as u64) << 32) ^ u64::from(candidate.id),
-        );
-        let crop = match crop_for_grasp(
-            &candidates.cloud.points,
-            candidate.id,
-            &candidate.isometry(),
-            &config.crop,
-            &mut rng,
-        ) {
-            Ok(crop) => crop,
-            Err(AtogError::TooFewPoints { .. }) => {
-                too_few_points += 1;
-                continue;
-            }
-            Err(e) => return Err(e),
-        };
-        let pose = world_pose(&candidates.cloud, candidate);
-        let outcome = grasp::trial(
+        let crop_seed = config.seed ^ ((index as u64) << 32) ^ u64::from(candidate.id);
+        let Some(attempted) = attempt(
             &mut env,
-            &pose,
-            u64::from(candidate.id),
-            &config.grasps.controller,
-            &policy,
-        )
-        .map_err(env_error)?;
-        let outcome = match outcome {
+            &candidates,
+            candidate,
+            &config.grasps,
+            &config.crop,
+            crop_seed,
+            &env_error,
+        )?
+        else {
+            too_few_points += 1;
+            continue;
+        };
+        let outcome = match attempted.outcome {
             TrialOutcome::Success => Attempt::Lifted,
             TrialOutcome::Failure => Attempt::Slipped,
-            TrialOutcome::NoHold => Attempt::NoHold,
-            // The candidate set holds only plannable grasps, and planning is deterministic.
-            TrialOutcome::Unreachable(reason) => {
-                return Err(AtogError::Env {
-                    cylinder: index,
-                    message: format!(
-                        "feasible candidate {} was unreachable at its attempt ({reason:?}); \
-                         the candidate cache {} is stale: delete it",
-                        candidate.id,
-                        candidates.cache_file.display()
-                    ),
-                });
-            }
+            TrialOutcome::NoHold | TrialOutcome::Unreachable(_) => Attempt::NoHold,
         };
         examples.push(StabilityExample {
             cylinder: index as u16,
             candidate: candidate.id,
             pose: candidate.togc_input(),
-            crop,
+            crop: attempted.crop,
             lifted: outcome == Attempt::Lifted,
             outcome,
         });
@@ -415,10 +328,10 @@ pub fn build_dataset(
                     }
                     let file = cylinder_cache_file(config, index);
                     let key = cylinder_key(config, index);
-                    let result = match read_cache(&file, &key) {
+                    let result = match read_cache(&file, FORMAT, &key, "the cylinder") {
                         Ok(Some(data)) => Ok((data, true)),
                         Ok(None) => build_cylinder(config, index).and_then(|data| {
-                            write_cache(&file, &key, &data)?;
+                            write_cache(&file, FORMAT, &key, &data)?;
                             Ok((data, false))
                         }),
                         Err(e) => Err(e),
@@ -514,17 +427,27 @@ mod tests {
             }],
             seconds: 1.5,
         };
-        write_cache(&path, "key-a", &data).unwrap();
-        assert_eq!(read_cache(&path, "key-a").unwrap(), Some(data));
-        let err = read_cache(&path, "key-b").unwrap_err().to_string();
+        write_cache(&path, FORMAT, "key-a", &data).unwrap();
+        assert_eq!(
+            read_cache(&path, FORMAT, "key-a", "it").unwrap(),
+            Some(data)
+        );
+        let err = read_cache::<CylinderData>(&path, FORMAT, "key-b", "it")
+            .unwrap_err()
+            .to_string();
         assert!(
             err.contains("cylinder.bin") && err.contains("another config"),
             "{err}"
         );
         std::fs::write(&path, b"garbage").unwrap();
-        let err = read_cache(&path, "key-a").unwrap_err().to_string();
+        let err = read_cache::<CylinderData>(&path, FORMAT, "key-a", "it")
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("cannot be decoded"), "{err}");
-        assert_eq!(read_cache(&dir.join("absent.bin"), "key-a").unwrap(), None);
+        assert_eq!(
+            read_cache::<CylinderData>(&dir.join("absent.bin"), FORMAT, "key-a", "it").unwrap(),
+            None
+        );
         std::fs::remove_dir_all(dir).ok();
     }
 }

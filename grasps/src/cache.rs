@@ -58,6 +58,16 @@ impl Fnv1a {
 #[serde(into = "String", try_from = "String")]
 pub struct CacheKey(pub u64);
 
+impl CacheKey {
+    /// The FNV-1a hash of `bytes` (e.g. the JSON of every setting a cached result depends
+    /// on): stable across runs and platforms.
+    pub fn of(bytes: &[u8]) -> Self {
+        let mut h = Fnv1a::new();
+        h.write(bytes);
+        CacheKey(h.finish())
+    }
+}
+
 impl fmt::Display for CacheKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{:016x}", self.0)

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use crate::{FONT, PlotError, draw_error, register_font, write_png};
+use crate::{FONT, PlotError, draw_error, draw_grid, register_font, write_png};
 
 /// One agent's curve.
 #[derive(Debug, Clone, PartialEq)]
@@ -67,18 +67,7 @@ pub fn draw_curves(curves: &[Curve], path: &Path) -> Result<(), PlotError> {
             .y_label_area_size(70)
             .build_cartesian_2d(1.0..x_max, 0.0..100.0)
             .map_err(draw_error)?;
-        chart
-            .configure_mesh()
-            .x_desc("episode")
-            .y_desc("success (%)")
-            .label_style((FONT, 16))
-            .axis_desc_style((FONT, 18))
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_label_formatter(&|y| format!("{y:.0}"))
-            .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(215, 215, 215))
-            .draw()
-            .map_err(draw_error)?;
+        draw_grid(&mut chart, "episode", "success (%)", 16, 18)?;
         let pct = |v: f64| (100.0 * v).clamp(0.0, 100.0);
         for (i, curve) in curves.iter().enumerate() {
             let colour = agent_colour(&curve.name, i);

@@ -1,16 +1,19 @@
 //! Pictures for garla's reports, drawn with plotters into an RGB buffer and written as PNG:
-//! learning curves ([`draw_curves`]) and grasp label maps ([`draw_label_map`]).
+//! learning curves ([`draw_curves`]), grasp label maps ([`draw_label_map`]) and grids of
+//! metric panels against the training-set size ([`draw_panels`]).
 
 #![warn(missing_docs)]
 
 mod curves;
 mod label_map;
+mod panels;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 pub use curves::{Curve, draw_curves};
 pub use label_map::{draw_label_map, label_colour};
+pub use panels::{Panel, PanelLine, PanelPoint, draw_panels};
 
 /// Why a picture could not be drawn.
 #[derive(Debug, thiserror::Error)]
@@ -67,6 +70,37 @@ fn draw_error<E: std::fmt::Debug>(e: E) -> PlotError {
 }
 
 /// Writes an RGB buffer of `width` × `height` as a PNG file (its folder created).
+/// Draws a chart's grid, axis names and whole-number tick labels in the crate's style (the
+/// learning curves' and the panels').
+fn draw_grid(
+    chart: &mut plotters::chart::ChartContext<
+        '_,
+        plotters::backend::BitMapBackend<'_>,
+        plotters::coord::cartesian::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+    x_desc: &str,
+    y_desc: &str,
+    label_size: u32,
+    desc_size: u32,
+) -> Result<(), PlotError> {
+    use plotters::style::RGBColor;
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .label_style((FONT, label_size))
+        .axis_desc_style((FONT, desc_size))
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y:.0}"))
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()
+        .map_err(draw_error)
+}
+
 fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), PlotError> {
     let fail = |message: String| PlotError::Write {
         path: path.to_path_buf(),

@@ -1,0 +1,645 @@
+//! The seed's §4.4.2 procedure and §4.5 comparison: per seed, 20 % of a domain's labelled
+//! candidates are held out as the test set; the rest is a pool from which examples are drawn at
+//! random one at a time, up to 50; after each addition every method is trained again (20
+//! epochs from its previous weights, a fresh Adam) and scored on the test set: PoMS (m = 3,
+//! ε = 1 cm, top grasps at least 4ε apart, 3ε on the mug), accuracy and precision.
+//!
+//! The methods (§4.4.3): **ATOG**, the frozen branch's stability probability with the pose
+//! into the tail; **Pose-Net**, the tail on the pose alone; **PointConv**, the pre-trained
+//! branch fine-tuned on the task labels (lr 1e-3, batch 16, the training set repeated to
+//! fill the last batch). Every method of a seed sees the same split and the same draws, so
+//! they compare paired by seed.
+
+use std::path::Path;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::Device;
+use garla_envs::TaskKind;
+use garla_learner::scores::{PomsConfig, score};
+use garla_learner::togc::weighted_cross_entropy;
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::pointconv::GroupingPlan;
+use crate::{AtogError, BranchConfig, DomainData, StabilityNet, Tail, TailConfig, TailExample};
+
+/// Clouds the branch scores at once.
+const BRANCH_BATCH: usize = 64;
+
+/// A method of the comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// The frozen branch's stability probability and the pose into the tail.
+    Atog,
+    /// The tail on the pose alone.
+    PoseNet,
+    /// The pre-trained branch fine-tuned on the task.
+    PointConv,
+}
+
+impl Method {
+    /// Every method, in the seed's order.
+    pub const ALL: [Method; 3] = [Method::Atog, Method::PoseNet, Method::PointConv];
+
+    /// The name in tables and legends.
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Atog => "ATOG",
+            Method::PoseNet => "Pose-Net",
+            Method::PointConv => "PointConv",
+        }
+    }
+}
+
+/// The PointConv baseline's fine-tuning (§4.4.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FinetuneConfig {
+    /// Adam's learning rate (the seed: 1e-3).
+    pub lr: f64,
+    /// Minibatch size (the seed: 16); the training set is repeated to fill the last batch.
+    pub batch_size: usize,
+    /// Epochs per retraining (the seed: 20).
+    pub epochs: usize,
+}
+
+impl Default for FinetuneConfig {
+    fn default() -> Self {
+        FinetuneConfig {
+            lr: 1e-3,
+            batch_size: 16,
+            epochs: 20,
+        }
+    }
+}
+
+/// The comparison's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompareConfig {
+    /// The domains compared.
+    pub domains: Vec<TaskKind>,
+    /// The methods compared.
+    pub methods: Vec<Method>,
+    /// One run of every method per seed (the split, the draws, the tails' initial weights).
+    pub seeds: Vec<u64>,
+    /// Training examples drawn, one at a time (the seed: 50).
+    pub max_examples: usize,
+    /// Fraction of a domain's candidates held out as the test set (the seed: 0.2).
+    pub test_fraction: f64,
+    /// ATOG's and Pose-Net's tail and its training (the seed: lr 1e-3, batch 32, 20 epochs).
+    pub tail: TailConfig,
+    /// The PointConv baseline's fine-tuning.
+    pub finetune: FinetuneConfig,
+    /// PoMS's top grasps (the seed: 3).
+    pub poms_m: usize,
+    /// PoMS's radius ε, metres (the seed: 0.01).
+    pub poms_epsilon: f64,
+    /// Least distance between top grasps, in ε (the seed: 4; 3 on the mug).
+    pub poms_spacing: f64,
+    /// The same on the mug, "when the feasible grasping region is closer together".
+    pub poms_spacing_mug: f64,
+    /// Threads running (domain, seed) jobs side by side (0: one per core); also the domains'
+    /// labelling threads.
+    pub workers: usize,
+    /// Folder of the domains' label caches, relative to the working directory.
+    pub cache_dir: String,
+}
+
+impl Default for CompareConfig {
+    fn default() -> Self {
+        CompareConfig {
+            domains: vec![
+                TaskKind::Door,
+                TaskKind::Switch,
+                TaskKind::Mug,
+                TaskKind::Pitcher,
+            ],
+            methods: Method::ALL.to_vec(),
+            seeds: (0..5).collect(),
+            max_examples: 50,
+            test_fraction: 0.2,
+            tail: TailConfig::default(),
+            finetune: FinetuneConfig::default(),
+            poms_m: 3,
+            poms_epsilon: 0.01,
+            poms_spacing: 4.0,
+            poms_spacing_mug: 3.0,
+            workers: 0,
+            cache_dir: ".garla-cache/atog".to_string(),
+        }
+    }
+}
+
+impl CompareConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), AtogError> {
+        if self.domains.is_empty() || self.domains.contains(&TaskKind::Cylinder) {
+            return Err(AtogError::config(
+                "compare.domains",
+                "one or more of \"door\", \"switch\", \"mug\", \"pitcher\"",
+            ));
+        }
+        if self.methods.is_empty() || self.seeds.is_empty() || self.max_examples == 0 {
+            return Err(AtogError::config(
+                "compare.methods",
+                "at least one method, one seed and one example",
+            ));
+        }
+        if !(self.test_fraction > 0.0 && self.test_fraction < 1.0) {
+            return Err(AtogError::config(
+                "compare.test_fraction",
+                "between 0 and 1",
+            ));
+        }
+        self.tail.validate()?;
+        let f = &self.finetune;
+        if !(f.lr.is_finite() && f.lr > 0.0) || f.batch_size == 0 || f.epochs == 0 {
+            return Err(AtogError::config(
+                "compare.finetune",
+                "lr > 0, batch_size and epochs at least 1",
+            ));
+        }
+        if self.poms_m == 0
+            || !(self.poms_epsilon > 0.0
+                && self.poms_spacing >= 0.0
+                && self.poms_spacing_mug >= 0.0)
+        {
+            return Err(AtogError::config(
+                "compare.poms_m",
+                "m at least 1, epsilon > 0, spacings ≥ 0",
+            ));
+        }
+        if self.cache_dir.is_empty() {
+            return Err(AtogError::config("compare.cache_dir", "name a folder"));
+        }
+        Ok(())
+    }
+
+    /// PoMS's settings on `task`.
+    pub fn poms(&self, task: TaskKind) -> PomsConfig {
+        let spacing = if task == TaskKind::Mug {
+            self.poms_spacing_mug
+        } else {
+            self.poms_spacing
+        };
+        PomsConfig {
+            m: self.poms_m,
+            epsilon: self.poms_epsilon,
+            spacing: spacing * self.poms_epsilon,
+        }
+    }
+}
+
+/// A domain ready for the comparison: its examples' grouping plans and the frozen branch's
+/// stability probability of each, computed once.
+#[derive(Debug)]
+pub struct PreparedDomain {
+    /// The labelled candidates.
+    pub data: DomainData,
+    /// Per example, the plan of its crop.
+    pub plans: Vec<GroupingPlan>,
+    /// Per example, the frozen branch's success probability.
+    pub stability: Vec<f32>,
+}
+
+impl PreparedDomain {
+    /// Plans every crop for `branch` and scores it with the frozen `net`.
+    pub fn new(
+        data: DomainData,
+        net: &StabilityNet,
+        branch: &BranchConfig,
+    ) -> Result<Self, AtogError> {
+        if data.examples.len() < 2 {
+            return Err(AtogError::Invalid(format!(
+                "domain {}: {} labelled candidates; the comparison needs a training pool and a \
+                 test set",
+                data.task.name(),
+                data.examples.len()
+            )));
+        }
+        let plans = data
+            .examples
+            .iter()
+            .map(|e| {
+                GroupingPlan::new(&e.crop, &branch.layers).map_err(|err| {
+                    AtogError::Invalid(format!(
+                        "domain {} candidate {}: {err}",
+                        data.task.name(),
+                        e.candidate
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let stability = probabilities(net, &plans.iter().collect::<Vec<_>>());
+        Ok(PreparedDomain {
+            data,
+            plans,
+            stability,
+        })
+    }
+}
+
+fn probabilities(net: &StabilityNet, plans: &[&GroupingPlan]) -> Vec<f32> {
+    let device = Device::flex();
+    plans
+        .chunks(BRANCH_BATCH)
+        .flat_map(|chunk| net.success_probability(chunk, &device))
+        .collect()
+}
+
+/// One method's scores on the test set after `examples` training examples.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    /// The domain.
+    pub task: TaskKind,
+    /// The method.
+    pub method: Method,
+    /// The seed.
+    pub seed: u64,
+    /// Training examples so far.
+    pub examples: usize,
+    /// Of them, positive.
+    pub positives: usize,
+    /// PoMS on the test set.
+    pub poms: f64,
+    /// Test-set accuracy.
+    pub accuracy: f64,
+    /// Test-set precision; `None` when no test grasp is predicted positive.
+    pub precision: Option<f64>,
+}
+
+/// The test set and the draw order of one seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Split {
+    /// Indices of the held-out examples.
+    pub test: Vec<usize>,
+    /// The pool's indices in the order they are drawn.
+    pub draws: Vec<usize>,
+}
+
+/// Seed `seed`'s split of `n` examples: a shuffle; the first `test_fraction` of it (at least
+/// one) is the test set, the rest the draw order.
+pub fn split(n: usize, test_fraction: f64, seed: u64) -> Split {
+    let mut order: Vec<usize> = (0..n).collect();
+    order.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+    let test = ((n as f64 * test_fraction).round() as usize).clamp(1, n.saturating_sub(1));
+    let draws = order.split_off(test);
+    Split { test: order, draws }
+}
+
+/// What one (domain, seed) job produced.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeedRun {
+    /// Every method's curve, method by method.
+    pub points: Vec<CurvePoint>,
+    /// Seconds each method took (training and scoring), in the config's order.
+    pub seconds: Vec<(Method, f64)>,
+}
+
+/// Runs every configured method on one seed of a prepared domain. `checkpoint` is the
+/// branch's file (the PointConv baseline starts each seed from its weights).
+pub fn run_seed(
+    domain: &PreparedDomain,
+    seed: u64,
+    config: &CompareConfig,
+    checkpoint: &Path,
+) -> Result<SeedRun, AtogError> {
+    config.validate()?;
+    let task = domain.data.task;
+    let split = split(domain.data.examples.len(), config.test_fraction, seed);
+    let examples = config.max_examples.min(split.draws.len());
+    let poms = config.poms(task);
+    let positions: Vec<[f32; 3]> = split
+        .test
+        .iter()
+        .map(|&i| {
+            let p = domain.data.examples[i].pose;
+            [p[0], p[1], p[2]]
+        })
+        .collect();
+    let truth: Vec<f64> = split
+        .test
+        .iter()
+        .map(|&i| f64::from(u8::from(domain.data.examples[i].success)))
+        .collect();
+    let mut points = Vec::new();
+    let mut seconds = Vec::new();
+    for &method in &config.methods {
+        let started = Instant::now();
+        let mut trainer = Trainer::new(method, domain, seed, config, checkpoint)?;
+        let mut positives = 0;
+        for n in 1..=examples {
+            positives += usize::from(domain.data.examples[split.draws[n - 1]].success);
+            trainer.retrain(&split.draws[..n])?;
+            let predictions = trainer.predict(&split.test)?;
+            let scores = score(&positions, &predictions, &truth, &poms);
+            points.push(CurvePoint {
+                task,
+                method,
+                seed,
+                examples: n,
+                positives,
+                poms: scores.poms,
+                accuracy: scores.accuracy,
+                precision: scores.precision,
+            });
+        }
+        seconds.push((method, started.elapsed().as_secs_f64()));
+    }
+    Ok(SeedRun { points, seconds })
+}
+
+/// One (domain, seed) job's identity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Job {
+    /// Index into the prepared domains.
+    pub domain: usize,
+    /// The seed.
+    pub seed: u64,
+}
+
+/// Every (domain, seed) job of `domains` prepared domains, domain by domain.
+pub fn jobs(domains: usize, config: &CompareConfig) -> Vec<Job> {
+    (0..domains)
+        .flat_map(|domain| config.seeds.iter().map(move |&seed| Job { domain, seed }))
+        .collect()
+}
+
+/// Runs `jobs` on the prepared domains, `config.workers` side by side (0: one per core);
+/// `progress` sees each finished job (the place to save it, so an interrupted comparison
+/// resumes). Results come in the order of `jobs`.
+pub fn run_comparison(
+    domains: &[PreparedDomain],
+    jobs: &[Job],
+    config: &CompareConfig,
+    checkpoint: &Path,
+    progress: &(dyn Fn(Job, &SeedRun) + Sync),
+) -> Result<Vec<SeedRun>, AtogError> {
+    config.validate()?;
+    if let Some(bad) = jobs.iter().find(|j| j.domain >= domains.len()) {
+        return Err(AtogError::Invalid(format!(
+            "job {bad:?} names a domain beyond the {} prepared",
+            domains.len()
+        )));
+    }
+    let workers = match config.workers {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    }
+    .min(jobs.len())
+    .max(1);
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: std::sync::Mutex<Vec<Option<Result<SeedRun, AtogError>>>> =
+        std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                loop {
+                    let j = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    let Some(&job) = jobs.get(j) else { return };
+                    let result = run_seed(&domains[job.domain], job.seed, config, checkpoint);
+                    if let Ok(run) = &result {
+                        progress(job, run);
+                    }
+                    let failed = result.is_err();
+                    results.lock().expect("not poisoned")[j] = Some(result);
+                    if failed {
+                        // The other workers finish their jobs; nothing new starts.
+                        next.store(jobs.len(), std::sync::atomic::Ordering::SeqCst);
+                        return;
+                    }
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .expect("not poisoned")
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// A method's network and how it trains.
+// One per method run, never in a collection: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
+enum Model {
+    Tail(Tail),
+    PointConv { net: StabilityNet, rng: ChaCha8Rng },
+}
+
+struct Trainer<'a> {
+    domain: &'a PreparedDomain,
+    config: &'a CompareConfig,
+    model: Model,
+}
+
+impl<'a> Trainer<'a> {
+    fn new(
+        method: Method,
+        domain: &'a PreparedDomain,
+        seed: u64,
+        config: &'a CompareConfig,
+        checkpoint: &Path,
+    ) -> Result<Self, AtogError> {
+        let device = Device::flex();
+        let tail = TailConfig {
+            seed,
+            ..config.tail.clone()
+        };
+        let model = match method {
+            Method::Atog => Model::Tail(Tail::new(tail, true, &device)?),
+            Method::PoseNet => Model::Tail(Tail::new(tail, false, &device)?),
+            Method::PointConv => {
+                let (net, _, _) = crate::load_branch(checkpoint, None, &device.autodiff())?;
+                Model::PointConv {
+                    net,
+                    rng: ChaCha8Rng::seed_from_u64(seed),
+                }
+            }
+        };
+        Ok(Trainer {
+            domain,
+            config,
+            model,
+        })
+    }
+
+    fn tail_examples(&self, indices: &[usize]) -> Vec<TailExample> {
+        indices
+            .iter()
+            .map(|&i| TailExample {
+                pose: self.domain.data.examples[i].pose,
+                stability: self.domain.stability[i],
+                label: self.domain.data.examples[i].success,
+            })
+            .collect()
+    }
+
+    fn retrain(&mut self, indices: &[usize]) -> Result<(), AtogError> {
+        let examples = self.tail_examples(indices);
+        match &mut self.model {
+            Model::Tail(tail) => tail.retrain(&examples).map(|_| ()),
+            Model::PointConv { net, rng } => {
+                let f = &self.config.finetune;
+                let autodiff = Device::flex().autodiff();
+                // CRUCIAL: a fresh Adam for each retraining, the weights carried over.
+                let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
+                let mut order: Vec<usize> = indices.to_vec();
+                for epoch in 0..f.epochs {
+                    order.shuffle(rng);
+                    // The seed: "the training data is repeated to fill each batch".
+                    let filled = order.len().div_ceil(f.batch_size) * f.batch_size;
+                    let epoch_order: Vec<usize> =
+                        order.iter().copied().cycle().take(filled).collect();
+                    for chunk in epoch_order.chunks(f.batch_size) {
+                        let plans: Vec<&GroupingPlan> =
+                            chunk.iter().map(|&i| &self.domain.plans[i]).collect();
+                        let labels: Vec<bool> = chunk
+                            .iter()
+                            .map(|&i| self.domain.data.examples[i].success)
+                            .collect();
+                        let loss = weighted_cross_entropy(
+                            net.forward(&plans, &autodiff),
+                            &labels,
+                            &vec![1.0; labels.len()],
+                        );
+                        let grads = GradientsParams::from_grads(loss.backward(), &*net);
+                        *net = optimizer.step(f.lr, net.clone(), grads);
+                        if epoch + 1 == f.epochs {
+                            let value = loss.into_data().try_to_vec::<f32>().expect("f32")[0];
+                            if !value.is_finite() {
+                                return Err(AtogError::Invalid(format!(
+                                    "domain {}: the PointConv baseline's loss is {value}; lower \
+                                     compare.finetune.lr",
+                                    self.domain.data.task.name()
+                                )));
+                            }
+                        }
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn predict(&self, indices: &[usize]) -> Result<Vec<f32>, AtogError> {
+        match &self.model {
+            Model::Tail(tail) => tail.predict(&self.tail_examples(indices)),
+            Model::PointConv { net, .. } => {
+                let plans: Vec<&GroupingPlan> =
+                    indices.iter().map(|&i| &self.domain.plans[i]).collect();
+                Ok(probabilities(&net.valid(), &plans))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DomainExample, save_branch};
+    use rand::Rng;
+
+    #[test]
+    fn a_split_holds_out_a_fifth_apart_from_the_draws_and_repeats_per_seed() {
+        let a = split(101, 0.2, 3);
+        assert_eq!(a.test.len(), 20);
+        assert_eq!(a.draws.len(), 81);
+        let mut all: Vec<usize> = a.test.iter().chain(&a.draws).copied().collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..101).collect::<Vec<_>>());
+        assert_eq!(split(101, 0.2, 3), a);
+        assert_ne!(split(101, 0.2, 4), a);
+        // A tiny domain keeps one example on each side.
+        let tiny = split(2, 0.2, 0);
+        assert_eq!((tiny.test.len(), tiny.draws.len()), (1, 1));
+    }
+
+    /// Grasps along a 20 cm bar; the task succeeds iff the grasp is on its +x half. Crops
+    /// are noise, so only the pose tells.
+    fn bar_domain(n: usize) -> DomainData {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let examples = (0..n)
+            .map(|i| {
+                let x: f32 = rng.random_range(-0.1..0.1);
+                let angle: f32 = rng.random_range(0.0..std::f32::consts::PI);
+                DomainExample {
+                    candidate: i as u32,
+                    pose: [x, 0.0, 0.0, angle.cos(), angle.sin(), 0.0, 0.0],
+                    crop: (0..256)
+                        .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+                        .collect(),
+                    held: true,
+                    success: x > 0.0,
+                }
+            })
+            .collect();
+        DomainData {
+            task: TaskKind::Door,
+            generated: n,
+            feasible: n,
+            too_few_points: 0,
+            examples,
+            seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn every_method_is_scored_at_every_size_and_the_tails_learn_the_bar_rule() {
+        let device = Device::flex();
+        let branch = BranchConfig::default();
+        let net = StabilityNet::new(&branch, &device).unwrap();
+        let dir = std::env::temp_dir().join(format!("garla-compare-{}", std::process::id()));
+        let checkpoint = dir.join("branch.bin");
+        save_branch(&checkpoint, &net, &branch, &crate::CropConfig::default()).unwrap();
+        let domain = PreparedDomain::new(bar_domain(150), &net, &branch).unwrap();
+        let config = CompareConfig {
+            seeds: vec![0],
+            max_examples: 20,
+            finetune: FinetuneConfig {
+                epochs: 2,
+                ..FinetuneConfig::default()
+            },
+            ..CompareConfig::default()
+        };
+        let run = run_seed(&domain, 0, &config, &checkpoint).unwrap();
+        std::fs::remove_dir_all(dir).ok();
+        assert_eq!(run.points.len(), 3 * 20);
+        assert_eq!(run.seconds.len(), 3);
+        let split = split(150, 0.2, 0);
+        for method in Method::ALL {
+            let curve: Vec<&CurvePoint> =
+                run.points.iter().filter(|p| p.method == method).collect();
+            assert_eq!(
+                curve.iter().map(|p| p.examples).collect::<Vec<_>>(),
+                (1..=20).collect::<Vec<_>>()
+            );
+            // Every method saw the same draws: the positives so far agree.
+            let positives = split.draws[..20]
+                .iter()
+                .filter(|&&i| domain.data.examples[i].success)
+                .count();
+            assert_eq!(curve[19].positives, positives);
+        }
+        for method in [Method::Atog, Method::PoseNet] {
+            let last = run
+                .points
+                .iter()
+                .find(|p| p.method == method && p.examples == 20)
+                .unwrap();
+            // Learnt: accuracy 0.80 (ATOG) and 0.83 (Pose-Net), precision 1 on this seed; a
+            // tail at chance scores ~0.5 on both. (PoMS here is 0.64: the bar's grasps are
+            // 7 mm apart and the top ones sit near its middle; PoMS is tested by hand in
+            // garla_learner::scores.)
+            assert!(last.accuracy >= 0.75, "{method:?}: {last:?}");
+            assert!(last.precision.unwrap_or(0.0) >= 0.8, "{method:?}: {last:?}");
+        }
+    }
+}
