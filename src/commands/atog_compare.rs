@@ -14,6 +14,7 @@ use garla_atog::compare::{
 use garla_atog::compare_summary::{
     MethodSummary, Metric, PairedDifference, curve, paired_differences, summarise,
 };
+use garla_atog::pretrain::auc;
 use garla_atog::{AtogConfig, DomainData, DomainSpec, build_domain, load_frozen_branch};
 use garla_envs::{CacheUse, DoorGoalRule, ManipulationEnv, TaskKind, task_candidates};
 use garla_grasps::{CacheKey, Label};
@@ -81,6 +82,12 @@ pub struct DomainReport {
     /// In a comparison: the PoMS of random predictions on the test sets (100 draws per seed,
     /// mean), the level a classifier must beat for its top grasps to be worth anything.
     pub random_poms: Option<f64>,
+    /// In a comparison: the frozen branch's stability probability alone as the prediction,
+    /// untrained on the task: its PoMS on the test sets (mean over seeds) ...
+    pub stability_poms: Option<f64>,
+    /// ... and its ROC AUC for the task labels over the whole domain (0.5: the stability
+    /// prior says nothing about the task).
+    pub stability_auc: Option<f64>,
 }
 
 fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
@@ -98,6 +105,8 @@ fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
         label_seconds: data.seconds,
         test_positive_fraction: None,
         random_poms: None,
+        stability_poms: None,
+        stability_auc: None,
     }
 }
 
@@ -238,7 +247,11 @@ pub fn compare(config: &AtogConfig, branch: &Path, out: &Path) -> anyhow::Result
         let (positive, random) = references(&domain.data, &config.compare);
         report.test_positive_fraction = Some(positive);
         report.random_poms = Some(random);
-        domains.push(PreparedDomain::new(domain.data, &net, &branch_config)?);
+        let prepared = PreparedDomain::new(domain.data, &net, &branch_config)?;
+        let (stability_poms, stability_auc) = stability_alone(&prepared, &config.compare);
+        report.stability_poms = Some(stability_poms);
+        report.stability_auc = Some(stability_auc);
+        domains.push(prepared);
         reports.push(report);
     }
     let seconds_prepare = started.elapsed().as_secs_f64();
@@ -329,6 +342,29 @@ fn references(data: &DomainData, config: &CompareConfig) -> (f64, f64) {
     }
     let seeds = config.seeds.len() as f64;
     (positive / seeds, random / seeds)
+}
+
+/// The frozen branch's stability probability alone as a task prediction: its mean PoMS on
+/// the seeds' test sets, and its ROC AUC for the task labels over the whole domain.
+fn stability_alone(domain: &PreparedDomain, config: &CompareConfig) -> (f64, f64) {
+    let examples = &domain.data.examples;
+    let poms_config = config.poms(domain.data.task);
+    let mut total = 0.0;
+    for &seed in &config.seeds {
+        let test = split(examples.len(), config.test_fraction, seed).test;
+        let truth: Vec<f64> = test
+            .iter()
+            .map(|&i| f64::from(u8::from(examples[i].success)))
+            .collect();
+        let positions: Vec<[f32; 3]> = test
+            .iter()
+            .map(|&i| [examples[i].pose[0], examples[i].pose[1], examples[i].pose[2]])
+            .collect();
+        let predictions: Vec<f32> = test.iter().map(|&i| domain.stability[i]).collect();
+        total += poms(&positions, &predictions, &truth, &poms_config);
+    }
+    let labels: Vec<bool> = examples.iter().map(|e| e.success).collect();
+    (total / config.seeds.len() as f64, auc(&domain.stability, &labels))
 }
 
 /// The file of a finished job.
@@ -442,11 +478,11 @@ fn percent(v: f64) -> String {
 
 fn markdown(summary: &Summary<'_>) -> String {
     let mut s = String::from(
-        "| domain | feasible | labelled | positive | seed's positive | test sets' positive | PoMS of random picks | labels (s) |\n|---|---|---|---|---|---|---|---|\n",
+        "| domain | feasible | labelled | positive | seed's positive | test sets' positive | PoMS of random picks | PoMS of the stability prior alone | its task AUC | labels (s) |\n|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for d in &summary.domains {
         s += &format!(
-            "| {} | {} | {} | {} % | {} % | {} % | {} % | {:.0}{} |\n",
+            "| {} | {} | {} | {} % | {} % | {} % | {} % | {} % | {} | {:.0}{} |\n",
             d.task.name(),
             d.feasible,
             d.labelled,
@@ -454,6 +490,8 @@ fn markdown(summary: &Summary<'_>) -> String {
             d.seed_positive_fraction.map_or("–".into(), percent),
             d.test_positive_fraction.map_or("–".into(), percent),
             d.random_poms.map_or("–".into(), percent),
+            d.stability_poms.map_or("–".into(), percent),
+            d.stability_auc.map_or("–".into(), |a| format!("{a:.3}")),
             d.label_seconds,
             if d.from_cache { " (cached)" } else { "" }
         );
