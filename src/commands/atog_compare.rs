@@ -314,6 +314,20 @@ pub fn compare(config: &AtogConfig, branch: &Path, out: &Path) -> anyhow::Result
     Ok(())
 }
 
+/// The object-frame positions and 0/1 task outcomes of the examples `indices`.
+fn positions_and_truth(
+    examples: &[garla_atog::DomainExample],
+    indices: &[usize],
+) -> (Vec<[f32; 3]>, Vec<f64>) {
+    indices
+        .iter()
+        .map(|&i| {
+            let p = examples[i].pose;
+            ([p[0], p[1], p[2]], f64::from(u8::from(examples[i].success)))
+        })
+        .unzip()
+}
+
 /// A domain's reference levels over the config's seeds: the test sets' positive fraction and
 /// the mean PoMS of random predictions (100 draws per seed).
 fn references(data: &DomainData, config: &CompareConfig) -> (f64, f64) {
@@ -321,17 +335,7 @@ fn references(data: &DomainData, config: &CompareConfig) -> (f64, f64) {
     let (mut positive, mut random) = (0.0, 0.0);
     for &seed in &config.seeds {
         let test = split(data.examples.len(), config.test_fraction, seed).test;
-        let truth: Vec<f64> = test
-            .iter()
-            .map(|&i| f64::from(u8::from(data.examples[i].success)))
-            .collect();
-        let positions: Vec<[f32; 3]> = test
-            .iter()
-            .map(|&i| {
-                let p = data.examples[i].pose;
-                [p[0], p[1], p[2]]
-            })
-            .collect();
+        let (positions, truth) = positions_and_truth(&data.examples, &test);
         positive += truth.iter().sum::<f64>() / truth.len() as f64;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let draws = 100;
@@ -352,19 +356,15 @@ fn stability_alone(domain: &PreparedDomain, config: &CompareConfig) -> (f64, f64
     let mut total = 0.0;
     for &seed in &config.seeds {
         let test = split(examples.len(), config.test_fraction, seed).test;
-        let truth: Vec<f64> = test
-            .iter()
-            .map(|&i| f64::from(u8::from(examples[i].success)))
-            .collect();
-        let positions: Vec<[f32; 3]> = test
-            .iter()
-            .map(|&i| [examples[i].pose[0], examples[i].pose[1], examples[i].pose[2]])
-            .collect();
+        let (positions, truth) = positions_and_truth(examples, &test);
         let predictions: Vec<f32> = test.iter().map(|&i| domain.stability[i]).collect();
         total += poms(&positions, &predictions, &truth, &poms_config);
     }
     let labels: Vec<bool> = examples.iter().map(|e| e.success).collect();
-    (total / config.seeds.len() as f64, auc(&domain.stability, &labels))
+    (
+        total / config.seeds.len() as f64,
+        auc(&domain.stability, &labels),
+    )
 }
 
 /// The file of a finished job.
