@@ -138,6 +138,7 @@ impl Actor for ClassifierActor {
         _myself: ActorRef<Self::Msg>,
         args: ClassifierArgs,
     ) -> Result<Self::State, ActorProcessingErr> {
+        args.table.check_fits(&args.togc)?;
         let latest = args
             .transport
             .serve_latest(MessageKind::ClassifierWeights)
@@ -184,7 +185,7 @@ impl Actor for ClassifierActor {
                 state
                     .args
                     .togc
-                    .record(id, entry.togc_pose, outcome.s_g, outcome.label);
+                    .record(id, entry.togc_input, outcome.s_g, outcome.label)?; // fits: checked in pre_start
                 state
                     .args
                     .metrics
@@ -283,7 +284,8 @@ mod tests {
         };
         let mut togc = Togc::new(config, &Device::flex()).unwrap();
         for (id, label) in [(0, true), (1, true), (2, false), (3, false)] {
-            togc.record(id, [id as f32; POSE_DIM], vec![id as f32 * 0.3; 4], label);
+            togc.record(id, [id as f32; POSE_DIM], vec![id as f32 * 0.3; 4], label)
+                .unwrap();
         }
         assert!(togc.ready());
         togc
@@ -298,7 +300,7 @@ mod tests {
         let entries = (0..4)
             .map(|id| GraspEntry {
                 id,
-                togc_pose: [id as f32; POSE_DIM],
+                togc_input: [id as f32; POSE_DIM].into(),
                 world_pose: Pose {
                     position: Vector3::zeros(),
                     rotation: Rotation3::identity(),

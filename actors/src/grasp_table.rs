@@ -2,15 +2,16 @@
 //! object-frame pose input, and the world pose the grasp controller executes.
 
 use garla_envs::osc::Pose;
-use garla_learner::POSE_DIM;
+use garla_learner::TogcInput;
 
 /// One feasible grasp candidate.
 #[derive(Debug, Clone)]
 pub struct GraspEntry {
     /// The candidate's stable id (GEN's).
     pub id: u32,
-    /// Position and canonical quaternion in the object frame (the TOGC's input).
-    pub togc_pose: [f32; POSE_DIM],
+    /// Position and canonical quaternion in the object frame, and the stability prior when the
+    /// run's classifier reads one (the TOGC's input).
+    pub togc_input: TogcInput,
     /// The grasp pose in the world, for the grasp controller.
     pub world_pose: Pose,
 }
@@ -20,28 +21,29 @@ pub struct GraspEntry {
 pub struct GraspTable {
     entries: Vec<GraspEntry>,
     ids: Vec<u64>,
-    poses: Vec<[f32; POSE_DIM]>,
+    inputs: Vec<TogcInput>,
 }
 
 impl GraspTable {
     /// A table of `entries` (their order is the selector's).
     pub fn new(entries: Vec<GraspEntry>) -> Self {
         let ids = entries.iter().map(|e| u64::from(e.id)).collect();
-        let poses = entries.iter().map(|e| e.togc_pose).collect();
+        let inputs = entries.iter().map(|e| e.togc_input).collect();
         Self {
             entries,
             ids,
-            poses,
+            inputs,
         }
     }
 
     /// The run fingerprint of this candidate set for `task`: its size and a digest of every
-    /// candidate's id and TOGC pose, in table order.
+    /// candidate's id and TOGC input (the pose, and the stability prior where there is one), in
+    /// table order, so processes whose classifiers read different inputs do not join one run.
     pub fn fingerprint(&self, task: &str) -> garla_protocol::RunFingerprint {
         let mut digest = garla_protocol::Fnv1a::default();
-        for (id, pose) in self.ids.iter().zip(&self.poses) {
+        for (id, input) in self.ids.iter().zip(&self.inputs) {
             digest.write(&id.to_le_bytes());
-            for v in pose {
+            for v in input.pose.iter().chain(&input.stability) {
                 digest.write(&v.to_bits().to_le_bytes());
             }
         }
@@ -57,9 +59,22 @@ impl GraspTable {
         &self.ids
     }
 
-    /// Every candidate's TOGC pose, in table order.
-    pub fn poses(&self) -> &[[f32; POSE_DIM]] {
-        &self.poses
+    /// Every candidate's TOGC input, in table order.
+    pub fn inputs(&self) -> &[TogcInput] {
+        &self.inputs
+    }
+
+    /// Refuses a table whose inputs do not fit `togc` (a stability prior it does not read, or
+    /// lacks one it reads), naming the first grasp that does not: checked when an actor
+    /// starts, so an unfit table is a supervised start failure, not a lost outcome later.
+    pub fn check_fits(
+        &self,
+        togc: &garla_learner::Togc,
+    ) -> Result<(), garla_learner::LearnerError> {
+        for (id, input) in self.ids.iter().zip(&self.inputs) {
+            togc.check_input(input, &format!("grasp {id} of the candidate table"))?;
+        }
+        Ok(())
     }
 
     /// The candidate with `id`.

@@ -125,7 +125,7 @@ impl RolloutState {
     fn run_episode(&mut self) -> Result<EpisodeReport, RuntimeError> {
         let policy = self.policy.as_ref().expect("checked by the caller");
         if self.classifier_version > 0 && self.predictions.is_none() {
-            self.predictions = Some(self.togc.predict_success(self.args.table.poses()));
+            self.predictions = Some(self.togc.predict_success(self.args.table.inputs())?);
         }
         let id = self
             .selector
@@ -231,6 +231,7 @@ impl Actor for RolloutActor {
         let env = tokio::task::block_in_place(|| ManipulationEnv::new(args.env.clone()))?;
         let device = Device::flex();
         let togc = Togc::new(args.togc.clone(), &device)?;
+        args.table.check_fits(&togc)?;
         let mut seeds = ChaCha8Rng::seed_from_u64(args.seed);
         let selector = Selector::new(args.selector.clone(), seeds.next_u64());
         let rng = ChaCha8Rng::seed_from_u64(seeds.next_u64());

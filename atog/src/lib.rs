@@ -20,6 +20,7 @@ pub mod domain_data;
 mod error;
 pub mod pointconv;
 pub mod pretrain;
+pub mod prior;
 pub mod stability_data;
 pub mod tail;
 
@@ -32,6 +33,7 @@ pub use error::AtogError;
 pub use pretrain::{
     PretrainConfig, Pretrained, load_branch, load_frozen_branch, pretrain, save_branch,
 };
+pub use prior::stability_priors;
 pub use stability_data::{
     StabilityDataset, StabilityDatasetConfig, StabilityExample, build_dataset,
 };

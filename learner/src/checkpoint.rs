@@ -271,6 +271,13 @@ pub fn load_checkpoint(path: &Path, device: &Device) -> Result<Restored, Learner
 mod tests {
     use super::*;
     use crate::bench::random_batch;
+    use crate::togc::TogcInput;
+
+    /// Pose-only predictions for `poses`.
+    fn predict(togc: &Togc, poses: &[[f32; 7]]) -> Vec<f32> {
+        let inputs: Vec<TogcInput> = poses.iter().map(|&p| p.into()).collect();
+        togc.predict_success(&inputs).expect("pose-only inputs fit")
+    }
 
     fn small_td3() -> Td3 {
         let config = Td3Config {
@@ -297,7 +304,8 @@ mod tests {
                 [x, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
                 vec![x; 5],
                 id % 2 == 0,
-            );
+            )
+            .expect("the input fits");
         }
         togc.train_epochs(2, &[1.0; 24]).expect("ready");
         let counters: BTreeMap<String, u64> = [("episodes".to_string(), 42)].into();
@@ -331,7 +339,7 @@ mod tests {
         let poses: Vec<[f32; 7]> = (0..5)
             .map(|i| [i as f32 * 0.2, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
             .collect();
-        assert_eq!(togc.predict_success(&poses), togcb.predict_success(&poses));
+        assert_eq!(predict(&togc, &poses), predict(&togcb, &poses));
         assert_eq!(togc.dataset(), togcb.dataset());
         // The classifier alone round-trips too (the classifier actor's share of a run checkpoint).
         let alone = restore_classifier_bytes(
@@ -340,7 +348,7 @@ mod tests {
             "test",
         )
         .expect("decodes");
-        assert_eq!(togc.predict_success(&poses), alone.predict_success(&poses));
+        assert_eq!(predict(&togc, &poses), predict(&alone, &poses));
         assert_eq!(togc.dataset(), alone.dataset());
         assert!(alone.trained_once());
         let err = restore_classifier_bytes(b"GARLACK1 nope", &Device::flex(), "classifier.ckpt")
@@ -389,7 +397,8 @@ mod tests {
     fn mutated_checkpoints_classifiers_and_policies_are_refused_or_read_never_a_panic() {
         let td3 = small_td3();
         let mut togc = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
-        togc.record(1, [0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], vec![0.5; 5], true);
+        togc.record(1, [0.5, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], vec![0.5; 5], true)
+            .expect("the input fits");
         let device = Device::flex();
         let checkpoint = checkpoint_bytes(&td3, Some(&togc), &BTreeMap::new()).expect("encodes");
         let refused = refused_mutations(&checkpoint, 400, |b| restore_bytes(b, &device));

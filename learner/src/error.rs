@@ -25,6 +25,15 @@ pub enum LearnerError {
         /// How to fix it.
         hint: &'static str,
     },
+    /// A grasp's classifier input does not fit the configured TOGC (a missing or unexpected
+    /// stability prior, a value that is not finite).
+    #[error("classifier {which}: {problem}")]
+    ClassifierInput {
+        /// Which input (`grasp 17`, `input 3`).
+        which: String,
+        /// What is wrong and how to fix it.
+        problem: String,
+    },
     /// The TOGC was asked to train before its dataset was ready.
     #[error(
         "TOGC dataset holds {positives} positives and {negatives} negatives; training needs \

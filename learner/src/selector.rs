@@ -6,7 +6,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::LearnerError;
-use crate::togc::{POSE_DIM, Togc};
+use crate::togc::{Togc, TogcInput};
 
 /// Which selector an agent uses (TOML: `selector = { kind = "togc" }`, `{ kind = "random" }`,
 /// `{ kind = "oracle", ids = [3, 17] }`).
@@ -107,10 +107,13 @@ impl Selector {
     pub fn select_with_togc(
         &mut self,
         candidate_ids: &[u64],
-        poses: &[[f32; POSE_DIM]],
+        inputs: &[TogcInput],
         togc: &Togc,
     ) -> Result<u64, LearnerError> {
-        let predictions = togc.trained_once().then(|| togc.predict_success(poses));
+        let predictions = match togc.trained_once() {
+            true => Some(togc.predict_success(inputs)?),
+            false => None,
+        };
         self.select(candidate_ids, predictions.as_deref())
     }
 

@@ -1,12 +1,15 @@
 //! The task-oriented grasp classifier (TOGC, seed §5.3.3): a grasp pose (position + canonical
 //! quaternion, 7 values) → three fully connected layers → 2 logits (fail, success), trained with
-//! Adam on a weighted cross-entropy (eq. 5.11).
+//! Adam on a weighted cross-entropy (eq. 5.11). Optionally (seed §6.2, off by default as in
+//! chapter 5) an eighth input: the frozen ATOG stability branch's probability that the grasp
+//! holds ([`TogcConfig::stability_branch`]).
 //!
 //! Weighted loss, chosen form: `L = (1/N) Σ_i w_i · CE_i` over a minibatch of `N` — eq. 5.11
 //! scaled by the constant `1/N`. With every `w_i = 1` it is the plain mean cross-entropy, and
 //! the gradient of example `i` scales linearly with `w_i`.
 
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -42,6 +45,27 @@ pub fn canonical_pose(position: [f32; 3], quaternion_wxyz: [f32; 4]) -> [f32; PO
         q[2],
         q[3],
     ]
+}
+
+/// What the TOGC reads of one grasp: its canonical pose and, for a classifier configured with
+/// the stability prior ([`TogcConfig::stability_branch`]), the frozen branch's probability in
+/// [0, 1] that the grasp holds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TogcInput {
+    /// Canonical pose (see [`canonical_pose`]).
+    pub pose: [f32; POSE_DIM],
+    /// The stability prior; `None` for a pose-only classifier.
+    pub stability: Option<f32>,
+}
+
+impl From<[f32; POSE_DIM]> for TogcInput {
+    /// A pose-only input.
+    fn from(pose: [f32; POSE_DIM]) -> Self {
+        Self {
+            pose,
+            stability: None,
+        }
+    }
 }
 
 /// Which trainings `min_per_class` gates. The seed says both: §5.4 "*Once* the training set
@@ -81,6 +105,12 @@ pub struct TogcConfig {
     pub gate: TrainingGate,
     /// Seed of the initial weights and of the minibatch shuffling.
     pub seed: u64,
+    /// The seed's §6.2 extension, off (`None`) by default as in its chapter 5: a pre-trained
+    /// ATOG stability branch (`garla atog pretrain`'s checkpoint; a relative path is taken from
+    /// the working directory) whose probability that each candidate holds becomes an eighth
+    /// input. The runtime scores every candidate with it once, when it builds the candidate
+    /// table; the classifier only needs to know that the input is there.
+    pub stability_branch: Option<PathBuf>,
 }
 
 impl Default for TogcConfig {
@@ -93,6 +123,7 @@ impl Default for TogcConfig {
             min_per_class: 10,
             gate: TrainingGate::FirstTraining,
             seed: 0,
+            stability_branch: None,
         }
     }
 }
@@ -120,7 +151,24 @@ impl TogcConfig {
                 ),
             );
         }
+        if self
+            .stability_branch
+            .as_ref()
+            .is_some_and(|p| p.as_os_str().is_empty())
+        {
+            return bad(
+                "togc.stability_branch",
+                "is empty: name a branch checkpoint (`garla atog pretrain --out FILE`) or \
+                 leave the key out"
+                    .into(),
+            );
+        }
         Ok(())
+    }
+
+    /// Values per grasp the network reads: the pose, and the stability prior when configured.
+    pub fn input_dim(&self) -> usize {
+        POSE_DIM + usize::from(self.stability_branch.is_some())
     }
 }
 
@@ -129,6 +177,9 @@ impl TogcConfig {
 pub struct GraspExample {
     /// Canonical pose (see [`canonical_pose`]).
     pub pose: [f32; POSE_DIM],
+    /// The stability prior, for a classifier configured with one.
+    #[serde(default)]
+    pub stability: Option<f32>,
     /// The policy input right after the grasp, before the RL policy acts (`s_g`).
     pub state: Vec<f32>,
     /// Latest label: the task succeeded from this grasp.
@@ -177,7 +228,7 @@ impl Togc {
         config.validate()?;
         let device = device.clone().autodiff();
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-        let net = Mlp3::new(POSE_DIM, config.hidden, 2, &mut rng, &device);
+        let net = Mlp3::new(config.input_dim(), config.hidden, 2, &mut rng, &device);
         Ok(Self {
             optimizer: AdamConfig::new().with_epsilon(1e-8).init(),
             config,
@@ -195,10 +246,76 @@ impl Togc {
     }
 
     /// Stores the outcome of an episode begun from grasp `grasp_id`; a repeated grasp
-    /// overwrites its old label and state.
-    pub fn record(&mut self, grasp_id: u64, pose: [f32; POSE_DIM], state: Vec<f32>, label: bool) {
-        self.dataset
-            .insert(grasp_id, GraspExample { pose, state, label });
+    /// overwrites its old label and state. An input that lacks the configured stability prior,
+    /// carries one the classifier is not configured for, or holds a value that is not finite
+    /// (or a prior outside [0, 1]) is refused, naming the grasp.
+    pub fn record(
+        &mut self,
+        grasp_id: u64,
+        input: impl Into<TogcInput>,
+        state: Vec<f32>,
+        label: bool,
+    ) -> Result<(), LearnerError> {
+        let input = input.into();
+        self.check_input(&input, &format!("grasp {grasp_id}"))?;
+        self.dataset.insert(
+            grasp_id,
+            GraspExample {
+                pose: input.pose,
+                stability: input.stability,
+                state,
+                label,
+            },
+        );
+        Ok(())
+    }
+
+    /// Refuses an input that does not fit the configured classifier (see [`Togc::record`]);
+    /// `which` names it in the error.
+    pub fn check_input(&self, input: &TogcInput, which: &str) -> Result<(), LearnerError> {
+        let bad = |problem: String| {
+            Err(LearnerError::ClassifierInput {
+                which: which.to_string(),
+                problem,
+            })
+        };
+        if let Some(v) = input.pose.iter().find(|v| !v.is_finite()) {
+            return bad(format!("its pose holds {v}"));
+        }
+        match (input.stability, &self.config.stability_branch) {
+            (None, Some(branch)) => bad(format!(
+                "has no stability prior, and the classifier reads one (`togc.stability_branch` \
+                 = {}): build the candidate table with that branch",
+                branch.display()
+            )),
+            (Some(_), None) => bad(
+                "carries a stability prior, and the classifier is configured without one \
+                 (`togc.stability_branch` is not set)"
+                    .into(),
+            ),
+            (Some(p), Some(_)) if !(0.0..=1.0).contains(&p) => bad(format!(
+                "has stability prior {p}; a probability in [0, 1] is needed"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// The network's input rows for `examples`, flattened.
+    fn features<'a>(
+        &self,
+        examples: impl Iterator<Item = (&'a [f32; POSE_DIM], Option<f32>)>,
+    ) -> Vec<f32> {
+        let with_stability = self.config.stability_branch.is_some();
+        let mut out = Vec::new();
+        for (pose, stability) in examples {
+            out.extend_from_slice(pose);
+            if with_stability {
+                // CRUCIAL: `check_input` guaranteed a prior here for every stored or scored
+                // input, so the 0.0 never stands in for a missing value.
+                out.push(stability.unwrap_or(0.0));
+            }
+        }
+        out
     }
 
     /// The training set in grasp-id order.
@@ -267,12 +384,17 @@ impl Togc {
             order.shuffle(&mut self.rng);
             let mut losses = Vec::new();
             for chunk in order.chunks(self.config.batch_size) {
-                let poses: Vec<f32> = chunk.iter().flat_map(|&i| examples[i].pose).collect();
+                let rows = self.features(
+                    chunk
+                        .iter()
+                        .map(|&i| (&examples[i].pose, examples[i].stability)),
+                );
                 let labels: Vec<bool> = chunk.iter().map(|&i| examples[i].label).collect();
                 let w: Vec<f32> = chunk.iter().map(|&i| weights[i]).collect();
+                let width = self.config.input_dim();
                 let logits = self
                     .net
-                    .forward(matrix(poses, chunk.len(), POSE_DIM, &self.device));
+                    .forward(matrix(rows, chunk.len(), width, &self.device));
                 let loss = weighted_cross_entropy(logits, &labels, &w);
                 let grads = GradientsParams::from_grads(loss.backward(), &self.net);
                 self.net = self.optimizer.step(self.config.lr, self.net.clone(), grads);
@@ -293,7 +415,21 @@ impl Togc {
     /// Replaces the network's weights with bytes from [`Togc::weights_bytes`] and marks it as
     /// trained (a rollout actor's copy then selects by its predictions).
     pub fn load_weights(&mut self, bytes: &[u8]) -> Result<(), LearnerError> {
-        let net = crate::policy::load_bytes(self.net.clone(), bytes)?;
+        let net = crate::policy::load_bytes(self.net.clone(), bytes).map_err(|e| match e {
+            LearnerError::Record(problem) => LearnerError::Record(format!(
+                "{problem}; this classifier reads {} inputs per grasp (the pose{}) through \
+                 hidden layers {:?}: the sender's `togc.hidden` or `togc.stability_branch` \
+                 differs",
+                self.config.input_dim(),
+                if self.config.stability_branch.is_some() {
+                    " and the stability prior"
+                } else {
+                    ""
+                },
+                self.config.hidden,
+            )),
+            other => other,
+        })?;
         // Checked before it replaces the classifier in use: a peer's NaN weights would make
         // every prediction NaN and the selector's choice arbitrary.
         if !crate::policy::all_finite(&net) {
@@ -306,16 +442,22 @@ impl Togc {
         Ok(())
     }
 
-    /// Predicted task-success probability (softmax of the success logit) for each pose.
-    pub fn predict_success(&self, poses: &[[f32; POSE_DIM]]) -> Vec<f32> {
-        if poses.is_empty() {
-            return Vec::new();
+    /// Predicted task-success probability (softmax of the success logit) for each input; an
+    /// input that does not fit the classifier is refused as in [`Togc::record`], named by its
+    /// index.
+    pub fn predict_success(&self, inputs: &[TogcInput]) -> Result<Vec<f32>, LearnerError> {
+        if inputs.is_empty() {
+            return Ok(Vec::new());
+        }
+        for (k, input) in inputs.iter().enumerate() {
+            self.check_input(input, &format!("input {k}"))?;
         }
         let net = self.net.valid();
-        let flat: Vec<f32> = poses.iter().flatten().copied().collect();
-        let x = matrix(flat, poses.len(), POSE_DIM, &self.device.clone().inner());
+        let flat = self.features(inputs.iter().map(|i| (&i.pose, i.stability)));
+        let width = self.config.input_dim();
+        let x = matrix(flat, inputs.len(), width, &self.device.clone().inner());
         let p = to_vec(softmax(net.forward(x), 1));
-        p.chunks(2).map(|c| c[1]).collect()
+        Ok(p.chunks(2).map(|c| c[1]).collect())
     }
 }
 

@@ -37,6 +37,9 @@ pub enum Agent {
     Random,
     /// Uniform over the final 15 grasps another run completed the task from.
     Oracle,
+    /// GARLA whose classifier also reads the frozen ATOG branch's stability prior (the seed's
+    /// §6.2; the branch is `experiment.stability_branch`).
+    GarlaStability,
 }
 
 impl Agent {
@@ -47,6 +50,7 @@ impl Agent {
             Agent::Unweighted => "unweighted",
             Agent::Random => "random",
             Agent::Oracle => "oracle",
+            Agent::GarlaStability => "garla-stability",
         }
     }
 }
@@ -102,6 +106,11 @@ pub struct ExperimentConfig {
     /// How many final successful grasps make the oracle's list.
     #[serde(default = "default_oracle_grasps")]
     pub oracle_grasps: usize,
+    /// The pre-trained stability branch (`garla atog pretrain`'s checkpoint) whose prior the
+    /// `garla_stability` agent's classifier reads, relative to the experiment file; needed by
+    /// that agent alone.
+    #[serde(default)]
+    pub stability_branch: Option<PathBuf>,
     /// Processes started per run (the first and its retries from the last checkpoint) before
     /// the run is reported failed.
     #[serde(default = "default_max_attempts")]
@@ -121,6 +130,13 @@ impl ExperimentConfig {
             anyhow::bail!(
                 "config keys `experiment.seeds`, `experiment.episodes` and \
                  `experiment.max_attempts` must be ≥ 1"
+            );
+        }
+        if self.agents.contains(&Agent::GarlaStability) && self.stability_branch.is_none() {
+            anyhow::bail!(
+                "agent `garla_stability` needs config key `experiment.stability_branch`: the \
+                 pre-trained branch whose prior its classifier reads (`garla atog pretrain \
+                 --out FILE`), relative to the experiment file"
             );
         }
         let source = oracle_source_seed(self.root_seed);
@@ -155,8 +171,15 @@ pub fn oracle_source_seed(root: u64) -> u64 {
     garla_actors::run_config::actor_seed(root ^ 0x0AC1_E5EE, 0)
 }
 
-/// The config of one agent and seed.
-fn agent_config(base: &GarlaConfig, agent: Agent, seed: u64, oracle: &[u64]) -> GarlaConfig {
+/// The config of one agent and seed; `stability_branch` is the `garla_stability` agent's
+/// branch (resolved against the experiment file).
+fn agent_config(
+    base: &GarlaConfig,
+    agent: Agent,
+    seed: u64,
+    oracle: &[u64],
+    stability_branch: Option<&Path>,
+) -> GarlaConfig {
     let mut c = base.clone();
     c.run.seed = seed;
     c.learner.td3.seed = seed;
@@ -164,6 +187,10 @@ fn agent_config(base: &GarlaConfig, agent: Agent, seed: u64, oracle: &[u64]) -> 
     c.learner.togc.seed = seed;
     let (selector, weighting) = match agent {
         Agent::Garla => (GraspSelector::Togc, Weighting::FlippingMass),
+        Agent::GarlaStability => {
+            c.learner.togc.stability_branch = stability_branch.map(Path::to_path_buf);
+            (GraspSelector::Togc, Weighting::FlippingMass)
+        }
         Agent::Unweighted => (GraspSelector::Togc, Weighting::Unweighted),
         Agent::Random => (GraspSelector::Random, c.learner.weight_grasp.weighting),
         Agent::Oracle => (
@@ -276,6 +303,7 @@ pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<Pat
             }
             None => None,
         };
+    let branch = exp.stability_branch.as_ref().map(|p| here.join(p));
     let actors = exp.actors.unwrap_or(base.run.actors);
     let job = |name: String, config: Option<GarlaConfig>| RunJob {
         dir: out.join("runs").join(&name),
@@ -291,7 +319,7 @@ pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<Pat
         let seed = oracle_source_seed(exp.root_seed);
         jobs.push(job(
             ORACLE_SOURCE.into(),
-            Some(agent_config(&base, Agent::Garla, seed, &[])),
+            Some(agent_config(&base, Agent::Garla, seed, &[], None)),
         ));
     }
     let mut runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
@@ -302,8 +330,8 @@ pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<Pat
             let name = format!("{}-seed{k}", agent.name());
             let config = match (agent, &file_oracle) {
                 (Agent::Oracle, None) => None,
-                (Agent::Oracle, Some(ids)) => Some(agent_config(&base, agent, seed, ids)),
-                _ => Some(agent_config(&base, agent, seed, &[])),
+                (Agent::Oracle, Some(ids)) => Some(agent_config(&base, agent, seed, ids, None)),
+                _ => Some(agent_config(&base, agent, seed, &[], branch.as_deref())),
             };
             runs.insert((agent, k), out.join("runs").join(&name));
             names.insert(name.clone(), (agent, k));
@@ -331,7 +359,7 @@ pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<Pat
                 match &oracle {
                     Ok(ids) => {
                         let seed = run_seed(exp.root_seed, k);
-                        job.config = Some(agent_config(&base, Agent::Oracle, seed, ids));
+                        job.config = Some(agent_config(&base, Agent::Oracle, seed, ids, None));
                     }
                     Err(e) => job.blocked = Some(format!("{e:#}")),
                 }
@@ -411,6 +439,7 @@ mod tests {
             "quick-switch",
             "quick-door",
             "quick-switch-c1",
+            "quick-switch-stability",
             "her-door-handle_while_shut",
             "her-door-door_only",
             "weighting-switch",
@@ -453,6 +482,34 @@ mod tests {
             GarlaConfig::load_with_overrides(&base, &file.overrides, name)
                 .expect("the base config loads with the overrides");
         }
+    }
+
+    /// Only the `garla_stability` agent's classifier reads the prior, from the experiment's
+    /// branch; naming the agent without a branch is refused by the key.
+    #[test]
+    fn the_stability_agent_alone_reads_the_experiment_branch() {
+        let base = GarlaConfig::default();
+        let branch = Path::new("configs/experiments/../branch.bin");
+        let stable = agent_config(&base, Agent::GarlaStability, 3, &[], Some(branch));
+        assert_eq!(
+            stable.learner.togc.stability_branch.as_deref(),
+            Some(branch)
+        );
+        assert_eq!(
+            stable.learner.weight_grasp.weighting,
+            Weighting::FlippingMass
+        );
+        assert_eq!(stable.learner.togc.seed, 3);
+        let plain = agent_config(&base, Agent::Garla, 3, &[], Some(branch));
+        assert_eq!(plain.learner.togc.stability_branch, None);
+        let text = "base = \"../switch.toml\"\nagents = [\"garla\", \"garla_stability\"]\n\
+                    seeds = 2\nepisodes = 10\n";
+        let exp: ExperimentConfig = toml::from_str(text).expect("parses");
+        let err = exp.validate().expect_err("no branch");
+        assert!(
+            err.to_string().contains("experiment.stability_branch"),
+            "{err}"
+        );
     }
 
     #[test]

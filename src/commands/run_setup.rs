@@ -4,11 +4,12 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use anyhow::Context;
 use garla_actors::{
     GraspEntry, GraspTable, Metrics, MetricsServer, Role, Transport, TransportConfig,
 };
 use garla_envs::{CacheUse, ManipulationEnv, task_candidates, world_pose};
-use garla_learner::{GraspSelector, Weighting};
+use garla_learner::{GraspSelector, TogcInput, Weighting};
 use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
@@ -32,13 +33,18 @@ pub fn task_setup(config: &GarlaConfig) -> anyhow::Result<TaskSetup> {
 pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Result<TaskSetup> {
     let mut env = ManipulationEnv::new(config.env.clone())?;
     let candidates = task_candidates(&mut env, &config.env, &config.grasps, None, cache_use)?;
+    let priors = stability_priors(config, &candidates)?;
     let entries = candidates
         .feasible
         .candidates
         .iter()
-        .map(|c| GraspEntry {
+        .enumerate()
+        .map(|(k, c)| GraspEntry {
             id: c.id,
-            togc_pose: c.togc_input(),
+            togc_input: TogcInput {
+                pose: c.togc_input(),
+                stability: priors.as_ref().map(|p| p[k]),
+            },
             world_pose: world_pose(&candidates.cloud, c),
         })
         .collect();
@@ -58,6 +64,34 @@ pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Res
             action_dim: env.action_dim(),
         },
     })
+}
+
+/// The stability prior of every feasible candidate when the classifier reads one
+/// (`learner.togc.stability_branch`, the seed's §6.2), else `None`.
+fn stability_priors(
+    config: &GarlaConfig,
+    candidates: &garla_envs::TaskCandidates,
+) -> anyhow::Result<Option<Vec<f32>>> {
+    let Some(branch) = &config.learner.togc.stability_branch else {
+        return Ok(None);
+    };
+    let started = std::time::Instant::now();
+    let priors = garla_atog::stability_priors(candidates, branch).with_context(|| {
+        format!(
+            "config key `learner.togc.stability_branch`: the stability prior of the task's \
+             candidates from {}",
+            branch.display()
+        )
+    })?;
+    let mean = priors.iter().map(|&p| f64::from(p)).sum::<f64>() / priors.len().max(1) as f64;
+    tracing::info!(
+        branch = %branch.display(),
+        candidates = priors.len(),
+        mean_prior = mean,
+        seconds = started.elapsed().as_secs_f64(),
+        "stability prior of the candidates ready"
+    );
+    Ok(Some(priors))
 }
 
 /// Refuses an oracle selector whose grasp ids are not all feasible candidates of the task:

@@ -19,7 +19,7 @@ use garla_envs::CacheUse;
 use garla_learner::checkpoint::{restore_bytes, restore_classifier_bytes};
 use garla_learner::scores::{PomsConfig, Scores, score};
 use garla_learner::weight_grasp::{QValues, Weighting};
-use garla_learner::{Device, Togc, TogcConfig, WeightGraspConfig, weigh_grasps};
+use garla_learner::{Device, Togc, TogcConfig, TogcInput, WeightGraspConfig, weigh_grasps};
 use serde::{Deserialize, Serialize};
 
 use crate::commands::run_setup::{TaskSetup, task_setup_with};
@@ -217,15 +217,19 @@ fn train_and_score(
     };
     let mut togc = Togc::new(config, &Device::flex())?;
     for (&id, example) in moment.togc.dataset() {
-        togc.record(id, example.pose, example.state.clone(), example.label);
+        let input = TogcInput {
+            pose: example.pose,
+            stability: example.stability,
+        };
+        togc.record(id, input, example.state.clone(), example.label)?;
     }
     togc.train_epochs(epochs, weights)?;
-    let predictions = togc.predict_success(task.table.poses());
+    let predictions = togc.predict_success(task.table.inputs())?;
     let positions: Vec<[f32; 3]> = task
         .table
-        .poses()
+        .inputs()
         .iter()
-        .map(|p| [p[0], p[1], p[2]])
+        .map(|i| [i.pose[0], i.pose[1], i.pose[2]])
         .collect();
     Ok(score(
         &positions,
