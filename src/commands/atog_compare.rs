@@ -76,12 +76,20 @@ pub struct DomainReport {
     pub from_cache: bool,
     /// Seconds the labelling took when it was built.
     pub label_seconds: f64,
-    /// In a comparison: the test sets' positive fraction, mean over seeds (what always
+    /// On the config's comparison splits (`[compare]` seeds and test fraction), also printed
+    /// by `garla atog domain`: the test sets' positive fraction, mean over seeds (what always
     /// guessing "succeeds" scores in accuracy).
     pub test_positive_fraction: Option<f64>,
-    /// In a comparison: the PoMS of random predictions on the test sets (100 draws per seed,
+    /// On the comparison splits: the PoMS of random predictions on the test sets (100 draws per seed,
     /// mean), the level a classifier must beat for its top grasps to be worth anything.
     pub random_poms: Option<f64>,
+    /// On the comparison splits: the PoMS of the test labels themselves as the predictions (every
+    /// success ranked above every failure, ties in a random order; 100 draws per seed, mean):
+    /// what a classifier that knows each test grasp's own outcome scores when nothing tells it
+    /// one success from another. Below 100 % where grasps within ε of a success failed, i.e.
+    /// where outcomes at one position differ by orientation. (Not a strict ceiling: top grasps
+    /// chosen where the neighbours also succeed score more.)
+    pub perfect_poms: Option<f64>,
     /// In a comparison: the frozen branch's stability probability alone as the prediction,
     /// untrained on the task: its PoMS on the test sets (mean over seeds) ...
     pub stability_poms: Option<f64>,
@@ -105,6 +113,7 @@ fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
         label_seconds: data.seconds,
         test_positive_fraction: None,
         random_poms: None,
+        perfect_poms: None,
         stability_poms: None,
         stability_auc: None,
     }
@@ -192,7 +201,12 @@ pub fn domain(
         )
         .with_context(|| format!("cannot draw the label map to {}", png.display()))?;
     }
-    Ok(report_of(&data, cached))
+    let mut report = report_of(&data, cached);
+    let levels = references(&data, &config.compare);
+    report.test_positive_fraction = Some(levels.positive);
+    report.random_poms = Some(levels.random_poms);
+    report.perfect_poms = Some(levels.perfect_poms);
+    Ok(report)
 }
 
 /// What `compare` writes to summary.json.
@@ -244,9 +258,10 @@ pub fn compare(config: &AtogConfig, branch: &Path, out: &Path) -> anyhow::Result
     let mut keys = Vec::new();
     for (domain, mut report) in labelled {
         keys.push(job_key(&config.compare, branch_hash, &domain.file));
-        let (positive, random) = references(&domain.data, &config.compare);
-        report.test_positive_fraction = Some(positive);
-        report.random_poms = Some(random);
+        let levels = references(&domain.data, &config.compare);
+        report.test_positive_fraction = Some(levels.positive);
+        report.random_poms = Some(levels.random_poms);
+        report.perfect_poms = Some(levels.perfect_poms);
         let prepared = PreparedDomain::new(domain.data, &net, &branch_config)?;
         let (stability_poms, stability_auc) = stability_alone(&prepared, &config.compare);
         report.stability_poms = Some(stability_poms);
@@ -328,24 +343,46 @@ fn positions_and_truth(
         .unzip()
 }
 
-/// A domain's reference levels over the config's seeds: the test sets' positive fraction and
-/// the mean PoMS of random predictions (100 draws per seed).
-fn references(data: &DomainData, config: &CompareConfig) -> (f64, f64) {
+/// A domain's reference levels, each a mean over the config's seeds' test sets.
+struct References {
+    /// The positive fraction.
+    positive: f64,
+    /// The PoMS of random predictions.
+    random_poms: f64,
+    /// The PoMS of the true labels as predictions, ties at random.
+    perfect_poms: f64,
+}
+
+/// [`References`] of `data`: random and perfect predictions drawn 100 times per seed (the
+/// perfect ones break their ties with a random offset below 10⁻³).
+fn references(data: &DomainData, config: &CompareConfig) -> References {
     let poms_config = config.poms(data.task);
-    let (mut positive, mut random) = (0.0, 0.0);
+    let (mut positive, mut random, mut perfect) = (0.0, 0.0, 0.0);
+    let draws = 100;
     for &seed in &config.seeds {
         let test = split(data.examples.len(), config.test_fraction, seed).test;
         let (positions, truth) = positions_and_truth(&data.examples, &test);
         positive += truth.iter().sum::<f64>() / truth.len() as f64;
+        // Two streams, so the random picks are those of the reports before perfect picks were
+        // added.
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let draws = 100;
+        let mut ties = ChaCha8Rng::seed_from_u64(seed ^ 0x7135);
         for _ in 0..draws {
             let predictions: Vec<f32> = test.iter().map(|_| rng.random()).collect();
             random += poms(&positions, &predictions, &truth, &poms_config) / f64::from(draws);
+            let labels: Vec<f32> = truth
+                .iter()
+                .map(|&t| t as f32 + 1e-3 * ties.random::<f32>())
+                .collect();
+            perfect += poms(&positions, &labels, &truth, &poms_config) / f64::from(draws);
         }
     }
     let seeds = config.seeds.len() as f64;
-    (positive / seeds, random / seeds)
+    References {
+        positive: positive / seeds,
+        random_poms: random / seeds,
+        perfect_poms: perfect / seeds,
+    }
 }
 
 /// The frozen branch's stability probability alone as a task prediction: its mean PoMS on
@@ -478,11 +515,11 @@ fn percent(v: f64) -> String {
 
 fn markdown(summary: &Summary<'_>) -> String {
     let mut s = String::from(
-        "| domain | feasible | labelled | positive | seed's positive | test sets' positive | PoMS of random picks | PoMS of the stability prior alone | its task AUC | labels (s) |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| domain | feasible | labelled | positive | seed's positive | test sets' positive | PoMS of random picks | PoMS of perfect picks | PoMS of the stability prior alone | its task AUC | labels (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for d in &summary.domains {
         s += &format!(
-            "| {} | {} | {} | {} % | {} % | {} % | {} % | {} % | {} | {:.0}{} |\n",
+            "| {} | {} | {} | {} % | {} % | {} % | {} % | {} % | {} % | {} | {:.0}{} |\n",
             d.task.name(),
             d.feasible,
             d.labelled,
@@ -490,6 +527,7 @@ fn markdown(summary: &Summary<'_>) -> String {
             d.seed_positive_fraction.map_or("–".into(), percent),
             d.test_positive_fraction.map_or("–".into(), percent),
             d.random_poms.map_or("–".into(), percent),
+            d.perfect_poms.map_or("–".into(), percent),
             d.stability_poms.map_or("–".into(), percent),
             d.stability_auc.map_or("–".into(), |a| format!("{a:.3}")),
             d.label_seconds,
@@ -577,4 +615,65 @@ fn draw_figure(points: &[CurvePoint], config: &CompareConfig, path: &Path) -> an
     }
     garla_plots::draw_panels(&panels, Metric::ALL.len(), path)
         .with_context(|| format!("cannot draw {}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use garla_atog::DomainExample;
+
+    /// A domain of `sites` positions 10 cm apart, each with one grasp per entry of `outcomes`
+    /// at the very same point (grasps that differ only in orientation).
+    fn domain(sites: usize, outcomes: &[bool]) -> DomainData {
+        let examples = (0..sites)
+            .flat_map(|s| {
+                outcomes
+                    .iter()
+                    .enumerate()
+                    .map(move |(k, &success)| DomainExample {
+                        candidate: (s * outcomes.len() + k) as u32,
+                        pose: [0.1 * s as f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+                        crop: Vec::new(),
+                        held: success,
+                        success,
+                    })
+            })
+            .collect();
+        DomainData {
+            task: TaskKind::Switch,
+            generated: 0,
+            feasible: 0,
+            too_few_points: 0,
+            examples,
+            seconds: 0.0,
+        }
+    }
+
+    /// Perfect predictions score 100 % where every grasp at a position shares its outcome,
+    /// and only the success share of a position where the orientations' outcomes differ:
+    /// PoMS pools every grasp within ε of a top one, whatever its orientation.
+    #[test]
+    fn perfect_predictions_score_the_success_share_where_orientations_disagree() {
+        let config = CompareConfig::default();
+        let pure = references(&domain(40, &[true, true]), &config);
+        assert!(
+            (pure.perfect_poms - 1.0).abs() < 1e-9,
+            "{}",
+            pure.perfect_poms
+        );
+        assert!((pure.positive - 1.0).abs() < 1e-9);
+        // One success and nine failures per position: the test set keeps about two of each
+        // position's failures, which the perfect top grasps' ε-balls pool with them (about
+        // 3 / (3 + 5.4) ≈ 0.36); random picks score near the positive share, 0.1.
+        let mut outcomes = vec![false; 10];
+        outcomes[0] = true;
+        let mixed = references(&domain(40, &outcomes), &config);
+        assert!(
+            mixed.perfect_poms > 0.15 && mixed.perfect_poms < 0.8,
+            "{}",
+            mixed.perfect_poms
+        );
+        assert!((mixed.positive - 0.1).abs() < 0.05, "{}", mixed.positive);
+        assert!(mixed.perfect_poms > mixed.random_poms + 0.1);
+    }
 }
