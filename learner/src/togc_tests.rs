@@ -174,7 +174,7 @@ fn accuracy(
     poses: &[[f32; POSE_DIM]],
     truth: impl Fn(&[f32; POSE_DIM]) -> bool,
 ) -> f32 {
-    let p = predict(&togc, poses);
+    let p = predict(togc, poses);
     let correct = poses
         .iter()
         .zip(&p)
