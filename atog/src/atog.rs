@@ -8,9 +8,6 @@ use burn::tensor::Device;
 use crate::pointconv::GroupingPlan;
 use crate::{AtogError, StabilityNet, Tail, TailConfig, TailExample};
 
-/// Clouds scored by the branch at once.
-const BRANCH_BATCH: usize = 64;
-
 /// One labelled task example with its grasp-centred cloud (as a grouping plan).
 #[derive(Debug, Clone)]
 pub struct AtogExample {
@@ -42,10 +39,7 @@ impl Atog {
 
     /// The branch's success probability of each plan's cloud.
     pub fn stability(&self, plans: &[&GroupingPlan]) -> Vec<f32> {
-        plans
-            .chunks(BRANCH_BATCH)
-            .flat_map(|chunk| self.branch.success_probability(chunk, &self.device))
-            .collect()
+        self.branch.success_probabilities(plans, &self.device)
     }
 
     fn tail_examples(&self, examples: &[AtogExample]) -> Vec<TailExample> {

@@ -144,7 +144,19 @@ impl StabilityNet {
         let values = p.into_data().try_to_vec::<f32>().expect("f32 tensor");
         values.chunks(2).map(|c| c[1]).collect()
     }
+
+    /// [`StabilityNet::success_probability`] of any number of clouds, scored
+    /// [`INFERENCE_BATCH`] at a time.
+    pub fn success_probabilities(&self, plans: &[&GroupingPlan], device: &Device) -> Vec<f32> {
+        plans
+            .chunks(INFERENCE_BATCH)
+            .flat_map(|chunk| self.success_probability(chunk, device))
+            .collect()
+    }
 }
+
+/// Clouds per forward pass when the branch scores many in inference.
+pub const INFERENCE_BATCH: usize = 64;
 
 #[cfg(test)]
 mod tests {

@@ -27,9 +27,6 @@ use serde::{Deserialize, Serialize};
 use crate::pointconv::GroupingPlan;
 use crate::{AtogError, BranchConfig, DomainData, StabilityNet, Tail, TailConfig, TailExample};
 
-/// Clouds the branch scores at once.
-const BRANCH_BATCH: usize = 64;
-
 /// A method of the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -246,11 +243,7 @@ impl PreparedDomain {
 }
 
 fn probabilities(net: &StabilityNet, plans: &[&GroupingPlan]) -> Vec<f32> {
-    let device = Device::flex();
-    plans
-        .chunks(BRANCH_BATCH)
-        .flat_map(|chunk| net.success_probability(chunk, &device))
-        .collect()
+    net.success_probabilities(plans, &Device::flex())
 }
 
 /// One method's scores on the test set after `examples` training examples.

@@ -14,9 +14,6 @@ use rand_chacha::ChaCha8Rng;
 use crate::pointconv::GroupingPlan;
 use crate::{AtogError, crop_for_grasp, load_frozen_branch};
 
-/// Candidates the branch scores per forward pass.
-const BATCH: usize = 64;
-
 /// The branch in `branch_file`'s success probability for every feasible candidate of
 /// `candidates`, in their order. Each crop is drawn as the labelled domains draw it (resampled
 /// with the candidate's id as the seed), so a candidate's prior is the one `garla atog compare`
@@ -44,12 +41,8 @@ pub fn stability_priors(
             GroupingPlan::new(&points, &branch.layers)
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let device = Device::flex();
     let refs: Vec<&GroupingPlan> = plans.iter().collect();
-    let priors: Vec<f32> = refs
-        .chunks(BATCH)
-        .flat_map(|chunk| net.success_probability(chunk, &device))
-        .collect();
+    let priors = net.success_probabilities(&refs, &Device::flex());
     if let Some((k, p)) = priors.iter().enumerate().find(|(_, p)| !p.is_finite()) {
         return Err(AtogError::Cache {
             path: branch_file.to_path_buf(),
