@@ -95,9 +95,12 @@ pub fn nearest(xyz: &[[f32; 3]], centre: [f32; 3], k: usize) -> Vec<usize> {
     order.select_nth_unstable_by(k.saturating_sub(1), |a, b| {
         a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
     });
-    order.truncate(k);
-    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    order.into_iter().map(|(_, i)| i).collect()
+    let nearest = &mut order[..k];
+    nearest.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    // CRUCIAL: collect from a borrow, not `order.into_iter()`: that collect reuses `order`'s
+    // allocation (room for the whole cloud) and every group kept it, 4 KiB per group of 16
+    // at 256 points, 17 GB of grouping plans for the stability dataset.
+    nearest.iter().map(|&(_, i)| i).collect()
 }
 
 /// One layer's geometry for one cloud.
@@ -405,6 +408,24 @@ mod tests {
         // From 0: farthest is 2 (1.0); then the point farthest from both {0, 2} is 3 (0.5).
         assert_eq!(farthest_point_sample(&xyz, 3), vec![0, 2, 3]);
         assert_eq!(nearest(&xyz, [0.45, 0.0, 0.0], 2), vec![3, 1]);
+    }
+
+    #[test]
+    fn a_plan_keeps_no_room_beyond_its_groups() {
+        // The stability dataset holds 27,000 plans at once: a group that kept the whole
+        // cloud's room (256 entries for 16) made pre-training peak at 17.6 GB.
+        let cloud: Vec<[f32; 3]> = (0..256)
+            .map(|i| {
+                let t = i as f32 / 256.0;
+                [t, (t * 9.0).sin(), (t * 5.0).cos()]
+            })
+            .collect();
+        let layers = crate::BranchConfig::default().layers;
+        let plan = GroupingPlan::new(&cloud, &layers).unwrap();
+        for group in plan.layers.iter().flat_map(|l| &l.groups) {
+            assert_eq!(group.capacity(), group.len(), "a group keeps spare room");
+        }
+        assert_eq!(nearest(&cloud, [0.5, 0.0, 1.0], 16).capacity(), 16);
     }
 
     #[test]
