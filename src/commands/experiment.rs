@@ -266,6 +266,15 @@ pub fn final_successful_grasps(rows: &[Row], n: usize) -> Vec<u64> {
     ids
 }
 
+/// The order runs are queued in: seed by seed, every agent of a seed together, so an
+/// experiment cut short holds whole pairs (every agent on the same seeds) to compare, not
+/// all of one agent's seeds and none of another's.
+fn run_order(agents: &[Agent], seeds: u64) -> Vec<(Agent, u64)> {
+    (0..seeds)
+        .flat_map(|k| agents.iter().map(move |&agent| (agent, k)))
+        .collect()
+}
+
 /// Name of the oracle's source run in `runs/`.
 const ORACLE_SOURCE: &str = "oracle-source";
 
@@ -324,19 +333,17 @@ pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<Pat
     }
     let mut runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
     let mut names: BTreeMap<String, (Agent, u64)> = BTreeMap::new();
-    for &agent in &exp.agents {
-        for k in 0..exp.seeds {
-            let seed = run_seed(exp.root_seed, k);
-            let name = format!("{}-seed{k}", agent.name());
-            let config = match (agent, &file_oracle) {
-                (Agent::Oracle, None) => None,
-                (Agent::Oracle, Some(ids)) => Some(agent_config(&base, agent, seed, ids, None)),
-                _ => Some(agent_config(&base, agent, seed, &[], branch.as_deref())),
-            };
-            runs.insert((agent, k), out.join("runs").join(&name));
-            names.insert(name.clone(), (agent, k));
-            jobs.push(job(name, config));
-        }
+    for (agent, k) in run_order(&exp.agents, exp.seeds) {
+        let seed = run_seed(exp.root_seed, k);
+        let name = format!("{}-seed{k}", agent.name());
+        let config = match (agent, &file_oracle) {
+            (Agent::Oracle, None) => None,
+            (Agent::Oracle, Some(ids)) => Some(agent_config(&base, agent, seed, ids, None)),
+            _ => Some(agent_config(&base, agent, seed, &[], branch.as_deref())),
+        };
+        runs.insert((agent, k), out.join("runs").join(&name));
+        names.insert(name.clone(), (agent, k));
+        jobs.push(job(name, config));
     }
     let source_dir = out.join("runs").join(ORACLE_SOURCE);
     let mut finished_runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
@@ -509,6 +516,22 @@ mod tests {
         assert!(
             err.to_string().contains("experiment.stability_branch"),
             "{err}"
+        );
+    }
+
+    #[test]
+    fn runs_are_queued_seed_by_seed_so_a_cut_experiment_keeps_pairs() {
+        let order = run_order(&[Agent::Garla, Agent::GarlaStability], 3);
+        assert_eq!(
+            order,
+            vec![
+                (Agent::Garla, 0),
+                (Agent::GarlaStability, 0),
+                (Agent::Garla, 1),
+                (Agent::GarlaStability, 1),
+                (Agent::Garla, 2),
+                (Agent::GarlaStability, 2),
+            ]
         );
     }
 
