@@ -440,30 +440,23 @@ mod tests {
 
     #[test]
     fn the_shipped_presets_parse_and_validate() {
-        for name in [
-            "paper-switch",
-            "paper-door",
-            "quick-switch",
-            "quick-door",
-            "quick-switch-c1",
-            "quick-switch-stability",
-            "her-door-handle_while_shut",
-            "her-door-door_only",
-            "weighting-switch",
-            "weighting-door",
-            "paper-probe-switch",
-            "gate-door-first_training",
-            "gate-door-every_training",
-            "bench-jobs1-actors2",
-            "bench-jobs2-actors1",
-        ] {
-            let path = format!(
-                "{}/configs/experiments/{name}.toml",
-                env!("CARGO_MANIFEST_DIR")
-            );
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/experiments");
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .expect("configs/experiments")
+            .map(|e| e.expect("an entry").path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+            .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert!(names.len() >= 16, "every preset is found: {names:?}");
+        for name in &names {
+            let path = dir.join(format!("{name}.toml"));
             let text = std::fs::read_to_string(&path).expect("preset");
-            let file: ExperimentFile = toml::from_str(&text).expect("parses");
-            file.experiment.validate().expect("valid");
+            let file: ExperimentFile =
+                toml::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            file.experiment
+                .validate()
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
             if name.starts_with("paper") {
                 // The seed's hyper-parameters: nothing overridden but what a run keeps on
                 // disk; and, but for the probe of the seed's regime, the seed's scale.
