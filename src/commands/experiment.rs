@@ -1,6 +1,7 @@
 //! `garla experiment`: the agents of the seed's §5.4 (garla, unweighted, random, oracle) on
-//! one task, for S seeds and E episodes each, with the same seeds for every agent; resumable
-//! agent by agent (a finished run is kept, an interrupted one resumes from its checkpoint).
+//! one task, for S seeds and E episodes each, with the same seeds for every agent, queued
+//! seed by seed; resumable run by run (a finished run is kept, an interrupted one resumes
+//! from its checkpoint).
 //!
 //! Outputs in the experiment folder: `runs/<agent>-seed<k>/` (one run folder each),
 //! `episodes.csv` (agent, seed, episode, grasp id, success, steps, policy version),
