@@ -6,7 +6,6 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::LearnerError;
-use crate::togc::{Togc, TogcInput};
 
 /// Which selector an agent uses (TOML: `selector = { kind = "togc" }`, `{ kind = "random" }`,
 /// `{ kind = "oracle", ids = [3, 17] }`).
@@ -101,20 +100,6 @@ impl Selector {
                 }
             },
         }
-    }
-
-    /// Like [`Selector::select`], asking `togc` for predictions once it has been trained.
-    pub fn select_with_togc(
-        &mut self,
-        candidate_ids: &[u64],
-        inputs: &[TogcInput],
-        togc: &Togc,
-    ) -> Result<u64, LearnerError> {
-        let predictions = match togc.trained_once() {
-            true => Some(togc.predict_success(inputs)?),
-            false => None,
-        };
-        self.select(candidate_ids, predictions.as_deref())
     }
 
     fn uniform(&mut self, ids: &[u64]) -> u64 {
