@@ -404,6 +404,10 @@ pub(crate) enum AtogCommand {
         /// The pre-trained branch checkpoint (`garla atog pretrain --out`).
         #[arg(long)]
         branch: PathBuf,
+        /// A second branch, pre-trained on another stability dataset: adds the method
+        /// `atog_retrained`, ATOG with this branch frozen in front of its tail (§4.6.1).
+        #[arg(long)]
+        retrained: Option<PathBuf>,
         /// Only these domains (repeatable; default: the config's `compare.domains`).
         #[arg(long = "env")]
         tasks: Vec<TaskKind>,

@@ -234,6 +234,7 @@ fn main() -> anyhow::Result<()> {
                 AtogCommand::Compare {
                     config,
                     branch,
+                    retrained,
                     tasks,
                     out,
                 },
@@ -242,7 +243,7 @@ fn main() -> anyhow::Result<()> {
             if !tasks.is_empty() {
                 config.compare.domains = tasks;
             }
-            commands::atog_compare::compare(&config, &branch, &out)?;
+            commands::atog_compare::compare(&config, &branch, retrained.as_deref(), &out)?;
         }
         Command::Truth {
             run,

@@ -8,7 +8,8 @@
 //! into the tail; **Pose-Net**, the tail on the pose alone; **PointConv**, the pre-trained
 //! branch fine-tuned on the task labels (lr 1e-3, batch 16, the training set repeated to
 //! fill the last batch). Every method of a seed sees the same split and the same draws, so
-//! they compare paired by seed.
+//! they compare paired by seed. §4.6.1's **ATOG Retrained** is ATOG with a second frozen
+//! branch, pre-trained on another stability dataset (capsules, or capsules and cylinders).
 
 use std::path::Path;
 use std::time::Instant;
@@ -24,7 +25,7 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::pointconv::GroupingPlan;
+use crate::pointconv::{GroupingPlan, LayerShape};
 use crate::{AtogError, BranchConfig, DomainData, StabilityNet, Tail, TailConfig, TailExample};
 
 /// A method of the comparison.
@@ -37,10 +38,13 @@ pub enum Method {
     PoseNet,
     /// The pre-trained branch fine-tuned on the task.
     PointConv,
+    /// ATOG with another frozen branch (§4.6.1: one pre-trained on capsules, or on capsules
+    /// and cylinders); run when the comparison is given that branch.
+    AtogRetrained,
 }
 
 impl Method {
-    /// Every method, in the seed's order.
+    /// The §4.5 methods, in the seed's order.
     pub const ALL: [Method; 3] = [Method::Atog, Method::PoseNet, Method::PointConv];
 
     /// The name in tables and legends.
@@ -49,6 +53,7 @@ impl Method {
             Method::Atog => "ATOG",
             Method::PoseNet => "Pose-Net",
             Method::PointConv => "PointConv",
+            Method::AtogRetrained => "ATOG Retrained",
         }
     }
 }
@@ -201,8 +206,13 @@ pub struct PreparedDomain {
     pub data: DomainData,
     /// Per example, the plan of its crop.
     pub plans: Vec<GroupingPlan>,
+    /// The layers the plans are for (the first branch's).
+    pub layers: Vec<LayerShape>,
     /// Per example, the frozen branch's success probability.
     pub stability: Vec<f32>,
+    /// Per example, the second frozen branch's success probability (ATOG Retrained's input),
+    /// when one was given ([`PreparedDomain::with_retrained`]).
+    pub retrained: Option<Vec<f32>>,
 }
 
 impl PreparedDomain {
@@ -237,8 +247,26 @@ impl PreparedDomain {
         Ok(PreparedDomain {
             data,
             plans,
+            layers: branch.layers.clone(),
             stability,
+            retrained: None,
         })
+    }
+
+    /// Scores every crop with a second frozen branch, ATOG Retrained's (its own grouping
+    /// plans when its layers differ from the first's).
+    pub fn with_retrained(
+        mut self,
+        net: &StabilityNet,
+        branch: &BranchConfig,
+    ) -> Result<Self, AtogError> {
+        let retrained = if branch.layers == self.layers {
+            probabilities(net, &self.plans.iter().collect::<Vec<_>>())
+        } else {
+            Self::new(self.data.clone(), net, branch)?.stability
+        };
+        self.retrained = Some(retrained);
+        Ok(self)
     }
 }
 
@@ -430,6 +458,8 @@ enum Model {
 struct Trainer<'a> {
     domain: &'a PreparedDomain,
     config: &'a CompareConfig,
+    /// The stability input of the tails: the frozen branch's, or ATOG Retrained's.
+    stability: &'a [f32],
     model: Model,
 }
 
@@ -446,8 +476,18 @@ impl<'a> Trainer<'a> {
             seed,
             ..config.tail.clone()
         };
+        let stability = match method {
+            Method::AtogRetrained => domain.retrained.as_deref().ok_or_else(|| {
+                AtogError::Invalid(
+                    "the method atog_retrained needs a second branch: give `garla atog compare` \
+                     --retrained FILE"
+                        .into(),
+                )
+            })?,
+            _ => &domain.stability,
+        };
         let model = match method {
-            Method::Atog => Model::Tail(Tail::new(tail, true, &device)?),
+            Method::Atog | Method::AtogRetrained => Model::Tail(Tail::new(tail, true, &device)?),
             Method::PoseNet => Model::Tail(Tail::new(tail, false, &device)?),
             Method::PointConv => {
                 let (net, _, _) = crate::load_branch(checkpoint, None, &device.autodiff())?;
@@ -460,6 +500,7 @@ impl<'a> Trainer<'a> {
         Ok(Trainer {
             domain,
             config,
+            stability,
             model,
         })
     }
@@ -469,7 +510,7 @@ impl<'a> Trainer<'a> {
             .iter()
             .map(|&i| TailExample {
                 pose: self.domain.data.examples[i].pose,
-                stability: self.domain.stability[i],
+                stability: self.stability[i],
                 label: self.domain.data.examples[i].success,
             })
             .collect()
@@ -634,5 +675,56 @@ mod tests {
             assert!(last.accuracy >= 0.75, "{method:?}: {last:?}");
             assert!(last.precision.unwrap_or(0.0) >= 0.8, "{method:?}: {last:?}");
         }
+    }
+
+    /// ATOG Retrained reads the second branch's probabilities, ATOG the first's: on labels
+    /// the pose cannot tell (drawn at random), a second "branch" that knows them (the labels
+    /// themselves) is learnt from 20 examples, the first (an untrained net on noise crops)
+    /// is not. Without a second branch the method is a clear error.
+    #[test]
+    fn atog_retrained_learns_from_the_second_branch_and_needs_one() {
+        let device = Device::flex();
+        let branch = BranchConfig::default();
+        let net = StabilityNet::new(&branch, &device).unwrap();
+        let checkpoint = std::path::PathBuf::from("unused-by-the-tails.bin");
+        let mut data = bar_domain(150);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for e in &mut data.examples {
+            e.success = rng.random_bool(0.5);
+        }
+        let mut domain = PreparedDomain::new(data, &net, &branch).unwrap();
+        let config = CompareConfig {
+            methods: vec![Method::Atog, Method::AtogRetrained],
+            seeds: vec![0],
+            max_examples: 20,
+            ..CompareConfig::default()
+        };
+        let err = run_seed(&domain, 0, &config, &checkpoint)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("--retrained"), "{err}");
+        let knows: Vec<f32> = domain
+            .data
+            .examples
+            .iter()
+            .map(|e| f32::from(u8::from(e.success)))
+            .collect();
+        domain.retrained = Some(knows);
+        let run = run_seed(&domain, 0, &config, &checkpoint).unwrap();
+        let last = |method| {
+            run.points
+                .iter()
+                .find(|p| p.method == method && p.examples == 20)
+                .unwrap()
+                .accuracy
+        };
+        // Measured when written: ATOG Retrained 1.00, ATOG 0.67 (30 test grasps of random
+        // labels: chance is 0.5 ± 0.09).
+        assert!(
+            last(Method::AtogRetrained) >= 0.9,
+            "{}",
+            last(Method::AtogRetrained)
+        );
+        assert!(last(Method::Atog) <= 0.8, "{}", last(Method::Atog));
     }
 }

@@ -219,7 +219,8 @@ fn seed_average(
     (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
 }
 
-/// ATOG against each other method present, per domain and metric, paired by seed.
+/// ATOG against each other method present (ATOG Retrained included: ATOG minus it), per
+/// domain and metric, paired by seed.
 pub fn paired_differences(points: &[CurvePoint]) -> Vec<PairedDifference> {
     let mut out = Vec::new();
     let mut tasks: Vec<TaskKind> = Vec::new();
@@ -236,7 +237,7 @@ pub fn paired_differences(points: &[CurvePoint]) -> Vec<PairedDifference> {
             .collect();
         seeds.sort_unstable();
         seeds.dedup();
-        for baseline in [Method::PoseNet, Method::PointConv] {
+        for baseline in [Method::PoseNet, Method::PointConv, Method::AtogRetrained] {
             for metric in Metric::ALL {
                 let diffs: Vec<f64> = seeds
                     .iter()

@@ -12,7 +12,8 @@ use std::time::Instant;
 
 use garla_envs::grasp::TrialOutcome;
 use garla_envs::{
-    CacheUse, EnvConfig, FreeObjectConfig, GraspsConfig, ManipulationEnv, TaskKind, task_candidates,
+    CacheUse, EnvConfig, FreeObjectConfig, GraspsConfig, ManipulationEnv, ObjectTop, TaskKind,
+    task_candidates,
 };
 use garla_grasps::CacheKey;
 use serde::{Deserialize, Serialize};
@@ -28,7 +29,8 @@ const FORMAT: u32 = 1;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StabilityDatasetConfig {
-    /// The cylinders (the seed: 10 "with varying heights, radii, and masses").
+    /// The objects: cylinders (the seed: 10 "with varying heights, radii, and masses"), or
+    /// with `top = "dome"` capsules (its §4.6.1).
     pub cylinders: Vec<FreeObjectConfig>,
     /// The cylinder task (the lift height, the episode length of the lift).
     pub env: EnvConfig,
@@ -60,6 +62,7 @@ fn default_cylinders() -> Vec<FreeObjectConfig> {
             height: HEIGHT[i],
             mass: MASS[i],
             friction: FRICTION[i],
+            top: ObjectTop::Flat,
         })
         .collect()
 }
@@ -170,7 +173,8 @@ pub enum Attempt {
 /// One cylinder's share of the dataset and how it was made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CylinderData {
-    /// The cylinder.
+    /// The object (a cylinder, or a capsule).
+    #[serde(with = "object_in_cache")]
     pub object: FreeObjectConfig,
     /// GEN candidates after geometric pruning.
     pub generated: usize,
@@ -188,6 +192,49 @@ impl CylinderData {
     /// Lifted attempts.
     pub fn positives(&self) -> usize {
         self.examples.iter().filter(|e| e.lifted).count()
+    }
+}
+
+/// How a cache file holds its object: the four numbers of the files written before capsules
+/// existed (bincode has no field names, so a fifth would make every older file unreadable).
+/// The top is not stored: the file's name hashes the whole object, top included, and
+/// [`build_dataset`] puts the config's object back on what it reads.
+mod object_in_cache {
+    use garla_envs::{FreeObjectConfig, ObjectTop};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    struct Stored {
+        radius: f64,
+        height: f64,
+        mass: f64,
+        friction: f64,
+    }
+
+    pub fn serialize<S: Serializer>(o: &FreeObjectConfig, s: S) -> Result<S::Ok, S::Error> {
+        Stored {
+            radius: o.radius,
+            height: o.height,
+            mass: o.mass,
+            friction: o.friction,
+        }
+        .serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<FreeObjectConfig, D::Error> {
+        let Stored {
+            radius,
+            height,
+            mass,
+            friction,
+        } = Stored::deserialize(d)?;
+        Ok(FreeObjectConfig {
+            radius,
+            height,
+            mass,
+            friction,
+            top: ObjectTop::Flat,
+        })
     }
 }
 
@@ -328,14 +375,20 @@ pub fn build_dataset(
                     }
                     let file = cylinder_cache_file(config, index);
                     let key = cylinder_key(config, index);
-                    let result = match read_cache(&file, FORMAT, &key, "the cylinder") {
-                        Ok(Some(data)) => Ok((data, true)),
-                        Ok(None) => build_cylinder(config, index).and_then(|data| {
-                            write_cache(&file, FORMAT, &key, &data)?;
-                            Ok((data, false))
-                        }),
-                        Err(e) => Err(e),
-                    };
+                    let result =
+                        match read_cache::<CylinderData>(&file, FORMAT, &key, "the cylinder") {
+                            Ok(Some(mut data)) => {
+                                // The file holds no top (see `object_in_cache`); its name, the
+                                // key, vouches for the config's object.
+                                data.object = config.cylinders[index].clone();
+                                Ok((data, true))
+                            }
+                            Ok(None) => build_cylinder(config, index).and_then(|data| {
+                                write_cache(&file, FORMAT, &key, &data)?;
+                                Ok((data, false))
+                            }),
+                            Err(e) => Err(e),
+                        };
                     match &result {
                         Ok((data, cached)) => progress(index, data, *cached),
                         Err(_) => failed.store(true, Ordering::SeqCst),
@@ -406,6 +459,10 @@ mod tests {
         let mut other = config.clone();
         other.crop.points = 128;
         assert_ne!(a, cylinder_cache_file(&other, 0));
+        // A capsule of the same size is another object (its file holds no top: the name does).
+        let mut capsule = config.clone();
+        capsule.cylinders[0].top = ObjectTop::Dome;
+        assert_ne!(a, cylinder_cache_file(&capsule, 0));
     }
 
     #[test]
@@ -428,6 +485,19 @@ mod tests {
             seconds: 1.5,
         };
         write_cache(&path, FORMAT, "key-a", &data).unwrap();
+        assert_eq!(
+            read_cache(&path, FORMAT, "key-a", "it").unwrap(),
+            Some(data.clone())
+        );
+        // A capsule's file reads back as its numbers (build_dataset restores the top).
+        let capsule = CylinderData {
+            object: FreeObjectConfig {
+                top: ObjectTop::Dome,
+                ..data.object.clone()
+            },
+            ..data.clone()
+        };
+        write_cache(&path, FORMAT, "key-a", &capsule).unwrap();
         assert_eq!(
             read_cache(&path, FORMAT, "key-a", "it").unwrap(),
             Some(data)

@@ -124,8 +124,30 @@ impl Default for ControllerConfig {
     }
 }
 
+/// The free object's top end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ObjectTop {
+    /// A flat top: the object is a cylinder.
+    #[default]
+    Flat,
+    /// A half-sphere of the object's radius on its top end: the upright capsules of the
+    /// seed's §4.6.1 stability dataset ("the same sizes as the original cylinders with a
+    /// half-sphere on their top ends").
+    Dome,
+}
+
+impl ObjectTop {
+    /// Whether the top is flat (the default, left out of a serialised config so that the
+    /// hashes naming the caches of cylinders stay what they were).
+    pub fn is_flat(&self) -> bool {
+        *self == ObjectTop::Flat
+    }
+}
+
 /// The free object of the mug, pitcher and cylinder tasks: an upright cylinder standing on
-/// the table in front of the robot (the mug adds a handle on its side).
+/// the table in front of the robot (the mug adds a handle on its side), or with `top =
+/// "dome"` a capsule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FreeObjectConfig {
@@ -137,6 +159,10 @@ pub struct FreeObjectConfig {
     pub mass: f64,
     /// Sliding friction coefficient of the object's surface (MuJoCo's first friction entry).
     pub friction: f64,
+    /// The top end: flat (a cylinder) or a half-sphere (a capsule, `height + radius` tall;
+    /// `mass` is the whole object's).
+    #[serde(skip_serializing_if = "ObjectTop::is_flat")]
+    pub top: ObjectTop,
 }
 
 impl Default for FreeObjectConfig {
@@ -148,6 +174,7 @@ impl Default for FreeObjectConfig {
             height: 0.16,
             mass: 0.2,
             friction: 1.0,
+            top: ObjectTop::Flat,
         }
     }
 }
@@ -335,6 +362,14 @@ impl EnvConfig {
             ));
         }
         self.object.validate()?;
+        if self.object.top == ObjectTop::Dome && self.task != TaskKind::Cylinder {
+            return Err(EnvError::out_of_range(
+                "env.object.top",
+                "dome",
+                "\"flat\" for the mug and pitcher (a dome top is for the stability dataset's \
+                 capsules, task \"cylinder\")",
+            ));
+        }
         if !(self.lift_height > 0.0 && self.lift_height <= 0.3) {
             return Err(EnvError::out_of_range(
                 "env.lift_height",
@@ -403,6 +438,33 @@ mod tests {
         assert!(err.to_string().contains("env.object.radius"), "{err}");
         let err = EnvConfig::from_toml_str("lift_height = -0.1\n", "x").unwrap_err();
         assert!(err.to_string().contains("env.lift_height"), "{err}");
+        let err = EnvConfig::from_toml_str("task = \"mug\"\n[object]\ntop = \"dome\"\n", "x")
+            .unwrap_err();
+        assert!(err.to_string().contains("env.object.top"), "{err}");
+        let capsule =
+            EnvConfig::from_toml_str("task = \"cylinder\"\n[object]\ntop = \"dome\"\n", "x")
+                .unwrap();
+        assert_eq!(capsule.object.top, ObjectTop::Dome);
+    }
+
+    /// A flat top is left out of the serialised object, so the JSON that names the cylinders'
+    /// caches is what it was before capsules existed; a dome is written.
+    #[test]
+    fn a_flat_top_leaves_the_serialised_object_unchanged() {
+        let flat = serde_json::to_string(&FreeObjectConfig::default()).unwrap();
+        assert_eq!(
+            flat,
+            r#"{"radius":0.022,"height":0.16,"mass":0.2,"friction":1.0}"#
+        );
+        let dome = FreeObjectConfig {
+            top: ObjectTop::Dome,
+            ..FreeObjectConfig::default()
+        };
+        assert!(
+            serde_json::to_string(&dome)
+                .unwrap()
+                .contains(r#""top":"dome""#)
+        );
     }
 
     #[test]

@@ -7,7 +7,7 @@ use mujoco_rs::prelude::*;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 use crate::model::{find, joint};
-use crate::{EnvError, FreeObjectConfig, TaskKind};
+use crate::{EnvError, FreeObjectConfig, ObjectTop, TaskKind};
 
 /// Height of the table top the object stands on, metres.
 pub const TABLE_TOP_Z: f64 = 0.30;
@@ -19,14 +19,16 @@ pub const FREE_JOINT: &str = "object_free";
 /// Name of the object's body.
 pub const OBJECT_BODY: &str = "object";
 
-/// The MJCF of a free-object task. The cylinder (and the mug's handle) are geom group 1, the
-/// graspable part the depth views see; the table collides with the robot and the object.
+/// The MJCF of a free-object task. The cylinder (its dome, and the mug's handle) are geom
+/// group 1, the graspable part the depth views see; the table collides with the robot and the
+/// object.
 pub fn scene_xml(task: TaskKind, object: &FreeObjectConfig) -> String {
     let FreeObjectConfig {
         radius: r,
         height: h,
         mass,
         friction,
+        top,
     } = *object;
     let [x, y] = OBJECT_XY;
     let z = TABLE_TOP_Z + 0.5 * h;
@@ -42,6 +44,10 @@ pub fn scene_xml(task: TaskKind, object: &FreeObjectConfig) -> String {
         _ => "0.8 0.45 0.2 1",
     };
     let table_z = 0.5 * TABLE_TOP_Z;
+    let (body_mass, dome) = match top {
+        ObjectTop::Flat => (mass, String::new()),
+        ObjectTop::Dome => dome(r, half_h, mass, friction, rgba),
+    };
     format!(
         r#"<mujoco model="{name}">
   <include file="jaco_like.xml"/>
@@ -51,13 +57,29 @@ pub fn scene_xml(task: TaskKind, object: &FreeObjectConfig) -> String {
     <geom name="table" type="box" size="0.12 0.25 {table_z}" pos="{x} {y} {table_z}" contype="4" conaffinity="3" group="2" rgba="0.55 0.45 0.35 1"/>
     <body name="{OBJECT_BODY}" pos="{x} {y} {z}">
       <freejoint name="{FREE_JOINT}"/>
-      <geom name="object_body" type="cylinder" size="{r} {half_h}" mass="{mass}" group="1" contype="2" conaffinity="1" condim="4" priority="1" friction="{friction} 0.02 0.001" rgba="{rgba}"/>
-{handle}    </body>
+      <geom name="object_body" type="cylinder" size="{r} {half_h}" mass="{body_mass}" group="1" contype="2" conaffinity="1" condim="4" priority="1" friction="{friction} 0.02 0.001" rgba="{rgba}"/>
+{dome}{handle}    </body>
   </worldbody>
 </mujoco>
 "#,
         name = task.name(),
     )
+}
+
+/// A capsule's top: a sphere of the body's radius centred on its top face, so the half above
+/// the face is the dome (the lower half lies inside the cylinder). The object's `mass` is
+/// split by volume: the dome's share, (2/3)πr³ of πr²h + (2/3)πr³, goes to the sphere. (MuJoCo
+/// puts that share at the sphere's centre, the top face, not at the dome's own centroid 3r/8
+/// above it: a shift of the centre of mass by at most a few millimetres.) Returns the body
+/// cylinder's mass and the sphere's geom.
+fn dome(r: f64, half_h: f64, mass: f64, friction: f64, rgba: &str) -> (f64, String) {
+    let cylinder = std::f64::consts::PI * r * r * 2.0 * half_h;
+    let hemisphere = 2.0 / 3.0 * std::f64::consts::PI * r * r * r;
+    let dome_mass = mass * hemisphere / (cylinder + hemisphere);
+    let geom = format!(
+        "      <geom name=\"object_dome\" type=\"sphere\" size=\"{r}\" pos=\"0 0 {half_h}\" mass=\"{dome_mass}\" group=\"1\" contype=\"2\" conaffinity=\"1\" condim=\"4\" priority=\"1\" friction=\"{friction} 0.02 0.001\" rgba=\"{rgba}\"/>\n"
+    );
+    (mass - dome_mass, geom)
 }
 
 /// Three capsules forming a handle on the mug's +x side, away from the robot: grasps from
@@ -143,5 +165,34 @@ mod tests {
         assert!(!cylinder.contains("handle_"));
         // The body stands on the table: its centre half a height above the top.
         assert!(cylinder.contains(&format!("pos=\"0.55 0 {}\"", TABLE_TOP_Z + 0.08)));
+        assert!(!cylinder.contains("object_dome"));
+    }
+
+    /// A capsule is the cylinder with a sphere on its top face, the mass split by volume:
+    /// r = 2 cm, h = 10 cm: cylinder 1.2566e-4 m³, hemisphere 1.6755e-5 m³, so the dome
+    /// takes 0.1176 of 1 kg. Loaded in MuJoCo, the body weighs the configured kilogram.
+    #[test]
+    fn a_capsule_has_a_dome_and_keeps_its_mass() {
+        let object = FreeObjectConfig {
+            radius: 0.02,
+            height: 0.1,
+            mass: 1.0,
+            top: ObjectTop::Dome,
+            ..FreeObjectConfig::default()
+        };
+        let (body_mass, geom) = dome(0.02, 0.05, 1.0, 0.5, "1 1 1 1");
+        assert!((1.0 - body_mass - 0.117_647).abs() < 1e-5, "{body_mass}");
+        assert!(geom.contains("pos=\"0 0 0.05\"") && geom.contains("size=\"0.02\""));
+        let xml = scene_xml(TaskKind::Cylinder, &object);
+        assert!(xml.contains("object_dome"));
+        let env = crate::ManipulationEnv::new(crate::EnvConfig {
+            object,
+            ..crate::EnvConfig::for_task(TaskKind::Cylinder)
+        })
+        .unwrap();
+        let body = find(env.model(), MjtObjBase::mjOBJ_BODY, OBJECT_BODY).unwrap();
+        // SAFETY: `body_mass` holds nbody entries.
+        let weighed = unsafe { *env.model().ffi().body_mass.add(body) };
+        assert!((weighed - 1.0).abs() < 1e-9, "{weighed}");
     }
 }

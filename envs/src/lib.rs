@@ -18,7 +18,9 @@ pub mod scripted;
 mod task;
 
 pub use candidates::{CacheUse, GraspsConfig, TaskCandidates, task_candidates, world_pose};
-pub use config::{ControllerConfig, DoorGoalRule, EnvConfig, FreeObjectConfig, TaskKind};
+pub use config::{
+    ControllerConfig, DoorGoalRule, EnvConfig, FreeObjectConfig, ObjectTop, TaskKind,
+};
 pub use env::{
     ACTION_DIM, ArmStart, HOME_ARM_QPOS, ManipulationEnv, OPEN_FINGER_QPOS, PhysicsInputLog,
 };

@@ -96,6 +96,10 @@ pub struct DomainReport {
     /// ... and its ROC AUC for the task labels over the whole domain (0.5: the stability
     /// prior says nothing about the task).
     pub stability_auc: Option<f64>,
+    /// The same two of the second branch (`--retrained`), when one was given.
+    pub retrained_poms: Option<f64>,
+    /// Its ROC AUC for the task labels.
+    pub retrained_auc: Option<f64>,
 }
 
 fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
@@ -116,6 +120,8 @@ fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
         perfect_poms: None,
         stability_poms: None,
         stability_auc: None,
+        retrained_poms: None,
+        retrained_auc: None,
     }
 }
 
@@ -224,14 +230,35 @@ struct Summary<'a> {
     method_seconds: Vec<(Method, f64)>,
     config: &'a CompareConfig,
     branch: String,
+    retrained: Option<String>,
 }
 
-/// Runs `garla atog compare`.
-pub fn compare(config: &AtogConfig, branch: &Path, out: &Path) -> anyhow::Result<()> {
-    let (net, branch_config, _) = load_frozen_branch(
-        branch,
-        Some((&config.pretrain.branch, &config.dataset.crop)),
-    )?;
+/// Runs `garla atog compare`; `retrained`, a second branch, adds ATOG Retrained.
+pub fn compare(
+    config: &AtogConfig,
+    branch: &Path,
+    retrained: Option<&Path>,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let mut config = config.clone();
+    let methods = &mut config.compare.methods;
+    match retrained {
+        Some(_) if !methods.contains(&Method::AtogRetrained) => methods.push(Method::AtogRetrained),
+        None if methods.contains(&Method::AtogRetrained) => anyhow::bail!(
+            "compare.methods lists atog_retrained: give its branch with --retrained FILE"
+        ),
+        _ => {}
+    }
+    let config = &config;
+    let expected = Some((&config.pretrain.branch, &config.dataset.crop));
+    let (net, branch_config, _) = load_frozen_branch(branch, expected)?;
+    let second = match retrained {
+        Some(file) => {
+            let (net, branch, _) = load_frozen_branch(file, expected)?;
+            Some((net, branch, file_hash(file)?))
+        }
+        None => None,
+    };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let started = Instant::now();
     let mut labelled = Vec::new();
@@ -249,23 +276,33 @@ pub fn compare(config: &AtogConfig, branch: &Path, out: &Path) -> anyhow::Result
     }
     let seconds_labels = started.elapsed().as_secs_f64();
     let started = Instant::now();
-    let branch_hash = CacheKey::of(
-        &std::fs::read(branch).with_context(|| format!("cannot read {}", branch.display()))?,
-    )
-    .0;
+    let branch_hash = file_hash(branch)?;
     let mut domains = Vec::new();
     let mut reports = Vec::new();
     let mut keys = Vec::new();
     for (domain, mut report) in labelled {
-        keys.push(job_key(&config.compare, branch_hash, &domain.file));
+        keys.push(job_key(
+            &config.compare,
+            branch_hash,
+            second.as_ref().map(|s| s.2),
+            &domain.file,
+        ));
         let levels = references(&domain.data, &config.compare);
         report.test_positive_fraction = Some(levels.positive);
         report.random_poms = Some(levels.random_poms);
         report.perfect_poms = Some(levels.perfect_poms);
-        let prepared = PreparedDomain::new(domain.data, &net, &branch_config)?;
-        let (stability_poms, stability_auc) = stability_alone(&prepared, &config.compare);
+        let mut prepared = PreparedDomain::new(domain.data, &net, &branch_config)?;
+        let (stability_poms, stability_auc) =
+            stability_alone(&prepared, &prepared.stability, &config.compare);
         report.stability_poms = Some(stability_poms);
         report.stability_auc = Some(stability_auc);
+        if let Some((second_net, second_branch, _)) = &second {
+            prepared = prepared.with_retrained(second_net, second_branch)?;
+            let probabilities = prepared.retrained.as_deref().expect("just scored");
+            let (poms, auc) = stability_alone(&prepared, probabilities, &config.compare);
+            report.retrained_poms = Some(poms);
+            report.retrained_auc = Some(auc);
+        }
         domains.push(prepared);
         reports.push(report);
     }
@@ -318,6 +355,7 @@ pub fn compare(config: &AtogConfig, branch: &Path, out: &Path) -> anyhow::Result
         method_seconds: method_seconds(&runs, &config.compare.methods),
         config: &config.compare,
         branch: branch.display().to_string(),
+        retrained: retrained.map(|r| r.display().to_string()),
     };
     std::fs::write(
         out.join("summary.json"),
@@ -385,23 +423,25 @@ fn references(data: &DomainData, config: &CompareConfig) -> References {
     }
 }
 
-/// The frozen branch's stability probability alone as a task prediction: its mean PoMS on
-/// the seeds' test sets, and its ROC AUC for the task labels over the whole domain.
-fn stability_alone(domain: &PreparedDomain, config: &CompareConfig) -> (f64, f64) {
+/// A frozen branch's stability probabilities (one per example) alone as a task prediction:
+/// their mean PoMS on the seeds' test sets, and their ROC AUC for the task labels over the
+/// whole domain.
+fn stability_alone(
+    domain: &PreparedDomain,
+    stability: &[f32],
+    config: &CompareConfig,
+) -> (f64, f64) {
     let examples = &domain.data.examples;
     let poms_config = config.poms(domain.data.task);
     let mut total = 0.0;
     for &seed in &config.seeds {
         let test = split(examples.len(), config.test_fraction, seed).test;
         let (positions, truth) = positions_and_truth(examples, &test);
-        let predictions: Vec<f32> = test.iter().map(|&i| domain.stability[i]).collect();
+        let predictions: Vec<f32> = test.iter().map(|&i| stability[i]).collect();
         total += poms(&positions, &predictions, &truth, &poms_config);
     }
     let labels: Vec<bool> = examples.iter().map(|e| e.success).collect();
-    (
-        total / config.seeds.len() as f64,
-        auc(&domain.stability, &labels),
-    )
+    (total / config.seeds.len() as f64, auc(stability, &labels))
 }
 
 /// The file of a finished job.
@@ -410,9 +450,22 @@ fn job_file(out: &Path, task: TaskKind, seed: u64) -> PathBuf {
         .join(format!("{}-seed{seed}.json", task.name()))
 }
 
+/// The hash of a checkpoint's bytes.
+fn file_hash(file: &Path) -> anyhow::Result<u64> {
+    let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+    Ok(CacheKey::of(&bytes).0)
+}
+
 /// What shapes one job's result: the settings a single (domain, seed) run reads, the
-/// branch's bytes and the domain's labels (their cache file's name hashes their settings).
-fn job_key(config: &CompareConfig, branch_hash: u64, labels: &Path) -> String {
+/// branches' bytes and the domain's labels (their cache file's name hashes their settings).
+/// Without a second branch the key is what it was before ATOG Retrained existed, so saved
+/// jobs stay valid.
+fn job_key(
+    config: &CompareConfig,
+    branch_hash: u64,
+    retrained_hash: Option<u64>,
+    labels: &Path,
+) -> String {
     let shaping = serde_json::to_vec(&(
         &config.methods,
         config.max_examples,
@@ -429,7 +482,13 @@ fn job_key(config: &CompareConfig, branch_hash: u64, labels: &Path) -> String {
         labels.file_name().map(|n| n.to_string_lossy().into_owned()),
     ))
     .expect("configs serialise");
-    CacheKey::of(&shaping).to_string()
+    match retrained_hash {
+        None => CacheKey::of(&shaping).to_string(),
+        Some(hash) => {
+            let both = serde_json::to_vec(&(shaping, hash)).expect("bytes serialise");
+            CacheKey::of(&both).to_string()
+        }
+    }
 }
 
 #[derive(Serialize, Deserialize)]
@@ -515,11 +574,11 @@ fn percent(v: f64) -> String {
 
 fn markdown(summary: &Summary<'_>) -> String {
     let mut s = String::from(
-        "| domain | feasible | labelled | positive | seed's positive | test sets' positive | PoMS of random picks | PoMS of perfect picks | PoMS of the stability prior alone | its task AUC | labels (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| domain | feasible | labelled | positive | seed's positive | test sets' positive | PoMS of random picks | PoMS of perfect picks | PoMS of the stability prior alone | its task AUC | the retrained prior's PoMS / AUC | labels (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for d in &summary.domains {
         s += &format!(
-            "| {} | {} | {} | {} % | {} % | {} % | {} % | {} % | {} % | {} | {:.0}{} |\n",
+            "| {} | {} | {} | {} % | {} % | {} % | {} % | {} % | {} % | {} | {} | {:.0}{} |\n",
             d.task.name(),
             d.feasible,
             d.labelled,
@@ -530,6 +589,10 @@ fn markdown(summary: &Summary<'_>) -> String {
             d.perfect_poms.map_or("–".into(), percent),
             d.stability_poms.map_or("–".into(), percent),
             d.stability_auc.map_or("–".into(), |a| format!("{a:.3}")),
+            match (d.retrained_poms, d.retrained_auc) {
+                (Some(p), Some(a)) => format!("{} % / {a:.3}", percent(p)),
+                _ => "–".into(),
+            },
             d.label_seconds,
             if d.from_cache { " (cached)" } else { "" }
         );
