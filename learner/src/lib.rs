@@ -22,7 +22,10 @@ pub use policy::{MAX_LAYER_WIDTH, Policy, PolicyShape};
 pub use td3::{Losses, Td3, Td3Config};
 pub mod togc;
 pub mod weight_grasp;
-pub use togc::{GraspExample, POSE_DIM, Togc, TogcConfig, TogcInput, TrainingGate, canonical_pose};
+pub use togc::{
+    GraspExample, POSE_DIM, StabilityInput, Togc, TogcConfig, TogcInput, TrainingGate,
+    canonical_pose,
+};
 pub use weight_grasp::{
     GraspWeights, QValues, WeightGraspConfig, Weighting, flipping_weights, weigh_grasps,
 };

@@ -111,6 +111,8 @@ pub struct TogcConfig {
     /// input. The runtime scores every candidate with it once, when it builds the candidate
     /// table; the classifier only needs to know that the input is there.
     pub stability_branch: Option<PathBuf>,
+    /// What the eighth input carries: each candidate's prior (default) or their mean.
+    pub stability_input: StabilityInput,
 }
 
 impl Default for TogcConfig {
@@ -124,6 +126,7 @@ impl Default for TogcConfig {
             gate: TrainingGate::FirstTraining,
             seed: 0,
             stability_branch: None,
+            stability_input: StabilityInput::PerGrasp,
         }
     }
 }
@@ -163,6 +166,14 @@ impl TogcConfig {
                     .into(),
             );
         }
+        if self.stability_input == StabilityInput::Mean && self.stability_branch.is_none() {
+            return bad(
+                "togc.stability_input",
+                "is \"mean\", the mean of a branch's prior, and `togc.stability_branch` is \
+                 not set: name the branch or leave the key out"
+                    .into(),
+            );
+        }
         Ok(())
     }
 
@@ -170,6 +181,19 @@ impl TogcConfig {
     pub fn input_dim(&self) -> usize {
         POSE_DIM + usize::from(self.stability_branch.is_some())
     }
+}
+
+/// What the classifier's eighth input carries when it reads the stability prior.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StabilityInput {
+    /// Each candidate's own probability from the branch (the seed's §6.2).
+    #[default]
+    PerGrasp,
+    /// The branch's mean probability over the task's candidates, the same for every one: a
+    /// control with the prior's scale and none of its content, to tell the cost of an eighth
+    /// input that says nothing from the effect of what the prior says.
+    Mean,
 }
 
 /// One grasp of the training set: its latest label and post-grasp RL state `s_g`.

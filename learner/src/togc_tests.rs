@@ -315,6 +315,12 @@ fn with_stability() -> TogcConfig {
 fn the_stability_prior_is_an_eighth_input_checked_against_the_config() {
     assert_eq!(TogcConfig::default().input_dim(), POSE_DIM);
     assert_eq!(with_stability().input_dim(), POSE_DIM + 1);
+    let mean_alone = TogcConfig {
+        stability_input: crate::StabilityInput::Mean,
+        ..TogcConfig::default()
+    };
+    let err = mean_alone.validate().expect_err("a mean of no branch");
+    assert!(err.to_string().contains("togc.stability_input"), "{err}");
     let pose = [0.1, 0.2, 0.3, 1.0, 0.0, 0.0, 0.0];
     let with = TogcInput {
         pose,

@@ -18,8 +18,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use garla_learner::GraspSelector;
 use garla_learner::weight_grasp::Weighting;
+use garla_learner::{GraspSelector, StabilityInput};
 use serde::{Deserialize, Serialize};
 
 use crate::commands::experiment_report::write_outputs;
@@ -41,6 +41,9 @@ pub enum Agent {
     /// GARLA whose classifier also reads the frozen ATOG branch's stability prior (the seed's
     /// §6.2; the branch is `experiment.stability_branch`).
     GarlaStability,
+    /// The control of `garla_stability`: its classifier's eighth input is the same branch's
+    /// mean prior over the task's candidates, one value for every grasp.
+    GarlaMeanPrior,
 }
 
 impl Agent {
@@ -52,6 +55,7 @@ impl Agent {
             Agent::Random => "random",
             Agent::Oracle => "oracle",
             Agent::GarlaStability => "garla-stability",
+            Agent::GarlaMeanPrior => "garla-mean-prior",
         }
     }
 }
@@ -133,11 +137,17 @@ impl ExperimentConfig {
                  `experiment.max_attempts` must be ≥ 1"
             );
         }
-        if self.agents.contains(&Agent::GarlaStability) && self.stability_branch.is_none() {
+        if let Some(agent) = self
+            .agents
+            .iter()
+            .find(|a| matches!(a, Agent::GarlaStability | Agent::GarlaMeanPrior))
+            .filter(|_| self.stability_branch.is_none())
+        {
             anyhow::bail!(
-                "agent `garla_stability` needs config key `experiment.stability_branch`: the \
-                 pre-trained branch whose prior its classifier reads (`garla atog pretrain \
-                 --out FILE`), relative to the experiment file"
+                "agent `{}` needs config key `experiment.stability_branch`: the pre-trained \
+                 branch whose prior its classifier reads (`garla atog pretrain --out FILE`), \
+                 relative to the experiment file",
+                agent.name().replace('-', "_")
             );
         }
         let source = oracle_source_seed(self.root_seed);
@@ -190,6 +200,11 @@ fn agent_config(
         Agent::Garla => (GraspSelector::Togc, Weighting::FlippingMass),
         Agent::GarlaStability => {
             c.learner.togc.stability_branch = stability_branch.map(Path::to_path_buf);
+            (GraspSelector::Togc, Weighting::FlippingMass)
+        }
+        Agent::GarlaMeanPrior => {
+            c.learner.togc.stability_branch = stability_branch.map(Path::to_path_buf);
+            c.learner.togc.stability_input = StabilityInput::Mean;
             (GraspSelector::Togc, Weighting::FlippingMass)
         }
         Agent::Unweighted => (GraspSelector::Togc, Weighting::Unweighted),
@@ -503,14 +518,31 @@ mod tests {
         assert_eq!(stable.learner.togc.seed, 3);
         let plain = agent_config(&base, Agent::Garla, 3, &[], Some(branch));
         assert_eq!(plain.learner.togc.stability_branch, None);
-        let text = "base = \"../switch.toml\"\nagents = [\"garla\", \"garla_stability\"]\n\
-                    seeds = 2\nepisodes = 10\n";
-        let exp: ExperimentConfig = toml::from_str(text).expect("parses");
-        let err = exp.validate().expect_err("no branch");
-        assert!(
-            err.to_string().contains("experiment.stability_branch"),
-            "{err}"
+        assert_eq!(
+            stable.learner.togc.stability_input,
+            StabilityInput::PerGrasp
         );
+        // The control reads the same branch, as one mean value for every grasp.
+        let control = agent_config(&base, Agent::GarlaMeanPrior, 3, &[], Some(branch));
+        assert_eq!(
+            control.learner.togc.stability_branch.as_deref(),
+            Some(branch)
+        );
+        assert_eq!(control.learner.togc.stability_input, StabilityInput::Mean);
+        assert_eq!(control.learner.selector, GraspSelector::Togc);
+        for agents in ["\"garla_stability\"", "\"garla_mean_prior\""] {
+            let text = format!(
+                "base = \"../switch.toml\"\nagents = [\"garla\", {agents}]\nseeds = 2\n\
+                 episodes = 10\n"
+            );
+            let exp: ExperimentConfig = toml::from_str(&text).expect("parses");
+            let err = exp.validate().expect_err("no branch").to_string();
+            assert!(
+                err.contains("experiment.stability_branch")
+                    && err.contains(agents.trim_matches('"')),
+                "{err}"
+            );
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@ use garla_actors::{
     GraspEntry, GraspTable, Metrics, MetricsServer, Role, Transport, TransportConfig,
 };
 use garla_envs::{CacheUse, ManipulationEnv, task_candidates, world_pose};
-use garla_learner::{GraspSelector, TogcInput, Weighting};
+use garla_learner::{GraspSelector, StabilityInput, TogcInput, Weighting};
 use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
@@ -67,7 +67,8 @@ pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Res
 }
 
 /// The stability prior of every feasible candidate when the classifier reads one
-/// (`learner.togc.stability_branch`, the seed's §6.2), else `None`.
+/// (`learner.togc.stability_branch`, the seed's §6.2), else `None`; with
+/// `learner.togc.stability_input = "mean"` every candidate gets the priors' mean.
 fn stability_priors(
     config: &GarlaConfig,
     candidates: &garla_envs::TaskCandidates,
@@ -91,7 +92,10 @@ fn stability_priors(
         seconds = started.elapsed().as_secs_f64(),
         "stability prior of the candidates ready"
     );
-    Ok(Some(priors))
+    Ok(Some(match config.learner.togc.stability_input {
+        StabilityInput::PerGrasp => priors,
+        StabilityInput::Mean => vec![mean as f32; priors.len()],
+    }))
 }
 
 /// Refuses an oracle selector whose grasp ids are not all feasible candidates of the task:

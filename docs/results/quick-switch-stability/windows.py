@@ -2,7 +2,8 @@
 """Success rate per episode window and agent, paired by seed, from an experiment folder's
 episodes.csv: how soon each agent's grasps start to work. Prints a Markdown table of the
 mean over seeds ± standard error per window and the paired difference (second agent minus
-first) with its 95 % Student-t interval."""
+first) with its 95 % Student-t interval. The two agents: the third and fourth arguments, or
+the folder's first two (by name length)."""
 import csv, math, pathlib, statistics, sys
 from collections import defaultdict
 
@@ -16,7 +17,7 @@ with open(root / "episodes.csv") as f:
     for row in csv.DictReader(f):
         outcomes[(row["agent"], int(row["seed"]))][int(row["episode"])] = row["success"] == "true" or row["success"] == "1"
 agents = sorted({a for a, _ in outcomes}, key=lambda a: (len(a), a))
-first, second = agents[0], agents[1]
+first, second = sys.argv[2:4] if len(sys.argv) >= 4 else agents[:2]
 seeds = sorted({s for a, s in outcomes if a == first} & {s for a, s in outcomes if a == second})
 
 def rate(agent, seed, lo, hi):
