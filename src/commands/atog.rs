@@ -9,6 +9,7 @@ use std::time::Instant;
 use anyhow::Context;
 use garla_atog::stability_data::CylinderData;
 use garla_atog::{AtogConfig, StabilityDataset, build_dataset, pretrain, save_branch};
+use garla_envs::ObjectTop;
 use serde::Serialize;
 
 /// The config of `--config`, or the shipped `configs/atog.toml`.
@@ -32,6 +33,9 @@ pub struct CylinderSummary {
     pub mass: f64,
     /// Friction coefficient.
     pub friction: f64,
+    /// The top end; written only for a capsule's dome.
+    #[serde(skip_serializing_if = "ObjectTop::is_flat")]
+    pub top: ObjectTop,
     /// GEN candidates after geometric pruning.
     pub generated: usize,
     /// Feasible (attempted) candidates.
@@ -53,6 +57,7 @@ fn summary_of(index: usize, c: &CylinderData) -> CylinderSummary {
         height: c.object.height,
         mass: c.object.mass,
         friction: c.object.friction,
+        top: c.object.top,
         generated: c.generated,
         feasible: c.feasible,
         labelled: c.examples.len(),
