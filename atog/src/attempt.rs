@@ -18,6 +18,8 @@ pub(crate) struct Attempted {
     pub crop: Vec<[f32; 3]>,
     /// The trial's outcome; never `Unreachable` (that is an error: see [`attempt`]).
     pub outcome: TrialOutcome,
+    /// How far the hand slipped along the part while the task policy ran, metres.
+    pub max_slip: f64,
 }
 
 /// Crops the cloud at `candidate` (resampled with `crop_seed`) and runs its trial. `Ok(None)`
@@ -44,7 +46,7 @@ pub(crate) fn attempt(
         Err(AtogError::TooFewPoints { .. }) => return Ok(None),
         Err(e) => return Err(e),
     };
-    let outcome = grasp::trial(
+    let grasp::Trial { outcome, max_slip } = grasp::trial_with_slip(
         env,
         &world_pose(&candidates.cloud, candidate),
         u64::from(candidate.id),
@@ -61,5 +63,9 @@ pub(crate) fn attempt(
             candidates.cache_file.display()
         )));
     }
-    Ok(Some(Attempted { crop, outcome }))
+    Ok(Some(Attempted {
+        crop,
+        outcome,
+        max_slip,
+    }))
 }

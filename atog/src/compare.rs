@@ -111,6 +111,9 @@ pub struct CompareConfig {
     pub workers: usize,
     /// Folder of the domains' label caches, relative to the working directory.
     pub cache_dir: String,
+    /// The seed's §4.6.2: a door trial whose hand slipped further than this along the handle
+    /// (metres; the seed: 0.1) is a failure though the door opened. Unset: §4.4's labels.
+    pub door_slip_limit: Option<f64>,
 }
 
 impl Default for CompareConfig {
@@ -134,6 +137,7 @@ impl Default for CompareConfig {
             poms_spacing_mug: 3.0,
             workers: 0,
             cache_dir: ".garla-cache/atog".to_string(),
+            door_slip_limit: None,
         }
     }
 }
@@ -179,6 +183,15 @@ impl CompareConfig {
         }
         if self.cache_dir.is_empty() {
             return Err(AtogError::config("compare.cache_dir", "name a folder"));
+        }
+        if self
+            .door_slip_limit
+            .is_some_and(|l| !(l.is_finite() && l > 0.0))
+        {
+            return Err(AtogError::config(
+                "compare.door_slip_limit",
+                "a distance > 0 in metres (the seed's §4.6.2: 0.1), or leave the key out",
+            ));
         }
         Ok(())
     }

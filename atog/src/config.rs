@@ -79,5 +79,7 @@ mod tests {
         assert!(err.to_string().contains("epoch"), "{err}");
         let err = AtogConfig::parse("[pretrain]\nheld_out = [12]\n", "x.toml").unwrap_err();
         assert!(err.to_string().contains("cylinder 12"), "{err}");
+        let err = AtogConfig::parse("[compare]\ndoor_slip_limit = -0.1\n", "x.toml").unwrap_err();
+        assert!(err.to_string().contains("compare.door_slip_limit"), "{err}");
     }
 }

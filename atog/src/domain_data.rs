@@ -72,6 +72,10 @@ pub struct DomainSpec<'a> {
     pub grasps: &'a GraspsConfig,
     /// The crop stored with each label (the branch's).
     pub crop: &'a CropConfig,
+    /// The seed's §4.6.2: a trial whose hand slipped further than this along the part
+    /// (metres; the seed: 10 cm) is a failure, though the task was completed. `None`: slipping
+    /// does not matter (§4.4's labels).
+    pub slip_limit: Option<f64>,
 }
 
 impl DomainSpec<'_> {
@@ -91,7 +95,14 @@ impl DomainSpec<'_> {
             self.crop,
         ))
         .expect("configs serialise");
-        CacheKey::of(&shaping).to_string()
+        match self.slip_limit {
+            // The key of §4.4's labels is what it was before slip limits existed.
+            None => CacheKey::of(&shaping).to_string(),
+            Some(limit) => {
+                let both = serde_json::to_vec(&(shaping, limit)).expect("bytes serialise");
+                CacheKey::of(&both).to_string()
+            }
+        }
     }
 }
 
@@ -105,6 +116,12 @@ pub fn build_domain(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(DomainData, bool), AtogError> {
     spec.crop.validate()?;
+    if spec.slip_limit.is_some_and(|l| !(l.is_finite() && l > 0.0)) {
+        return Err(AtogError::config(
+            "slip_limit",
+            "a distance > 0 in metres (the seed's §4.6.2: 0.1)",
+        ));
+    }
     let task = spec.env.task;
     let env_error = |message: String| AtogError::Domain {
         task: task.name().to_string(),
@@ -171,7 +188,8 @@ pub fn build_domain(
                                 a.outcome,
                                 TrialOutcome::Success | TrialOutcome::Failure
                             ),
-                            success: a.outcome == TrialOutcome::Success,
+                            success: a.outcome == TrialOutcome::Success
+                                && spec.slip_limit.is_none_or(|limit| a.max_slip <= limit),
                         }));
                     progress(done.fetch_add(1, Ordering::SeqCst) + 1, feasible.len());
                 }

@@ -1,6 +1,6 @@
 //! A task domain's labels on real MuJoCo at a scale CI runs in seconds: the switch with 60 GEN
-//! centroids. Every feasible candidate is labelled, on any number of workers alike, and a
-//! second call reads the cache back unchanged.
+//! centroids. Every feasible candidate is labelled, on any number of workers alike, a slip
+//! limit only turns successes into failures, and a second call reads the cache back unchanged.
 
 use garla_atog::{CropConfig, DomainSpec, build_domain};
 use garla_envs::{EnvConfig, GraspsConfig, TaskKind};
@@ -20,6 +20,7 @@ fn every_feasible_switch_candidate_is_labelled_alike_on_one_or_two_workers_and_c
         env: &env,
         grasps: &grasps,
         crop: &crop,
+        slip_limit: None,
     };
     let progress = std::sync::Mutex::new(Vec::new());
     let (two, cached) = build_domain(spec, 2, &dir.join("two"), &|done, total| {
@@ -57,6 +58,35 @@ fn every_feasible_switch_candidate_is_labelled_alike_on_one_or_two_workers_and_c
             .collect()
     };
     assert_eq!(labels(&one), labels(&two));
+    // §4.6.2's slip limit: at 1 mm (the hand moves about 1 cm along the lever as it turns it)
+    // successes become failures, never the reverse; the labels get a cache file of their own.
+    let strict = DomainSpec {
+        slip_limit: Some(0.001),
+        ..spec
+    };
+    assert_ne!(strict.cache_file(&dir), spec.cache_file(&dir));
+    let (slipped, _) = build_domain(strict, 2, &dir.join("two"), &|_, _| {}).unwrap();
+    assert_eq!(slipped.examples.len(), two.examples.len());
+    assert!(
+        slipped
+            .examples
+            .iter()
+            .zip(&two.examples)
+            .all(|(s, t)| s.candidate == t.candidate && (!s.success || t.success))
+    );
+    assert!(
+        slipped.positive_fraction() < positive,
+        "{}",
+        slipped.positive_fraction()
+    );
+    let bad = DomainSpec {
+        slip_limit: Some(-0.1),
+        ..spec
+    };
+    let err = build_domain(bad, 1, &dir, &|_, _| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("slip_limit"), "{err}");
     // The second call reads the file back.
     let (again, cached) = build_domain(spec, 2, &dir.join("two"), &|_, _| {}).unwrap();
     assert!(cached);

@@ -25,6 +25,7 @@ fn each_candidate_s_prior_is_the_branch_on_its_domain_crop() {
         env: &env_config,
         grasps: &grasps,
         crop: &crop,
+        slip_limit: None,
     };
     let (domain, _) = build_domain(spec, 2, &dir.join("domain"), &|_, _| {}).unwrap();
     assert_eq!(

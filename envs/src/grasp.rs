@@ -254,18 +254,46 @@ pub fn trial(
     config: &GraspControllerConfig,
     policy: &crate::scripted::ScriptedTaskPolicy,
 ) -> Result<TrialOutcome, EnvError> {
+    trial_with_slip(env, grasp, seed, config, policy).map(|t| t.outcome)
+}
+
+/// What [`trial_with_slip`] saw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trial {
+    /// The label.
+    pub outcome: TrialOutcome,
+    /// How far the hand slipped along the part while the policy ran, metres
+    /// ([`crate::scripted::ScriptedOutcome::max_slip`]); 0 when the policy did not run.
+    pub max_slip: f64,
+}
+
+/// [`trial`], also reporting how far the hand slipped along the part.
+pub fn trial_with_slip(
+    env: &mut ManipulationEnv,
+    grasp: &Pose,
+    seed: u64,
+    config: &GraspControllerConfig,
+    policy: &crate::scripted::ScriptedTaskPolicy,
+) -> Result<Trial, EnvError> {
+    let ended = |outcome| Trial {
+        outcome,
+        max_slip: 0.0,
+    };
     let plan = match plan(env, grasp, config)? {
         Ok(plan) => plan,
-        Err(reason) => return Ok(TrialOutcome::Unreachable(reason)),
+        Err(reason) => return Ok(ended(TrialOutcome::Unreachable(reason))),
     };
     let execution = execute(env, &plan, grasp, seed, config)?;
     if !execution.holds {
-        return Ok(TrialOutcome::NoHold);
+        return Ok(ended(TrialOutcome::NoHold));
     }
-    let outcome = crate::scripted::run_episode(env, policy)?;
-    Ok(if outcome.success {
-        TrialOutcome::Success
-    } else {
-        TrialOutcome::Failure
+    let episode = crate::scripted::run_episode(env, policy)?;
+    Ok(Trial {
+        outcome: if episode.success {
+            TrialOutcome::Success
+        } else {
+            TrialOutcome::Failure
+        },
+        max_slip: episode.max_slip,
     })
 }

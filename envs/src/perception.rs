@@ -148,6 +148,11 @@ pub fn body_pose(env: &ManipulationEnv, body: usize) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), rotation)
 }
 
+/// The body of the graspable part: that of the first geom of `group`.
+pub fn graspable_body(model: &MjModel, group: usize) -> Result<usize, EnvError> {
+    graspable_geoms(model, group).map(|(_, body)| body)
+}
+
 /// The geoms of `group`, and the body of the first (the part's body).
 fn graspable_geoms(model: &MjModel, group: usize) -> Result<(Vec<usize>, usize), EnvError> {
     let m = model.ffi();

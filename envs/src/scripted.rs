@@ -197,6 +197,10 @@ pub struct ScriptedOutcome {
     pub final_q_o: Vec<f32>,
     /// Largest touch reading seen on each finger link, newtons.
     pub max_touch: [f32; 6],
+    /// Largest distance the end effector moved from where the episode started, in the frame
+    /// of the graspable part's body (geom group 1 in every embedded model), metres: how far
+    /// the hand slipped along the part (the seed's §4.6.2 counts more than 10 cm a failure).
+    pub max_slip: f64,
 }
 
 /// Runs `policy` from the env's current state until the episode ends.
@@ -206,6 +210,13 @@ pub fn run_episode(
 ) -> Result<ScriptedOutcome, EnvError> {
     let mut max_touch = [0.0f32; 6];
     let obs_dim = env.obs_dim();
+    let part = crate::perception::graspable_body(env.model(), 1)?;
+    let hand_on_part = |env: &ManipulationEnv| {
+        let p = nalgebra::Point3::from(env.ee_pose().position);
+        crate::perception::body_pose(env, part).inverse_transform_point(&p)
+    };
+    let start = hand_on_part(env);
+    let mut max_slip = 0.0f64;
     loop {
         let action = policy.act(env);
         let StepOutcome {
@@ -217,12 +228,14 @@ pub fn run_episode(
         for (m, t) in max_touch.iter_mut().zip(&obs.observation[obs_dim - 6..]) {
             *m = m.max(*t);
         }
+        max_slip = max_slip.max((hand_on_part(env) - start).norm());
         if terminated || truncated {
             return Ok(ScriptedOutcome {
                 success: terminated,
                 steps: env.steps(),
                 final_q_o: obs.achieved_goal,
                 max_touch,
+                max_slip,
             });
         }
     }

@@ -149,8 +149,18 @@ fn the_grasp_controller_forms_a_holding_grasp_and_hands_over_at_step_zero() {
         assert!(execution.approach_error < 0.01, "{task:?}: {execution:?}");
         assert_eq!(env.steps(), 0);
         assert_eq!(execution.s_g, env.observe());
+        let start = env.ee_pose().position;
         let outcome = run_episode(&mut env, &ScriptedTaskPolicy::default()).unwrap();
         assert!(outcome.success, "{task:?}: {outcome:?}");
+        // The slip is measured on the part: the hand travelled with it, far in the world,
+        // and hardly moved along it.
+        let travelled = (env.ee_pose().position - start).norm();
+        // Measured when written: slip 0.1–1.1 cm, travelled 15–31 cm.
+        assert!(
+            outcome.max_slip < 0.03 && travelled > 0.1,
+            "{task:?}: slip {} m, travelled {travelled} m",
+            outcome.max_slip
+        );
     }
 }
 

@@ -140,6 +140,10 @@ fn label(config: &AtogConfig, task_config: &GarlaConfig) -> anyhow::Result<Label
         env: &task_config.env,
         grasps: &task_config.grasps,
         crop: &config.dataset.crop,
+        slip_limit: config
+            .compare
+            .door_slip_limit
+            .filter(|_| task == TaskKind::Door),
     };
     let cache_dir = Path::new(&config.compare.cache_dir);
     let (data, cached) = build_domain(spec, config.compare.workers, cache_dir, &|done, total| {
