@@ -15,13 +15,7 @@ cd "$(dirname "$0")/../../../.."
 garla=${GARLA:-target/release/garla}   # the figures here: GARLA=target/debug/garla (the test profile, optimised)
 here=docs/results/atog/capsules
 mkdir -p runs/atog/capsules
-step() { # name, then the garla arguments
-  local name=$1
-  shift
-  [ -s "$here/$name.json" ] && return 0
-  /usr/bin/time -v -o "$here/$name.time" "$garla" "$@" > "$here/$name.json.part"
-  mv "$here/$name.json.part" "$here/$name.json"
-}
+. docs/results/atog/step.sh   # step NAME ARGS...: resumable, timed
 lane() { # dataset name
   step "dataset-$1" atog dataset --config "$here/$1.toml"
   step "pretrain-$1" atog pretrain --config "$here/$1.toml" --out "runs/atog/capsules/$1.bin" \

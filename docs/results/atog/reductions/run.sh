@@ -15,13 +15,7 @@ cd "$(dirname "$0")/../../../.."
 garla=${GARLA:-target/release/garla}   # the figures here: GARLA=target/debug/garla (the test profile, optimised)
 here=docs/results/atog/reductions
 mkdir -p runs/atog/reductions
-step() { # name, then the garla arguments
-  local name=$1
-  shift
-  [ -s "$here/$name.json" ] && return 0
-  /usr/bin/time -v -o "$here/$name.time" "$garla" "$@" > "$here/$name.json.part"
-  mv "$here/$name.json.part" "$here/$name.json"
-}
+. docs/results/atog/step.sh   # step NAME ARGS...: resumable, timed
 pretrain() { # name config
   step "$1" atog pretrain --config "$2" --out "runs/atog/reductions/$1.bin" --csv "$here/$1.csv"
 }
