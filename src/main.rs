@@ -224,9 +224,9 @@ fn main() -> anyhow::Result<()> {
             let config = commands::atog::load_config(config.as_deref())?;
             let task_config = match task_config {
                 Some(file) => GarlaConfig::for_task(Some(&file), Some(task))?,
-                None => commands::atog_compare::chapter4_task(task)?,
+                None => commands::atog_domain::chapter4_task(task)?,
             };
-            let report = commands::atog_compare::domain(&config, &task_config, png.as_deref())?;
+            let report = commands::atog_domain::domain(&config, &task_config, png.as_deref())?;
             println!("{}", serde_json::to_string(&report)?);
         }
         Command::Atog {

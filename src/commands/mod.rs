@@ -3,6 +3,7 @@
 pub mod actor;
 pub mod atog;
 pub mod atog_compare;
+pub mod atog_domain;
 pub mod bench_env;
 pub mod bench_learner;
 pub mod bench_transport;
