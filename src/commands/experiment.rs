@@ -450,7 +450,7 @@ mod tests {
         let s = [true, false, true, true];
         let c = smoothed(&s, 2);
         assert_eq!(c, vec![1.0, 0.5, 0.5, 1.0]);
-        let (m, se) = crate::commands::stats::mean_and_stderr(&[0.2, 0.4, 0.6]);
+        let (m, se) = garla_support::stats::mean_and_stderr(&[0.2, 0.4, 0.6]);
         assert!((m - 0.4).abs() < 1e-12 && (se - (0.04f64 / 3.0).sqrt()).abs() < 1e-12);
     }
 

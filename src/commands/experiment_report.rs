@@ -10,7 +10,7 @@ use anyhow::Context;
 use serde::Deserialize;
 
 use crate::commands::experiment::{Agent, ExperimentConfig, Row, oracle_source_seed, read_rows};
-use crate::commands::stats::{compare_paired, mean_and_stderr};
+use garla_support::stats::{compare_paired, mean_and_stderr};
 
 /// Success over the last `window` episodes, per episode.
 pub fn smoothed(successes: &[bool], window: usize) -> Vec<f64> {

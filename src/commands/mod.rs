@@ -20,7 +20,6 @@ pub mod plot;
 pub mod prometheus_targets;
 pub mod run_setup;
 pub mod slurm;
-pub mod stats;
 pub mod study_report;
 pub mod train;
 pub mod truth;

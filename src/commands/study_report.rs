@@ -10,8 +10,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use plotters::prelude::*;
 
-use crate::commands::stats::{mean_and_stderr, paired_interval};
 use crate::commands::weighting_study::{StudyOptions, StudyRow};
+use garla_support::stats::{mean_and_stderr, paired_interval};
 
 /// How to read one score from a row (`None`: undefined there).
 type ScoreOf = fn(&StudyRow) -> Option<f64>;

@@ -1,0 +1,12 @@
+//! The few helpers every layer of garla needs and no role owns, each in one place so that
+//! there is one of each: [`fs::write_atomic`] (a file a reader may load after a crash),
+//! [`hash::Fnv1a`] (digests that must be the same in every build), [`parallel::try_map`]
+//! (a parallel map over worker threads with per-worker state, errors as a `Result`) and
+//! [`stats`] (means, Student-t and bootstrap intervals, power).
+
+#![warn(missing_docs)]
+
+pub mod fs;
+pub mod hash;
+pub mod parallel;
+pub mod stats;
