@@ -5,7 +5,7 @@
 //! long item never holds others back behind it; results come back in item order, and the
 //! first error ends the map as a `Result`.
 
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 /// Worker threads: `threads`, or one per core of the machine.
 pub fn threads_or_cores(threads: Option<usize>) -> usize {
@@ -18,7 +18,8 @@ pub fn threads_or_cores(threads: Option<usize>) -> usize {
 
 /// `f(state, item)` for every item, on `threads` worker threads (at least 1, at most one per
 /// item), in item order. `init` builds a worker's state the first time it takes an item;
-/// an error from either ends the map (items not yet started are skipped) and is returned.
+/// an error from either ends the map (items not yet started are skipped), and the error of
+/// the first item that failed is returned.
 ///
 /// ```
 /// let squares = garla_support::parallel::try_map(
@@ -46,28 +47,38 @@ where
         .thread_name(|i| format!("garla-worker-{i}"))
         .build()
         .expect("a thread pool of at least one thread starts");
-    pool.install(|| {
-        items
-            .par_iter()
-            // One item per job: a worker that is free takes the next item, whatever its size.
-            .with_max_len(1)
-            .map_init(
-                || None,
-                |state: &mut Option<S>, item| {
-                    if state.is_none() {
-                        *state = Some(init()?);
-                    }
-                    f(state.as_mut().expect("just built"), item)
-                },
-            )
-            .collect()
-    })
+    let next = AtomicUsize::new(0);
+    let failed = AtomicBool::new(false);
+    // Every worker takes the next item until none is left or one has failed, with the state
+    // it built for its first item (rayon's `map_init` would build one per job: per item here).
+    let done: Vec<Vec<(usize, Result<T, E>)>> = pool.broadcast(|_| {
+        let mut state = None;
+        let mut done = Vec::new();
+        while !failed.load(Ordering::SeqCst) {
+            let i = next.fetch_add(1, Ordering::SeqCst);
+            let Some(item) = items.get(i) else { break };
+            let result = match &mut state {
+                Some(state) => f(state, item),
+                None => init().and_then(|built| f(state.insert(built), item)),
+            };
+            if result.is_err() {
+                failed.store(true, Ordering::SeqCst);
+            }
+            done.push((i, result));
+        }
+        done
+    });
+    let mut slots: Vec<Option<Result<T, E>>> = (0..items.len()).map(|_| None).collect();
+    for (i, result) in done.into_iter().flatten() {
+        slots[i] = Some(result);
+    }
+    // Items are taken in order, and a taken item is finished: every item before the first
+    // failed one has its result, and the items missing come after it.
+    slots.into_iter().flatten().collect()
 }
 
 #[cfg(test)]
 mod tests {
-    use std::sync::atomic::{AtomicUsize, Ordering};
-
     use super::*;
 
     #[test]
@@ -119,7 +130,7 @@ mod tests {
         )
         .unwrap();
         let built = built.load(Ordering::SeqCst);
-        assert!((1..=64).contains(&built), "{built}");
+        assert!((1..=3).contains(&built), "{built} states for 3 workers");
     }
 
     #[test]
