@@ -2,11 +2,14 @@
 //! there is one of each: [`fs::write_atomic`] (a file a reader may load after a crash),
 //! [`hash::Fnv1a`] (digests that must be the same in every build), [`parallel::try_map`]
 //! (a parallel map over worker threads with per-worker state, errors as a `Result`) and
-//! [`stats`] (means, Student-t and bootstrap intervals, power).
+//! [`stats`] (means, Student-t and bootstrap intervals, power) and [`serde_fmt`] (how a few
+//! CSV fields are written).
 
 #![warn(missing_docs)]
 
+pub mod error;
 pub mod fs;
 pub mod hash;
 pub mod parallel;
+pub mod serde_fmt;
 pub mod stats;

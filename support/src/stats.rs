@@ -1,10 +1,25 @@
-//! The statistics of the summaries: means with standard errors, paired differences with
+//! The statistics of the summaries: smoothed success curves, means with standard errors, paired differences with
 //! Student-t and percentile-bootstrap 95 % intervals, and the seeds a paired test would need
 //! for 80 % power at the observed spread.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+
+/// Success over the last `window` episodes, per episode (fewer at the start): a run's
+/// learning curve, as the seed's Figure 5.3 smooths it.
+pub fn smoothed(successes: &[bool], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(successes.len());
+    let mut sum = 0usize;
+    for (i, &s) in successes.iter().enumerate() {
+        sum += usize::from(s);
+        if i >= window {
+            sum -= usize::from(successes[i - window]);
+        }
+        out.push(sum as f64 / (i + 1).min(window) as f64);
+    }
+    out
+}
 
 /// Mean and standard error (of the mean) of `values`; the error is 0 for fewer than two.
 pub fn mean_and_stderr(values: &[f64]) -> (f64, f64) {
