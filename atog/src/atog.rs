@@ -14,7 +14,7 @@ pub struct AtogExample {
     /// The geometry of the grasp-centred cloud for the branch's layers.
     pub plan: GroupingPlan,
     /// Position and quaternion in the object frame.
-    pub pose: [f32; garla_learner::POSE_DIM],
+    pub pose: [f32; garla_types::POSE_DIM],
     /// Whether the task succeeded from this grasp.
     pub label: bool,
 }

@@ -9,8 +9,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use garla_nets::{Dense, ReluMlp, to_vec};
+
 use crate::AtogError;
-use crate::pointconv::{Dense, GroupingPlan, LayerShape, PointConvLayer, ReluMlp};
+use crate::pointconv::{GroupingPlan, LayerShape, PointConvLayer};
 
 /// The branch's shape and initialisation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -140,9 +142,8 @@ impl StabilityNet {
 
     /// The predicted success probability (softmax of the success logit) of each cloud.
     pub fn success_probability(&self, plans: &[&GroupingPlan], device: &Device) -> Vec<f32> {
-        let p = softmax(self.forward(plans, device), 1);
-        let values = p.into_data().try_to_vec::<f32>().expect("f32 tensor");
-        values.chunks(2).map(|c| c[1]).collect()
+        let p = to_vec(softmax(self.forward(plans, device), 1));
+        p.chunks(2).map(|c| c[1]).collect()
     }
 
     /// [`StabilityNet::success_probability`] of any number of clouds, scored

@@ -3,7 +3,7 @@
 //! config or layout, or one that cannot be decoded, is an error naming it; a missing file is
 //! `None` (build it).
 
-use std::io::{BufReader, BufWriter};
+use std::io::BufReader;
 use std::path::Path;
 
 use serde::Serialize;
@@ -53,31 +53,25 @@ pub(crate) fn read_cache<T: DeserializeOwned>(
     Ok(Some(cache.data))
 }
 
-/// Writes `data` to `path` (its folder created), beside it first and then renamed, so a killed
-/// build never leaves half a file under the name.
+/// Writes `data` to `path` (its folder created) whole, with [`garla_support::fs::write_atomic`]:
+/// a killed build or a crash never leaves half a file under the name.
 pub(crate) fn write_cache<T: Serialize>(
     path: &Path,
     format: u32,
     key: &str,
     data: &T,
 ) -> Result<(), AtogError> {
-    let io = |e: std::io::Error| AtogError::Cache {
+    let fail = |problem: String| AtogError::Cache {
         path: path.to_path_buf(),
-        problem: format!("cannot be written: {e}"),
+        problem,
     };
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).map_err(io)?;
-    }
-    let partial = path.with_extension("partial");
-    let file = std::fs::File::create(&partial).map_err(io)?;
-    bincode::serde::encode_into_std_write(
+    let bytes = bincode::serde::encode_to_vec(
         Written { format, key, data },
-        &mut BufWriter::new(file),
         bincode::config::standard(),
     )
-    .map_err(|e| AtogError::Cache {
-        path: partial.clone(),
-        problem: format!("cannot be encoded: {e}"),
-    })?;
-    std::fs::rename(&partial, path).map_err(io)
+    .map_err(|e| fail(format!("cannot be encoded: {e}")))?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot be written: {e}")))?;
+    }
+    garla_support::fs::write_atomic(path, &bytes).map_err(|e| fail(format!("cannot be written: {e}")))
 }

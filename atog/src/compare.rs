@@ -18,8 +18,9 @@ use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::Device;
 use garla_envs::TaskKind;
-use garla_learner::scores::{PomsConfig, score};
-use garla_learner::togc::weighted_cross_entropy;
+use garla_nets::scores::{PomsConfig, score};
+use garla_nets::{to_vec, weighted_cross_entropy};
+use garla_support::parallel::{threads_or_cores, try_map};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -430,42 +431,12 @@ pub fn run_comparison(
             domains.len()
         )));
     }
-    let workers = match config.workers {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    }
-    .min(jobs.len())
-    .max(1);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: std::sync::Mutex<Vec<Option<Result<SeedRun, AtogError>>>> =
-        std::sync::Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                loop {
-                    let j = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
-                    let Some(&job) = jobs.get(j) else { return };
-                    let result = run_seed(&domains[job.domain], job.seed, config, checkpoint);
-                    if let Ok(run) = &result {
-                        progress(job, run);
-                    }
-                    let failed = result.is_err();
-                    results.lock().expect("not poisoned")[j] = Some(result);
-                    if failed {
-                        // The other workers finish their jobs; nothing new starts.
-                        next.store(jobs.len(), std::sync::atomic::Ordering::SeqCst);
-                        return;
-                    }
-                }
-            });
-        }
-    });
-    results
-        .into_inner()
-        .expect("not poisoned")
-        .into_iter()
-        .flatten()
-        .collect()
+    let threads = threads_or_cores(Some(config.workers).filter(|&w| w > 0));
+    try_map(jobs, threads, || Ok(()), |_, &job| {
+        let run = run_seed(&domains[job.domain], job.seed, config, checkpoint)?;
+        progress(job, &run);
+        Ok(run)
+    })
 }
 
 /// A method's network and how it trains.
@@ -568,7 +539,7 @@ impl<'a> Trainer<'a> {
                         let grads = GradientsParams::from_grads(loss.backward(), &*net);
                         *net = optimizer.step(f.lr, net.clone(), grads);
                         if epoch + 1 == f.epochs {
-                            let value = loss.into_data().try_to_vec::<f32>().expect("f32")[0];
+                            let value = to_vec(loss)[0];
                             if !value.is_finite() {
                                 return Err(AtogError::Invalid(format!(
                                     "domain {}: the PointConv baseline's loss is {value}; lower \

@@ -5,8 +5,10 @@
 
 use serde::Serialize;
 
-use crate::compare::{CurvePoint, Method};
 use garla_envs::TaskKind;
+use garla_support::stats::mean_and_stderr;
+
+use crate::compare::{CurvePoint, Method};
 
 /// A metric of the comparison.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -55,20 +57,6 @@ pub struct SizePoint {
     pub seeds: usize,
 }
 
-/// Mean and standard error of `values` (sample standard deviation / √n).
-pub fn mean_se(values: &[f64]) -> (f64, f64) {
-    let n = values.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN);
-    }
-    let mean = values.iter().sum::<f64>() / n as f64;
-    if n == 1 {
-        return (mean, 0.0);
-    }
-    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    (mean, (var / n as f64).sqrt())
-}
-
 /// Student's t quantile for a two-sided 95 % interval with `df` degrees of freedom (table
 /// values; 1.96 beyond 30).
 pub fn t95(df: usize) -> f64 {
@@ -105,7 +93,7 @@ pub fn curve(
                 .filter_map(|p| metric.of(p))
                 .collect();
             (!values.is_empty()).then(|| {
-                let (mean, se) = mean_se(&values);
+                let (mean, se) = mean_and_stderr(&values);
                 SizePoint {
                     examples,
                     mean,
@@ -251,7 +239,7 @@ pub fn paired_differences(points: &[CurvePoint]) -> Vec<PairedDifference> {
                 if diffs.is_empty() {
                     continue;
                 }
-                let (mean, se) = mean_se(&diffs);
+                let (mean, se) = mean_and_stderr(&diffs);
                 let half = t95(diffs.len() - 1) * se;
                 out.push(PairedDifference {
                     task,

@@ -93,7 +93,7 @@ fn every_method_is_scored_at_every_size_and_the_tails_learn_the_bar_rule() {
         // Learnt: accuracy 0.80 (ATOG) and 0.83 (Pose-Net), precision 1 on this seed; a
         // tail at chance scores ~0.5 on both. (PoMS here is 0.64: the bar's grasps are
         // 7 mm apart and the top ones sit near its middle; PoMS is tested by hand in
-        // garla_learner::scores.)
+        // garla_nets::scores.)
         assert!(last.accuracy >= 0.75, "{method:?}: {last:?}");
         assert!(last.precision.unwrap_or(0.0) >= 0.8, "{method:?}: {last:?}");
     }

@@ -6,13 +6,13 @@
 //! domain and config.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use garla_envs::grasp::TrialOutcome;
 use garla_envs::{CacheUse, EnvConfig, GraspsConfig, ManipulationEnv, TaskKind, task_candidates};
 use garla_grasps::CacheKey;
+use garla_support::parallel::{threads_or_cores, try_map};
 use serde::{Deserialize, Serialize};
 
 use crate::attempt::attempt;
@@ -137,71 +137,36 @@ pub fn build_domain(
     let candidates = task_candidates(&mut env, spec.env, spec.grasps, None, CacheUse::LoadOrBuild)
         .map_err(|e| env_error(e.to_string()))?;
     let feasible = &candidates.feasible.candidates;
-    let workers = match workers {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    }
-    .min(feasible.len().max(1));
     drop(env);
-    let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let failed = AtomicBool::new(false);
-    let first_error: Mutex<Option<AtogError>> = Mutex::new(None);
-    let fail = |e: AtogError| {
-        failed.store(true, Ordering::SeqCst);
-        first_error.lock().expect("not poisoned").get_or_insert(e);
-    };
-    // Per feasible candidate: `None` until attempted, then its example (`None` inside: too
-    // few points in its crop).
-    let slots: Mutex<Vec<Option<Option<DomainExample>>>> = Mutex::new(vec![None; feasible.len()]);
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                let mut env = match ManipulationEnv::new(spec.env.clone()) {
-                    Ok(env) => env,
-                    Err(e) => return fail(env_error(e.to_string())),
-                };
-                loop {
-                    let i = next.fetch_add(1, Ordering::SeqCst);
-                    if i >= feasible.len() || failed.load(Ordering::SeqCst) {
-                        return;
-                    }
-                    let candidate = &feasible[i];
-                    let attempted = match attempt(
-                        &mut env,
-                        &candidates,
-                        candidate,
-                        spec.grasps,
-                        spec.crop,
-                        u64::from(candidate.id),
-                        &env_error,
-                    ) {
-                        Ok(attempted) => attempted,
-                        Err(e) => return fail(e),
-                    };
-                    slots.lock().expect("not poisoned")[i] =
-                        Some(attempted.map(|a| DomainExample {
-                            candidate: candidate.id,
-                            pose: candidate.togc_input(),
-                            crop: a.crop,
-                            held: matches!(
-                                a.outcome,
-                                TrialOutcome::Success | TrialOutcome::Failure
-                            ),
-                            success: a.outcome == TrialOutcome::Success
-                                && spec.slip_limit.is_none_or(|limit| a.max_slip <= limit),
-                        }));
-                    progress(done.fetch_add(1, Ordering::SeqCst) + 1, feasible.len());
-                }
-            });
-        }
-    });
-    if let Some(e) = first_error.into_inner().expect("not poisoned") {
-        return Err(e);
-    }
-    let slots = slots.into_inner().expect("not poisoned");
-    let too_few_points = slots.iter().filter(|s| matches!(s, Some(None))).count();
-    let examples: Vec<DomainExample> = slots.into_iter().flatten().flatten().collect();
+    // Per feasible candidate, its example (`None`: too few points in its crop).
+    let attempted = try_map(
+        feasible,
+        threads_or_cores(Some(workers).filter(|&w| w > 0)),
+        || ManipulationEnv::new(spec.env.clone()).map_err(|e| env_error(e.to_string())),
+        |env, candidate| {
+            let attempted = attempt(
+                env,
+                &candidates,
+                candidate,
+                spec.grasps,
+                spec.crop,
+                u64::from(candidate.id),
+                &env_error,
+            )?;
+            progress(done.fetch_add(1, Ordering::SeqCst) + 1, feasible.len());
+            Ok(attempted.map(|a| DomainExample {
+                candidate: candidate.id,
+                pose: candidate.togc_input(),
+                crop: a.crop,
+                held: matches!(a.outcome, TrialOutcome::Success | TrialOutcome::Failure),
+                success: a.outcome == TrialOutcome::Success
+                    && spec.slip_limit.is_none_or(|limit| a.max_slip <= limit),
+            }))
+        },
+    )?;
+    let too_few_points = attempted.iter().filter(|a| a.is_none()).count();
+    let examples: Vec<DomainExample> = attempted.into_iter().flatten().collect();
     let data = DomainData {
         task,
         generated: candidates.geometric.candidates.len(),

@@ -4,7 +4,7 @@
 //! a few labelled attempts which grasps let a policy complete a task; its baselines (Pose-Net,
 //! the tail without the stability input; PointConv, the branch fine-tuned on the task), and
 //! the grasp-frame crop the branch reads. Its metric, PoMS (§4.4.4), with accuracy and
-//! precision, is `garla_learner::scores`, shared with GARLA's classifier studies.
+//! precision, is `garla_nets::scores`, shared with GARLA's classifier studies.
 
 #![warn(missing_docs)]
 

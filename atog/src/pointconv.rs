@@ -9,10 +9,11 @@
 //! input coordinates, so it is computed once per cloud on the host ([`GroupingPlan`]); only
 //! features flow through tensors.
 
-use burn::module::{Module, Param};
+use burn::module::Module;
 use burn::tensor::activation::{relu, sigmoid};
 use burn::tensor::{Device, Int, Tensor, TensorData};
-use rand::Rng;
+use garla_grasps::KdTree;
+use garla_nets::{Dense, ReluMlp, matrix};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -84,23 +85,19 @@ pub fn farthest_point_sample(xyz: &[[f32; 3]], count: usize) -> Vec<usize> {
     taken
 }
 
-/// The `k` nearest points of `xyz` to `centre`, nearest first (ties to the lower index).
-pub fn nearest(xyz: &[[f32; 3]], centre: [f32; 3], k: usize) -> Vec<usize> {
-    let mut order: Vec<(f32, usize)> = xyz
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (squared_distance(*p, centre), i))
-        .collect();
-    let k = k.min(order.len());
-    order.select_nth_unstable_by(k.saturating_sub(1), |a, b| {
-        a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
-    });
-    let nearest = &mut order[..k];
-    nearest.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    // CRUCIAL: collect from a borrow, not `order.into_iter()`: that collect reuses `order`'s
-    // allocation (room for the whole cloud) and every group kept it, 4 KiB per group of 16
-    // at 256 points, 17 GB of grouping plans for the stability dataset.
-    nearest.iter().map(|&(_, i)| i).collect()
+/// The kd-tree of a layer's input points.
+fn tree_of(points: &[[f32; 3]]) -> KdTree<f32> {
+    KdTree::new(&points.iter().map(|&p| p.into()).collect::<Vec<_>>())
+}
+
+/// The `k` points of `tree` nearest `centre`, nearest first (ties to the lower index).
+fn neighbours(tree: &KdTree<f32>, centre: [f32; 3], k: usize) -> Vec<usize> {
+    // CRUCIAL: exactly `k` long, no spare room: the stability dataset holds 27,000 plans at
+    // once, and groups that kept a cloud's room (4 KiB per group of 16 at 256 points) took
+    // 17 GB.
+    let mut group = Vec::with_capacity(k.min(tree.len()));
+    group.extend(tree.nearest(&centre.into(), k).into_iter().map(|(i, _)| i));
+    group
 }
 
 /// One layer's geometry for one cloud.
@@ -146,10 +143,13 @@ impl GroupingPlan {
                 .collect();
             let (centroids, groups): (Vec<[f32; 3]>, Vec<Vec<usize>>) = match shape.centroids {
                 None => (vec![[0.0; 3]], vec![(0..points.len()).collect()]),
-                Some(s) => farthest_point_sample(&points, s)
-                    .into_iter()
-                    .map(|c| (points[c], nearest(&points, points[c], shape.neighbours)))
-                    .unzip(),
+                Some(s) => {
+                    let tree = tree_of(&points);
+                    farthest_point_sample(&points, s)
+                        .into_iter()
+                        .map(|c| (points[c], neighbours(&tree, points[c], shape.neighbours)))
+                        .unzip()
+                }
             };
             let relative = centroids
                 .iter()
@@ -182,86 +182,6 @@ impl GroupingPlan {
             input_points: xyz.len(),
             layers: plans,
         })
-    }
-}
-
-/// `x · w + b`, with weights and biases initialised like PyTorch's `nn.Linear`.
-#[derive(Module, Debug)]
-pub struct Dense {
-    w: Param<Tensor<2>>,
-    b: Param<Tensor<2>>,
-}
-
-impl Dense {
-    /// A fresh `input → output` layer.
-    pub fn new(input: usize, output: usize, rng: &mut ChaCha8Rng, device: &Device) -> Self {
-        let bound = 1.0 / (input as f32).sqrt();
-        let mut draw =
-            |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-bound..bound)).collect() };
-        Dense {
-            w: Param::from_tensor(Tensor::from_data(
-                TensorData::new(draw(input * output), [input, output]),
-                device,
-            )),
-            b: Param::from_tensor(Tensor::from_data(
-                TensorData::new(draw(output), [1, output]),
-                device,
-            )),
-        }
-    }
-
-    /// A layer with the given weights (`[input][output]`, row-major) and biases.
-    pub fn from_values(w: &[Vec<f32>], b: &[f32], device: &Device) -> Self {
-        let (input, output) = (w.len(), b.len());
-        let flat: Vec<f32> = w.iter().flatten().copied().collect();
-        assert_eq!(flat.len(), input * output, "weights of {input} × {output}");
-        Dense {
-            w: Param::from_tensor(Tensor::from_data(
-                TensorData::new(flat, [input, output]),
-                device,
-            )),
-            b: Param::from_tensor(Tensor::from_data(
-                TensorData::new(b.to_vec(), [1, output]),
-                device,
-            )),
-        }
-    }
-
-    /// `[n, input] → [n, output]`.
-    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        x.matmul(self.w.val()) + self.b.val()
-    }
-}
-
-/// Dense layers with a ReLU after each.
-#[derive(Module, Debug)]
-pub struct ReluMlp {
-    layers: Vec<Dense>,
-}
-
-impl ReluMlp {
-    /// `input → widths[0] → … → widths[last]`.
-    pub fn new(input: usize, widths: &[usize], rng: &mut ChaCha8Rng, device: &Device) -> Self {
-        let mut layers = Vec::with_capacity(widths.len());
-        let mut from = input;
-        for &w in widths {
-            layers.push(Dense::new(from, w, rng, device));
-            from = w;
-        }
-        ReluMlp { layers }
-    }
-
-    /// From given layers.
-    pub fn from_layers(layers: Vec<Dense>) -> Self {
-        ReluMlp { layers }
-    }
-
-    /// `[n, input] → [n, last width]`.
-    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
-        for layer in &self.layers {
-            x = relu(layer.forward(x));
-        }
-        x
     }
 }
 
@@ -330,12 +250,12 @@ impl PointConvLayer {
             .iter()
             .flat_map(|p| p.relative.iter().flatten().flatten().copied())
             .collect();
-        let relative = Tensor::<2>::from_data(TensorData::new(relative, [rows, 3]), device);
+        let relative = matrix(relative, rows, 3, device);
         let density: Vec<f32> = plans
             .iter()
             .flat_map(|p| p.density_scale.iter().flatten().copied())
             .collect();
-        let density = Tensor::<2>::from_data(TensorData::new(density, [rows, 1]), device);
+        let density = matrix(density, rows, 1, device);
         let input = match features {
             None => relative.clone(),
             Some(f) => {
@@ -372,6 +292,8 @@ impl PointConvLayer {
 
 #[cfg(test)]
 mod tests {
+    use rand::{Rng, SeedableRng};
+
     use super::*;
 
     fn cpu() -> Device {
@@ -407,7 +329,94 @@ mod tests {
         ];
         // From 0: farthest is 2 (1.0); then the point farthest from both {0, 2} is 3 (0.5).
         assert_eq!(farthest_point_sample(&xyz, 3), vec![0, 2, 3]);
-        assert_eq!(nearest(&xyz, [0.45, 0.0, 0.0], 2), vec![3, 1]);
+        assert_eq!(neighbours(&tree_of(&xyz), [0.45, 0.0, 0.0], 2), vec![3, 1]);
+    }
+
+    /// The brute force the kd-tree replaced (as it was): every point's squared distance in
+    /// `f32`, the `k` smallest, ties to the lower index.
+    fn brute_force(xyz: &[[f32; 3]], centre: [f32; 3], k: usize) -> Vec<usize> {
+        let mut order: Vec<(f32, usize)> = xyz
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (squared_distance(*p, centre), i))
+            .collect();
+        let k = k.min(order.len());
+        order.select_nth_unstable_by(k.saturating_sub(1), |a, b| {
+            a.0.total_cmp(&b.0).then(a.1.cmp(&b.1))
+        });
+        let nearest = &mut order[..k];
+        nearest.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        nearest.iter().map(|&(_, i)| i).collect()
+    }
+
+    /// `cargo test -p garla-atog --lib -- --ignored neighbour_search_rate --nocapture`: the
+    /// groups of one layer (its points' kd-tree built, then each centroid's neighbours) against
+    /// the brute force, at the default branch's layer sizes and on the seed's 1,024 points.
+    #[test]
+    #[ignore = "a benchmark: prints figures"]
+    fn neighbour_search_rate() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for (points, centroids, k) in [(256, 128, 16), (128, 32, 16), (1024, 512, 16)] {
+            let cloud: Vec<[f32; 3]> = (0..points)
+                .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+                .collect();
+            let centres = farthest_point_sample(&cloud, centroids);
+            let time = |f: &dyn Fn() -> Vec<Vec<usize>>| {
+                let mut runs: Vec<f64> = (0..31)
+                    .map(|_| {
+                        let started = std::time::Instant::now();
+                        for _ in 0..20 {
+                            std::hint::black_box(f());
+                        }
+                        started.elapsed().as_secs_f64() / 20.0
+                    })
+                    .collect();
+                runs.sort_by(f64::total_cmp);
+                runs[runs.len() / 2] * 1e6
+            };
+            let tree = || {
+                let tree = tree_of(&cloud);
+                centres.iter().map(|&c| neighbours(&tree, cloud[c], k)).collect()
+            };
+            let brute = || centres.iter().map(|&c| brute_force(&cloud, cloud[c], k)).collect();
+            assert_eq!(tree(), brute());
+            println!(
+                "{points} points, {centroids} centroids, k {k}: kd-tree {:.1} µs, brute force \
+                 {:.1} µs per layer (median of 31)",
+                time(&tree),
+                time(&brute)
+            );
+        }
+    }
+
+    #[test]
+    fn groups_are_the_brute_force_neighbours_ties_included() {
+        // A lattice (exact ties everywhere), a random cloud with repeated points, and sizes
+        // around the kd-tree's leaves.
+        let lattice: Vec<[f32; 3]> = (0..256)
+            .map(|i| {
+                let c = |v: usize| v as f32 * 0.125 - 0.5;
+                [c(i % 8), c((i / 8) % 8), c(i / 64) * 2.0]
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut random: Vec<[f32; 3]> = (0..300)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-1.0..1.0)))
+            .collect();
+        random.extend_from_within(0..60);
+        for cloud in [&lattice[..], &random[..], &random[..9], &random[..17]] {
+            let tree = tree_of(cloud);
+            for (c, centre) in cloud.iter().enumerate().step_by(3) {
+                for k in [1, 2, 8, 16, 40] {
+                    assert_eq!(
+                        neighbours(&tree, *centre, k),
+                        brute_force(cloud, *centre, k),
+                        "centre {c}, k {k}, {} points",
+                        cloud.len()
+                    );
+                }
+            }
+        }
     }
 
     #[test]
@@ -425,7 +434,10 @@ mod tests {
         for group in plan.layers.iter().flat_map(|l| &l.groups) {
             assert_eq!(group.capacity(), group.len(), "a group keeps spare room");
         }
-        assert_eq!(nearest(&cloud, [0.5, 0.0, 1.0], 16).capacity(), 16);
+        assert_eq!(
+            neighbours(&tree_of(&cloud), [0.5, 0.0, 1.0], 16).capacity(),
+            16
+        );
     }
 
     #[test]

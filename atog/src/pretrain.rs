@@ -15,8 +15,8 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use garla_learner::scores::{accuracy, precision};
-use garla_learner::togc::weighted_cross_entropy;
+use garla_nets::scores::{accuracy, precision};
+use garla_nets::{to_vec, weighted_cross_entropy};
 
 use crate::pointconv::GroupingPlan;
 use crate::{AtogError, BranchConfig, CropConfig, StabilityDataset, StabilityNet};
@@ -239,7 +239,7 @@ pub fn pretrain(
             );
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             net = optimizer.step(config.lr, net, grads);
-            total += loss.into_data().try_to_vec::<f32>().expect("f32")[0];
+            total += to_vec(loss)[0];
             batches += 1;
         }
         let seconds = started.elapsed().as_secs_f64();
@@ -287,7 +287,7 @@ struct CheckpointHeader {
 }
 
 /// Writes the branch with the architecture and crop it reads, so a loader can refuse a
-/// mismatch by name.
+/// mismatch by name; atomically ([`garla_support::fs::write_atomic`]).
 pub fn save_branch(
     path: &Path,
     net: &StabilityNet,
@@ -317,7 +317,8 @@ pub fn save_branch(
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot create its folder: {e}")))?;
     }
-    std::fs::write(path, bytes).map_err(|e| fail(format!("cannot be written: {e}")))
+    // Whole or not at all: a comparison or a run may load it after a crash.
+    garla_support::fs::write_atomic(path, &bytes).map_err(|e| fail(format!("cannot be written: {e}")))
 }
 
 /// Loads a branch checkpoint. With `expect`, its architecture and crop must be those (a

@@ -6,8 +6,6 @@
 //! and each is cached in its own file, so an interrupted build resumes where it stopped.
 
 use std::path::PathBuf;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use garla_envs::grasp::TrialOutcome;
@@ -16,6 +14,7 @@ use garla_envs::{
     task_candidates,
 };
 use garla_grasps::CacheKey;
+use garla_support::parallel::{threads_or_cores, try_map};
 use serde::{Deserialize, Serialize};
 
 use crate::attempt::attempt;
@@ -131,13 +130,6 @@ impl StabilityDatasetConfig {
         EnvConfig {
             object: self.cylinders[index].clone(),
             ..self.env.clone()
-        }
-    }
-
-    fn workers(&self) -> usize {
-        match self.workers {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            n => n,
         }
     }
 }
@@ -360,61 +352,30 @@ pub fn build_dataset(
     progress: &(dyn Fn(usize, &CylinderData, bool) + Sync),
 ) -> Result<StabilityDataset, AtogError> {
     config.validate()?;
-    let next = AtomicUsize::new(0);
-    type Built = Option<Result<(CylinderData, bool), AtogError>>;
-    let results: Mutex<Vec<Built>> =
-        Mutex::new((0..config.cylinders.len()).map(|_| None).collect());
-    let failed = std::sync::atomic::AtomicBool::new(false);
-    std::thread::scope(|scope| {
-        for _ in 0..config.workers().min(config.cylinders.len()) {
-            scope.spawn(|| {
-                loop {
-                    let index = next.fetch_add(1, Ordering::SeqCst);
-                    if index >= config.cylinders.len() || failed.load(Ordering::SeqCst) {
-                        return;
-                    }
-                    let file = cylinder_cache_file(config, index);
-                    let key = cylinder_key(config, index);
-                    let result =
-                        match read_cache::<CylinderData>(&file, FORMAT, &key, "the cylinder") {
-                            Ok(Some(mut data)) => {
-                                // The file holds no top (see `object_in_cache`); its name, the
-                                // key, vouches for the config's object.
-                                data.object = config.cylinders[index].clone();
-                                Ok((data, true))
-                            }
-                            Ok(None) => build_cylinder(config, index).and_then(|data| {
-                                write_cache(&file, FORMAT, &key, &data)?;
-                                Ok((data, false))
-                            }),
-                            Err(e) => Err(e),
-                        };
-                    match &result {
-                        Ok((data, cached)) => progress(index, data, *cached),
-                        Err(_) => failed.store(true, Ordering::SeqCst),
-                    }
-                    results.lock().expect("not poisoned")[index] = Some(result);
-                }
-            });
-        }
-    });
-    let mut cylinders = Vec::with_capacity(config.cylinders.len());
-    let mut from_cache = 0;
-    for result in results.into_inner().expect("not poisoned") {
-        match result {
-            Some(Ok((data, cached))) => {
-                from_cache += usize::from(cached);
-                cylinders.push(data);
+    let indices: Vec<usize> = (0..config.cylinders.len()).collect();
+    let threads = threads_or_cores(Some(config.workers).filter(|&w| w > 0));
+    let built = try_map(&indices, threads, || Ok(()), |_, &index| {
+        let file = cylinder_cache_file(config, index);
+        let key = cylinder_key(config, index);
+        let built = match read_cache::<CylinderData>(&file, FORMAT, &key, "the cylinder")? {
+            Some(mut data) => {
+                // The file holds no top (see `object_in_cache`); its name, the key, vouches
+                // for the config's object.
+                data.object = config.cylinders[index].clone();
+                (data, true)
             }
-            Some(Err(e)) => return Err(e),
-            // Not reached: a worker stopped early because another failed (its error is
-            // returned above, in cylinder order, before any gap).
-            None => continue,
-        }
-    }
+            None => {
+                let data = build_cylinder(config, index)?;
+                write_cache(&file, FORMAT, &key, &data)?;
+                (data, false)
+            }
+        };
+        progress(index, &built.0, built.1);
+        Ok(built)
+    })?;
     Ok(StabilityDataset {
-        cylinders,
-        from_cache,
+        from_cache: built.iter().filter(|(_, cached)| *cached).count(),
+        cylinders: built.into_iter().map(|(data, _)| data).collect(),
     })
 }
 

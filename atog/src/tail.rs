@@ -1,5 +1,5 @@
 //! ATOG's tail and the Pose-Net baseline (seed §4.3.1, §4.4.3): three dense layers (the
-//! TOGC's network, `garla_learner::nets::Mlp3`, which descends from it) reading a
+//! TOGC's network, `garla_nets::Mlp3`, which descends from it) reading a
 //! grasp's position and quaternion in the object frame, with (ATOG) or without (Pose-Net) the
 //! frozen branch's stability probability in front, to a pair of logits (task fails,
 //! succeeds). §4.4.2's procedure: after each new labelled example the tail is trained again
@@ -8,15 +8,14 @@
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::tensor::activation::softmax;
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::Device;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use garla_learner::POSE_DIM;
-use garla_learner::nets::Mlp3;
-use garla_learner::togc::weighted_cross_entropy;
+use garla_nets::{Mlp3, matrix, to_vec, weighted_cross_entropy};
+use garla_types::POSE_DIM;
 
 use crate::AtogError;
 
@@ -164,16 +163,13 @@ impl Tail {
             let mut batches = 0;
             for chunk in order.chunks(self.config.batch_size) {
                 let batch: Vec<TailExample> = chunk.iter().map(|&i| examples[i]).collect();
-                let x = Tensor::<2>::from_data(
-                    TensorData::new(self.inputs(&batch), [batch.len(), self.width()]),
-                    &self.device,
-                );
+                let x = matrix(self.inputs(&batch), batch.len(), self.width(), &self.device);
                 let labels: Vec<bool> = batch.iter().map(|e| e.label).collect();
                 let loss =
                     weighted_cross_entropy(self.net.forward(x), &labels, &vec![1.0; batch.len()]);
                 let grads = GradientsParams::from_grads(loss.backward(), &self.net);
                 self.net = optimizer.step(self.config.lr, self.net.clone(), grads);
-                total += loss.into_data().try_to_vec::<f32>().expect("f32")[0];
+                total += to_vec(loss)[0];
                 batches += 1;
             }
             last = total / batches as f32;
@@ -189,14 +185,8 @@ impl Tail {
         Self::check(examples)?;
         let net = self.net.valid();
         let device = self.device.clone().inner();
-        let x = Tensor::<2>::from_data(
-            TensorData::new(self.inputs(examples), [examples.len(), self.width()]),
-            &device,
-        );
-        let p = softmax(net.forward(x), 1)
-            .into_data()
-            .try_to_vec::<f32>()
-            .expect("f32");
+        let x = matrix(self.inputs(examples), examples.len(), self.width(), &device);
+        let p = to_vec(softmax(net.forward(x), 1));
         Ok(p.chunks(2).map(|c| c[1]).collect())
     }
 }

@@ -6,9 +6,9 @@
 
 use std::fmt;
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use garla_support::hash::Fnv1a;
 use serde::{Deserialize, Serialize};
 
 use crate::candidate::CandidateSet;
@@ -17,41 +17,6 @@ use crate::config::GenConfig;
 
 /// Bumped whenever the file layout or the meaning of a candidate changes.
 const FORMAT: u32 = 1;
-
-/// 64-bit FNV-1a, a fixed and portable hash.
-#[derive(Debug, Clone, Copy)]
-pub struct Fnv1a(u64);
-
-impl Default for Fnv1a {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Fnv1a {
-    /// A hasher at the FNV offset basis.
-    pub const fn new() -> Self {
-        Self(0xcbf2_9ce4_8422_2325)
-    }
-
-    /// Feeds bytes.
-    pub fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= u64::from(b);
-            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-
-    /// Feeds a u64, little-endian.
-    pub fn write_u64(&mut self, v: u64) {
-        self.write(&v.to_le_bytes());
-    }
-
-    /// The hash so far.
-    pub const fn finish(&self) -> u64 {
-        self.0
-    }
-}
 
 /// The key a cache file is valid for; written as 16 hex digits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -62,9 +27,7 @@ impl CacheKey {
     /// The FNV-1a hash of `bytes` (e.g. the JSON of every setting a cached result depends
     /// on): stable across runs and platforms.
     pub fn of(bytes: &[u8]) -> Self {
-        let mut h = Fnv1a::new();
-        h.write(bytes);
-        CacheKey(h.finish())
+        CacheKey(Fnv1a::of(bytes))
     }
 }
 
@@ -158,39 +121,24 @@ struct CacheFile {
     set: CandidateSet,
 }
 
-/// Writes `set` with `key` to `path` atomically (a temp file in the same folder, then a
-/// rename), creating the folder if needed.
+/// Writes `set` with `key` to `path` atomically ([`garla_support::fs::write_atomic`]: a
+/// temporary file in the same folder, fsynced, renamed, the folder fsynced), creating the
+/// folder if needed.
 pub fn save_cache(path: &Path, key: CacheKey, set: &CandidateSet) -> Result<(), CacheError> {
     let io = |source| CacheError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    fs::create_dir_all(dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        fs::create_dir_all(dir).map_err(io)?;
+    }
     let body = serde_json::to_vec_pretty(&CacheFile {
         format: FORMAT,
         key,
         set: set.clone(),
     })
     .expect("a CandidateSet always serializes");
-    let write = || -> std::io::Result<()> {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(&body)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        io(e)
-    })
+    garla_support::fs::write_atomic(path, &body).map_err(io)
 }
 
 /// Reads the set at `path`, refusing it unless it was saved with `key`.
@@ -239,17 +187,6 @@ mod tests {
     use super::*;
     use crate::generate::generate_candidates;
     use crate::synthetic::noisy_cylinder;
-
-    #[test]
-    fn fnv1a_matches_reference_vectors() {
-        let mut h = Fnv1a::new();
-        assert_eq!(h.finish(), 0xcbf29ce484222325);
-        h.write(b"a");
-        assert_eq!(h.finish(), 0xaf63dc4c8601ec8c);
-        let mut h = Fnv1a::new();
-        h.write(b"foobar");
-        assert_eq!(h.finish(), 0x85944171f73967e8);
-    }
 
     #[test]
     fn key_depends_on_every_input() {

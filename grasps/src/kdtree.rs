@@ -1,30 +1,51 @@
-//! A static kd-tree over the cloud's points for radius and k-nearest queries.
+//! A static kd-tree over a cloud's points for radius and k-nearest queries: GEN's normals
+//! and gripper checks (`f64`), PointConv's groups (`f32`, in `garla-atog`).
 //!
 //! The tree is stored implicitly: the index array is recursively partitioned around its
 //! median along the axis of largest spread, so building is O(n log n) and a node is the
 //! median of its sub-slice. Slices of at most [`LEAF_SIZE`] points are scanned directly.
+//! Distances are computed and compared in the points' own type, so the neighbours (ties to
+//! the lower index) are exactly those a brute-force scan in that type finds.
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-use nalgebra::Vector3;
+use nalgebra::{RealField, Vector3};
 
 /// Sub-slices this small are scanned linearly.
 const LEAF_SIZE: usize = 8;
 
+/// A coordinate type of a [`KdTree`]: `f64` or `f32`.
+pub trait Coordinate: RealField + Copy {
+    /// IEEE 754's total order (`f64::total_cmp`), which ranks neighbours.
+    fn total_order(&self, other: &Self) -> Ordering;
+}
+
+impl Coordinate for f64 {
+    fn total_order(&self, other: &Self) -> Ordering {
+        self.total_cmp(other)
+    }
+}
+
+impl Coordinate for f32 {
+    fn total_order(&self, other: &Self) -> Ordering {
+        self.total_cmp(other)
+    }
+}
+
 /// A kd-tree over a fixed set of points; queries return indices into the original slice.
 #[derive(Debug, Clone)]
-pub struct KdTree {
-    points: Vec<Vector3<f64>>,
+pub struct KdTree<T: Coordinate = f64> {
+    points: Vec<Vector3<T>>,
     /// Point indices, permuted so each sub-slice's median splits it.
     order: Vec<usize>,
     /// `axis[m]` is the split axis of the node whose median sits at position `m` of `order`.
     axis: Vec<u8>,
 }
 
-impl KdTree {
+impl<T: Coordinate> KdTree<T> {
     /// Builds the tree over a copy of `points`.
-    pub fn new(points: &[Vector3<f64>]) -> Self {
+    pub fn new(points: &[Vector3<T>]) -> Self {
         let mut tree = Self {
             points: points.to_vec(),
             order: (0..points.len()).collect(),
@@ -39,8 +60,7 @@ impl KdTree {
             return;
         }
         let slice = &self.order[lo..hi];
-        let mut min = Vector3::repeat(f64::INFINITY);
-        let mut max = Vector3::repeat(f64::NEG_INFINITY);
+        let (mut min, mut max) = (self.points[slice[0]], self.points[slice[0]]);
         for &i in slice {
             min = min.inf(&self.points[i]);
             max = max.sup(&self.points[i]);
@@ -49,7 +69,7 @@ impl KdTree {
         let mid = lo + (hi - lo) / 2;
         let points = &self.points;
         self.order[lo..hi].select_nth_unstable_by(mid - lo, |&a, &b| {
-            points[a][axis].total_cmp(&points[b][axis]).then(a.cmp(&b))
+            points[a][axis].total_order(&points[b][axis]).then(a.cmp(&b))
         });
         self.axis[mid] = axis as u8;
         self.build(lo, mid);
@@ -67,22 +87,22 @@ impl KdTree {
     }
 
     /// The indices of all points within `radius` (inclusive) of `query`, ascending.
-    pub fn within_radius(&self, query: &Vector3<f64>, radius: f64) -> Vec<usize> {
+    pub fn within_radius(&self, query: &Vector3<T>, radius: T) -> Vec<usize> {
         let mut out = Vec::new();
         self.within_radius_into(query, radius, &mut out);
         out
     }
 
     /// Like [`KdTree::within_radius`], reusing `out` (cleared first).
-    pub fn within_radius_into(&self, query: &Vector3<f64>, radius: f64, out: &mut Vec<usize>) {
+    pub fn within_radius_into(&self, query: &Vector3<T>, radius: T, out: &mut Vec<usize>) {
         out.clear();
-        if radius >= 0.0 {
+        if radius >= T::zero() {
             self.radius_rec(0, self.points.len(), query, radius * radius, out);
         }
         out.sort_unstable();
     }
 
-    fn radius_rec(&self, lo: usize, hi: usize, q: &Vector3<f64>, r2: f64, out: &mut Vec<usize>) {
+    fn radius_rec(&self, lo: usize, hi: usize, q: &Vector3<T>, r2: T, out: &mut Vec<usize>) {
         if hi - lo <= LEAF_SIZE {
             out.extend(
                 self.order[lo..hi]
@@ -99,7 +119,7 @@ impl KdTree {
             out.push(i);
         }
         let d = q[axis] - self.points[i][axis];
-        let (near, far) = if d <= 0.0 {
+        let (near, far) = if d <= T::zero() {
             ((lo, mid), (mid + 1, hi))
         } else {
             ((mid + 1, hi), (lo, mid))
@@ -112,13 +132,13 @@ impl KdTree {
 
     /// The `k` points nearest `query` as `(index, squared distance)`, nearest first (ties by
     /// index). Returns fewer when the tree holds fewer than `k` points.
-    pub fn nearest(&self, query: &Vector3<f64>, k: usize) -> Vec<(usize, f64)> {
+    pub fn nearest(&self, query: &Vector3<T>, k: usize) -> Vec<(usize, T)> {
         let mut heap = BinaryHeap::with_capacity(k + 1);
         if k > 0 {
             self.knn_rec(0, self.points.len(), query, k, &mut heap);
         }
-        let mut out: Vec<(usize, f64)> = heap.into_iter().map(|e| (e.index, e.dist2)).collect();
-        out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        let mut out: Vec<(usize, T)> = heap.into_iter().map(|e| (e.index, e.dist2)).collect();
+        out.sort_by(|a, b| a.1.total_order(&b.1).then(a.0.cmp(&b.0)));
         out
     }
 
@@ -126,9 +146,9 @@ impl KdTree {
         &self,
         lo: usize,
         hi: usize,
-        q: &Vector3<f64>,
+        q: &Vector3<T>,
         k: usize,
-        heap: &mut BinaryHeap<Entry>,
+        heap: &mut BinaryHeap<Entry<T>>,
     ) {
         let mut offer = |index: usize| {
             let entry = Entry {
@@ -151,12 +171,14 @@ impl KdTree {
         offer(i);
         let axis = self.axis[mid] as usize;
         let d = q[axis] - self.points[i][axis];
-        let (near, far) = if d <= 0.0 {
+        let (near, far) = if d <= T::zero() {
             ((lo, mid), (mid + 1, hi))
         } else {
             ((mid + 1, hi), (lo, mid))
         };
         self.knn_rec(near.0, near.1, q, k, heap);
+        // CRUCIAL: `<=`, so that a point of the far side at the worst distance, which wins
+        // the tie by a lower index, is still looked at.
         if heap.len() < k || heap.peek().is_some_and(|worst| d * d <= worst.dist2) {
             self.knn_rec(far.0, far.1, q, k, heap);
         }
@@ -165,23 +187,23 @@ impl KdTree {
 
 /// A heap entry ordered by squared distance, then index (the max is the worst candidate).
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Entry {
-    dist2: f64,
+struct Entry<T> {
+    dist2: T,
     index: usize,
 }
 
-impl Eq for Entry {}
+impl<T: Coordinate> Eq for Entry<T> {}
 
-impl PartialOrd for Entry {
+impl<T: Coordinate> PartialOrd for Entry<T> {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
     }
 }
 
-impl Ord for Entry {
+impl<T: Coordinate> Ord for Entry<T> {
     fn cmp(&self, other: &Self) -> Ordering {
         self.dist2
-            .total_cmp(&other.dist2)
+            .total_order(&other.dist2)
             .then(self.index.cmp(&other.index))
     }
 }

@@ -41,12 +41,12 @@ mod normals;
 mod parry_convert;
 pub mod synthetic;
 
-pub use cache::{CacheError, CacheKey, Fnv1a, cache_key, load_cache, save_cache};
+pub use cache::{CacheError, CacheKey, cache_key, load_cache, save_cache};
 pub use candidate::{Candidate, CandidateSet, PruneStats};
 pub use cloud::{CloudError, PointCloud};
 pub use config::{ConfigError, GenConfig};
 pub use generate::{GenError, darboux_frame, generate_candidates};
 pub use gripper::{GripperBox, GripperConfig, GripperModel, PruneReason};
-pub use kdtree::KdTree;
+pub use kdtree::{Coordinate, KdTree};
 pub use label::Label;
 pub use normals::{SurfacePatch, estimate_normal};

@@ -1,10 +1,9 @@
 //! Checkpoints of the learning state: TD3's actor, both critics, their targets, both Adam
 //! states, counters and noise RNG; the TOGC's network, Adam state, dataset and RNG; and any
-//! named counters of the caller. Written atomically: a temporary file in the same directory,
-//! synced, then renamed over the target.
+//! named counters of the caller. Written atomically ([`write_atomic`]): a reader after a
+//! crash finds the old checkpoint or the new one.
 
 use std::collections::BTreeMap;
-use std::io::Write;
 use std::path::Path;
 
 use burn::optim::ModuleOptimizer;
@@ -163,34 +162,13 @@ fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
     })
 }
 
-/// Writes `bytes` to `path` atomically (temporary file in the same directory, fsync,
-/// rename), so a crash leaves either the old or the new file, never a torn one.
+/// [`garla_support::fs::write_atomic`] (a temporary file in the same folder, fsynced, renamed
+/// over `path`, the folder fsynced), its error naming `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnerError> {
-    let io = |source| LearnerError::Io {
+    garla_support::fs::write_atomic(path, bytes).map_err(|source| LearnerError::Io {
         path: path.display().to_string(),
         source,
-    };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => std::path::PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "checkpoint".into());
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let mut file = std::fs::File::create(&tmp).map_err(io)?;
-    file.write_all(bytes).map_err(io)?;
-    file.sync_all().map_err(io)?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(io)?;
-    sync_dir(&dir).map_err(io)
-}
-
-/// fsyncs the folder `dir`, so that renames and new entries in it survive a power loss (a
-/// file's own fsync does not cover its name in the folder).
-pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
-    std::fs::File::open(dir)?.sync_all()
+    })
 }
 
 /// Writes a checkpoint to `path` atomically (see [`write_atomic`]).

@@ -7,14 +7,15 @@
 
 #![warn(missing_docs)]
 
+#[cfg(feature = "bench")]
 pub mod bench;
 mod codec;
 mod error;
-pub mod nets;
 mod policy;
 mod shard;
 pub mod td3;
 
+#[cfg(feature = "bench")]
 pub use bench::{BenchReport, bench_updates};
 pub use burn::tensor::Device;
 pub use error::LearnerError;
@@ -23,20 +24,24 @@ pub use td3::{Losses, Td3, Td3Config};
 pub mod togc;
 pub mod weight_grasp;
 pub use togc::{
-    GraspExample, POSE_DIM, StabilityInput, Togc, TogcConfig, TogcInput, TrainingGate,
-    canonical_pose,
+    GraspExample, StabilityInput, Togc, TogcConfig, TogcInput, TrainingGate, canonical_pose,
 };
 pub use weight_grasp::{
     GraspWeights, QValues, WeightGraspConfig, Weighting, flipping_weights, weigh_grasps,
 };
 pub mod checkpoint;
-pub mod scores;
 pub mod selector;
-pub mod testenvs;
 pub use checkpoint::{
     Restored, classifier_bytes, load_checkpoint, restore_classifier_bytes, save_checkpoint,
-    sync_dir, write_atomic,
+    write_atomic,
 };
+/// From `garla-support` (re-exported while the actors name it here).
+pub use garla_support::fs::sync_dir;
 pub use selector::{GraspSelector, Selector};
 pub mod config;
 pub use config::LearnerConfig;
+/// The width of a grasp pose, from `garla-types`.
+pub use garla_types::POSE_DIM;
+/// The classification scores, from `garla-nets` (re-exported while the binary names them
+/// here).
+pub use garla_nets::scores;

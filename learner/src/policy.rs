@@ -10,7 +10,7 @@ use rand_distr::{Distribution, Normal};
 
 use crate::LearnerError;
 use crate::codec::{Reader, Writer};
-use crate::nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
+use garla_nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
 
 const MAGIC: &[u8; 8] = b"GARLAPO1";
 

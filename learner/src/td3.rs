@@ -18,7 +18,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::LearnerError;
-use crate::nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
+use garla_nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
 use crate::policy::Policy;
 use crate::shard::{ShardCtx, run_shards, shard_rows};
 

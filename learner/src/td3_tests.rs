@@ -4,7 +4,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::bench::random_batch;
-use crate::nets::to_vec;
+use garla_nets::to_vec;
 
 fn col(values: &[f32]) -> Tensor<2> {
     Tensor::from_data(
@@ -64,7 +64,7 @@ fn actor_and_targets_move_only_every_policy_delay_updates() {
     let a0 = td3.act(&s[0], false, &mut rng).expect("dims");
     let target0 = to_vec(pi(
         &td3.actor_target,
-        crate::nets::matrix(s[0].clone(), 1, 4, &Device::flex()),
+        garla_nets::matrix(s[0].clone(), 1, 4, &Device::flex()),
     ));
     let q0 = td3.q_values(&s, std::slice::from_ref(&a0)).expect("dims");
     td3.update(&batch).expect("dims");
@@ -87,7 +87,7 @@ fn actor_and_targets_move_only_every_policy_delay_updates() {
     );
     let target1 = to_vec(pi(
         &td3.actor_target,
-        crate::nets::matrix(s[0].clone(), 1, 4, &Device::flex()),
+        garla_nets::matrix(s[0].clone(), 1, 4, &Device::flex()),
     ));
     assert_ne!(target0, target1, "targets moved");
     assert_eq!(td3.policy_version(), 1);

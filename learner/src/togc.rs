@@ -4,27 +4,24 @@
 //! chapter 5) an eighth input: the frozen ATOG stability branch's probability that the grasp
 //! holds ([`TogcConfig::stability_branch`]).
 //!
-//! Weighted loss, chosen form: `L = (1/N) Σ_i w_i · CE_i` over a minibatch of `N` — eq. 5.11
-//! scaled by the constant `1/N`. With every `w_i = 1` it is the plain mean cross-entropy, and
-//! the gradient of example `i` scales linearly with `w_i`.
+//! Weighted loss: [`weighted_cross_entropy`], `L = (1/N) Σ_i w_i · CE_i` over a minibatch of
+//! `N` (eq. 5.11 scaled by the constant `1/N`).
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::tensor::activation::{log_softmax, softmax};
-use burn::tensor::{Device, Tensor};
+use burn::tensor::activation::softmax;
+use burn::tensor::Device;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::LearnerError;
-use crate::nets::{Mlp3, matrix, to_vec};
-
-/// Width of a grasp pose: position (3) + unit quaternion `(w, x, y, z)` with `w ≥ 0` (4).
-pub const POSE_DIM: usize = 7;
+use garla_nets::{Mlp3, matrix, to_vec, weighted_cross_entropy};
+use garla_types::POSE_DIM;
 
 /// A grasp pose in the object frame with a canonical quaternion: normalised, and negated if
 /// `w < 0` (`q` and `−q` are the same rotation; ties at `w = 0` take the first non-zero
@@ -208,21 +205,6 @@ pub struct GraspExample {
     pub state: Vec<f32>,
     /// Latest label: the task succeeded from this grasp.
     pub label: bool,
-}
-
-/// Weighted cross-entropy (see the module docs): `logits [N, 2]`, `labels [N]` in {0, 1},
-/// `weights [N]` → `(1/N) Σ w_i · CE_i`.
-pub fn weighted_cross_entropy(logits: Tensor<2>, labels: &[bool], weights: &[f32]) -> Tensor<1> {
-    let device = logits.device();
-    let n = labels.len();
-    let one_hot: Vec<f32> = labels
-        .iter()
-        .flat_map(|&l| if l { [0.0, 1.0] } else { [1.0, 0.0] })
-        .collect();
-    let one_hot = matrix(one_hot, n, 2, &device);
-    let w = matrix(weights.to_vec(), n, 1, &device);
-    let ce = (log_softmax(logits, 1) * one_hot).sum_dim(1).neg();
-    (ce * w).mean()
 }
 
 /// The classifier with its dataset keyed by grasp id.

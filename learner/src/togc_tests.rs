@@ -1,4 +1,4 @@
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::Device;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -9,42 +9,6 @@ use crate::weight_grasp::flipping_weights;
 fn predict(togc: &Togc, poses: &[[f32; POSE_DIM]]) -> Vec<f32> {
     let inputs: Vec<TogcInput> = poses.iter().map(|&p| p.into()).collect();
     togc.predict_success(&inputs).expect("pose-only inputs fit")
-}
-
-fn logits(values: Vec<f32>, rows: usize, device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(values, [rows, 2]), device)
-}
-
-#[test]
-fn weighted_ce_with_unit_weights_is_plain_ce() {
-    // logits [0, 0] labelled 1: CE = ln 2. logits [1, 2] labelled 0: CE = ln(1 + e).
-    let l = logits(vec![0.0, 0.0, 1.0, 2.0], 2, &Device::flex());
-    let loss = to_vec(weighted_cross_entropy(l, &[true, false], &[1.0, 1.0]))[0];
-    let plain = (2.0_f32.ln() + (1.0 + 1.0_f32.exp()).ln()) / 2.0;
-    assert!((loss - plain).abs() < 1e-6, "{loss} vs {plain}");
-}
-
-#[test]
-fn gradient_scales_with_the_weight() {
-    let device = Device::flex().autodiff();
-    let grad = |weights: [f32; 2]| -> Vec<f32> {
-        let l = logits(vec![0.3, -0.2, 1.0, 2.0], 2, &device).require_grad();
-        let loss = weighted_cross_entropy(l.clone(), &[true, false], &weights);
-        let grads = loss.backward();
-        to_vec(l.grad(&grads).expect("logits require grad"))
-    };
-    let unit = grad([1.0, 1.0]);
-    let doubled = grad([3.0, 1.0]);
-    for k in 0..2 {
-        assert!((doubled[k] - 3.0 * unit[k]).abs() < 1e-6, "row 0 scales ×3");
-        assert!(
-            (doubled[2 + k] - unit[2 + k]).abs() < 1e-6,
-            "row 1 unchanged"
-        );
-    }
-    // d CE / d logits = softmax − one-hot, divided by N = 2.
-    let p1 = 1.0 / (1.0 + 0.5_f32.exp());
-    assert!((unit[1] - (p1 - 1.0) / 2.0).abs() < 1e-6);
 }
 
 #[test]

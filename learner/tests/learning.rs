@@ -1,11 +1,14 @@
 //! TD3 + HER must learn a sparse-reward point-mass reaching task that TD3 alone does not.
 
-use garla_learner::testenvs::PointMass;
+mod point_mass;
+
 use garla_learner::{Device, Td3, Td3Config};
 use garla_replay::{GoalStrategy, ReplayBuffer, ReplayConfig, ReplayDims};
 use garla_types::{Episode, GoalEnv, Transition};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+use point_mass::PointMass;
 
 const EPISODES: u64 = 250;
 const RANDOM_EPISODES: u64 = 10;

@@ -42,6 +42,7 @@
 mod bytes;
 mod codec;
 mod drop;
+#[cfg(feature = "fuzz")]
 pub mod fuzz;
 mod keys;
 mod message;
@@ -57,10 +58,14 @@ pub use keys::{
     validate_run_id,
 };
 pub use message::{
-    ClassifierWeights, Control, ControlCommand, EpisodeReport, Fnv1a, GraspOutcome, Hello, Message,
+    ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Hello, Message,
     MessageKind, PolicyWeights, Role, RunFingerprint,
 };
 pub use validate::{Expectation, MAX_ABS_VALUE, validate};
+
+/// The digest of [`RunFingerprint::digest`], from `garla-support` (re-exported while the
+/// actors name it here).
+pub use garla_support::hash::Fnv1a;
 
 /// Re-exported so that users of the protocol name the same episode types.
 pub use garla_types::{Episode, Transition};

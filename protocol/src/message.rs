@@ -1,5 +1,6 @@
 //! The messages of the distributed runtime, each a named struct.
 
+use garla_support::hash::Fnv1a;
 use garla_types::Episode;
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -68,7 +69,7 @@ pub struct RunFingerprint {
 impl RunFingerprint {
     /// A 64-bit FNV-1a digest of the whole fingerprint (stable across builds and machines).
     pub fn digest(&self) -> u64 {
-        let mut d = Fnv1a::default();
+        let mut d = Fnv1a::new();
         d.write(self.task.as_bytes());
         d.write(&[0]);
         d.write(&self.candidates.to_le_bytes());
@@ -96,31 +97,6 @@ impl RunFingerprint {
             ));
         }
         (!parts.is_empty()).then(|| parts.join("; "))
-    }
-}
-
-/// 64-bit FNV-1a, for digests that must be the same in every build (std's hasher is not
-/// guaranteed to be).
-#[derive(Debug, Clone)]
-pub struct Fnv1a(u64);
-
-impl Default for Fnv1a {
-    fn default() -> Self {
-        Fnv1a(0xcbf2_9ce4_8422_2325)
-    }
-}
-
-impl Fnv1a {
-    /// Adds `bytes`.
-    pub fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
-        }
-    }
-
-    /// The digest so far.
-    pub fn finish(&self) -> u64 {
-        self.0
     }
 }
 

@@ -5,9 +5,14 @@
 //! - the policy's input is `observation ++ desired_goal` ([`GoalObs::policy_input`]);
 //! - rewards are sparse: 1 when the achieved goal meets the desired goal, else 0, and
 //!   reaching it *terminates* the episode; hitting the step limit *truncates* it;
-//! - every transition carries the policy version that produced its action.
+//! - every transition carries the policy version that produced its action;
+//! - a grasp pose is [`POSE_DIM`] values, `[px, py, pz, qw, qx, qy, qz]`.
 
 use serde::{Deserialize, Serialize};
+
+/// Width of a grasp pose as the grasp classifiers read it: position (3) + unit quaternion
+/// `(w, x, y, z)` with `w ≥ 0` (4), in the object frame.
+pub const POSE_DIM: usize = 7;
 
 /// The pure goal-conditioned reward of an environment, callable without a live simulation,
 /// so that hindsight relabeling can recompute rewards for goals the episode did not have.

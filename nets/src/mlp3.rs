@@ -1,52 +1,43 @@
-//! The small networks of garla, as burn modules with explicit parameters:
-//! a three-layer MLP (the TD3 actor and the TOGC) and an *ensemble* of three-layer MLPs
-//! (TD3's twin critics `qf1`, `qf2` as one module, evaluated with one batched matmul).
+//! The three-layer MLP of the TD3 actor, the TOGC and ATOG's tail, and its *ensemble*: TD3's
+//! twin critics `qf1`, `qf2` as one module of stacked weights `[members, in, out]`, every
+//! member evaluated by one batched matmul per layer.
 //!
-//! Weights are initialised on the host from a seeded ChaCha8 RNG with PyTorch's `nn.Linear`
-//! default, `U(-1/√fan_in, 1/√fan_in)` for weights and biases, so a seed fixes the network.
+//! Both are one module, [`ThreeLayers`] ([`Mlp3`] is `ThreeLayers<2>`, [`EnsembleMlp3`]
+//! `ThreeLayers<3>`): three
+//! [dense layers](crate::dense) initialised like PyTorch's `nn.Linear`, drawn layer by layer,
+//! weights before biases. The field names `w1`, `b1`, …, `b3` are the record's paths: the
+//! checkpoints and weight broadcasts already written are read by them.
 
 use burn::module::{Module, Param};
 use burn::tensor::activation::relu;
-use burn::tensor::{Device, Tensor, TensorData};
-use rand::Rng;
+use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 
-fn uniform<const D: usize>(
-    shape: [usize; D],
-    fan_in: usize,
-    rng: &mut ChaCha8Rng,
-    device: &Device,
-) -> Param<Tensor<D>> {
-    let bound = 1.0 / (fan_in as f32).sqrt();
-    let n: usize = shape.iter().product();
-    let values: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
-    Param::from_tensor(Tensor::from_data(TensorData::new(values, shape), device))
-}
+use crate::dense::{affine, uniform};
 
-/// Polyak averaging of one parameter: `target ← τ·online + (1 − τ)·target`.
-pub(crate) fn soft_update<const D: usize>(
-    target: Param<Tensor<D>>,
-    online: &Param<Tensor<D>>,
-    tau: f32,
-) -> Param<Tensor<D>> {
-    let online = online.val().inner();
-    target.map(|t| t.mul_scalar(1.0 - tau) + online.mul_scalar(tau))
-}
-
-/// `input → hidden1 → ReLU → hidden2 → ReLU → output` (no output activation).
+/// `input → hidden1 → ReLU → hidden2 → ReLU → output` (no output activation): one network
+/// with `D = 2` ([`Mlp3`]), several stacked with `D = 3` ([`EnsembleMlp3`]).
 #[derive(Module, Debug)]
-pub struct Mlp3 {
-    w1: Param<Tensor<2>>,
-    b1: Param<Tensor<2>>,
-    w2: Param<Tensor<2>>,
-    b2: Param<Tensor<2>>,
-    w3: Param<Tensor<2>>,
-    b3: Param<Tensor<2>>,
+pub struct ThreeLayers<const D: usize> {
+    w1: Param<Tensor<D>>,
+    b1: Param<Tensor<D>>,
+    w2: Param<Tensor<D>>,
+    b2: Param<Tensor<D>>,
+    w3: Param<Tensor<D>>,
+    b3: Param<Tensor<D>>,
 }
 
-impl Mlp3 {
-    /// A freshly initialised MLP with layer sizes `[input, hidden[0], hidden[1], output]`.
-    pub fn new(
+/// One three-layer MLP.
+pub type Mlp3 = ThreeLayers<2>;
+
+/// `members` independent three-layer MLPs stored as stacked weights `[members, in, out]` and
+/// evaluated together with batched matmuls. Member 0 is `qf1`, member 1 is `qf2`.
+pub type EnsembleMlp3 = ThreeLayers<3>;
+
+impl<const D: usize> ThreeLayers<D> {
+    /// Fresh layers `[input, hidden[0], hidden[1], output]`, `members` deep when `D = 3`.
+    fn stacked(
+        members: usize,
         input: usize,
         hidden: [usize; 2],
         output: usize,
@@ -54,21 +45,28 @@ impl Mlp3 {
         device: &Device,
     ) -> Self {
         let [h1, h2] = hidden;
+        // `[rows, cols]`, behind `members` for an ensemble.
+        let shape = |rows, cols| {
+            let mut shape = [members; D];
+            shape[D - 2] = rows;
+            shape[D - 1] = cols;
+            shape
+        };
         Self {
-            w1: uniform([input, h1], input, rng, device),
-            b1: uniform([1, h1], input, rng, device),
-            w2: uniform([h1, h2], h1, rng, device),
-            b2: uniform([1, h2], h1, rng, device),
-            w3: uniform([h2, output], h2, rng, device),
-            b3: uniform([1, output], h2, rng, device),
+            w1: uniform(shape(input, h1), input, rng, device),
+            b1: uniform(shape(1, h1), input, rng, device),
+            w2: uniform(shape(h1, h2), h1, rng, device),
+            b2: uniform(shape(1, h2), h1, rng, device),
+            w3: uniform(shape(h2, output), h2, rng, device),
+            b3: uniform(shape(1, output), h2, rng, device),
         }
     }
 
-    /// `[batch, input] → [batch, output]`.
-    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let x = relu(x.matmul(self.w1.val()) + self.b1.val());
-        let x = relu(x.matmul(self.w2.val()) + self.b2.val());
-        x.matmul(self.w3.val()) + self.b3.val()
+    /// The three layers on `x` (`[batch, input]`, or `[members, batch, input]`).
+    fn layers(&self, x: Tensor<D>) -> Tensor<D> {
+        let x = relu(affine(x, &self.w1, &self.b1));
+        let x = relu(affine(x, &self.w2, &self.b2));
+        affine(x, &self.w3, &self.b3)
     }
 
     /// Polyak update of `self` (a target network) towards `online`.
@@ -84,16 +82,22 @@ impl Mlp3 {
     }
 }
 
-/// `members` independent three-layer MLPs stored as stacked weights `[members, in, out]` and
-/// evaluated together with batched matmuls. Member 0 is `qf1`, member 1 is `qf2`.
-#[derive(Module, Debug)]
-pub struct EnsembleMlp3 {
-    w1: Param<Tensor<3>>,
-    b1: Param<Tensor<3>>,
-    w2: Param<Tensor<3>>,
-    b2: Param<Tensor<3>>,
-    w3: Param<Tensor<3>>,
-    b3: Param<Tensor<3>>,
+impl Mlp3 {
+    /// A freshly initialised MLP with layer sizes `[input, hidden[0], hidden[1], output]`.
+    pub fn new(
+        input: usize,
+        hidden: [usize; 2],
+        output: usize,
+        rng: &mut ChaCha8Rng,
+        device: &Device,
+    ) -> Self {
+        Self::stacked(1, input, hidden, output, rng, device)
+    }
+
+    /// `[batch, input] → [batch, output]`.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.layers(x)
+    }
 }
 
 impl EnsembleMlp3 {
@@ -106,15 +110,7 @@ impl EnsembleMlp3 {
         rng: &mut ChaCha8Rng,
         device: &Device,
     ) -> Self {
-        let [h1, h2] = hidden;
-        Self {
-            w1: uniform([members, input, h1], input, rng, device),
-            b1: uniform([members, 1, h1], input, rng, device),
-            w2: uniform([members, h1, h2], h1, rng, device),
-            b2: uniform([members, 1, h2], h1, rng, device),
-            w3: uniform([members, h2, output], h2, rng, device),
-            b3: uniform([members, 1, output], h2, rng, device),
-        }
+        Self::stacked(members, input, hidden, output, rng, device)
     }
 
     /// Number of members.
@@ -125,12 +121,10 @@ impl EnsembleMlp3 {
     /// Every member on the same input: `[batch, input] → [members, batch, output]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<3> {
         let [batch, input] = x.dims();
-        let x = x
-            .unsqueeze_dim::<3>(0)
-            .expand([self.members(), batch, input]);
-        let x = relu(x.matmul(self.w1.val()) + self.b1.val());
-        let x = relu(x.matmul(self.w2.val()) + self.b2.val());
-        x.matmul(self.w3.val()) + self.b3.val()
+        self.layers(
+            x.unsqueeze_dim::<3>(0)
+                .expand([self.members(), batch, input]),
+        )
     }
 
     /// Member `index` alone: `[batch, input] → [batch, output]`.
@@ -144,30 +138,16 @@ impl EnsembleMlp3 {
         let x = relu(x.matmul(member(&self.w2)) + member(&self.b2));
         x.matmul(member(&self.w3)) + member(&self.b3)
     }
-
-    /// Polyak update of `self` (a target ensemble) towards `online`.
-    pub fn soft_update_from(self, online: &Self, tau: f32) -> Self {
-        Self {
-            w1: soft_update(self.w1, &online.w1, tau),
-            b1: soft_update(self.b1, &online.b1, tau),
-            w2: soft_update(self.w2, &online.w2, tau),
-            b2: soft_update(self.b2, &online.b2, tau),
-            w3: soft_update(self.w3, &online.w3, tau),
-            b3: soft_update(self.b3, &online.b3, tau),
-        }
-    }
 }
 
-/// Host `f32`s of a tensor, row-major.
-pub(crate) fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data()
-        .try_to_vec::<f32>()
-        .expect("a float tensor converts to f32")
-}
-
-/// A `[rows, cols]` tensor from row-major host data.
-pub(crate) fn matrix(values: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(values, [rows, cols]), device)
+/// Polyak averaging of one parameter: `target ← τ·online + (1 − τ)·target`.
+fn soft_update<const D: usize>(
+    target: Param<Tensor<D>>,
+    online: &Param<Tensor<D>>,
+    tau: f32,
+) -> Param<Tensor<D>> {
+    let online = online.val().inner();
+    target.map(|t| t.mul_scalar(1.0 - tau) + online.mul_scalar(tau))
 }
 
 #[cfg(test)]
@@ -175,6 +155,7 @@ mod tests {
     use rand::SeedableRng;
 
     use super::*;
+    use crate::{matrix, to_vec};
 
     fn filled(shape: [usize; 2], v: f32, device: &Device) -> Param<Tensor<2>> {
         Param::from_tensor(Tensor::full(shape, v, device))

@@ -1,4 +1,4 @@
-//! Small goal-conditioned environments for testing the learners without MuJoCo.
+//! A small goal-conditioned environment for testing the learner without MuJoCo.
 
 use std::convert::Infallible;
 
@@ -18,7 +18,7 @@ pub struct PointMass {
 }
 
 /// Success radius of [`PointMass`].
-pub const POINT_MASS_RADIUS: f32 = 0.1;
+const POINT_MASS_RADIUS: f32 = 0.1;
 
 impl PointMass {
     /// A point mass whose episodes last at most `max_steps` steps.
