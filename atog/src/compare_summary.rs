@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use garla_envs::TaskKind;
-use garla_support::stats::mean_and_stderr;
+use garla_support::stats::{mean_and_stderr, t95};
 
 use crate::compare::{CurvePoint, Method};
 
@@ -55,21 +55,6 @@ pub struct SizePoint {
     pub se: f64,
     /// Seeds with a value.
     pub seeds: usize,
-}
-
-/// Student's t quantile for a two-sided 95 % interval with `df` degrees of freedom (table
-/// values; 1.96 beyond 30).
-pub fn t95(df: usize) -> f64 {
-    const TABLE: [f64; 30] = [
-        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
-        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
-        2.052, 2.048, 2.045, 2.042,
-    ];
-    match df {
-        0 => f64::NAN,
-        1..=30 => TABLE[df - 1],
-        _ => 1.96,
-    }
 }
 
 /// One metric's curve of one method on one domain.
