@@ -11,7 +11,7 @@ use garla_protocol::{ClassifierWeights, GraspOutcome, Message, MessageKind};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
 use crate::feeds::WeightsWatch;
-use crate::logs::{CriticView, WeightsLog, WeightsRow};
+use crate::logs::{WeightsLog, WeightsRow};
 use crate::{GraspTable, LatestValue, Metrics, Transport};
 
 /// Everything the classifier actor is built from.
@@ -101,10 +101,7 @@ impl ClassifierState {
         let (weights, critic, policy_version) = match &self.policy {
             Some(policy) => {
                 let w = weigh_grasps(policy, &states, &labels, &self.args.weighting)?;
-                let critic = CriticView {
-                    threshold: w.threshold,
-                    agreement: w.critic_agreement,
-                };
+                let critic = (w.threshold, w.critic_agreement);
                 (w.weights, Some(critic), policy.version())
             }
             // Before the first policy arrives there are no critics to weigh with.
@@ -119,10 +116,11 @@ impl ClassifierState {
             policy_version,
             dataset: labels.len(),
             positives: labels.iter().filter(|&&l| l).count(),
-            critic,
+            threshold: critic.map(|(threshold, _)| threshold),
             weight_mean: weights.iter().sum::<f32>() / n,
             weight_min: weights.iter().copied().fold(f32::INFINITY, f32::min),
             weight_max: weights.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+            critic_agreement: critic.map(|(_, agreement)| agreement),
             loss,
         })
     }

@@ -36,6 +36,25 @@ pub enum RuntimeError {
         #[source]
         source: std::io::Error,
     },
+    /// A CSV log of the run folder could not be read or written.
+    #[error("{path}: {source}")]
+    Csv {
+        /// The file.
+        path: String,
+        /// The csv crate's error (I/O, or a record it cannot parse).
+        #[source]
+        source: csv::Error,
+    },
+    /// A row of a CSV log is not what garla wrote.
+    #[error("{path} line {line}: {problem}")]
+    Malformed {
+        /// The file.
+        path: String,
+        /// Its 1-based line.
+        line: usize,
+        /// What is wrong with the row.
+        problem: String,
+    },
     /// A run folder or checkpoint is not what garla wrote.
     #[error("{path}: {problem}")]
     BadRunFolder {
@@ -59,6 +78,15 @@ impl RuntimeError {
     pub fn io(path: impl AsRef<std::path::Path>) -> impl FnOnce(std::io::Error) -> RuntimeError {
         let path = path.as_ref().display().to_string();
         move |source| RuntimeError::Io { path, source }
+    }
+
+    /// A constructor for [`RuntimeError::Csv`] naming `path`.
+    pub fn csv(path: impl AsRef<std::path::Path>) -> impl Fn(csv::Error) -> RuntimeError {
+        let path = path.as_ref().display().to_string();
+        move |source| RuntimeError::Csv {
+            path: path.clone(),
+            source,
+        }
     }
 
     /// A constructor for [`RuntimeError::Actor`] from any displayable error.

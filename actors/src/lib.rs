@@ -12,33 +12,34 @@
 
 #![warn(missing_docs)]
 
+// The roles of a run and how they are built and supervised.
 pub mod classifier;
-mod error;
 pub mod feeds;
 mod grasp_table;
 pub mod learner_actor;
-pub mod logs;
-pub mod metrics;
-mod metrics_http;
 pub mod replay_actor;
 pub mod rollout;
-pub mod run_config;
-pub mod run_folder;
-pub mod scrape_security;
 pub mod supervisor;
 pub mod system;
+// A run's config table and its files.
+pub mod logs;
+pub mod run_config;
+pub mod run_folder;
+// How the roles talk (zenoh, with its security) and how a process is watched (Prometheus,
+// with its endpoint's security).
+pub mod metrics;
 pub mod transport;
-pub mod transport_security;
-pub mod truth;
+
+mod error;
 
 pub use error::RuntimeError;
 pub use grasp_table::{GraspEntry, GraspTable};
 pub use metrics::{LOCAL_DROP_REASONS, Metrics, SuccessWindow};
-pub use metrics_http::{
+pub use metrics::http::{
     MetricsError, MetricsServer, ScrapeLimits, serve_metrics, serve_metrics_with,
 };
 pub use run_config::RunConfig;
 pub use run_folder::{RunCounters, RunFolder};
-pub use scrape_security::{ScrapeGuard, ScrapeSecurity, ScrapeSecurityError};
+pub use metrics::security::{ScrapeGuard, ScrapeSecurity, ScrapeSecurityError};
 pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};
-pub use transport_security::{Identity, Role, SecurityError, TransportSecurity};
+pub use transport::security::{Identity, Role, SecurityError, TransportSecurity};

@@ -9,23 +9,26 @@
 //! update count for `learner.csv`), so that the rows after the checkpoint's count can be
 //! removed (see [`CsvLog::open`]).
 
-use std::io::Write;
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
+use garla_support::serde_fmt::{bool_digit, display, display_opt, fixed3};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
 use crate::RuntimeError;
 
-/// A row of a run's CSV log: its first field is the run counter (episodes or updates) that
-/// orders it.
-pub trait CsvRow {
-    /// The CSV header.
+/// A row of a run's CSV log, written and read with the csv crate through serde: its first
+/// field is the run counter (episodes or updates) that orders it.
+pub trait CsvRow: Serialize + DeserializeOwned {
+    /// The CSV header: the row's field names in order.
     const HEADER: &'static str;
-    /// The row as one CSV line (without the newline).
-    fn csv(&self) -> String;
 }
 
-/// One row of `episodes.csv`.
-#[derive(Debug, Clone, PartialEq)]
+/// One row of `episodes.csv`. The sender is the one field a peer chooses: the csv writer
+/// quotes whatever it holds rather than let it start a row of its own (receivers also refuse
+/// any sender id outside `garla_protocol::SENDER_ID_CHARS`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeRow {
     /// 1-based index of the episode in the run (arrival order at the replay buffer).
     pub episode: u64,
@@ -33,7 +36,8 @@ pub struct EpisodeRow {
     pub sender: String,
     /// The grasp candidate executed.
     pub grasp_id: u32,
-    /// Whether the task succeeded.
+    /// Whether the task succeeded (`1`/`0`).
+    #[serde(with = "bool_digit")]
     pub success: bool,
     /// Policy steps.
     pub steps: u64,
@@ -44,6 +48,7 @@ pub struct EpisodeRow {
     /// Versions between the newest policy and the one that acted.
     pub staleness: u64,
     /// Seconds since the run started.
+    #[serde(serialize_with = "fixed3")]
     pub wall_seconds: f64,
 }
 
@@ -52,38 +57,10 @@ pub const EPISODES_CSV_HEADER: &str = "episode,sender,grasp_id,success,steps,pol
 
 impl CsvRow for EpisodeRow {
     const HEADER: &'static str = EPISODES_CSV_HEADER;
-
-    /// Written with the csv crate: the sender is the one field a peer chooses, and whatever it
-    /// holds is quoted rather than able to start a row of its own (receivers also refuse any
-    /// sender id outside `garla_protocol::SENDER_ID_CHARS`).
-    fn csv(&self) -> String {
-        let fields = [
-            self.episode.to_string(),
-            self.sender.clone(),
-            self.grasp_id.to_string(),
-            u8::from(self.success).to_string(),
-            self.steps.to_string(),
-            self.policy_version.to_string(),
-            self.classifier_version.to_string(),
-            self.staleness.to_string(),
-            format!("{:.3}", self.wall_seconds),
-        ];
-        let mut writer = csv::WriterBuilder::new()
-            .terminator(csv::Terminator::Any(b'\n'))
-            .from_writer(Vec::new());
-        writer
-            .write_record(&fields)
-            .expect("writing to memory cannot fail");
-        let bytes = writer.into_inner().expect("writing to memory cannot fail");
-        String::from_utf8(bytes)
-            .expect("every field is UTF-8")
-            .trim_end_matches('\n')
-            .to_string()
-    }
 }
 
 /// One row of `weights.csv`: a classifier training and the WeightGrasp weights it used.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WeightsRow {
     /// Episodes stored when the training ran (the newest outcome's episode number).
     pub episode: u64,
@@ -96,26 +73,25 @@ pub struct WeightsRow {
     pub dataset: usize,
     /// Of those, labelled successful.
     pub positives: usize,
-    /// The critics' view: `t_D`, and the fraction of grasps whose verdict at `t_D` agrees
-    /// with the label; `None` before the first policy.
-    pub critic: Option<CriticView>,
-    /// Mean, minimum and maximum weight.
+    /// `t_D`, the median of all critic values (eq. 5.14); empty before the first policy.
+    #[serde(serialize_with = "display_opt")]
+    pub threshold: Option<f32>,
+    /// Mean weight.
+    #[serde(serialize_with = "display")]
     pub weight_mean: f32,
     /// Smallest weight.
+    #[serde(serialize_with = "display")]
     pub weight_min: f32,
     /// Largest weight.
+    #[serde(serialize_with = "display")]
     pub weight_max: f32,
+    /// The fraction of grasps whose critic verdict at `t_D` agrees with the stored label;
+    /// empty before the first policy.
+    #[serde(serialize_with = "display_opt")]
+    pub critic_agreement: Option<f32>,
     /// The training's last-epoch mean loss.
+    #[serde(serialize_with = "display")]
     pub loss: f32,
-}
-
-/// What the critics said of the dataset at one training.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CriticView {
-    /// `t_D`, the median of all critic values (eq. 5.14).
-    pub threshold: f32,
-    /// The fraction of grasps whose critic verdict at `t_D` agrees with the stored label.
-    pub agreement: f32,
 }
 
 /// The CSV header of `weights.csv`.
@@ -123,29 +99,10 @@ pub const WEIGHTS_CSV_HEADER: &str = "episode,classifier_version,policy_version,
 
 impl CsvRow for WeightsRow {
     const HEADER: &'static str = WEIGHTS_CSV_HEADER;
-
-    fn csv(&self) -> String {
-        let (threshold, agreement) = match self.critic {
-            Some(c) => (c.threshold.to_string(), c.agreement.to_string()),
-            None => (String::new(), String::new()),
-        };
-        format!(
-            "{},{},{},{},{},{threshold},{},{},{},{agreement},{}",
-            self.episode,
-            self.classifier_version,
-            self.policy_version,
-            self.dataset,
-            self.positives,
-            self.weight_mean,
-            self.weight_min,
-            self.weight_max,
-            self.loss
-        )
-    }
 }
 
 /// One row of `learner.csv`: the TD3 losses over a window of updates.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LearnerRow {
     /// Critic updates done at the end of the window.
     pub updates: u64,
@@ -154,11 +111,14 @@ pub struct LearnerRow {
     /// The policy version (actor updates).
     pub policy_version: u64,
     /// Mean over the window of `qf1_loss + qf2_loss`.
+    #[serde(serialize_with = "display")]
     pub critic_loss: f32,
     /// Mean over the window's actor updates of `−mean qf1(s, π(s))`: minus the critics'
     /// value of the policy on replayed states (NaN when the window had no actor update).
+    #[serde(serialize_with = "display")]
     pub actor_loss: f32,
     /// Seconds since the run started (over every resume).
+    #[serde(serialize_with = "fixed3")]
     pub wall_seconds: f64,
 }
 
@@ -168,18 +128,6 @@ pub const LEARNER_CSV_HEADER: &str =
 
 impl CsvRow for LearnerRow {
     const HEADER: &'static str = LEARNER_CSV_HEADER;
-
-    fn csv(&self) -> String {
-        format!(
-            "{},{},{},{},{},{:.3}",
-            self.updates,
-            self.episode,
-            self.policy_version,
-            self.critic_loss,
-            self.actor_loss,
-            self.wall_seconds
-        )
-    }
 }
 
 /// Sums the losses of the updates since the last `learner.csv` row.
@@ -222,10 +170,10 @@ impl LossWindow {
     }
 }
 
-/// An append-only CSV log of rows `R`.
+/// An append-only CSV log of rows `R`, each row flushed as it is written.
 #[derive(Debug)]
 pub struct CsvLog<R> {
-    file: std::io::BufWriter<std::fs::File>,
+    writer: csv::Writer<std::fs::File>,
     path: PathBuf,
     row: PhantomData<fn(&R)>,
 }
@@ -237,6 +185,14 @@ pub type WeightsLog = CsvLog<WeightsRow>;
 /// `learner.csv`.
 pub type LearnerLog = CsvLog<LearnerRow>;
 
+/// The csv writer every log and its rewrite use: `\n` line ends, no automatic header.
+fn writer<W: std::io::Write>(to: W) -> csv::Writer<W> {
+    csv::WriterBuilder::new()
+        .has_headers(false)
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(to)
+}
+
 impl<R: CsvRow> CsvLog<R> {
     /// Opens `path` for appending (writing the header into a new file). With `keep` (on
     /// resume), rows whose first field (the run counter) is above `keep` are removed first,
@@ -245,23 +201,10 @@ impl<R: CsvRow> CsvLog<R> {
         if let Some(keep) = keep
             && path.exists()
         {
-            let text = std::fs::read_to_string(path).map_err(RuntimeError::io(path))?;
-            let kept: Vec<&str> = text
-                .lines()
-                .enumerate()
-                .filter(|(i, line)| {
-                    *i == 0
-                        || line
-                            .split(',')
-                            .next()
-                            .and_then(|e| e.parse::<u64>().ok())
-                            .is_some_and(|e| e <= keep)
-                })
-                .map(|(_, line)| line)
-                .collect();
             // Write-then-rename: a crash here leaves the old log or the trimmed one, never a
             // half-written file.
-            garla_learner::write_atomic(path, (kept.join("\n") + "\n").as_bytes())?;
+            let kept = kept_rows(path, keep)?;
+            garla_support::fs::write_atomic(path, &kept).map_err(RuntimeError::io(path))?;
         }
         let fresh = !path.exists();
         let file = std::fs::OpenOptions::new()
@@ -270,31 +213,82 @@ impl<R: CsvRow> CsvLog<R> {
             .open(path)
             .map_err(RuntimeError::io(path))?;
         let mut log = Self {
-            file: std::io::BufWriter::new(file),
+            writer: writer(file),
             path: path.to_path_buf(),
             row: PhantomData,
         };
         if fresh {
-            log.write_line(R::HEADER)?;
+            log.writer
+                .write_record(R::HEADER.split(','))
+                .map_err(RuntimeError::csv(path))?;
+            log.flush()?;
         }
         Ok(log)
     }
 
     /// Appends one row.
     pub fn append(&mut self, row: &R) -> Result<(), RuntimeError> {
-        self.write_line(&row.csv())
+        self.writer
+            .serialize(row)
+            .map_err(RuntimeError::csv(&self.path))?;
+        self.flush()
     }
 
-    fn write_line(&mut self, line: &str) -> Result<(), RuntimeError> {
-        writeln!(self.file, "{line}")
-            .and_then(|_| self.file.flush())
-            .map_err(RuntimeError::io(&self.path))
+    fn flush(&mut self) -> Result<(), RuntimeError> {
+        self.writer.flush().map_err(RuntimeError::io(&self.path))
     }
+}
+
+/// The log at `path` as text: its header and the rows whose first field is at most `keep`.
+fn kept_rows(path: &Path, keep: u64) -> Result<Vec<u8>, RuntimeError> {
+    let csv_error = RuntimeError::csv(path);
+    let mut reader = csv::Reader::from_path(path).map_err(&csv_error)?;
+    let mut out = writer(Vec::new());
+    out.write_record(reader.headers().map_err(&csv_error)?)
+        .map_err(&csv_error)?;
+    for record in reader.records() {
+        let record = record.map_err(&csv_error)?;
+        let counter = record.get(0).and_then(|c| c.parse::<u64>().ok());
+        if counter.is_some_and(|c| c <= keep) {
+            out.write_record(&record).map_err(&csv_error)?;
+        }
+    }
+    out.into_inner()
+        .map_err(|e| RuntimeError::io(path)(e.into_error()))
+}
+
+/// Reads every row of a run's CSV log (`episodes.csv`, `weights.csv`, `learner.csv`); an
+/// error names the file and the line.
+pub fn read_rows<R: CsvRow>(path: &Path) -> Result<Vec<R>, RuntimeError> {
+    let mut reader = csv::Reader::from_path(path).map_err(RuntimeError::csv(path))?;
+    reader
+        .deserialize()
+        .enumerate()
+        .map(|(i, row)| {
+            row.map_err(|e| RuntimeError::Malformed {
+                path: path.display().to_string(),
+                line: i + 2,
+                problem: e.to_string(),
+            })
+        })
+        .collect()
+}
+
+/// A run folder's `episodes.csv`.
+pub fn read_episodes(run_dir: &Path) -> Result<Vec<EpisodeRow>, RuntimeError> {
+    read_rows(&run_dir.join("episodes.csv"))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A row as one CSV line, as its log writes it.
+    fn line<R: CsvRow>(row: &R) -> String {
+        let mut w = writer(Vec::new());
+        w.serialize(row).unwrap();
+        String::from_utf8(w.into_inner().unwrap()).unwrap().trim_end().to_string()
+    }
 
     #[test]
     fn an_episode_row_is_one_csv_record_whatever_its_sender_holds() {
@@ -309,8 +303,8 @@ mod tests {
             staleness: 1,
             wall_seconds: 1.5,
         };
-        assert_eq!(row("actor-1").csv(), "7,actor-1,3,1,40,9,2,1,1.500");
-        let forged = row("x\n999,forged,0,true").csv();
+        assert_eq!(line(&row("actor-1")), "7,actor-1,3,1,40,9,2,1,1.500");
+        let forged = line(&row("x\n999,forged,0,true"));
         let text = format!("{EPISODES_CSV_HEADER}\n{forged}\n");
         let mut reader = csv::Reader::from_reader(text.as_bytes());
         let records: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
@@ -327,22 +321,76 @@ mod tests {
             policy_version: 40,
             dataset: 20,
             positives: 10,
-            critic: Some(CriticView {
-                threshold: 0.25,
-                agreement: 0.75,
-            }),
+            threshold: Some(0.25),
             weight_mean: 5.0,
             weight_min: 0.5,
             weight_max: 10.0,
+            critic_agreement: Some(0.75),
             loss: 0.125,
         };
         assert_eq!(
             WEIGHTS_CSV_HEADER.split(',').count(),
-            row.csv().split(',').count()
+            line(&row).split(',').count()
         );
-        assert_eq!(row.csv(), "12,3,40,20,10,0.25,5,0.5,10,0.75,0.125");
-        row.critic = None;
-        assert_eq!(row.csv(), "12,3,40,20,10,,5,0.5,10,,0.125");
+        assert_eq!(line(&row), "12,3,40,20,10,0.25,5,0.5,10,0.75,0.125");
+        row.threshold = None;
+        row.critic_agreement = None;
+        assert_eq!(line(&row), "12,3,40,20,10,,5,0.5,10,,0.125");
+    }
+
+    #[test]
+    fn every_header_is_its_rows_field_names_and_rows_read_back_as_written() {
+        fn header_of<R: CsvRow>(row: &R) -> String {
+            let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+            w.serialize(row).unwrap();
+            let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
+            text.lines().next().unwrap().to_string()
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let episode = EpisodeRow {
+            episode: 1,
+            sender: "actor-1".into(),
+            grasp_id: 4,
+            success: true,
+            steps: 9,
+            policy_version: 2,
+            classifier_version: 0,
+            staleness: 0,
+            wall_seconds: 0.25,
+        };
+        assert_eq!(header_of(&episode), EPISODES_CSV_HEADER);
+        let mut log = EpisodeLog::open(&dir.path().join("episodes.csv"), None).unwrap();
+        log.append(&episode).unwrap();
+        drop(log);
+        assert_eq!(read_episodes(dir.path()).unwrap(), vec![episode]);
+        let learner = LearnerRow {
+            updates: 1,
+            episode: 1,
+            policy_version: 0,
+            critic_loss: 1.0,
+            actor_loss: f32::NAN,
+            wall_seconds: 0.0,
+        };
+        assert_eq!(header_of(&learner), LEARNER_CSV_HEADER);
+        let weights = WeightsRow {
+            episode: 1,
+            classifier_version: 1,
+            policy_version: 0,
+            dataset: 2,
+            positives: 1,
+            threshold: None,
+            weight_mean: 1.0,
+            weight_min: 1.0,
+            weight_max: 1.0,
+            critic_agreement: None,
+            loss: 0.5,
+        };
+        assert_eq!(header_of(&weights), WEIGHTS_CSV_HEADER);
+        // A row garla did not write is refused by file and line.
+        let path = dir.path().join("episodes.csv");
+        std::fs::write(&path, format!("{EPISODES_CSV_HEADER}\n1,a,4,2,9,2,0,0,0.250\n")).unwrap();
+        let err = read_episodes(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("episodes.csv line 2") && err.contains("0 or 1"), "{err}");
     }
 
     #[test]
@@ -365,7 +413,7 @@ mod tests {
             actor_loss: -0.25,
             wall_seconds: 12.0,
         };
-        assert_eq!(row.csv(), "2000,9,1000,0.5,-0.25,12.000");
+        assert_eq!(line(&row), "2000,9,1000,0.5,-0.25,12.000");
         assert_eq!(LEARNER_CSV_HEADER.split(',').count(), 6);
     }
 

@@ -180,7 +180,8 @@ impl RunFolder {
             ("replay.bin", &files.replay[..]),
             ("state.json", &state[..]),
         ] {
-            garla_learner::write_atomic(&new.join(name), bytes)?;
+            garla_support::fs::write_atomic(&new.join(name), bytes)
+                .map_err(RuntimeError::io(new.join(name)))?;
         }
         if current.exists() {
             if old.exists() {
@@ -191,7 +192,7 @@ impl RunFolder {
         std::fs::rename(&new, &current).map_err(RuntimeError::io(&new))?;
         // The swap's renames are entries of the run folder: fsync it before the old
         // checkpoint goes, so that a power loss cannot leave neither.
-        garla_learner::sync_dir(&self.dir).map_err(RuntimeError::io(&self.dir))?;
+        garla_support::fs::sync_dir(&self.dir).map_err(RuntimeError::io(&self.dir))?;
         if old.exists() {
             std::fs::remove_dir_all(&old).map_err(RuntimeError::io(&old))?;
         }
@@ -212,7 +213,8 @@ impl RunFolder {
             ("classifier.ckpt", &files.classifier[..]),
             ("state.json", &state[..]),
         ] {
-            garla_learner::write_atomic(&dir.join(name), bytes)?;
+            garla_support::fs::write_atomic(&dir.join(name), bytes)
+                .map_err(RuntimeError::io(dir.join(name)))?;
         }
         Ok(dir)
     }
@@ -264,11 +266,12 @@ impl RunFolder {
         })
     }
 
-    /// Writes `summary.json`.
+    /// Writes `summary.json` (whole: an experiment reads it to tell a finished run).
     pub fn write_summary(&self, summary: &impl Serialize) -> Result<PathBuf, RuntimeError> {
         let path = self.dir.join("summary.json");
         let text = serde_json::to_string_pretty(summary).expect("summary serializes");
-        std::fs::write(&path, text + "\n").map_err(RuntimeError::io(&path))?;
+        garla_support::fs::write_atomic(&path, (text + "\n").as_bytes())
+            .map_err(RuntimeError::io(&path))?;
         Ok(path)
     }
 }

@@ -1,11 +1,15 @@
 //! The Prometheus metrics of a garla process, with conventional names and base units
-//! (`_total` for counters, seconds and plain counts, no prefixes of scale).
+//! (`_total` for counters, seconds and plain counts, no prefixes of scale), the `GET /metrics`
+//! endpoint that serves them ([`http`]) and its HTTPS and logins ([`security`]).
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::{Arc, Mutex};
 
 use garla_protocol::DropReason;
 use prometheus::{Gauge, IntCounter, IntCounterVec, IntGauge, Opts, Registry, TextEncoder};
+
+pub mod http;
+pub mod security;
 
 /// Drop reasons counted by the actors themselves, besides the protocol's
 /// [`DropReason::LABELS`]: weights that do not load into the run's networks (`weights`), a

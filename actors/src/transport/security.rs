@@ -345,26 +345,24 @@ impl TransportSecurity {
     /// weights and subscribe to control, and receive those; nothing else may declare a
     /// queryable (serve weights) or put weights or control.
     pub fn access_policy(&self, keys: &Keys) -> String {
-        let json = |v: &[&str]| serde_json::to_string(v).expect("strings");
         let subject = |id: &str, name: &str| {
-            let mut s = format!("{{\"id\":\"{id}\"");
-            let names = json(&[name]);
+            let mut s = serde_json::json!({ "id": id });
             if self.tls() {
-                s += &format!(",\"cert_common_names\":{names}");
+                s["cert_common_names"] = serde_json::json!([name]);
             }
             if self.password_dictionary.is_some() {
-                s += &format!(",\"usernames\":{names}");
+                s["usernames"] = serde_json::json!([name]);
             }
-            s + "}"
+            s
         };
         let rule = |id: &str, messages: &[&str], flows: &[&str], key_exprs: &[&str]| {
-            format!(
-                "{{\"id\":\"{id}\",\"permission\":\"allow\",\"messages\":{},\"flows\":{},\
-                 \"key_exprs\":{}}}",
-                json(messages),
-                json(flows),
-                json(key_exprs)
-            )
+            serde_json::json!({
+                "id": id,
+                "permission": "allow",
+                "messages": messages,
+                "flows": flows,
+                "key_exprs": key_exprs,
+            })
         };
         let weights = [keys.policy_weights(), keys.classifier_weights()];
         let from_learner = [
@@ -410,15 +408,30 @@ impl TransportSecurity {
                 &[keys.all()],
             ),
         ];
-        format!(
-            "{{\"enabled\":true,\"default_permission\":\"deny\",\"rules\":[{}],\"subjects\":[{},{}],\
-             \"policies\":[{{\"id\":\"learner\",\"rules\":[\"learner-anything\"],\"subjects\":[\"learner\"]}},\
-             {{\"id\":\"actor\",\"rules\":[\"actor-sends\",\"actor-listens\",\"actor-asks\",\
-             \"actor-receives\",\"actor-sees-routes\"],\"subjects\":[\"actor\"]}}]}}",
-            rules.join(","),
-            subject("learner", self.name(Role::Learner)),
-            subject("actor", self.name(Role::Actor)),
-        )
+        serde_json::json!({
+            "enabled": true,
+            "default_permission": "deny",
+            "rules": rules,
+            "subjects": [
+                subject("learner", self.name(Role::Learner)),
+                subject("actor", self.name(Role::Actor)),
+            ],
+            "policies": [
+                { "id": "learner", "rules": ["learner-anything"], "subjects": ["learner"] },
+                {
+                    "id": "actor",
+                    "rules": [
+                        "actor-sends",
+                        "actor-listens",
+                        "actor-asks",
+                        "actor-receives",
+                        "actor-sees-routes",
+                    ],
+                    "subjects": ["actor"],
+                },
+            ],
+        })
+        .to_string()
     }
 }
 

@@ -1,7 +1,8 @@
 //! The zenoh transport of garla: one session per process with explicit endpoints and no
 //! multicast scouting, used the same way inside one process and across machines. Every
 //! payload is a `garla-protocol` envelope; what fails to decode or validate is dropped,
-//! counted by reason (and in the Prometheus metrics) and never handed on.
+//! counted by reason (and in the Prometheus metrics) and never handed on. Its security (TLS
+//! with mutual authentication, logins, access control) is [`security`].
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -18,6 +19,10 @@ use zenoh::query::Queryable;
 use zenoh::sample::Sample;
 
 use crate::Metrics;
+
+pub mod bench;
+pub mod certs;
+pub mod security;
 
 /// Errors of the transport. Messages say what to check.
 #[derive(Debug, thiserror::Error)]
@@ -108,15 +113,6 @@ pub enum SessionMode {
     Client,
 }
 
-impl SessionMode {
-    fn as_json(self) -> &'static str {
-        match self {
-            SessionMode::Peer => "\"peer\"",
-            SessionMode::Router => "\"router\"",
-            SessionMode::Client => "\"client\"",
-        }
-    }
-}
 
 /// Where a process's zenoh session listens and connects, as whom, and how it is secured.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
@@ -148,9 +144,10 @@ impl TransportConfig {
         let listen = self.security.endpoints(&self.listen)?;
         let connect = self.security.endpoints(&self.connect)?;
         let mut config = self.security.base_config()?;
-        let quote = |v: &[String]| serde_json_list(v);
+        let quote = |v: &[String]| serde_json::to_string(v).expect("strings serialise");
+        let mode = serde_json::to_string(&self.mode).expect("a mode serialises");
         let settings: [(&'static str, String); 6] = [
-            ("mode", self.mode.as_json().to_string()),
+            ("mode", mode),
             ("scouting/multicast/enabled", "false".to_string()),
             ("scouting/gossip/enabled", "false".to_string()),
             ("listen/endpoints", quote(&listen)),
@@ -173,14 +170,6 @@ impl TransportConfig {
             .apply(self.role, !self.listen.is_empty(), keys, &mut config)?;
         Ok(config)
     }
-}
-
-fn serde_json_list(values: &[String]) -> String {
-    let quoted: Vec<String> = values
-        .iter()
-        .map(|v| format!("\"{}\"", v.replace('\\', "\\\\").replace('"', "\\\"")))
-        .collect();
-    format!("[{}]", quoted.join(","))
 }
 
 /// One process's zenoh session for one run, stamping every message it sends with its sender

@@ -19,7 +19,7 @@ use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
 use crate::Metrics;
-use crate::scrape_security::ScrapeGuard;
+use super::security::ScrapeGuard;
 
 /// Errors of the metrics endpoint.
 #[derive(Debug, thiserror::Error)]
