@@ -6,14 +6,14 @@ use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 use garla_grasps::{
-    Candidate, CandidateSet, GenConfig, PointCloud, cache_key, generate_candidates, load_cache,
-    save_cache,
+    Candidate, CandidateSet, GenConfig, Label, PointCloud, cache_key, generate_candidates,
+    load_cache, save_cache,
 };
 use garla_types::GoalEnv;
 use nalgebra::Rotation3;
 use serde::{Deserialize, Serialize};
 
-use crate::grasp::{self, GraspControllerConfig};
+use crate::grasp::{self, GraspControllerConfig, TrialOutcome};
 use crate::osc::Pose;
 use crate::perception::{self, ObjectCloud, PerceptionConfig};
 use crate::{EnvConfig, EnvError, ManipulationEnv};
@@ -174,4 +174,60 @@ pub fn task_candidates(
         from_cache,
         cache_file,
     })
+}
+
+/// Every geometric candidate's label after a trial of the feasible ones (`garla grasps
+/// --label`): a grasp attempt and the scripted task policy from each.
+#[derive(Debug, Clone)]
+pub struct CandidateLabels {
+    /// One per geometric candidate, in order: `Unreachable` where pruned, else the trial's.
+    pub labels: Vec<Label>,
+    /// Feasible candidates the grasp controller held.
+    pub holds: usize,
+    /// Feasible candidates from which the scripted policy completed the task.
+    pub successes: usize,
+}
+
+/// Labels `task`'s candidates by trial with `controller` and the scripted task policy
+/// (`with_trials: false`: only which are feasible, every feasible one `Unlabelled`).
+pub fn label_candidates(
+    env: &mut ManipulationEnv,
+    task: &TaskCandidates,
+    controller: &GraspControllerConfig,
+    with_trials: bool,
+) -> Result<CandidateLabels, EnvError> {
+    let feasible: HashSet<u32> = task.feasible.candidates.iter().map(|c| c.id).collect();
+    let policy = crate::scripted::ScriptedTaskPolicy::default();
+    let mut out = CandidateLabels {
+        labels: Vec::with_capacity(task.geometric.candidates.len()),
+        holds: 0,
+        successes: 0,
+    };
+    for candidate in &task.geometric.candidates {
+        let label = if !feasible.contains(&candidate.id) {
+            Label::Unreachable
+        } else if !with_trials {
+            Label::Unlabelled
+        } else {
+            let outcome = grasp::trial(
+                env,
+                &world_pose(&task.cloud, candidate),
+                u64::from(candidate.id),
+                controller,
+                &policy,
+            )?;
+            out.holds += usize::from(matches!(
+                outcome,
+                TrialOutcome::Success | TrialOutcome::Failure
+            ));
+            out.successes += usize::from(outcome == TrialOutcome::Success);
+            match outcome {
+                TrialOutcome::Success => Label::Success,
+                TrialOutcome::Unreachable(_) => Label::Unreachable,
+                TrialOutcome::NoHold | TrialOutcome::Failure => Label::Failure,
+            }
+        };
+        out.labels.push(label);
+    }
+    Ok(out)
 }

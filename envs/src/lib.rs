@@ -4,6 +4,7 @@
 //! the cylinders of the stability dataset). Every task implements [`garla_types::GoalEnv`]. A task's
 //! fixed grasp candidate set (depth views, GEN, reachability, cache) is [`candidates`].
 
+pub mod bench;
 pub mod candidates;
 mod config;
 mod env;
@@ -17,7 +18,10 @@ pub mod perception;
 pub mod scripted;
 mod task;
 
-pub use candidates::{CacheUse, GraspsConfig, TaskCandidates, task_candidates, world_pose};
+pub use candidates::{
+    CacheUse, CandidateLabels, GraspsConfig, TaskCandidates, label_candidates, task_candidates,
+    world_pose,
+};
 pub use config::{
     ControllerConfig, DoorGoalRule, EnvConfig, FreeObjectConfig, ObjectTop, TaskKind,
 };
