@@ -6,8 +6,7 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 use garla_envs::TaskKind;
 
-use crate::commands;
-use crate::config::GarlaConfig;
+use garla_run::GarlaConfig;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -250,8 +249,8 @@ pub(crate) enum Command {
         #[arg(long, default_value_t = 50)]
         epochs: usize,
         /// Comma-separated variants: unweighted, fm-c<c>-<two|min>.
-        #[arg(long, default_value = commands::weighting_study::DEFAULT_VARIANTS, value_delimiter = ',')]
-        variants: Vec<commands::weighting_study::Variant>,
+        #[arg(long, default_value = garla_studies::weighting::DEFAULT_VARIANTS, value_delimiter = ',')]
+        variants: Vec<garla_studies::weighting::Variant>,
         /// Worker threads (default: the machine's cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -316,7 +315,7 @@ impl RunArgs {
         transport: garla_actors::TransportConfig,
         metrics: Option<String>,
         progress: bool,
-    ) -> anyhow::Result<commands::train::TrainOptions> {
+    ) -> anyhow::Result<garla_run::TrainOptions> {
         let config = self.load()?;
         // The learner's identity and the run's `[transport]` security, whatever the endpoints.
         let transport = garla_actors::TransportConfig {
@@ -324,7 +323,7 @@ impl RunArgs {
             security: config.transport.clone(),
             ..transport
         };
-        Ok(commands::train::TrainOptions {
+        Ok(garla_run::TrainOptions {
             config,
             resume: self.resume.clone(),
             run_dir: self.run_dir.clone(),
@@ -349,7 +348,7 @@ pub(crate) struct TaskArgs {
 
 impl TaskArgs {
     pub(crate) fn load(&self) -> anyhow::Result<GarlaConfig> {
-        GarlaConfig::for_task(self.config.as_deref(), self.task)
+        Ok(GarlaConfig::for_task(self.config.as_deref(), self.task)?)
     }
 }
 

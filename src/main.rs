@@ -3,14 +3,15 @@
 
 mod cli;
 mod commands;
-mod config;
 
 use clap::Parser;
+use garla_experiment::placement::slurm;
+use garla_run::GarlaConfig;
+use garla_studies::{atog, truth, weighting};
 
 use crate::cli::{AtogCommand, BenchCommand, Cli, Command, EnvCommand, ExperimentAction};
-use crate::config::GarlaConfig;
 
-fn print_summary(summary: &commands::train::Summary, json: bool) -> anyhow::Result<()> {
+fn print_summary(summary: &garla_run::Summary, json: bool) -> anyhow::Result<()> {
     if json {
         println!("{}", serde_json::to_string(summary)?);
     } else {
@@ -67,7 +68,7 @@ fn main() -> anyhow::Result<()> {
         } => {
             let mut options = run.options(None, Default::default(), metrics, !no_progress)?;
             options.embedded_actors = Some(actors.unwrap_or(options.config.run.actors));
-            print_summary(&commands::train::run(options)?, json)?;
+            print_summary(&garla_run::train::run(options)?, json)?;
         }
         Command::Learner {
             run,
@@ -83,7 +84,7 @@ fn main() -> anyhow::Result<()> {
                 ..Default::default()
             };
             let options = run.options(None, transport, metrics, false)?;
-            print_summary(&commands::train::run(options)?, json)?;
+            print_summary(&garla_run::train::run(options)?, json)?;
         }
         Command::Actor {
             config,
@@ -95,7 +96,7 @@ fn main() -> anyhow::Result<()> {
         } => {
             let config = GarlaConfig::load(&config)?;
             let actors = actors.unwrap_or(config.run.actors);
-            commands::actor::run(commands::actor::ActorOptions {
+            garla_run::actor::run(garla_run::actor::ActorOptions {
                 config,
                 connect,
                 actors,
@@ -107,16 +108,16 @@ fn main() -> anyhow::Result<()> {
         Command::Experiment {
             action: Some(ExperimentAction::Task { tasks, index }),
             ..
-        } => commands::slurm::run_task(&tasks, index)?,
+        } => slurm::run_task(&tasks, index)?,
         Command::Experiment {
             action: Some(ExperimentAction::Status { dir, json }),
             ..
         } => {
-            let progress = commands::experiment_status::progress(&dir)?;
+            let progress = garla_experiment::status::progress(&dir)?;
             if json {
                 println!("{}", serde_json::to_string(&progress)?);
             } else {
-                print!("{}", commands::experiment_status::table(&progress));
+                print!("{}", garla_experiment::status::table(&progress));
             }
         }
         Command::Experiment {
@@ -135,26 +136,26 @@ fn main() -> anyhow::Result<()> {
             let (Some(config), Some(out)) = (config, out) else {
                 anyhow::bail!("garla experiment needs --config FILE and --out DIR");
             };
-            let placement = commands::experiment::Placement {
-                slots: if slurm {
-                    let options = commands::slurm::SlurmOptions {
-                        partition,
-                        time,
-                        extra: slurm_args,
-                        template: slurm_template.unwrap_or_else(commands::slurm::default_template),
-                    };
-                    commands::slurm::check(&options)?;
-                    commands::placement::Slots::Slurm(options)
-                } else {
-                    commands::placement::slots_from(hosts.as_deref(), jobs)?
-                },
-                metrics_bind,
+            let place = match (slurm, hosts) {
+                (true, _) => garla_experiment::Where::Slurm(slurm::SlurmOptions {
+                    partition,
+                    time,
+                    extra: slurm_args,
+                    template: slurm_template.unwrap_or_else(slurm::default_template),
+                }),
+                (false, Some(hostfile)) => garla_experiment::Where::Hosts(hostfile),
+                (false, None) => garla_experiment::Where::Local(
+                    jobs.unwrap_or_else(|| garla_support::parallel::threads_or_cores(None)),
+                ),
             };
-            let summary = commands::experiment::run(&config, &out, &placement)?;
+            let summary = garla_experiment::run(&config, &out, &place, &metrics_bind)?;
             print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Plot { dir } => {
-            println!("{}", commands::plot::run(&dir)?.display());
+            println!(
+                "{}",
+                garla_experiment::curves::write_curves_png(&dir)?.display()
+            );
         }
         Command::Certs {
             out,
@@ -162,7 +163,7 @@ fn main() -> anyhow::Result<()> {
             days,
             force,
         } => {
-            let table = commands::certs::run(&commands::certs::CertsOptions {
+            let table = garla_actors::transport::certs::run(&garla_actors::transport::certs::CertsOptions {
                 out: out.clone(),
                 learner_hosts,
                 days,
@@ -176,7 +177,7 @@ fn main() -> anyhow::Result<()> {
             print!("{table}");
         }
         Command::Stop { config, connect } => {
-            commands::actor::stop(&GarlaConfig::load(&config)?, connect)?;
+            garla_run::actor::stop(&GarlaConfig::load(&config)?, connect)?;
         }
         Command::Env {
             command: EnvCommand::Check { task, seed, json },
@@ -201,15 +202,15 @@ fn main() -> anyhow::Result<()> {
         Command::Atog {
             command: AtogCommand::Dataset { config },
         } => {
-            let config = commands::atog::load_config(config.as_deref())?;
-            let (_, report) = commands::atog::dataset(&config)?;
+            let config = atog::load_config(config.as_deref())?;
+            let (_, report) = atog::dataset(&config)?;
             println!("{}", serde_json::to_string(&report)?);
         }
         Command::Atog {
             command: AtogCommand::Pretrain { config, out, csv },
         } => {
-            let config = commands::atog::load_config(config.as_deref())?;
-            let report = commands::atog::pretrain_branch(&config, &out, csv.as_ref())?;
+            let config = atog::load_config(config.as_deref())?;
+            let report = atog::pretrain_branch(&config, &out, csv.as_ref())?;
             println!("{}", serde_json::to_string(&report)?);
         }
         Command::Atog {
@@ -221,12 +222,12 @@ fn main() -> anyhow::Result<()> {
                     png,
                 },
         } => {
-            let config = commands::atog::load_config(config.as_deref())?;
+            let config = atog::load_config(config.as_deref())?;
             let task_config = match task_config {
                 Some(file) => GarlaConfig::for_task(Some(&file), Some(task))?,
-                None => commands::atog_domain::chapter4_task(task)?,
+                None => atog::domain::chapter4_task(task)?,
             };
-            let report = commands::atog_domain::domain(&config, &task_config, png.as_deref())?;
+            let report = atog::domain::domain(&config, &task_config, png.as_deref())?;
             println!("{}", serde_json::to_string(&report)?);
         }
         Command::Atog {
@@ -239,11 +240,11 @@ fn main() -> anyhow::Result<()> {
                     out,
                 },
         } => {
-            let mut config = commands::atog::load_config(config.as_deref())?;
+            let mut config = atog::load_config(config.as_deref())?;
             if !tasks.is_empty() {
                 config.compare.domains = tasks;
             }
-            commands::atog_compare::compare(&config, &branch, retrained.as_deref(), &out)?;
+            atog::compare::compare(&config, &branch, retrained.as_deref(), &out)?;
         }
         Command::Truth {
             run,
@@ -253,7 +254,7 @@ fn main() -> anyhow::Result<()> {
             seed,
             out,
         } => {
-            let report = commands::truth::run(&commands::truth::TruthOptions {
+            let report = truth::run(&truth::TruthOptions {
                 run,
                 checkpoint,
                 repeats,
@@ -274,7 +275,7 @@ fn main() -> anyhow::Result<()> {
             checkpoints,
         } => {
             let summary =
-                commands::weighting_study::run(&commands::weighting_study::StudyOptions {
+                weighting::run(&weighting::StudyOptions {
                     run,
                     out,
                     seeds,

@@ -5,7 +5,7 @@ use garla_envs::ManipulationEnv;
 use garla_envs::scripted::check_task;
 use serde::Serialize;
 
-use crate::config::GarlaConfig;
+use garla_run::GarlaConfig;
 
 /// What `env check` prints with `--json`.
 #[derive(Debug, Serialize)]

@@ -7,13 +7,10 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use garla_envs::grasp::{self, TrialOutcome};
-use garla_envs::scripted::ScriptedTaskPolicy;
-use garla_envs::{CacheUse, ManipulationEnv, task_candidates, world_pose};
-use garla_grasps::Label;
+use garla_envs::{CacheUse, ManipulationEnv, label_candidates, task_candidates};
 use serde::Serialize;
 
-use crate::config::GarlaConfig;
+use garla_run::GarlaConfig;
 
 /// Options of `garla grasps`.
 #[derive(Debug, Clone)]
@@ -67,21 +64,10 @@ pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<Gras
         options.cache.as_deref(),
         CacheUse::LoadOrBuild,
     )?;
-    let feasible_ids: std::collections::HashSet<u32> =
-        task.feasible.candidates.iter().map(|c| c.id).collect();
-    let mut labels: Vec<Label> = task
-        .geometric
-        .candidates
-        .iter()
-        .map(|c| {
-            if feasible_ids.contains(&c.id) {
-                Label::Unlabelled
-            } else {
-                Label::Unreachable
-            }
-        })
-        .collect();
-    let mut report = GraspsReport {
+    let started = Instant::now();
+    let labelled = label_candidates(&mut env, &task, &config.grasps.controller, options.label)?;
+    let n = task.feasible.candidates.len() as f64;
+    let report = GraspsReport {
         task: config.env.task.name(),
         cloud_points: task.cloud.points.len(),
         candidates_generated: task.geometric.stats.generated,
@@ -91,46 +77,15 @@ pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<Gras
         candidates_feasible: task.feasible.candidates.len(),
         from_cache: task.from_cache,
         cache_file: task.cache_file.display().to_string(),
-        hold_fraction: None,
-        positive_fraction: None,
-        label_seconds: None,
+        hold_fraction: options.label.then(|| labelled.holds as f64 / n),
+        positive_fraction: options.label.then(|| labelled.successes as f64 / n),
+        label_seconds: options.label.then(|| started.elapsed().as_secs_f64()),
     };
-    if options.label {
-        let started = Instant::now();
-        let policy = ScriptedTaskPolicy::default();
-        let (mut holds, mut successes) = (0usize, 0usize);
-        for (label, candidate) in labels.iter_mut().zip(&task.geometric.candidates) {
-            if *label == Label::Unreachable {
-                continue;
-            }
-            let outcome = grasp::trial(
-                &mut env,
-                &world_pose(&task.cloud, candidate),
-                u64::from(candidate.id),
-                &config.grasps.controller,
-                &policy,
-            )?;
-            *label = match outcome {
-                TrialOutcome::Success => Label::Success,
-                TrialOutcome::Unreachable(_) => Label::Unreachable,
-                TrialOutcome::NoHold | TrialOutcome::Failure => Label::Failure,
-            };
-            holds += usize::from(matches!(
-                outcome,
-                TrialOutcome::Success | TrialOutcome::Failure
-            ));
-            successes += usize::from(outcome == TrialOutcome::Success);
-        }
-        let n = task.feasible.candidates.len() as f64;
-        report.hold_fraction = Some(holds as f64 / n);
-        report.positive_fraction = Some(successes as f64 / n);
-        report.label_seconds = Some(started.elapsed().as_secs_f64());
-    }
     if let Some(png) = &options.png {
         garla_plots::draw_label_map(
             &task.point_cloud,
             &task.geometric.candidates,
-            &labels,
+            &labelled.labels,
             png,
             1200,
             760,

@@ -9,12 +9,9 @@
 //! `OUT/study.svg` and the paired comparison to `OUT/summary.md`.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-use anyhow::Context;
+use crate::error::{Context, Result, bail};
 use garla_actors::RunFolder;
-use garla_actors::truth::measure_truth;
 use garla_envs::CacheUse;
 use garla_learner::checkpoint::{restore_bytes, restore_classifier_bytes};
 use garla_learner::scores::{PomsConfig, Scores, score};
@@ -22,11 +19,13 @@ use garla_learner::weight_grasp::{QValues, Weighting};
 use garla_learner::{Device, Togc, TogcConfig, TogcInput, WeightGraspConfig, weigh_grasps};
 use serde::{Deserialize, Serialize};
 
-use crate::commands::run_setup::{TaskSetup, task_setup_with};
-use crate::commands::truth::{
-    read_rows as read_truth, threads_or_cores, truth_config, write_rows as write_truth,
-};
-use crate::config::GarlaConfig;
+use garla_run::GarlaConfig;
+use garla_run::setup::{TaskSetup, task_setup_with};
+use garla_support::parallel::threads_or_cores;
+
+use crate::truth::{measure_truth, read_rows as read_truth, truth_config, write_rows as write_truth};
+
+pub mod report;
 
 /// One way of weighting the classifier's labels.
 #[derive(Debug, Clone, PartialEq)]
@@ -143,7 +142,7 @@ struct Moment {
     togc: Togc,
 }
 
-fn load_moment(dir: &Path) -> anyhow::Result<Moment> {
+fn load_moment(dir: &Path) -> Result<Moment> {
     let files = RunFolder::read_checkpoint_dir(dir)?;
     let device = Device::flex();
     let restored = restore_bytes(&files.learner, &device)
@@ -165,7 +164,7 @@ fn truth_of(
     task: &TaskSetup,
     options: &StudyOptions,
     threads: usize,
-) -> anyhow::Result<Vec<f64>> {
+) -> Result<Vec<f64>> {
     let path = options
         .out
         .join("truth")
@@ -189,7 +188,7 @@ fn truth_of(
     };
     let ids: Vec<u64> = rows.iter().map(|r| u64::from(r.grasp_id)).collect();
     if ids != task.table.ids() {
-        anyhow::bail!(
+        bail!(
             "{} does not list this run's candidates in order: delete it to measure it again",
             path.display()
         );
@@ -207,7 +206,7 @@ fn train_and_score(
     weights: &[f32],
     task: &TaskSetup,
     truth: &[f64],
-) -> anyhow::Result<Scores> {
+) -> Result<Scores> {
     // The run's gate decided when its classifier trained; this one trains on the dataset as
     // it stood, whatever its class counts (the skipped checkpoints are the untrained ones).
     let config = TogcConfig {
@@ -240,12 +239,12 @@ fn train_and_score(
 }
 
 /// Runs `garla weighting-study`; the path of its summary.
-pub fn run(options: &StudyOptions) -> anyhow::Result<PathBuf> {
+pub fn run(options: &StudyOptions) -> Result<PathBuf> {
     if options.seeds == 0 || options.repeats == 0 || options.epochs == 0 {
-        anyhow::bail!("--seeds, --repeats and --epochs must each be ≥ 1");
+        bail!("--seeds, --repeats and --epochs must each be ≥ 1");
     }
     if options.variants.len() < 2 {
-        anyhow::bail!(
+        bail!(
             "--variants names {} variant(s): compare at least two",
             options.variants.len()
         );
@@ -257,7 +256,7 @@ pub fn run(options: &StudyOptions) -> anyhow::Result<PathBuf> {
         .and_then(|f| f.kept_checkpoints())
         .unwrap_or_default();
     if kept.is_empty() {
-        anyhow::bail!(
+        bail!(
             "{} holds no kept checkpoints (checkpoints/episode-*/): train the run with \
              run.keep_checkpoint_every_episodes = K in its config (a checkpoint every K \
              episodes) first",
@@ -292,7 +291,7 @@ pub fn run(options: &StudyOptions) -> anyhow::Result<PathBuf> {
         )?);
     }
     if rows.is_empty() {
-        anyhow::bail!(
+        bail!(
             "none of the {} kept checkpoints of {} had a trained classifier ({}): train the \
              run longer, or with a task it completes sometimes",
             kept.len(),
@@ -307,7 +306,7 @@ pub fn run(options: &StudyOptions) -> anyhow::Result<PathBuf> {
         w.serialize(row)?;
     }
     w.flush()?;
-    crate::commands::study_report::write(options, &rows, &skipped, task.table.len())
+    report::write(options, &rows, &skipped, task.table.len())
 }
 
 fn study_moment(
@@ -317,7 +316,7 @@ fn study_moment(
     truth: &[f64],
     options: &StudyOptions,
     threads: usize,
-) -> anyhow::Result<Vec<StudyRow>> {
+) -> Result<Vec<StudyRow>> {
     let policy = garla_learner::Policy::from_bytes(&moment.policy_bytes, &Device::flex())?;
     let (states, labels) = moment.togc.states_and_labels();
     let positives = labels.iter().filter(|&&l| l).count();
@@ -325,59 +324,44 @@ fn study_moment(
         .variants
         .iter()
         .map(|v| Ok(weigh_grasps(&policy, &states, &labels, &v.config)?.weights))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<Result<_>>()?;
     let jobs: Vec<(usize, u64)> = (0..options.variants.len())
         .flat_map(|v| (0..options.seeds).map(move |s| (v, s)))
         .collect();
-    let next = AtomicUsize::new(0);
-    let out: Mutex<Vec<StudyRow>> = Mutex::new(Vec::new());
-    std::thread::scope(|scope| -> anyhow::Result<()> {
-        let workers: Vec<_> = (0..threads.min(jobs.len()).max(1))
-            .map(|_| {
-                scope.spawn(|| -> anyhow::Result<()> {
-                    while let Some(&(v, seed)) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) {
-                        let w = &weights[v];
-                        let scores = train_and_score(
-                            moment,
-                            &config.learner.togc,
-                            seed,
-                            options.epochs,
-                            w,
-                            task,
-                            truth,
-                        )?;
-                        let row = StudyRow {
-                            episode: moment.episode,
-                            policy_version: moment.policy_version,
-                            dataset: labels.len(),
-                            positives,
-                            variant: options.variants[v].name.clone(),
-                            classifier_seed: seed,
-                            weight_mean: w.iter().sum::<f32>() / w.len().max(1) as f32,
-                            weight_min: w.iter().copied().fold(f32::INFINITY, f32::min),
-                            weight_max: w.iter().copied().fold(f32::NEG_INFINITY, f32::max),
-                            mean_prediction: scores.mean_prediction,
-                            accuracy: scores.accuracy,
-                            precision: scores.precision,
-                            poms: scores.poms,
-                            expected_success: scores.expected_success,
-                        };
-                        out.lock()
-                            .expect("no worker panicked holding the lock")
-                            .push(row);
-                    }
-                    Ok(())
-                })
+    // Rows come back in job order: variant by variant, seed by seed.
+    let rows = garla_support::parallel::try_map(
+        &jobs,
+        threads,
+        || Ok::<_, crate::error::StudyError>(()),
+        |_, &(v, seed)| {
+            let w = &weights[v];
+            let scores = train_and_score(
+                moment,
+                &config.learner.togc,
+                seed,
+                options.epochs,
+                w,
+                task,
+                truth,
+            )?;
+            Ok::<_, crate::error::StudyError>(StudyRow {
+                episode: moment.episode,
+                policy_version: moment.policy_version,
+                dataset: labels.len(),
+                positives,
+                variant: options.variants[v].name.clone(),
+                classifier_seed: seed,
+                weight_mean: w.iter().sum::<f32>() / w.len().max(1) as f32,
+                weight_min: w.iter().copied().fold(f32::INFINITY, f32::min),
+                weight_max: w.iter().copied().fold(f32::NEG_INFINITY, f32::max),
+                mean_prediction: scores.mean_prediction,
+                accuracy: scores.accuracy,
+                precision: scores.precision,
+                poms: scores.poms,
+                expected_success: scores.expected_success,
             })
-            .collect();
-        for worker in workers {
-            worker.join().expect("a study worker panicked")?;
-        }
-        Ok(())
-    })?;
-    let mut rows = out.into_inner().expect("every worker finished");
-    let order = |name: &str| options.variants.iter().position(|v| v.name == name);
-    rows.sort_by_key(|r| (order(&r.variant), r.classifier_seed));
+        },
+    )?;
     eprintln!(
         "episode {}: {} classifiers trained and scored",
         moment.episode,

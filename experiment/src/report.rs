@@ -6,29 +6,33 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-use serde::Deserialize;
+use crate::error::{Context, Result};
+use garla_actors::logs::{EpisodeRow, read_episodes};
+use garla_actors::metrics::SUCCESS_WINDOW;
+use garla_support::serde_fmt::bool_digit;
+use garla_support::stats::{compare_paired, mean_and_stderr, smoothed};
+use serde::{Deserialize, Serialize};
 
-use crate::commands::experiment::{Agent, ExperimentConfig, Row, oracle_source_seed, read_rows};
-use garla_support::stats::{compare_paired, mean_and_stderr};
+use crate::config::{Agent, ExperimentConfig, oracle_source_seed};
+use crate::curves::{CurveRow, write_curves_png};
+use crate::state::ExperimentState;
 
-/// Success over the last `window` episodes, per episode.
-pub fn smoothed(successes: &[bool], window: usize) -> Vec<f64> {
-    let mut out = Vec::with_capacity(successes.len());
-    let mut sum = 0usize;
-    for (i, &s) in successes.iter().enumerate() {
-        sum += usize::from(s);
-        if i >= window {
-            sum -= usize::from(successes[i - window]);
-        }
-        out.push(sum as f64 / (i + 1).min(window) as f64);
-    }
-    out
+/// One row of the experiment's `episodes.csv`: a run's episode, with its agent and seed.
+#[derive(Debug, Serialize)]
+struct ExperimentEpisode<'a> {
+    agent: &'a str,
+    seed: u64,
+    episode: u64,
+    grasp_id: u32,
+    #[serde(with = "bool_digit")]
+    success: bool,
+    steps: u64,
+    policy_version: u64,
 }
 
 /// The summary's paired comparisons of every two agents: per-seed differences of mean
 /// smoothed success with Student-t and bootstrap 95 % intervals and the seeds for 80 % power.
-fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> anyhow::Result<String> {
+fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> Result<String> {
     let mut text = String::from(
         "\nPaired by seed: differences of mean smoothed success (first − second), with 95 % \
          intervals (Student t, and percentile bootstrap of 10,000 resamples), and the seeds a \
@@ -82,9 +86,9 @@ pub fn episodes_to_reach(curve: &[f64], level: f64, window: usize) -> Option<usi
 
 /// How many different grasps the last `window` episodes used: how far the selector has
 /// narrowed its choice.
-pub fn distinct_recent_grasps(rows: &[Row], window: usize) -> usize {
+pub fn distinct_recent_grasps(rows: &[EpisodeRow], window: usize) -> usize {
     let start = rows.len().saturating_sub(window);
-    let ids: std::collections::BTreeSet<u64> = rows[start..].iter().map(|r| r.grasp_id).collect();
+    let ids: std::collections::BTreeSet<u32> = rows[start..].iter().map(|r| r.grasp_id).collect();
     ids.len()
 }
 
@@ -98,7 +102,7 @@ struct RunFacts {
 }
 
 impl RunFacts {
-    fn read(run_dir: &Path) -> anyhow::Result<Self> {
+    fn read(run_dir: &Path) -> Result<Self> {
         let path = run_dir.join("summary.json");
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;
@@ -116,9 +120,11 @@ pub fn write_outputs(
     file: &Path,
     overrides: &toml::Table,
     partial_of: Option<usize>,
-) -> anyhow::Result<()> {
-    let mut episodes = String::from("agent,seed,episode,grasp_id,success,steps,policy_version\n");
-    let mut curves = String::from("agent,episode,mean,stderr,seeds\n");
+) -> Result<()> {
+    let mut episodes = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .from_writer(Vec::new());
+    let mut curves = Vec::new();
     let mut summary = format!(
         "# Experiment {}\n\nCommand: `garla experiment --config {} --out {}`\n\n\
          {} seeds × {} episodes per agent, seeds split from root seed {}.\n\n",
@@ -164,21 +170,20 @@ pub fn write_outputs(
             .filter(|&k| runs.contains_key(&(agent, k)))
             .collect();
         for &k in &seeds {
-            let rows = read_rows(&runs[&(agent, k)])?;
+            let rows = read_episodes(&runs[&(agent, k)])?;
             for r in &rows {
-                writeln!(
-                    episodes,
-                    "{},{k},{},{},{},{},{}",
-                    agent.name(),
-                    r.episode,
-                    r.grasp_id,
-                    u8::from(r.success),
-                    r.steps,
-                    r.policy_version
-                )?;
+                episodes.serialize(ExperimentEpisode {
+                    agent: agent.name(),
+                    seed: k,
+                    episode: r.episode,
+                    grasp_id: r.grasp_id,
+                    success: r.success,
+                    steps: r.steps,
+                    policy_version: r.policy_version,
+                })?;
             }
             let s: Vec<bool> = rows.iter().map(|r| r.success).collect();
-            let curve = smoothed(&s, garla_actors::metrics::SUCCESS_WINDOW);
+            let curve = smoothed(&s, SUCCESS_WINDOW);
             let run = RunFacts::read(&runs[&(agent, k)])?;
             writeln!(
                 per_run,
@@ -189,7 +194,7 @@ pub fn write_outputs(
                 100.0 * curve.last().copied().unwrap_or(0.0),
                 run.classifier_trainings,
                 run.grasp_dataset,
-                distinct_recent_grasps(&rows, garla_actors::metrics::SUCCESS_WINDOW),
+                distinct_recent_grasps(&rows, SUCCESS_WINDOW),
                 run.wall_seconds
             )?;
             per_seed.push(curve);
@@ -202,15 +207,15 @@ pub fn write_outputs(
         let mut means = Vec::with_capacity(len);
         for e in 0..len {
             let at: Vec<f64> = per_seed.iter().map(|c| c[e]).collect();
-            let (mean, se) = mean_and_stderr(&at);
+            let (mean, stderr) = mean_and_stderr(&at);
             means.push(mean);
-            writeln!(
-                curves,
-                "{},{},{mean:.6},{se:.6},{}",
-                agent.name(),
-                e + 1,
-                at.len()
-            )?;
+            curves.push(CurveRow {
+                agent: agent.name().to_string(),
+                episode: e as u64 + 1,
+                mean,
+                stderr,
+                seeds: at.len(),
+            });
         }
         let seed_means: Vec<f64> = per_seed
             .iter()
@@ -226,7 +231,7 @@ pub fn write_outputs(
             .map(|c| c[..len].last().copied().unwrap_or(0.0))
             .collect();
         let (last, last_se) = mean_and_stderr(&seed_lasts);
-        let to60 = episodes_to_reach(&means, 0.6, garla_actors::metrics::SUCCESS_WINDOW)
+        let to60 = episodes_to_reach(&means, 0.6, SUCCESS_WINDOW)
             .map_or("not reached".to_string(), |e| e.to_string());
         writeln!(
             summary,
@@ -246,7 +251,7 @@ pub fn write_outputs(
             writeln!(summary, "- `{name}`:\n\n```text\n{error}\n```\n")?;
         }
     }
-    let state = crate::commands::jobs::ExperimentState::read(out)?;
+    let state = ExperimentState::read(out)?;
     let retried: Vec<_> = state
         .runs
         .iter()
@@ -291,14 +296,15 @@ pub fn write_outputs(
             "\nThe oracle's grasps (`oracle-grasps.json`): {source}.\n"
         )?;
     }
-    for (name, text) in [
-        ("episodes.csv", &episodes),
-        ("curves.csv", &curves),
-        ("summary.md", &summary),
+    let episodes = episodes.into_inner().map_err(|e| e.into_error())?;
+    for (name, bytes) in [
+        ("episodes.csv", episodes),
+        ("curves.csv", crate::curves::to_csv(&curves)?),
+        ("summary.md", summary.into_bytes()),
     ] {
         let path = out.join(name);
-        std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
     }
-    crate::commands::plot::run(out)?;
+    write_curves_png(out)?;
     Ok(())
 }

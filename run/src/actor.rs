@@ -1,15 +1,15 @@
-//! `garla actor`: rollout actors that join a running experiment over zenoh, at any time, and
+//! `garla actor` and `garla stop`: rollout actors that join a running experiment over zenoh, at any time, and
 //! end when the run's control key says stop (or on Ctrl-C).
 
 use std::time::Duration;
 
-use anyhow::Context;
 use garla_actors::feeds::follow_control;
 use garla_actors::system::{expectation, start_rollouts};
 use garla_actors::{Role, SessionMode, TransportConfig};
 
-use crate::commands::run_setup::{metric_labels, open_io, rollout_config, sender_id, task_setup};
-use crate::config::GarlaConfig;
+use crate::GarlaConfig;
+use crate::error::{Result, RunError, runtime};
+use crate::setup::{TaskSetup, metric_labels, open_io, rollout_config, sender_id, task_setup};
 
 /// Options of `garla actor`.
 #[derive(Debug, Clone)]
@@ -29,15 +29,11 @@ pub struct ActorOptions {
 }
 
 /// Runs the rollout actors until a stop.
-pub fn run(options: ActorOptions) -> anyhow::Result<()> {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("cannot start the tokio runtime")?;
-    runtime.block_on(run_async(options))
+pub fn run(options: ActorOptions) -> Result<()> {
+    runtime()?.block_on(run_async(options))
 }
 
-async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
+async fn run_async(options: ActorOptions) -> Result<()> {
     let config = &options.config;
     let task = tokio::task::block_in_place(|| task_setup(config))?;
     let transport = TransportConfig {
@@ -104,7 +100,9 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
     let gave_up = rollouts.failure.borrow().clone();
     rollouts.join(Duration::from_secs(30)).await;
     if let Some(why) = gave_up {
-        anyhow::bail!("{sender}: the rollout actors stopped for good: {why}");
+        return Err(RunError::Stopped(format!(
+            "{sender}: the rollout actors stopped for good: {why}"
+        )));
     }
     let m = &io.metrics;
     eprintln!(
@@ -123,9 +121,9 @@ async fn run_async(options: ActorOptions) -> anyhow::Result<()> {
 async fn check_learner_fingerprint(
     transport: &garla_actors::Transport,
     expect: &garla_protocol::Expectation,
-    task: &crate::commands::run_setup::TaskSetup,
+    task: &TaskSetup,
     config: &GarlaConfig,
-) -> anyhow::Result<()> {
+) -> Result<()> {
     let ours = task.table.fingerprint(config.env.task.name());
     let drops = garla_protocol::DropCounter::default();
     let answer = transport
@@ -141,11 +139,11 @@ async fn check_learner_fingerprint(
             if hello.role == garla_protocol::Role::Learner =>
         {
             if let Some(difference) = ours.difference(&hello.fingerprint) {
-                anyhow::bail!(
+                return Err(RunError::Invalid(format!(
                     "refused by run {}'s learner: {difference} (here = this actor's config, \
                      there = the learner's); start the actor with the run's config file",
                     config.run.id
-                );
+                )));
             }
             tracing::info!(
                 task = %ours.task,
@@ -162,12 +160,8 @@ async fn check_learner_fingerprint(
 }
 
 /// `garla stop`: publishes a stop on the run's control key.
-pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("cannot start the tokio runtime")?;
-    runtime.block_on(async {
+pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> Result<()> {
+    runtime()?.block_on(async {
         // A stop is a learner's command: with access control on, only its identity may send it.
         let transport = TransportConfig {
             mode: SessionMode::Client,
@@ -191,6 +185,6 @@ pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> anyhow::Result<()> {
         // Give the session a moment to hand the message to the router before it closes.
         tokio::time::sleep(Duration::from_millis(500)).await;
         eprintln!("stop published to run {} at {connect:?}", config.run.id);
-        anyhow::Ok(())
+        Ok(())
     })
 }

@@ -6,16 +6,19 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
+use crate::error::{Context, Result, bail};
 use garla_actors::RunFolder;
-use garla_actors::truth::{GraspTruth, TruthConfig, measure_truth};
 use garla_envs::CacheUse;
 use garla_learner::Device;
 use garla_learner::checkpoint::restore_bytes;
+use garla_run::GarlaConfig;
+use garla_run::setup::task_setup_with;
+use garla_support::parallel::threads_or_cores;
 use serde::Serialize;
 
-use crate::commands::run_setup::task_setup_with;
-use crate::config::GarlaConfig;
+pub use measure::{GraspTruth, TruthConfig, measure_truth};
+
+mod measure;
 
 /// What `garla truth` is asked to do.
 #[derive(Debug, Clone)]
@@ -64,7 +67,7 @@ pub struct TruthReport {
 }
 
 /// The checkpoint folder to read and the run config it must belong to.
-fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> anyhow::Result<PathBuf> {
+fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> Result<PathBuf> {
     let Some(dir) = &options.checkpoint else {
         return Ok(RunFolder::open(&options.run)?
             .checkpoint_dir()
@@ -86,7 +89,7 @@ fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> anyhow::Resul
             None
         };
         if let Some(table) = differs {
-            anyhow::bail!(
+            bail!(
                 "checkpoint {} belongs to the run with config {} (task {}), whose {table} differs \
                  from {} (task {}): pass a checkpoint of this run",
                 dir.display(),
@@ -101,9 +104,9 @@ fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> anyhow::Resul
 }
 
 /// Runs `garla truth`.
-pub fn run(options: &TruthOptions) -> anyhow::Result<TruthReport> {
+pub fn run(options: &TruthOptions) -> Result<TruthReport> {
     if options.repeats == 0 {
-        anyhow::bail!("--repeats is 0: give at least 1 episode per grasp and mode");
+        bail!("--repeats is 0: give at least 1 episode per grasp and mode");
     }
     let config_path = options.run.join("config.toml");
     let config = GarlaConfig::load(&config_path)
@@ -115,7 +118,7 @@ pub fn run(options: &TruthOptions) -> anyhow::Result<TruthReport> {
     let task = task_setup_with(&config, CacheUse::MustExist)?;
     let expected = task.dims.policy_input_dim();
     if restored.td3.obs_dim() != expected || restored.td3.action_dim() != task.dims.action_dim {
-        anyhow::bail!(
+        bail!(
             "checkpoint {} holds a policy for inputs of {} and actions of {}, but {} (task {}) \
              needs {expected} and {}: pass a checkpoint of this run",
             dir.display(),
@@ -153,15 +156,6 @@ pub fn run(options: &TruthOptions) -> anyhow::Result<TruthReport> {
     })
 }
 
-/// Worker threads: `threads`, or one per core of the machine.
-pub fn threads_or_cores(threads: Option<usize>) -> usize {
-    threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    })
-}
-
 /// How to measure the ground truth of a policy of the run configured by `config`.
 pub fn truth_config(
     config: &GarlaConfig,
@@ -179,7 +173,7 @@ pub fn truth_config(
 }
 
 /// Writes the rows as CSV (one per grasp, header from [`GraspTruth`]'s fields).
-pub fn write_rows(path: &Path, rows: &[GraspTruth]) -> anyhow::Result<()> {
+pub fn write_rows(path: &Path, rows: &[GraspTruth]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
@@ -193,7 +187,7 @@ pub fn write_rows(path: &Path, rows: &[GraspTruth]) -> anyhow::Result<()> {
 }
 
 /// Reads a CSV written by [`write_rows`].
-pub fn read_rows(path: &Path) -> anyhow::Result<Vec<GraspTruth>> {
+pub fn read_rows(path: &Path) -> Result<Vec<GraspTruth>> {
     let mut r = csv::Reader::from_path(path)
         .with_context(|| format!("cannot read the ground truth {}", path.display()))?;
     r.deserialize()

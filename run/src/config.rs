@@ -1,14 +1,16 @@
 //! The garla config file: one TOML file per experiment, one table per role (`[env]`,
 //! `[grasps]`, `[learner.*]`, `[run]`). Each role's crate owns its table's schema, defaults
-//! and validation; this type only assembles them and refuses unknown tables.
+//! and validation; this type only assembles them and refuses unknown tables. The shipped
+//! configs of the tasks (`configs/<task>.toml`) are embedded.
 
 use std::path::Path;
 
-use anyhow::Context;
 use garla_actors::{RunConfig, ScrapeSecurity, TransportSecurity};
 use garla_envs::{EnvConfig, GraspsConfig, TaskKind};
 use garla_learner::LearnerConfig;
 use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, RunError};
 
 /// A whole garla config file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -37,9 +39,8 @@ impl GarlaConfig {
     ///
     /// (A file without `base` is parsed straight into the config, so that seeds above
     /// `i64::MAX`, which a TOML table cannot hold, still load.)
-    pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("cannot read config file {}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = read_config(path)?;
         let has_base = toml::from_str::<toml::Table>(&text).is_ok_and(|t| t.contains_key("base"));
         if has_base {
             Self::load_with_overrides(path, &toml::Table::new(), "no overrides")
@@ -55,7 +56,7 @@ impl GarlaConfig {
         path: &Path,
         overrides: &toml::Table,
         overrides_origin: &str,
-    ) -> anyhow::Result<Self> {
+    ) -> Result<Self> {
         let mut table = read_table(path, 0)?;
         merge_tables(&mut table, overrides);
         let origin = if overrides.is_empty() {
@@ -67,7 +68,7 @@ impl GarlaConfig {
     }
 
     /// Parses and validates config text; `origin` names it in errors.
-    pub fn parse(text: &str, origin: &str) -> anyhow::Result<Self> {
+    pub fn parse(text: &str, origin: &str) -> Result<Self> {
         let config: GarlaConfig =
             toml::from_str(text).map_err(|e| garla_envs::EnvError::ConfigParse {
                 origin: origin.to_string(),
@@ -78,7 +79,7 @@ impl GarlaConfig {
     }
 
     /// Checks every table; the error names the first bad key.
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> Result<()> {
         self.env.validate()?;
         self.grasps.validate()?;
         self.learner.validate()?;
@@ -89,28 +90,28 @@ impl GarlaConfig {
     }
 
     /// The config as TOML with every default spelled out (what a run folder records).
-    pub fn to_toml(&self) -> anyhow::Result<String> {
+    pub fn to_toml(&self) -> Result<String> {
         Ok(toml::to_string(self)?)
     }
 
     /// The shipped config of a task (`configs/<task>.toml`, embedded in the binary): the
     /// seed's settings for it.
-    pub fn shipped(task: TaskKind) -> anyhow::Result<Self> {
+    pub fn shipped(task: TaskKind) -> Result<Self> {
         match task {
             TaskKind::Door => {
-                Self::parse(include_str!("../configs/door.toml"), "configs/door.toml")
+                Self::parse(include_str!("../../configs/door.toml"), "configs/door.toml")
             }
             TaskKind::Switch => Self::parse(
-                include_str!("../configs/switch.toml"),
+                include_str!("../../configs/switch.toml"),
                 "configs/switch.toml",
             ),
-            TaskKind::Mug => Self::parse(include_str!("../configs/mug.toml"), "configs/mug.toml"),
+            TaskKind::Mug => Self::parse(include_str!("../../configs/mug.toml"), "configs/mug.toml"),
             TaskKind::Pitcher => Self::parse(
-                include_str!("../configs/pitcher.toml"),
+                include_str!("../../configs/pitcher.toml"),
                 "configs/pitcher.toml",
             ),
             TaskKind::Cylinder => Self::parse(
-                include_str!("../configs/cylinder.toml"),
+                include_str!("../../configs/cylinder.toml"),
                 "configs/cylinder.toml",
             ),
         }
@@ -119,7 +120,7 @@ impl GarlaConfig {
     /// The config of a task: the file if given, else the task's shipped config (see
     /// [`GarlaConfig::shipped`]; the door's when no task is named). A task named on the
     /// command line must agree with the file's.
-    pub fn for_task(path: Option<&Path>, task: Option<TaskKind>) -> anyhow::Result<Self> {
+    pub fn for_task(path: Option<&Path>, task: Option<TaskKind>) -> Result<Self> {
         let mut config = match (path, task) {
             (Some(p), _) => Self::load(p)?,
             (None, Some(task)) => Self::shipped(task)?,
@@ -129,11 +130,11 @@ impl GarlaConfig {
         };
         if let Some(task) = task {
             if path.is_some() && config.env.task != task {
-                anyhow::bail!(
+                return Err(RunError::Invalid(format!(
                     "--env {} contradicts env.task = \"{}\" in the config file; drop one of them",
                     task.name(),
                     config.env.task.name()
-                );
+                )));
             }
             config.env.task = task;
         }
@@ -145,9 +146,8 @@ impl GarlaConfig {
 const MAX_BASE_DEPTH: usize = 8;
 
 /// A config file as a table, with its `base` chain (if any) resolved.
-fn read_table(path: &Path, depth: usize) -> anyhow::Result<toml::Table> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read config file {}", path.display()))?;
+fn read_table(path: &Path, depth: usize) -> Result<toml::Table> {
+    let text = read_config(path)?;
     let mut table: toml::Table =
         toml::from_str(&text).map_err(|e| garla_envs::EnvError::ConfigParse {
             origin: path.display().to_string(),
@@ -157,23 +157,33 @@ fn read_table(path: &Path, depth: usize) -> anyhow::Result<toml::Table> {
         return Ok(table);
     };
     let Some(base) = base.as_str() else {
-        anyhow::bail!(
+        return Err(RunError::Invalid(format!(
             "{}: base must be the path of another config file, as a string",
             path.display()
-        );
+        )));
     };
     if depth >= MAX_BASE_DEPTH {
-        anyhow::bail!(
+        return Err(RunError::Invalid(format!(
             "{}: more than {MAX_BASE_DEPTH} configs chained through `base`; do they name \
              each other in a loop?",
             path.display()
-        );
+        )));
     }
     let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
-    let mut merged = read_table(&base_path, depth + 1)
-        .with_context(|| format!("in the base of {}", path.display()))?;
+    let mut merged = read_table(&base_path, depth + 1).map_err(|e| RunError::Base {
+        path: path.display().to_string(),
+        source: Box::new(e),
+    })?;
     merge_tables(&mut merged, &table);
     Ok(merged)
+}
+
+/// The text of a config file.
+fn read_config(path: &Path) -> Result<String> {
+    std::fs::read_to_string(path).map_err(|source| RunError::ReadConfig {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 /// Writes every key of `over` into `base`; tables merge recursively, anything else replaces.
@@ -195,10 +205,10 @@ mod tests {
     #[test]
     fn the_shipped_configs_parse_and_name_their_task() {
         let door =
-            GarlaConfig::parse(include_str!("../configs/door.toml"), "configs/door.toml").unwrap();
+            GarlaConfig::parse(include_str!("../../configs/door.toml"), "configs/door.toml").unwrap();
         assert_eq!(door.env.task, TaskKind::Door);
         let switch = GarlaConfig::parse(
-            include_str!("../configs/switch.toml"),
+            include_str!("../../configs/switch.toml"),
             "configs/switch.toml",
         )
         .unwrap();
@@ -251,7 +261,7 @@ mod tests {
 
     #[test]
     fn the_eased_switch_is_the_seeds_switch_but_for_the_keys_it_names() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/switch-eased.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/switch-eased.toml");
         let eased = GarlaConfig::load(&path).unwrap();
         let mut expected = GarlaConfig::shipped(TaskKind::Switch).unwrap();
         expected.env.switch_angle = 0.75;
@@ -295,13 +305,13 @@ mod tests {
         assert_eq!(c.env.task, TaskKind::Door);
         // A missing base and a loop are refused by name.
         std::fs::write(&eased, "base = \"nowhere.toml\"\n").unwrap();
-        let err = format!("{:#}", GarlaConfig::load(&eased).unwrap_err());
+        let err = format!("{:#}", anyhow::Error::from(GarlaConfig::load(&eased).unwrap_err()));
         assert!(
             err.contains("nowhere.toml") && err.contains("eased.toml"),
             "{err}"
         );
         std::fs::write(&eased, "base = \"eased.toml\"\n").unwrap();
-        let err = format!("{:#}", GarlaConfig::load(&eased).unwrap_err());
+        let err = format!("{:#}", anyhow::Error::from(GarlaConfig::load(&eased).unwrap_err()));
         assert!(err.contains("loop"), "{err}");
     }
 
@@ -336,13 +346,13 @@ mod tests {
         // Neither a file nor a task: the door's shipped config too, the very file in
         // configs/ (so `garla grasps` and `garla grasps --config configs/door.toml` build one
         // candidate set, not one from the code's defaults and one from the file).
-        let shipped_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/door.toml");
+        let shipped_file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/door.toml");
         assert_eq!(
             GarlaConfig::for_task(None, None).unwrap(),
             GarlaConfig::load(&shipped_file).unwrap()
         );
         let missing = dir.path().join("nope.toml");
-        let err = GarlaConfig::for_task(Some(&missing), None).unwrap_err();
+        let err = anyhow::Error::from(GarlaConfig::for_task(Some(&missing), None).unwrap_err());
         assert!(format!("{err:#}").contains("nope.toml"), "{err:#}");
     }
 }

@@ -6,17 +6,20 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
+use crate::error::{Context, Result};
 use garla_atog::stability_data::CylinderData;
 use garla_atog::{AtogConfig, StabilityDataset, build_dataset, pretrain, save_branch};
 use garla_envs::ObjectTop;
 use serde::Serialize;
 
+pub mod compare;
+pub mod domain;
+
 /// The config of `--config`, or the shipped `configs/atog.toml`.
-pub fn load_config(path: Option<&Path>) -> anyhow::Result<AtogConfig> {
+pub fn load_config(path: Option<&Path>) -> Result<AtogConfig> {
     Ok(match path {
         Some(p) => AtogConfig::load(p)?,
-        None => AtogConfig::parse(include_str!("../../configs/atog.toml"), "configs/atog.toml")?,
+        None => AtogConfig::parse(include_str!("../../../configs/atog.toml"), "configs/atog.toml")?,
     })
 }
 
@@ -85,7 +88,7 @@ pub struct DatasetReport {
 }
 
 /// Builds or loads the dataset, logging each cylinder as it finishes.
-pub fn dataset(config: &AtogConfig) -> anyhow::Result<(StabilityDataset, DatasetReport)> {
+pub fn dataset(config: &AtogConfig) -> Result<(StabilityDataset, DatasetReport)> {
     let started = Instant::now();
     let data = build_dataset(&config.dataset, &|index, c, cached| {
         tracing::info!(
@@ -147,7 +150,7 @@ pub fn pretrain_branch(
     config: &AtogConfig,
     out: &Path,
     csv: Option<&PathBuf>,
-) -> anyhow::Result<PretrainReport> {
+) -> Result<PretrainReport> {
     let (data, report) = dataset(config)?;
     tracing::info!(
         labelled = report.labelled,

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
+use crate::error::{Context, Result, bail};
 use garla_atog::compare::{
     CompareConfig, CurvePoint, Job, Method, PreparedDomain, SeedRun, jobs, run_comparison, split,
 };
@@ -21,7 +21,7 @@ use garla_grasps::CacheKey;
 use garla_learner::scores::poms;
 use serde::{Deserialize, Serialize};
 
-use crate::commands::atog_domain::{
+use super::domain::{
     DomainReport, chapter4_task, label, positions_and_truth, references, report_of,
 };
 
@@ -49,12 +49,12 @@ pub fn compare(
     branch: &Path,
     retrained: Option<&Path>,
     out: &Path,
-) -> anyhow::Result<()> {
+) -> Result<()> {
     let mut config = config.clone();
     let methods = &mut config.compare.methods;
     match retrained {
         Some(_) if !methods.contains(&Method::AtogRetrained) => methods.push(Method::AtogRetrained),
-        None if methods.contains(&Method::AtogRetrained) => anyhow::bail!(
+        None if methods.contains(&Method::AtogRetrained) => bail!(
             "compare.methods lists atog_retrained: give its branch with --retrained FILE"
         ),
         _ => {}
@@ -133,7 +133,7 @@ pub fn compare(
         .copied()
         .collect();
     tracing::info!(saved = saved.len(), to_run = todo.len(), "comparison jobs");
-    let write_error: std::sync::Mutex<Option<anyhow::Error>> = std::sync::Mutex::new(None);
+    let write_error: std::sync::Mutex<Option<crate::error::StudyError>> = std::sync::Mutex::new(None);
     let ran = run_comparison(&domains, &todo, &config.compare, branch, &|job, run| {
         let task = domains[job.domain].data.task;
         tracing::info!(
@@ -205,7 +205,7 @@ fn job_file(out: &Path, task: TaskKind, seed: u64) -> PathBuf {
 }
 
 /// The hash of a checkpoint's bytes.
-fn file_hash(file: &Path) -> anyhow::Result<u64> {
+fn file_hash(file: &Path) -> Result<u64> {
     let bytes = std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
     Ok(CacheKey::of(&bytes).0)
 }
@@ -253,7 +253,7 @@ struct SavedJob {
 
 /// A saved job's result if the file exists and was made with `key`; a file of other
 /// settings is left for this call to overwrite (it is logged).
-fn read_job(file: &Path, key: &str) -> anyhow::Result<Option<SeedRun>> {
+fn read_job(file: &Path, key: &str) -> Result<Option<SeedRun>> {
     let Ok(text) = std::fs::read_to_string(file) else {
         return Ok(None);
     };
@@ -270,19 +270,16 @@ fn read_job(file: &Path, key: &str) -> anyhow::Result<Option<SeedRun>> {
     Ok(Some(saved.run))
 }
 
-fn write_job(file: &Path, key: &str, run: &SeedRun) -> anyhow::Result<()> {
+fn write_job(file: &Path, key: &str, run: &SeedRun) -> Result<()> {
     if let Some(dir) = file.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    let partial = file.with_extension("partial");
     let saved = SavedJob {
         key: key.to_string(),
         run: run.clone(),
     };
-    std::fs::write(&partial, serde_json::to_vec(&saved)?)
-        .with_context(|| format!("cannot write {}", partial.display()))?;
-    std::fs::rename(&partial, file).with_context(|| format!("cannot write {}", file.display()))?;
-    Ok(())
+    garla_support::fs::write_atomic(file, &serde_json::to_vec(&saved)?)
+        .with_context(|| format!("cannot write {}", file.display()))
 }
 
 fn method_seconds(runs: &[SeedRun], methods: &[Method]) -> Vec<(Method, f64)> {
@@ -300,7 +297,7 @@ fn method_seconds(runs: &[SeedRun], methods: &[Method]) -> Vec<(Method, f64)> {
         .collect()
 }
 
-fn write_curves(path: &Path, points: &[CurvePoint]) -> anyhow::Result<()> {
+fn write_curves(path: &Path, points: &[CurvePoint]) -> Result<()> {
     let mut writer =
         csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
     for p in points {
@@ -398,7 +395,7 @@ fn markdown(summary: &Summary<'_>) -> String {
     s
 }
 
-fn draw_figure(points: &[CurvePoint], config: &CompareConfig, path: &Path) -> anyhow::Result<()> {
+fn draw_figure(points: &[CurvePoint], config: &CompareConfig, path: &Path) -> Result<()> {
     let mut panels = Vec::new();
     for &task in &config.domains {
         for metric in Metric::ALL {

@@ -6,7 +6,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use crate::error::{Context, Result, bail};
 use garla_atog::compare::{CompareConfig, split};
 use garla_atog::{AtogConfig, DomainData, DomainSpec, build_domain};
 use garla_envs::{CacheUse, DoorGoalRule, ManipulationEnv, TaskKind, task_candidates};
@@ -16,7 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use crate::config::GarlaConfig;
+use garla_run::GarlaConfig;
 
 /// The positive fraction of each domain's candidates in the seed (§4.4.1).
 pub fn seed_positive_fraction(task: TaskKind) -> Option<f64> {
@@ -36,7 +36,7 @@ pub fn seed_positive_fraction(task: TaskKind) -> Option<f64> {
 /// forced by a measurement: at 0.75 rad 1,224 of its 1,228 feasible grasps succeed (99.7 %),
 /// so the labels would say nothing; at 3 rad 56.8 % do (the seed's 63.04 %). The candidates
 /// are the shipped ones.
-pub fn chapter4_task(task: TaskKind) -> anyhow::Result<GarlaConfig> {
+pub fn chapter4_task(task: TaskKind) -> Result<GarlaConfig> {
     let mut config = GarlaConfig::shipped(task)?;
     if task == TaskKind::Door {
         config.env.door_goal_rule = DoorGoalRule::HandleOnly;
@@ -127,7 +127,7 @@ pub(crate) struct Labelled {
 }
 
 /// Labels the task of `task_config` with the branch's crop (or loads the labels).
-pub(crate) fn label(config: &AtogConfig, task_config: &GarlaConfig) -> anyhow::Result<Labelled> {
+pub(crate) fn label(config: &AtogConfig, task_config: &GarlaConfig) -> Result<Labelled> {
     let task = task_config.env.task;
     let spec = DomainSpec {
         env: &task_config.env,
@@ -158,9 +158,9 @@ pub fn domain(
     config: &AtogConfig,
     task_config: &GarlaConfig,
     png: Option<&Path>,
-) -> anyhow::Result<DomainReport> {
+) -> Result<DomainReport> {
     if task_config.env.task == TaskKind::Cylinder {
-        anyhow::bail!("--env cylinder is the stability dataset's task: use `garla atog dataset`");
+        bail!("--env cylinder is the stability dataset's task: use `garla atog dataset`");
     }
     let Labelled { data, cached, .. } = label(config, task_config)?;
     if let Some(png) = png {

@@ -10,7 +10,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use crate::error::{Context, Result};
 use serde::{Deserialize, Serialize};
 
 /// The targets file's name in the experiment folder.
@@ -36,7 +36,7 @@ pub struct PrometheusTargets {
 impl PrometheusTargets {
     /// Starts the targets file of the experiment folder `dir` with no live run (a file left by
     /// an earlier invocation is emptied: none of its runs is live any more).
-    pub fn create(dir: &Path) -> anyhow::Result<Self> {
+    pub fn create(dir: &Path) -> Result<Self> {
         let experiment = dir
             .canonicalize()
             .ok()
@@ -52,7 +52,7 @@ impl PrometheusTargets {
     }
 
     /// Records that `run` serves its metrics at `endpoint` (rewrites the file if that changed).
-    pub fn set(&mut self, run: &str, endpoint: &str) -> anyhow::Result<()> {
+    pub fn set(&mut self, run: &str, endpoint: &str) -> Result<()> {
         if self.live.get(run).map(String::as_str) == Some(endpoint) {
             return Ok(());
         }
@@ -61,7 +61,7 @@ impl PrometheusTargets {
     }
 
     /// Records that `run` ended (rewrites the file if it was listed).
-    pub fn remove(&mut self, run: &str) -> anyhow::Result<()> {
+    pub fn remove(&mut self, run: &str) -> Result<()> {
         if self.live.remove(run).is_some() {
             self.write()?;
         }
@@ -86,12 +86,9 @@ impl PrometheusTargets {
             .collect()
     }
 
-    fn write(&self) -> anyhow::Result<()> {
+    fn write(&self) -> Result<()> {
         let text = serde_json::to_string_pretty(&self.groups())?;
-        let partial = self.path.with_extension("json.partial");
-        std::fs::write(&partial, text)
-            .with_context(|| format!("cannot write {}", partial.display()))?;
-        std::fs::rename(&partial, &self.path)
+        garla_support::fs::write_atomic(&self.path, text.as_bytes())
             .with_context(|| format!("cannot write {}", self.path.display()))
     }
 }
@@ -100,7 +97,7 @@ impl PrometheusTargets {
 mod tests {
     use super::*;
 
-    fn read_targets(path: &Path) -> anyhow::Result<Vec<TargetGroup>> {
+    fn read_targets(path: &Path) -> Result<Vec<TargetGroup>> {
         Ok(serde_json::from_str(&std::fs::read_to_string(path)?)?)
     }
 
@@ -139,6 +136,7 @@ mod tests {
         );
         targets.remove("random-seed0").unwrap();
         assert!(read_targets(&path).unwrap().is_empty());
-        assert!(!dir.path().join("prometheus-targets.json.partial").exists());
+        let leftovers = std::fs::read_dir(dir.path()).unwrap().count();
+        assert_eq!(leftovers, 1, "no temporary file is left beside the targets file");
     }
 }

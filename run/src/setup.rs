@@ -4,7 +4,6 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use anyhow::Context;
 use garla_actors::{
     GraspEntry, GraspTable, Metrics, MetricsServer, Role, Transport, TransportConfig,
 };
@@ -14,7 +13,8 @@ use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
 
-use crate::config::GarlaConfig;
+use crate::GarlaConfig;
+use crate::error::{Result, RunError};
 
 /// The task as the runtime sees it.
 pub struct TaskSetup {
@@ -25,12 +25,12 @@ pub struct TaskSetup {
 }
 
 /// Builds (or loads from the cache) the candidate set of the config's task.
-pub fn task_setup(config: &GarlaConfig) -> anyhow::Result<TaskSetup> {
+pub fn task_setup(config: &GarlaConfig) -> Result<TaskSetup> {
     task_setup_with(config, CacheUse::LoadOrBuild)
 }
 
 /// [`task_setup`], with a say over a missing candidate cache.
-pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Result<TaskSetup> {
+pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> Result<TaskSetup> {
     let mut env = ManipulationEnv::new(config.env.clone())?;
     let candidates = task_candidates(&mut env, &config.env, &config.grasps, None, cache_use)?;
     let priors = stability_priors(config, &candidates)?;
@@ -72,17 +72,16 @@ pub fn task_setup_with(config: &GarlaConfig, cache_use: CacheUse) -> anyhow::Res
 fn stability_priors(
     config: &GarlaConfig,
     candidates: &garla_envs::TaskCandidates,
-) -> anyhow::Result<Option<Vec<f32>>> {
+) -> Result<Option<Vec<f32>>> {
     let Some(branch) = &config.learner.togc.stability_branch else {
         return Ok(None);
     };
     let started = std::time::Instant::now();
-    let priors = garla_atog::stability_priors(candidates, branch).with_context(|| {
-        format!(
-            "config key `learner.togc.stability_branch`: the stability prior of the task's \
-             candidates from {}",
-            branch.display()
-        )
+    let priors = garla_atog::stability_priors(candidates, branch).map_err(|source| {
+        RunError::StabilityPrior {
+            branch: branch.display().to_string(),
+            source,
+        }
     })?;
     let mean = priors.iter().map(|&p| f64::from(p)).sum::<f64>() / priors.len().max(1) as f64;
     tracing::info!(
@@ -100,7 +99,7 @@ fn stability_priors(
 
 /// Refuses an oracle selector whose grasp ids are not all feasible candidates of the task:
 /// its list was written for another object or candidate config.
-fn check_oracle_ids(config: &GarlaConfig, table: &GraspTable) -> anyhow::Result<()> {
+fn check_oracle_ids(config: &GarlaConfig, table: &GraspTable) -> Result<()> {
     if let garla_learner::GraspSelector::Oracle { ids } = &config.learner.selector {
         let known = table.ids();
         let unknown: Vec<u64> = ids
@@ -109,14 +108,14 @@ fn check_oracle_ids(config: &GarlaConfig, table: &GraspTable) -> anyhow::Result<
             .filter(|id| !known.contains(id))
             .collect();
         if ids.is_empty() || !unknown.is_empty() {
-            anyhow::bail!(
+            return Err(RunError::Invalid(format!(
                 "config key `learner.selector.ids`: {} of the oracle's {} grasp ids are not \
                  among the task's {} feasible candidates ({unknown:?}): the list was written for \
                  another object or candidate config; give the ids of this one",
                 if ids.is_empty() { 0 } else { unknown.len() },
                 ids.len(),
                 table.len()
-            );
+            )));
         }
     }
     Ok(())
@@ -194,7 +193,7 @@ pub async fn open_io(
     run_id: &str,
     sender: &str,
     labels: &BTreeMap<String, String>,
-) -> anyhow::Result<RunIo> {
+) -> Result<RunIo> {
     let transport = Arc::new(Transport::open(transport, run_id, sender).await?);
     Ok(RunIo {
         transport,
@@ -216,7 +215,7 @@ impl RunIo {
         addr: Option<&str>,
         role: Role,
         config: &GarlaConfig,
-    ) -> anyhow::Result<Option<String>> {
+    ) -> Result<Option<String>> {
         let Some(addr) = addr else {
             return Ok(None);
         };

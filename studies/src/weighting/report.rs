@@ -7,10 +7,10 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::Context;
+use crate::error::{Context, Result};
 use plotters::prelude::*;
 
-use crate::commands::weighting_study::{StudyOptions, StudyRow};
+use super::{StudyOptions, StudyRow};
 use garla_support::stats::{mean_and_stderr, paired_interval};
 
 /// How to read one score from a row (`None`: undefined there).
@@ -38,7 +38,7 @@ pub fn write(
     rows: &[StudyRow],
     skipped: &[String],
     candidates: usize,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf> {
     let mut episodes: Vec<u64> = rows.iter().map(|r| r.episode).collect();
     episodes.dedup();
     let names: Vec<&str> = options.variants.iter().map(|v| v.name.as_str()).collect();
@@ -126,7 +126,8 @@ pub fn write(
     }
     let summary = options.out.join("summary.md");
     std::fs::write(&summary, md).with_context(|| format!("cannot write {}", summary.display()))?;
-    plot(options, rows, &episodes, &names)?;
+    plot(options, rows, &episodes, &names)
+        .with_context(|| format!("cannot draw {}", options.out.join("study.svg").display()))?;
     Ok(summary)
 }
 
@@ -167,7 +168,7 @@ fn plot(
     rows: &[StudyRow],
     episodes: &[u64],
     names: &[&str],
-) -> anyhow::Result<()> {
+) -> Result<()> {
     let path = options.out.join("study.svg");
     garla_plots::register_font();
     let root = SVGBackend::new(&path, (1100, 800)).into_drawing_area();

@@ -4,12 +4,16 @@
 //! runs' `episodes.csv` (a live experiment's folder can be read at any time).
 
 use std::fmt::Write as _;
+
+use crate::error::{Result, bail};
 use std::path::Path;
 
 use serde::Serialize;
 
-use crate::commands::experiment::{Row, read_rows};
-use crate::commands::jobs::{ExperimentState, RunStatus, STATE_FILE};
+use garla_actors::logs::{EpisodeRow, read_episodes};
+use garla_actors::metrics::SUCCESS_WINDOW;
+
+use crate::state::{ExperimentState, RunStatus, STATE_FILE};
 
 /// One run's line of the status.
 #[derive(Debug, Clone, Serialize)]
@@ -51,7 +55,7 @@ pub struct ExperimentProgress {
 /// Episodes per second over the last `window` rows of one process (rows carry the seconds
 /// since the run started; a resumed run's rows restart their clock, so only rows after the
 /// last drop in time count).
-fn recent_rate(rows: &[Row], window: usize) -> Option<f64> {
+fn recent_rate(rows: &[EpisodeRow], window: usize) -> Option<f64> {
     let wall = |i: usize| rows[i].wall_seconds;
     let mut start = rows.len().saturating_sub(window);
     if let Some(resumed) = (start + 1..rows.len())
@@ -66,9 +70,9 @@ fn recent_rate(rows: &[Row], window: usize) -> Option<f64> {
 }
 
 /// Reads the status of the experiment folder `dir`.
-pub fn progress(dir: &Path) -> anyhow::Result<ExperimentProgress> {
+pub fn progress(dir: &Path) -> Result<ExperimentProgress> {
     if !dir.join(STATE_FILE).exists() {
-        anyhow::bail!(
+        bail!(
             "{} has no {STATE_FILE}: it is not an experiment folder, or its experiment has not \
              started (garla experiment --config FILE --out {})",
             dir.display(),
@@ -79,8 +83,8 @@ pub fn progress(dir: &Path) -> anyhow::Result<ExperimentProgress> {
     let mut runs = Vec::new();
     for (name, record) in &state.runs {
         let run_dir = dir.join("runs").join(name);
-        let rows = read_rows(&run_dir).unwrap_or_default();
-        let window = garla_actors::metrics::SUCCESS_WINDOW;
+        let rows = read_episodes(&run_dir).unwrap_or_default();
+        let window = SUCCESS_WINDOW;
         let recent = &rows[rows.len().saturating_sub(window)..];
         let success_last_200 = if recent.is_empty() {
             0.0
@@ -176,15 +180,18 @@ mod tests {
     use super::*;
 
     /// Rows stored at these wall-clock seconds.
-    fn rows(wall: &[f64]) -> Vec<Row> {
+    fn rows(wall: &[f64]) -> Vec<EpisodeRow> {
         wall.iter()
             .enumerate()
-            .map(|(i, &wall_seconds)| Row {
+            .map(|(i, &wall_seconds)| EpisodeRow {
                 episode: i as u64 + 1,
+                sender: "actor-1".into(),
                 grasp_id: 0,
                 success: false,
                 steps: 1,
                 policy_version: 0,
+                classifier_version: 0,
+                staleness: 0,
                 wall_seconds,
             })
             .collect()

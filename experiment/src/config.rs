@@ -1,30 +1,22 @@
-//! `garla experiment`: the agents of the seed's §5.4 (garla, unweighted, random, oracle) on
-//! one task, for S seeds and E episodes each, with the same seeds for every agent, queued
-//! seed by seed; resumable run by run (a finished run is kept, an interrupted one resumes
-//! from its checkpoint).
-//!
-//! Outputs in the experiment folder: `runs/<agent>-seed<k>/` (one run folder each),
-//! `episodes.csv` (agent, seed, episode, grasp id, success, steps, policy version),
-//! `curves.csv` (success over the last 200 episodes: mean and standard error over seeds, per
-//! agent and episode), `curves.png` (see `garla plot`), `oracle-grasps.json` and `summary.md`
-//! (written by [`crate::commands::experiment_report`]).
+//! An experiment file (`configs/experiments/*.toml`): the agents of the seed's §5.4 (garla,
+//! unweighted, random, oracle, and the stability-prior agents of §6.2) on one task, for S
+//! seeds and E episodes each, with the same seeds for every agent; what each run's config
+//! is, and the order the runs are queued in.
 //!
 //! The oracle (§5.4: "the final 15 grasps that another agent was able to complete the task
 //! from … in a previous run") takes its grasps from a file, or from a separate source run
 //! `runs/oracle-source/`: the garla agent with a seed of its own ([`oracle_source_seed`],
 //! none of the evaluated seeds), run to completion before any evaluated run and kept.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
+use crate::error::{Result, bail};
+
+use garla_actors::logs::EpisodeRow;
 use garla_learner::weight_grasp::Weighting;
 use garla_learner::{GraspSelector, StabilityInput};
+use garla_run::GarlaConfig;
 use serde::{Deserialize, Serialize};
-
-use crate::commands::experiment_report::write_outputs;
-use crate::commands::jobs::{FolderLock, JobOptions, RunJob, run_jobs};
-use crate::config::GarlaConfig;
 
 /// The agents of §5.4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -127,12 +119,13 @@ fn default_max_attempts() -> u32 {
 }
 
 impl ExperimentConfig {
-    fn validate(&self) -> anyhow::Result<()> {
+    /// Checks the table; the error names the bad key and what to do.
+    pub fn validate(&self) -> Result<()> {
         if self.agents.is_empty() {
-            anyhow::bail!("config key `experiment.agents` is empty: name at least one agent");
+            bail!("config key `experiment.agents` is empty: name at least one agent");
         }
         if self.seeds == 0 || self.episodes == 0 || self.max_attempts == 0 {
-            anyhow::bail!(
+            bail!(
                 "config keys `experiment.seeds`, `experiment.episodes` and \
                  `experiment.max_attempts` must be ≥ 1"
             );
@@ -143,7 +136,7 @@ impl ExperimentConfig {
             .find(|a| matches!(a, Agent::GarlaStability | Agent::GarlaMeanPrior))
             .filter(|_| self.stability_branch.is_none())
         {
-            anyhow::bail!(
+            bail!(
                 "agent `{}` needs config key `experiment.stability_branch`: the pre-trained \
                  branch whose prior its classifier reads (`garla atog pretrain --out FILE`), \
                  relative to the experiment file",
@@ -152,22 +145,13 @@ impl ExperimentConfig {
         }
         let source = oracle_source_seed(self.root_seed);
         if let Some(k) = (0..self.seeds).find(|&k| run_seed(self.root_seed, k) == source) {
-            anyhow::bail!(
+            bail!(
                 "the oracle's source seed {source} equals evaluated seed {k}: choose another \
                  `experiment.root_seed`"
             );
         }
         Ok(())
     }
-}
-
-/// Where an experiment's runs go, from the command line.
-#[derive(Debug, Clone)]
-pub struct Placement {
-    /// Where the runs go: slots on this machine or on a hostfile's hosts.
-    pub slots: crate::commands::placement::Slots,
-    /// The address each run's `/metrics` binds to (see `DIR/prometheus-targets.json`).
-    pub metrics_bind: String,
 }
 
 /// The seed of seed index `k` (the same for every agent).
@@ -184,7 +168,7 @@ pub fn oracle_source_seed(root: u64) -> u64 {
 
 /// The config of one agent and seed; `stability_branch` is the `garla_stability` agent's
 /// branch (resolved against the experiment file).
-fn agent_config(
+pub(crate) fn agent_config(
     base: &GarlaConfig,
     agent: Agent,
     seed: u64,
@@ -221,59 +205,13 @@ fn agent_config(
     c
 }
 
-/// One row of a run's `episodes.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Row {
-    /// Episode number in the run.
-    pub episode: u64,
-    /// Grasp executed.
-    pub grasp_id: u64,
-    /// Task success.
-    pub success: bool,
-    /// Policy steps.
-    pub steps: u64,
-    /// Policy version that acted.
-    pub policy_version: u64,
-    /// Seconds since the run started when the episode was stored.
-    pub wall_seconds: f64,
-}
-
-/// Reads a run folder's `episodes.csv`.
-pub fn read_rows(run_dir: &Path) -> anyhow::Result<Vec<Row>> {
-    let path = run_dir.join("episodes.csv");
-    let mut reader =
-        csv::Reader::from_path(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    reader
-        .records()
-        .enumerate()
-        .map(|(i, record)| {
-            let f = record.with_context(|| format!("{} line {}", path.display(), i + 2))?;
-            let field = |k: usize| -> anyhow::Result<u64> {
-                f.get(k)
-                    .and_then(|v| v.parse().ok())
-                    .with_context(|| format!("{} line {}: bad field {k}", path.display(), i + 2))
-            };
-            Ok(Row {
-                episode: field(0)?,
-                grasp_id: field(2)?,
-                success: field(3)? == 1,
-                steps: field(4)?,
-                policy_version: field(5)?,
-                wall_seconds: f
-                    .get(8)
-                    .and_then(|v| v.parse().ok())
-                    .with_context(|| format!("{} line {}: bad field 8", path.display(), i + 2))?,
-            })
-        })
-        .collect()
-}
-
 /// The final `n` distinct grasps the task was completed from, most recent first.
-pub fn final_successful_grasps(rows: &[Row], n: usize) -> Vec<u64> {
+pub fn final_successful_grasps(rows: &[EpisodeRow], n: usize) -> Vec<u64> {
     let mut ids = Vec::new();
     for row in rows.iter().rev().filter(|r| r.success) {
-        if !ids.contains(&row.grasp_id) {
-            ids.push(row.grasp_id);
+        let id = u64::from(row.grasp_id);
+        if !ids.contains(&id) {
+            ids.push(id);
             if ids.len() == n {
                 break;
             }
@@ -285,165 +223,17 @@ pub fn final_successful_grasps(rows: &[Row], n: usize) -> Vec<u64> {
 /// The order runs are queued in: seed by seed, every agent of a seed together, so an
 /// experiment cut short holds whole pairs (every agent on the same seeds) to compare, not
 /// all of one agent's seeds and none of another's.
-fn run_order(agents: &[Agent], seeds: u64) -> Vec<(Agent, u64)> {
+pub(crate) fn run_order(agents: &[Agent], seeds: u64) -> Vec<(Agent, u64)> {
     (0..seeds)
         .flat_map(|k| agents.iter().map(move |&agent| (agent, k)))
         .collect()
 }
 
-/// Name of the oracle's source run in `runs/`.
-const ORACLE_SOURCE: &str = "oracle-source";
-
-/// Runs (or continues) the experiment of `file` into `out`, its runs `parallel` at a time as
-/// separate processes (see [`crate::commands::jobs`]).
-pub fn run(file: &Path, out: &Path, placement: &Placement) -> anyhow::Result<PathBuf> {
-    let text =
-        std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
-    let exp: ExperimentFile =
-        toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
-    let ExperimentFile {
-        experiment: exp,
-        overrides,
-    } = exp;
-    exp.validate()
-        .with_context(|| format!("in {}", file.display()))?;
-    let here = file.parent().unwrap_or(Path::new("."));
-    let base = GarlaConfig::load_with_overrides(
-        &here.join(&exp.base),
-        &overrides,
-        &format!("the [overrides] of {}", file.display()),
-    )?;
-    std::fs::create_dir_all(out.join("runs"))
-        .with_context(|| format!("cannot create {}", out.display()))?;
-    let _lock = FolderLock::take(out)?;
-    let file_oracle: Option<Vec<u64>> =
-        match &exp.oracle_file {
-            Some(p) => {
-                let path = here.join(p);
-                let text = std::fs::read_to_string(&path)
-                    .with_context(|| format!("cannot read the oracle file {}", path.display()))?;
-                Some(serde_json::from_str(&text).with_context(|| {
-                    format!("{} is not a JSON list of grasp ids", path.display())
-                })?)
-            }
-            None => None,
-        };
-    let branch = exp.stability_branch.as_ref().map(|p| here.join(p));
-    let actors = exp.actors.unwrap_or(base.run.actors);
-    let job = |name: String, config: Option<GarlaConfig>| RunJob {
-        dir: out.join("runs").join(&name),
-        name,
-        config,
-        episodes: exp.episodes,
-        actors,
-        blocked: None,
-    };
-    let mut jobs = Vec::new();
-    let needs_source = exp.agents.contains(&Agent::Oracle) && file_oracle.is_none();
-    if needs_source {
-        let seed = oracle_source_seed(exp.root_seed);
-        jobs.push(job(
-            ORACLE_SOURCE.into(),
-            Some(agent_config(&base, Agent::Garla, seed, &[], None)),
-        ));
-    }
-    let mut runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
-    let mut names: BTreeMap<String, (Agent, u64)> = BTreeMap::new();
-    for (agent, k) in run_order(&exp.agents, exp.seeds) {
-        let seed = run_seed(exp.root_seed, k);
-        let name = format!("{}-seed{k}", agent.name());
-        let config = match (agent, &file_oracle) {
-            (Agent::Oracle, None) => None,
-            (Agent::Oracle, Some(ids)) => Some(agent_config(&base, agent, seed, ids, None)),
-            _ => Some(agent_config(&base, agent, seed, &[], branch.as_deref())),
-        };
-        runs.insert((agent, k), out.join("runs").join(&name));
-        names.insert(name.clone(), (agent, k));
-        jobs.push(job(name, config));
-    }
-    let source_dir = out.join("runs").join(ORACLE_SOURCE);
-    let mut finished_runs: BTreeMap<(Agent, u64), PathBuf> = BTreeMap::new();
-    let mut unblock = |done: &str, jobs: &mut [RunJob]| -> anyhow::Result<()> {
-        if let Some(key) = names.get(done) {
-            // The outputs so far, marked partial, rewritten as each run finishes.
-            finished_runs.insert(*key, runs[key].clone());
-            if finished_runs.len() < runs.len() {
-                let partial = Some(runs.len());
-                let none = BTreeMap::new();
-                write_outputs(out, &exp, &finished_runs, &none, file, &overrides, partial)?;
-            }
-        }
-        if done != ORACLE_SOURCE {
-            return Ok(());
-        }
-        let oracle = oracle_from_source_run(&source_dir, exp.oracle_grasps, out);
-        for job in jobs.iter_mut() {
-            if let Some(&(Agent::Oracle, k)) = names.get(&job.name) {
-                match &oracle {
-                    Ok(ids) => {
-                        let seed = run_seed(exp.root_seed, k);
-                        job.config = Some(agent_config(&base, Agent::Oracle, seed, ids, None));
-                    }
-                    Err(e) => job.blocked = Some(format!("{e:#}")),
-                }
-            }
-        }
-        Ok(())
-    };
-    let outcome = run_jobs(
-        out,
-        jobs,
-        &JobOptions {
-            slots: placement.slots.clone(),
-            max_attempts: exp.max_attempts,
-            metrics_bind: placement.metrics_bind.clone(),
-        },
-        &mut unblock,
-    )?;
-    if outcome.interrupted {
-        anyhow::bail!(
-            "interrupted: {} of {} runs finished; every other run stopped at a checkpoint. Run \
-             the same command again to resume them ({} has each run's state)",
-            outcome.done.len(),
-            runs.len() + usize::from(needs_source),
-            out.join(crate::commands::jobs::STATE_FILE).display()
-        );
-    }
-    let failed: BTreeMap<String, String> = outcome.failed.into_iter().collect();
-    runs.retain(|(agent, k), _| !failed.contains_key(&format!("{}-seed{k}", agent.name())));
-    write_outputs(out, &exp, &runs, &failed, file, &overrides, None)?;
-    if !failed.is_empty() {
-        anyhow::bail!(
-            "{} runs failed ({}); summary.md summarises the others. Run the same command again \
-             to retry the failed runs (the finished ones are kept)",
-            failed.len(),
-            failed.keys().cloned().collect::<Vec<_>>().join(", ")
-        );
-    }
-    Ok(out.join("summary.md"))
-}
-
-/// The oracle's grasps from its finished source run `dir`, written to
-/// `out/oracle-grasps.json`; an error when the source never completed the task.
-fn oracle_from_source_run(dir: &Path, n: usize, out: &Path) -> anyhow::Result<Vec<u64>> {
-    let oracle = final_successful_grasps(&read_rows(dir)?, n);
-    if oracle.is_empty() {
-        anyhow::bail!(
-            "the oracle's source run ({}) never completed the task: the oracle has no grasps \
-             to choose from; give `experiment.oracle_file` or more episodes",
-            dir.display()
-        );
-    }
-    let path = out.join("oracle-grasps.json");
-    std::fs::write(&path, serde_json::to_string(&oracle)? + "\n")
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(oracle)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::commands::experiment_report::{distinct_recent_grasps, episodes_to_reach, smoothed};
+    use crate::report::{distinct_recent_grasps, episodes_to_reach};
+    use garla_support::stats::smoothed;
 
     #[test]
     fn smoothing_and_standard_error() {
@@ -456,7 +246,7 @@ mod tests {
 
     #[test]
     fn the_shipped_presets_parse_and_validate() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/experiments");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/experiments");
         let mut names: Vec<String> = std::fs::read_dir(&dir)
             .expect("configs/experiments")
             .map(|e| e.expect("an entry").path())
@@ -572,12 +362,15 @@ mod tests {
 
     #[test]
     fn the_oracle_takes_the_final_distinct_successes() {
-        let row = |episode, grasp_id, success| Row {
+        let row = |episode, grasp_id, success| EpisodeRow {
             episode,
+            sender: "actor-1".into(),
             grasp_id,
             success,
             steps: 1,
             policy_version: 0,
+            classifier_version: 0,
+            staleness: 0,
             wall_seconds: 0.0,
         };
         let rows = [

@@ -6,7 +6,6 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use garla_actors::feeds::follow_control;
 use garla_actors::run_folder::RunCounters;
 use garla_actors::system::{LearnerSideConfig, expectation, start_learner_side, start_rollouts};
@@ -15,10 +14,9 @@ use garla_protocol::{Control, ControlCommand, Message};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::commands::run_setup::{
-    agent_name, metric_labels, open_io, rollout_config, sender_id, task_setup,
-};
-use crate::config::GarlaConfig;
+use crate::GarlaConfig;
+use crate::error::{Result, RunError, runtime};
+use crate::setup::{agent_name, metric_labels, open_io, rollout_config, sender_id, task_setup};
 
 /// The file of a live run folder that names its process's `/metrics` endpoint (`host:port`).
 pub const METRICS_ENDPOINT_FILE: &str = "metrics-endpoint";
@@ -97,18 +95,22 @@ pub struct Summary {
 
 /// Draws the run folder's `curves.png` from its `episodes.csv`: success over the last 200
 /// episodes against episodes (the seed's Figure 5.3 for one run).
-pub fn draw_run_curve(dir: &std::path::Path, agent: &str) -> anyhow::Result<PathBuf> {
-    let rows = crate::commands::experiment::read_rows(dir)?;
+pub fn draw_run_curve(dir: &std::path::Path, agent: &str) -> Result<PathBuf> {
+    let rows = garla_actors::logs::read_episodes(dir)?;
     let successes: Vec<bool> = rows.iter().map(|r| r.success).collect();
-    let curve = crate::commands::experiment_report::smoothed(
-        &successes,
-        garla_actors::metrics::SUCCESS_WINDOW,
-    )
-    .into_iter()
-    .map(|mean| (mean, 0.0))
-    .collect();
+    let points = garla_support::stats::smoothed(&successes, garla_actors::metrics::SUCCESS_WINDOW)
+        .into_iter()
+        .map(|mean| (mean, 0.0))
+        .collect();
     let path = dir.join("curves.png");
-    crate::commands::plot::draw(&[(agent.to_string(), curve)], &path)?;
+    let curve = garla_plots::Curve {
+        name: agent.to_string(),
+        points,
+    };
+    garla_plots::draw_curves(&[curve], &path).map_err(|source| RunError::Plot {
+        path: path.display().to_string(),
+        source,
+    })?;
     Ok(path)
 }
 
@@ -141,15 +143,11 @@ fn progress_bar(enabled: bool, target: u64, done: u64) -> ProgressBar {
 
 /// Runs the learner half (and the embedded rollout actors) until the episode target, a stop
 /// message or Ctrl-C; writes the final checkpoint and `summary.json`.
-pub fn run(options: TrainOptions) -> anyhow::Result<Summary> {
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("cannot start the tokio runtime")?;
-    runtime.block_on(run_async(options))
+pub fn run(options: TrainOptions) -> Result<Summary> {
+    runtime()?.block_on(run_async(options))
 }
 
-async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
+async fn run_async(options: TrainOptions) -> Result<Summary> {
     let config = options.config;
     let folder = match (&options.resume, &options.run_dir) {
         (Some(dir), _) => RunFolder::open(dir)?,
@@ -221,7 +219,7 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     {
         Some(endpoint) => {
             std::fs::write(&endpoint_file, format!("{endpoint}\n"))
-                .with_context(|| format!("cannot write {}", endpoint_file.display()))?;
+                .map_err(RunError::write(&endpoint_file))?;
             Some(RemoveOnDrop(endpoint_file))
         }
         None => None,
@@ -279,7 +277,10 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
     let mut last_log = Instant::now();
     let m = io.metrics.clone();
     let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .context("cannot listen for SIGTERM")?;
+        .map_err(|source| RunError::System {
+            what: "listen for SIGTERM",
+            source,
+        })?;
     let ended_by = loop {
         tokio::select! {
             _ = done.changed() => if *done.borrow() { break "episodes" },
@@ -300,19 +301,19 @@ async fn run_async(options: TrainOptions) -> anyhow::Result<Summary> {
                 let problem = failure.borrow().clone().unwrap_or_default();
                 // Stop the actors of the run; the last checkpoint is where it resumes.
                 let _ = io.transport.publish(&Message::Control(Control { command: ControlCommand::Stop })).await;
-                anyhow::bail!(
+                return Err(RunError::Stopped(format!(
                     "{problem}\nthe run stopped; continue it from its last checkpoint with --resume {}",
                     folder.dir().display()
-                );
+                )));
             }
             _ = rollout_failure.changed() => {
                 let problem = rollout_failure.borrow().clone().unwrap_or_default();
                 let _ = io.transport.publish(&Message::Control(Control { command: ControlCommand::Stop })).await;
                 side.checkpoint().await?;
-                anyhow::bail!(
+                return Err(RunError::Stopped(format!(
                     "the rollout actors stopped for good: {problem}\nthe run was checkpointed; once the cause is fixed, continue it with --resume {}",
                     folder.dir().display()
-                );
+                )));
             }
             _ = tick.tick() => {
                 let episodes = m.episodes.with_label_values(&["success"]).get()

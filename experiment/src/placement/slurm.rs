@@ -6,13 +6,18 @@
 //! from its checkpoint) and writes the results when all are done. The runs' folders must be
 //! on a filesystem the nodes share with the submitting machine, at the same paths.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write as _;
 use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
 
-use anyhow::Context;
+use crate::error::{Context, ExperimentError, Result, bail};
 use serde::{Deserialize, Serialize};
+
+use super::process::{append_to, garla_binary, unix_now};
+use super::{Ended, Launch, Placement};
 
 /// The tasks file in the experiment folder: each task's `garla` command line and log.
 pub const TASKS_FILE: &str = "slurm-tasks.json";
@@ -69,7 +74,7 @@ impl TaskState {
 }
 
 /// Checks that Slurm's client commands are here, and finds the template.
-pub fn check(options: &SlurmOptions) -> anyhow::Result<()> {
+pub fn check(options: &SlurmOptions) -> Result<()> {
     for tool in ["sbatch", "squeue", "scancel"] {
         let found = Command::new(tool)
             .arg("--version")
@@ -78,7 +83,7 @@ pub fn check(options: &SlurmOptions) -> anyhow::Result<()> {
             .status()
             .is_ok_and(|s| s.success());
         if !found {
-            anyhow::bail!(
+            bail!(
                 "{tool} is not installed here: --slurm submits with Slurm's client commands \
                  (sbatch, squeue, scancel); run garla experiment on a machine of the cluster \
                  (a login node), or install them (Debian: apt-get install slurm-client)"
@@ -86,7 +91,7 @@ pub fn check(options: &SlurmOptions) -> anyhow::Result<()> {
         }
     }
     if !options.template.is_file() {
-        anyhow::bail!(
+        bail!(
             "the job script template {} is missing: pass --slurm-template FILE (the checkout's \
              cluster/garla.slurm)",
             options.template.display()
@@ -98,7 +103,7 @@ pub fn check(options: &SlurmOptions) -> anyhow::Result<()> {
 /// The template next to this binary's checkout (`target/*/garla` → `cluster/garla.slurm`),
 /// else `cluster/garla.slurm` from the current folder.
 pub fn default_template() -> PathBuf {
-    crate::commands::placement::garla_binary()
+    garla_binary()
         .ok()
         .and_then(|exe| {
             let file = exe
@@ -112,17 +117,15 @@ pub fn default_template() -> PathBuf {
 }
 
 /// Adds `tasks` (by task index) to the experiment's tasks file.
-pub fn write_tasks(out: &Path, tasks: &BTreeMap<usize, SlurmTask>) -> anyhow::Result<()> {
+pub fn write_tasks(out: &Path, tasks: &BTreeMap<usize, SlurmTask>) -> Result<()> {
     let path = out.join(TASKS_FILE);
     let mut all = read_tasks(&path).unwrap_or_default();
     all.extend(tasks.iter().map(|(i, t)| (i.to_string(), t.clone())));
-    let partial = path.with_extension("json.partial");
-    std::fs::write(&partial, serde_json::to_string_pretty(&all)?)
-        .with_context(|| format!("cannot write {}", partial.display()))?;
-    std::fs::rename(&partial, &path).with_context(|| format!("cannot write {}", path.display()))
+    garla_support::fs::write_atomic(&path, serde_json::to_string_pretty(&all)?.as_bytes())
+        .with_context(|| format!("cannot write {}", path.display()))
 }
 
-fn read_tasks(path: &Path) -> anyhow::Result<BTreeMap<String, SlurmTask>> {
+fn read_tasks(path: &Path) -> Result<BTreeMap<String, SlurmTask>> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     serde_json::from_str(&text).with_context(|| format!("{} is malformed", path.display()))
@@ -134,8 +137,8 @@ pub fn submit(
     out: &Path,
     indices: &[usize],
     cpus_per_task: usize,
-) -> anyhow::Result<String> {
-    let exe = crate::commands::placement::garla_binary()?;
+    exe: &Path,
+) -> Result<String> {
     let name = out
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -171,7 +174,7 @@ pub fn submit(
         .output()
         .context("cannot run sbatch")?;
     if !output.status.success() {
-        anyhow::bail!(
+        bail!(
             "sbatch refused the array ({}): {}",
             output.status,
             String::from_utf8_lossy(&output.stderr).trim()
@@ -181,14 +184,14 @@ pub fn submit(
     let text = String::from_utf8_lossy(&output.stdout);
     let id = text.trim().split(';').next().unwrap_or("").to_string();
     if id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
-        anyhow::bail!("sbatch printed no job id: {text:?}");
+        bail!("sbatch printed no job id: {text:?}");
     }
     Ok(id)
 }
 
 /// The states of every task of `jobs` that Slurm still knows (`squeue -t all`), by task id
 /// (`JOB_INDEX`).
-pub fn query(jobs: &[String]) -> anyhow::Result<BTreeMap<String, TaskState>> {
+pub fn query(jobs: &[String]) -> Result<BTreeMap<String, TaskState>> {
     if jobs.is_empty() {
         return Ok(BTreeMap::new());
     }
@@ -204,7 +207,7 @@ pub fn query(jobs: &[String]) -> anyhow::Result<BTreeMap<String, TaskState>> {
         if stderr.contains("Invalid job id") {
             return Ok(BTreeMap::new());
         }
-        anyhow::bail!("squeue failed ({}): {}", output.status, stderr.trim());
+        bail!("squeue failed ({}): {}", output.status, stderr.trim());
     }
     Ok(parse_squeue(&String::from_utf8_lossy(&output.stdout)))
 }
@@ -239,16 +242,16 @@ pub fn cancel(task: &str, signal: Option<&str>) {
 
 /// `garla experiment task --tasks FILE --index I`: becomes task `I`'s `garla` command line,
 /// its output appended to its run's log. Only returns on error.
-pub fn run_task(tasks: &Path, index: usize) -> anyhow::Result<()> {
+pub fn run_task(tasks: &Path, index: usize) -> Result<()> {
     let all = read_tasks(tasks)?;
-    let task = all.get(&index.to_string()).with_context(|| {
-        format!(
+    let task = all.get(&index.to_string()).ok_or_else(|| {
+        ExperimentError::Invalid(format!(
             "{} has no task {index}: was it written by this experiment?",
             tasks.display()
-        )
+        ))
     })?;
-    let log = crate::commands::placement::append_to(&task.log)?;
-    let exe = crate::commands::placement::garla_binary()?;
+    let log = append_to(&task.log)?;
+    let exe = garla_binary()?;
     let error = Command::new(exe)
         .args(&task.args)
         .stdin(Stdio::null())
@@ -256,6 +259,185 @@ pub fn run_task(tasks: &Path, index: usize) -> anyhow::Result<()> {
         .stderr(log)
         .exec();
     Err(error).context("cannot become the task's garla train")
+}
+
+/// The tasks of Slurm job arrays, as many at once as the cluster gives: runs started between
+/// two polls are submitted together as one array ([`Placement::flush`]), and the queue is
+/// read at most every 2 s.
+#[derive(Debug)]
+pub struct Slurm {
+    options: SlurmOptions,
+    /// The garla binary the tasks run (`GARLA_BIN`).
+    program: Option<PathBuf>,
+    /// Tasks started since the last flush, by task index.
+    unsubmitted: BTreeMap<usize, SlurmTask>,
+    /// The task id (`JOB_INDEX`) of each submitted task index.
+    task_ids: BTreeMap<usize, String>,
+    /// The last `squeue` reading, and when it was taken.
+    task_states: BTreeMap<String, TaskState>,
+    last_query: Option<Instant>,
+    cpus_per_task: usize,
+}
+
+/// A run's Slurm array task, by its index in the experiment.
+#[derive(Debug)]
+pub struct SlurmProcess {
+    index: usize,
+}
+
+impl Slurm {
+    /// Checks that Slurm's client commands are here and the template exists.
+    pub fn new(options: SlurmOptions) -> Result<Self> {
+        check(&options)?;
+        Ok(Self {
+            options,
+            program: None,
+            unsubmitted: BTreeMap::new(),
+            task_ids: BTreeMap::new(),
+            task_states: BTreeMap::new(),
+            last_query: None,
+            cpus_per_task: 1,
+        })
+    }
+}
+
+impl Placement for Slurm {
+    type Slot = ();
+    type Process = SlurmProcess;
+
+    fn slot_for(&self, _run: &str) -> Option<()> {
+        Some(())
+    }
+
+    fn host_name(&self, _slot: ()) -> String {
+        "slurm".into()
+    }
+
+    fn start(&mut self, _slot: (), launch: &Launch<'_>) -> Result<SlurmProcess> {
+        writeln!(
+            append_to(launch.log)?,
+            "== attempt {} as Slurm array task {} at unix {:.0}: garla {}",
+            launch.attempt,
+            launch.task,
+            unix_now(),
+            launch.args.join(" ")
+        )?;
+        self.program = Some(launch.program.to_path_buf());
+        self.cpus_per_task = self.cpus_per_task.max(launch.cpus);
+        self.task_ids.remove(&launch.task);
+        self.unsubmitted.insert(
+            launch.task,
+            SlurmTask {
+                args: launch.args.to_vec(),
+                log: launch.log.to_path_buf(),
+            },
+        );
+        Ok(SlurmProcess { index: launch.task })
+    }
+
+    fn pid(&self, _process: &SlurmProcess) -> Option<u32> {
+        None
+    }
+
+    /// Its node once it runs (with its task id).
+    fn host_of(&self, process: &SlurmProcess) -> String {
+        match self.task_ids.get(&process.index) {
+            Some(id) => match self.task_states.get(id) {
+                Some(state) if !state.node.is_empty() => format!("{} (slurm {id})", state.node),
+                _ => format!("slurm {id}, pending"),
+            },
+            None => "slurm, unsubmitted".into(),
+        }
+    }
+
+    /// Submits the tasks started since the last call as one job array.
+    fn flush(&mut self, out: &Path) -> Result<()> {
+        if self.unsubmitted.is_empty() {
+            return Ok(());
+        }
+        write_tasks(out, &self.unsubmitted)?;
+        let indices: Vec<usize> = self.unsubmitted.keys().copied().collect();
+        let program = match &self.program {
+            Some(p) => p.clone(),
+            None => garla_binary()?,
+        };
+        let job = submit(&self.options, out, &indices, self.cpus_per_task, &program)?;
+        eprintln!(
+            "submitted Slurm array job {job} (tasks {})",
+            indices
+                .iter()
+                .map(usize::to_string)
+                .collect::<Vec<_>>()
+                .join(",")
+        );
+        for index in indices {
+            self.task_ids.insert(index, format!("{job}_{index}"));
+        }
+        self.unsubmitted.clear();
+        // Read the queue at the next poll.
+        self.last_query = None;
+        Ok(())
+    }
+
+    /// Reads the Slurm queue (at most every 2 s).
+    fn refresh(&mut self) -> Result<()> {
+        if self.task_ids.is_empty()
+            || self
+                .last_query
+                .is_some_and(|t| t.elapsed() < Duration::from_secs(2))
+        {
+            return Ok(());
+        }
+        let jobs: BTreeSet<String> = self
+            .task_ids
+            .values()
+            .filter_map(|id| id.split('_').next().map(str::to_string))
+            .collect();
+        self.task_states = query(&jobs.into_iter().collect::<Vec<_>>())?;
+        self.last_query = Some(Instant::now());
+        Ok(())
+    }
+
+    fn try_wait(&self, process: &mut SlurmProcess) -> Result<Option<Ended>> {
+        let Some(id) = self.task_ids.get(&process.index) else {
+            return Ok(None);
+        };
+        if self.last_query.is_none() {
+            return Ok(None);
+        }
+        Ok(match self.task_states.get(id) {
+            Some(state) if !state.ended() => None,
+            Some(state) => Some(Ended {
+                success: state.state == "COMPLETED",
+                description: format!("Slurm task {id} {}", state.state),
+            }),
+            None => Some(Ended {
+                success: false,
+                description: format!("Slurm task {id} left the queue"),
+            }),
+        })
+    }
+
+    /// Signals the task's batch shell (its `garla train` checkpoints and stops).
+    fn interrupt(&self, process: &SlurmProcess) {
+        if let Some(id) = self.task_ids.get(&process.index) {
+            cancel(id, Some("INT"));
+        }
+    }
+
+    fn ended(&mut self, _run: &str, process: SlurmProcess, _ended: &Ended) -> Option<String> {
+        self.task_ids.remove(&process.index);
+        None
+    }
+}
+
+/// The experiment's tasks are cancelled when it ends without them (it failed on its own).
+impl Drop for Slurm {
+    fn drop(&mut self) {
+        for id in self.task_ids.values() {
+            cancel(id, None);
+        }
+    }
 }
 
 #[cfg(test)]
