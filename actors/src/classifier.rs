@@ -252,7 +252,8 @@ mod tests {
     use std::time::Duration;
 
     use garla_envs::osc::Pose;
-    use garla_learner::{POSE_DIM, Td3, Td3Config, TogcConfig};
+    use garla_learner::{Td3, Td3Config, TogcConfig};
+    use garla_types::POSE_DIM;
     use nalgebra::{Rotation3, Vector3};
     use ractor::call;
     use tokio::task::JoinHandle;

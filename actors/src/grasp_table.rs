@@ -40,7 +40,7 @@ impl GraspTable {
     /// candidate's id and TOGC input (the pose, and the stability prior where there is one), in
     /// table order, so processes whose classifiers read different inputs do not join one run.
     pub fn fingerprint(&self, task: &str) -> garla_protocol::RunFingerprint {
-        let mut digest = garla_protocol::Fnv1a::default();
+        let mut digest = garla_support::hash::Fnv1a::default();
         for (id, input) in self.ids.iter().zip(&self.inputs) {
             digest.write(&id.to_le_bytes());
             for v in input.pose.iter().chain(&input.stability) {

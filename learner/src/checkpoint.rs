@@ -162,16 +162,8 @@ fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
     })
 }
 
-/// [`garla_support::fs::write_atomic`] (a temporary file in the same folder, fsynced, renamed
-/// over `path`, the folder fsynced), its error naming `path`.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnerError> {
-    garla_support::fs::write_atomic(path, bytes).map_err(|source| LearnerError::Io {
-        path: path.display().to_string(),
-        source,
-    })
-}
-
-/// Writes a checkpoint to `path` atomically (see [`write_atomic`]).
+/// Writes a checkpoint to `path` atomically ([`garla_support::fs::write_atomic`]: a temporary
+/// file in the same folder, fsynced, renamed over `path`, the folder fsynced).
 pub fn save_checkpoint(
     path: &Path,
     td3: &Td3,
@@ -179,7 +171,10 @@ pub fn save_checkpoint(
     counters: &BTreeMap<String, u64>,
 ) -> Result<(), LearnerError> {
     let bytes = checkpoint_bytes(td3, togc, counters)?;
-    write_atomic(path, &bytes)?;
+    garla_support::fs::write_atomic(path, &bytes).map_err(|source| LearnerError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
     tracing::info!(path = %path.display(), bytes = bytes.len(), "checkpoint saved");
     Ok(())
 }

@@ -33,15 +33,7 @@ pub mod checkpoint;
 pub mod selector;
 pub use checkpoint::{
     Restored, classifier_bytes, load_checkpoint, restore_classifier_bytes, save_checkpoint,
-    write_atomic,
 };
-/// From `garla-support` (re-exported while the actors name it here).
-pub use garla_support::fs::sync_dir;
 pub use selector::{GraspSelector, Selector};
 pub mod config;
 pub use config::LearnerConfig;
-/// The width of a grasp pose, from `garla-types`.
-pub use garla_types::POSE_DIM;
-/// The classification scores, from `garla-nets` (re-exported while the binary names them
-/// here).
-pub use garla_nets::scores;

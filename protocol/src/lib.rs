@@ -63,9 +63,5 @@ pub use message::{
 };
 pub use validate::{Expectation, MAX_ABS_VALUE, validate};
 
-/// The digest of [`RunFingerprint::digest`], from `garla-support` (re-exported while the
-/// actors name it here).
-pub use garla_support::hash::Fnv1a;
-
 /// Re-exported so that users of the protocol name the same episode types.
 pub use garla_types::{Episode, Transition};

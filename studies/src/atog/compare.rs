@@ -18,7 +18,7 @@ use garla_atog::pretrain::auc;
 use garla_atog::{AtogConfig, load_frozen_branch};
 use garla_envs::TaskKind;
 use garla_grasps::CacheKey;
-use garla_learner::scores::poms;
+use garla_nets::scores::poms;
 use serde::{Deserialize, Serialize};
 
 use super::domain::{
@@ -54,9 +54,9 @@ pub fn compare(
     let methods = &mut config.compare.methods;
     match retrained {
         Some(_) if !methods.contains(&Method::AtogRetrained) => methods.push(Method::AtogRetrained),
-        None if methods.contains(&Method::AtogRetrained) => bail!(
-            "compare.methods lists atog_retrained: give its branch with --retrained FILE"
-        ),
+        None if methods.contains(&Method::AtogRetrained) => {
+            bail!("compare.methods lists atog_retrained: give its branch with --retrained FILE")
+        }
         _ => {}
     }
     let config = &config;
@@ -133,7 +133,8 @@ pub fn compare(
         .copied()
         .collect();
     tracing::info!(saved = saved.len(), to_run = todo.len(), "comparison jobs");
-    let write_error: std::sync::Mutex<Option<crate::error::StudyError>> = std::sync::Mutex::new(None);
+    let write_error: std::sync::Mutex<Option<crate::error::StudyError>> =
+        std::sync::Mutex::new(None);
     let ran = run_comparison(&domains, &todo, &config.compare, branch, &|job, run| {
         let task = domains[job.domain].data.task;
         tracing::info!(

@@ -11,7 +11,7 @@ use garla_atog::compare::{CompareConfig, split};
 use garla_atog::{AtogConfig, DomainData, DomainSpec, build_domain};
 use garla_envs::{CacheUse, DoorGoalRule, ManipulationEnv, TaskKind, task_candidates};
 use garla_grasps::Label;
-use garla_learner::scores::poms;
+use garla_nets::scores::poms;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

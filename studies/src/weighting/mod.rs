@@ -14,16 +14,18 @@ use crate::error::{Context, Result, bail};
 use garla_actors::RunFolder;
 use garla_envs::CacheUse;
 use garla_learner::checkpoint::{restore_bytes, restore_classifier_bytes};
-use garla_learner::scores::{PomsConfig, Scores, score};
 use garla_learner::weight_grasp::{QValues, Weighting};
 use garla_learner::{Device, Togc, TogcConfig, TogcInput, WeightGraspConfig, weigh_grasps};
+use garla_nets::scores::{PomsConfig, Scores, score};
 use serde::{Deserialize, Serialize};
 
 use garla_run::GarlaConfig;
 use garla_run::setup::{TaskSetup, task_setup_with};
 use garla_support::parallel::threads_or_cores;
 
-use crate::truth::{measure_truth, read_rows as read_truth, truth_config, write_rows as write_truth};
+use crate::truth::{
+    measure_truth, read_rows as read_truth, truth_config, write_rows as write_truth,
+};
 
 pub mod report;
 
