@@ -289,7 +289,8 @@ mod tests {
             vec![(0.6, Some(1)), (0.7, Some(2)), (0.8, Some(2))]
         );
         // Per seed: ATOG 0.7 vs 0.5 (+0.2), 0.8 vs 0.7 (+0.1): mean 0.15, SE 0.05, and the
-        // interval 0.15 ± 12.706 × 0.05.
+        // interval 0.15 ± t(0.975, 1 df) × 0.05, t with one degree of freedom being the
+        // Cauchy distribution's tan(0.475 π) = 12.7062…
         let d = paired_differences(&points);
         let poms = d
             .iter()
@@ -297,6 +298,7 @@ mod tests {
             .unwrap();
         assert_eq!(poms.seeds, 2);
         assert!((poms.mean - 0.15).abs() < 1e-12 && (poms.se - 0.05).abs() < 1e-12);
-        assert!((poms.ci95[0] - (0.15 - 12.706 * 0.05)).abs() < 1e-9);
+        let t = (0.475 * std::f64::consts::PI).tan();
+        assert!((poms.ci95[0] - (0.15 - t * 0.05)).abs() < 1e-9);
     }
 }
