@@ -65,7 +65,7 @@ fn attempt_args(job: &RunJob, out: &Path, options: &JobOptions) -> Result<Vec<St
         std::fs::create_dir_all(&configs)
             .with_context(|| format!("cannot create {}", configs.display()))?;
         let file = configs.join(format!("{}.toml", job.name));
-        std::fs::write(&file, config.to_toml()?)
+        garla_support::fs::write_atomic(&file, config.to_toml()?.as_bytes())
             .with_context(|| format!("cannot write {}", file.display()))?;
         args.extend([
             "--config".into(),
@@ -351,4 +351,3 @@ async fn schedule<P: Placement>(
         }
     }
 }
-

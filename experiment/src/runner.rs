@@ -69,9 +69,8 @@ pub fn run_with<P: Placement>(
 ) -> Result<PathBuf> {
     let text =
         std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
-    let exp: ExperimentFile =
-        toml::from_str(&text)
-            .map_err(|e| crate::ExperimentError::Invalid(format!("{}: {e}", file.display())))?;
+    let exp: ExperimentFile = toml::from_str(&text)
+        .map_err(|e| crate::ExperimentError::Invalid(format!("{}: {e}", file.display())))?;
     let ExperimentFile {
         experiment: exp,
         overrides,
@@ -207,8 +206,7 @@ fn oracle_from_source_run(dir: &Path, n: usize, out: &Path) -> Result<Vec<u64>> 
         );
     }
     let path = out.join("oracle-grasps.json");
-    std::fs::write(&path, serde_json::to_string(&oracle)? + "\n")
+    garla_support::fs::write_atomic(&path, (serde_json::to_string(&oracle)? + "\n").as_bytes())
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(oracle)
 }
-

@@ -218,7 +218,8 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         .await?
     {
         Some(endpoint) => {
-            std::fs::write(&endpoint_file, format!("{endpoint}\n"))
+            // Whole or not at all: the experiment's Prometheus targets read it while it runs.
+            garla_support::fs::write_atomic(&endpoint_file, format!("{endpoint}\n").as_bytes())
                 .map_err(RunError::write(&endpoint_file))?;
             Some(RemoveOnDrop(endpoint_file))
         }
@@ -278,9 +279,9 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     let m = io.metrics.clone();
     let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
         .map_err(|source| RunError::System {
-            what: "listen for SIGTERM",
-            source,
-        })?;
+        what: "listen for SIGTERM",
+        source,
+    })?;
     let ended_by = loop {
         tokio::select! {
             _ = done.changed() => if *done.borrow() { break "episodes" },
