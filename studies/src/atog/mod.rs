@@ -9,7 +9,7 @@ use std::time::Instant;
 use crate::error::{Context, Result};
 use garla_atog::stability_data::CylinderData;
 use garla_atog::{AtogConfig, StabilityDataset, build_dataset, pretrain, save_branch};
-use garla_envs::ObjectTop;
+use garla_envs::FreeObjectConfig;
 use serde::Serialize;
 
 pub mod compare;
@@ -19,7 +19,10 @@ pub mod domain;
 pub fn load_config(path: Option<&Path>) -> Result<AtogConfig> {
     Ok(match path {
         Some(p) => AtogConfig::load(p)?,
-        None => AtogConfig::parse(include_str!("../../../configs/atog.toml"), "configs/atog.toml")?,
+        None => AtogConfig::parse(
+            include_str!("../../../configs/atog.toml"),
+            "configs/atog.toml",
+        )?,
     })
 }
 
@@ -28,17 +31,9 @@ pub fn load_config(path: Option<&Path>) -> Result<AtogConfig> {
 pub struct CylinderSummary {
     /// Index in `dataset.cylinders`.
     pub cylinder: usize,
-    /// Radius, m.
-    pub radius: f64,
-    /// Height, m.
-    pub height: f64,
-    /// Mass, kg.
-    pub mass: f64,
-    /// Friction coefficient.
-    pub friction: f64,
-    /// The top end; written only for a capsule's dome.
-    #[serde(skip_serializing_if = "ObjectTop::is_flat")]
-    pub top: ObjectTop,
+    /// The object (radius, height, mass, friction; its top only for a capsule's dome).
+    #[serde(flatten)]
+    pub object: FreeObjectConfig,
     /// GEN candidates after geometric pruning.
     pub generated: usize,
     /// Feasible (attempted) candidates.
@@ -56,11 +51,7 @@ pub struct CylinderSummary {
 fn summary_of(index: usize, c: &CylinderData) -> CylinderSummary {
     CylinderSummary {
         cylinder: index,
-        radius: c.object.radius,
-        height: c.object.height,
-        mass: c.object.mass,
-        friction: c.object.friction,
-        top: c.object.top,
+        object: c.object.clone(),
         generated: c.generated,
         feasible: c.feasible,
         labelled: c.examples.len(),
