@@ -163,12 +163,14 @@ fn main() -> anyhow::Result<()> {
             days,
             force,
         } => {
-            let table = garla_actors::transport::certs::run(&garla_actors::transport::certs::CertsOptions {
-                out: out.clone(),
-                learner_hosts,
-                days,
-                force,
-            })?;
+            let table = garla_actors::transport::certs::run(
+                &garla_actors::transport::certs::CertsOptions {
+                    out: out.clone(),
+                    learner_hosts,
+                    days,
+                    force,
+                },
+            )?;
             eprintln!(
                 "wrote {}: add its transport.toml to the run's config (below), copy the files \
                  to the machines it names, and use tls/HOST:PORT endpoints",
@@ -274,17 +276,16 @@ fn main() -> anyhow::Result<()> {
             threads,
             checkpoints,
         } => {
-            let summary =
-                weighting::run(&weighting::StudyOptions {
-                    run,
-                    out,
-                    seeds,
-                    repeats,
-                    epochs,
-                    variants,
-                    threads,
-                    checkpoints,
-                })?;
+            let summary = weighting::run(&weighting::StudyOptions {
+                run,
+                out,
+                seeds,
+                repeats,
+                epochs,
+                variants,
+                threads,
+                checkpoints,
+            })?;
             print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Bench {

@@ -26,18 +26,25 @@ fn every_path_in_the_architecture_exists_and_every_crate_is_in_its_layers() {
     let named = paths(&text);
     assert!(named.len() > 40, "the paths were found: {named:?}");
     let missing: Vec<&String> = named.iter().filter(|p| !root.join(p).exists()).collect();
-    assert!(missing.is_empty(), "ARCHITECTURE.md names paths that do not exist: {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "ARCHITECTURE.md names paths that do not exist: {missing:?}"
+    );
     // Every workspace member has a row `| layer | `crate` | `folder/` |`.
-    let manifest: toml::Table = toml::from_str(
-        &std::fs::read_to_string(root.join("Cargo.toml")).expect("Cargo.toml"),
-    )
-    .expect("the manifest parses");
-    let members = manifest["workspace"]["members"].as_array().expect("members");
+    let manifest: toml::Table =
+        toml::from_str(&std::fs::read_to_string(root.join("Cargo.toml")).expect("Cargo.toml"))
+            .expect("the manifest parses");
+    let members = manifest["workspace"]["members"]
+        .as_array()
+        .expect("members");
     for member in members {
         let folder = member.as_str().expect("a path");
         let name = format!("garla-{folder}");
         let row = format!("| `{name}` | `{folder}/` |");
-        assert!(text.contains(&row), "ARCHITECTURE.md has no row for {name}: {row}");
+        assert!(
+            text.contains(&row),
+            "ARCHITECTURE.md has no row for {name}: {row}"
+        );
         assert!(
             root.join(folder).join("README.md").is_file(),
             "{folder}/README.md says why {name} is a crate"

@@ -34,12 +34,12 @@ mod error;
 
 pub use error::RuntimeError;
 pub use grasp_table::{GraspEntry, GraspTable};
-pub use metrics::{LOCAL_DROP_REASONS, Metrics, SuccessWindow};
 pub use metrics::http::{
     MetricsError, MetricsServer, ScrapeLimits, serve_metrics, serve_metrics_with,
 };
+pub use metrics::security::{ScrapeGuard, ScrapeSecurity, ScrapeSecurityError};
+pub use metrics::{LOCAL_DROP_REASONS, Metrics, SuccessWindow};
 pub use run_config::RunConfig;
 pub use run_folder::{RunCounters, RunFolder};
-pub use metrics::security::{ScrapeGuard, ScrapeSecurity, ScrapeSecurityError};
-pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};
 pub use transport::security::{Identity, Role, SecurityError, TransportSecurity};
+pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};

@@ -287,7 +287,10 @@ mod tests {
     fn line<R: CsvRow>(row: &R) -> String {
         let mut w = writer(Vec::new());
         w.serialize(row).unwrap();
-        String::from_utf8(w.into_inner().unwrap()).unwrap().trim_end().to_string()
+        String::from_utf8(w.into_inner().unwrap())
+            .unwrap()
+            .trim_end()
+            .to_string()
     }
 
     #[test]
@@ -388,9 +391,16 @@ mod tests {
         assert_eq!(header_of(&weights), WEIGHTS_CSV_HEADER);
         // A row garla did not write is refused by file and line.
         let path = dir.path().join("episodes.csv");
-        std::fs::write(&path, format!("{EPISODES_CSV_HEADER}\n1,a,4,2,9,2,0,0,0.250\n")).unwrap();
+        std::fs::write(
+            &path,
+            format!("{EPISODES_CSV_HEADER}\n1,a,4,2,9,2,0,0,0.250\n"),
+        )
+        .unwrap();
         let err = read_episodes(dir.path()).unwrap_err().to_string();
-        assert!(err.contains("episodes.csv line 2") && err.contains("0 or 1"), "{err}");
+        assert!(
+            err.contains("episodes.csv line 2") && err.contains("0 or 1"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -65,13 +65,12 @@ pub(crate) fn write_cache<T: Serialize>(
         path: path.to_path_buf(),
         problem,
     };
-    let bytes = bincode::serde::encode_to_vec(
-        Written { format, key, data },
-        bincode::config::standard(),
-    )
-    .map_err(|e| fail(format!("cannot be encoded: {e}")))?;
+    let bytes =
+        bincode::serde::encode_to_vec(Written { format, key, data }, bincode::config::standard())
+            .map_err(|e| fail(format!("cannot be encoded: {e}")))?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot be written: {e}")))?;
     }
-    garla_support::fs::write_atomic(path, &bytes).map_err(|e| fail(format!("cannot be written: {e}")))
+    garla_support::fs::write_atomic(path, &bytes)
+        .map_err(|e| fail(format!("cannot be written: {e}")))
 }

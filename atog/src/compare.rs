@@ -432,11 +432,16 @@ pub fn run_comparison(
         )));
     }
     let threads = threads_or_cores(Some(config.workers).filter(|&w| w > 0));
-    try_map(jobs, threads, || Ok(()), |_, &job| {
-        let run = run_seed(&domains[job.domain], job.seed, config, checkpoint)?;
-        progress(job, &run);
-        Ok(run)
-    })
+    try_map(
+        jobs,
+        threads,
+        || Ok(()),
+        |_, &job| {
+            let run = run_seed(&domains[job.domain], job.seed, config, checkpoint)?;
+            progress(job, &run);
+            Ok(run)
+        },
+    )
 }
 
 /// A method's network and how it trains.

@@ -376,9 +376,17 @@ mod tests {
             };
             let tree = || {
                 let tree = tree_of(&cloud);
-                centres.iter().map(|&c| neighbours(&tree, cloud[c], k)).collect()
+                centres
+                    .iter()
+                    .map(|&c| neighbours(&tree, cloud[c], k))
+                    .collect()
             };
-            let brute = || centres.iter().map(|&c| brute_force(&cloud, cloud[c], k)).collect();
+            let brute = || {
+                centres
+                    .iter()
+                    .map(|&c| brute_force(&cloud, cloud[c], k))
+                    .collect()
+            };
             assert_eq!(tree(), brute());
             println!(
                 "{points} points, {centroids} centroids, k {k}: kd-tree {:.1} µs, brute force \

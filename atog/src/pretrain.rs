@@ -318,7 +318,8 @@ pub fn save_branch(
         std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot create its folder: {e}")))?;
     }
     // Whole or not at all: a comparison or a run may load it after a crash.
-    garla_support::fs::write_atomic(path, &bytes).map_err(|e| fail(format!("cannot be written: {e}")))
+    garla_support::fs::write_atomic(path, &bytes)
+        .map_err(|e| fail(format!("cannot be written: {e}")))
 }
 
 /// Loads a branch checkpoint. With `expect`, its architecture and crop must be those (a

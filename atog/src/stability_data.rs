@@ -354,25 +354,30 @@ pub fn build_dataset(
     config.validate()?;
     let indices: Vec<usize> = (0..config.cylinders.len()).collect();
     let threads = threads_or_cores(Some(config.workers).filter(|&w| w > 0));
-    let built = try_map(&indices, threads, || Ok(()), |_, &index| {
-        let file = cylinder_cache_file(config, index);
-        let key = cylinder_key(config, index);
-        let built = match read_cache::<CylinderData>(&file, FORMAT, &key, "the cylinder")? {
-            Some(mut data) => {
-                // The file holds no top (see `object_in_cache`); its name, the key, vouches
-                // for the config's object.
-                data.object = config.cylinders[index].clone();
-                (data, true)
-            }
-            None => {
-                let data = build_cylinder(config, index)?;
-                write_cache(&file, FORMAT, &key, &data)?;
-                (data, false)
-            }
-        };
-        progress(index, &built.0, built.1);
-        Ok(built)
-    })?;
+    let built = try_map(
+        &indices,
+        threads,
+        || Ok(()),
+        |_, &index| {
+            let file = cylinder_cache_file(config, index);
+            let key = cylinder_key(config, index);
+            let built = match read_cache::<CylinderData>(&file, FORMAT, &key, "the cylinder")? {
+                Some(mut data) => {
+                    // The file holds no top (see `object_in_cache`); its name, the key, vouches
+                    // for the config's object.
+                    data.object = config.cylinders[index].clone();
+                    (data, true)
+                }
+                None => {
+                    let data = build_cylinder(config, index)?;
+                    write_cache(&file, FORMAT, &key, &data)?;
+                    (data, false)
+                }
+            };
+            progress(index, &built.0, built.1);
+            Ok(built)
+        },
+    )?;
     Ok(StabilityDataset {
         from_cache: built.iter().filter(|(_, cached)| *cached).count(),
         cylinders: built.into_iter().map(|(data, _)| data).collect(),

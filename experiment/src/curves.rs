@@ -93,7 +93,11 @@ mod tests {
             stderr: 0.0,
             seeds: 2,
         };
-        let rows = [row("garla", 1, 0.5), row("random", 1, 0.25), row("garla", 2, 0.75)];
+        let rows = [
+            row("garla", 1, 0.5),
+            row("random", 1, 0.25),
+            row("garla", 2, 0.75),
+        ];
         let text = String::from_utf8(to_csv(&rows).unwrap()).unwrap();
         assert_eq!(
             text,
@@ -110,6 +114,11 @@ mod tests {
         let err = format!("{:#}", read_curves(&path).unwrap_err());
         assert!(err.contains("curves.csv line 2"), "{err}");
         std::fs::write(&path, "agent,episode,mean,stderr,seeds\n").unwrap();
-        assert!(read_curves(&path).unwrap_err().to_string().contains("no curve"));
+        assert!(
+            read_curves(&path)
+                .unwrap_err()
+                .to_string()
+                .contains("no curve")
+        );
     }
 }

@@ -177,7 +177,6 @@ pub fn last_error(log: &Path) -> String {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -137,6 +137,9 @@ mod tests {
         targets.remove("random-seed0").unwrap();
         assert!(read_targets(&path).unwrap().is_empty());
         let leftovers = std::fs::read_dir(dir.path()).unwrap().count();
-        assert_eq!(leftovers, 1, "no temporary file is left beside the targets file");
+        assert_eq!(
+            leftovers, 1,
+            "no temporary file is left beside the targets file"
+        );
     }
 }

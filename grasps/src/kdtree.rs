@@ -69,7 +69,9 @@ impl<T: Coordinate> KdTree<T> {
         let mid = lo + (hi - lo) / 2;
         let points = &self.points;
         self.order[lo..hi].select_nth_unstable_by(mid - lo, |&a, &b| {
-            points[a][axis].total_order(&points[b][axis]).then(a.cmp(&b))
+            points[a][axis]
+                .total_order(&points[b][axis])
+                .then(a.cmp(&b))
         });
         self.axis[mid] = axis as u8;
         self.build(lo, mid);

@@ -18,9 +18,9 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::LearnerError;
-use garla_nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
 use crate::policy::Policy;
 use crate::shard::{ShardCtx, run_shards, shard_rows};
+use garla_nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
 
 /// TD3 hyper-parameters (TOML table `[td3]`); defaults are the seed's door values (§5.4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

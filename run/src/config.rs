@@ -105,7 +105,9 @@ impl GarlaConfig {
                 include_str!("../../configs/switch.toml"),
                 "configs/switch.toml",
             ),
-            TaskKind::Mug => Self::parse(include_str!("../../configs/mug.toml"), "configs/mug.toml"),
+            TaskKind::Mug => {
+                Self::parse(include_str!("../../configs/mug.toml"), "configs/mug.toml")
+            }
             TaskKind::Pitcher => Self::parse(
                 include_str!("../../configs/pitcher.toml"),
                 "configs/pitcher.toml",
@@ -204,8 +206,8 @@ mod tests {
 
     #[test]
     fn the_shipped_configs_parse_and_name_their_task() {
-        let door =
-            GarlaConfig::parse(include_str!("../../configs/door.toml"), "configs/door.toml").unwrap();
+        let door = GarlaConfig::parse(include_str!("../../configs/door.toml"), "configs/door.toml")
+            .unwrap();
         assert_eq!(door.env.task, TaskKind::Door);
         let switch = GarlaConfig::parse(
             include_str!("../../configs/switch.toml"),
@@ -305,13 +307,19 @@ mod tests {
         assert_eq!(c.env.task, TaskKind::Door);
         // A missing base and a loop are refused by name.
         std::fs::write(&eased, "base = \"nowhere.toml\"\n").unwrap();
-        let err = format!("{:#}", anyhow::Error::from(GarlaConfig::load(&eased).unwrap_err()));
+        let err = format!(
+            "{:#}",
+            anyhow::Error::from(GarlaConfig::load(&eased).unwrap_err())
+        );
         assert!(
             err.contains("nowhere.toml") && err.contains("eased.toml"),
             "{err}"
         );
         std::fs::write(&eased, "base = \"eased.toml\"\n").unwrap();
-        let err = format!("{:#}", anyhow::Error::from(GarlaConfig::load(&eased).unwrap_err()));
+        let err = format!(
+            "{:#}",
+            anyhow::Error::from(GarlaConfig::load(&eased).unwrap_err())
+        );
         assert!(err.contains("loop"), "{err}");
     }
 

@@ -12,8 +12,10 @@ macro_rules! error_context {
             /// The error, inside the `Context` variant with `context`.
             fn context(self, context: impl Into<String>) -> Result<T, $error>;
             /// The same, with the context made only on error.
-            fn with_context<S: Into<String>>(self, context: impl FnOnce() -> S)
-            -> Result<T, $error>;
+            fn with_context<S: Into<String>>(
+                self,
+                context: impl FnOnce() -> S,
+            ) -> Result<T, $error>;
         }
 
         impl<T, E: Into<$error>> Context<T> for std::result::Result<T, E> {

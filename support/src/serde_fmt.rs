@@ -71,7 +71,9 @@ mod tests {
 
     #[test]
     fn fields_are_written_as_the_logs_always_were_and_flags_read_back() {
-        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(vec![]);
+        let mut w = csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(vec![]);
         for threshold in [Some(0.25), None] {
             w.serialize(Row {
                 flag: threshold.is_some(),

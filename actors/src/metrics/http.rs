@@ -18,8 +18,8 @@ use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::Semaphore;
 use tokio::task::JoinHandle;
 
-use crate::Metrics;
 use super::security::ScrapeGuard;
+use crate::Metrics;
 
 /// Errors of the metrics endpoint.
 #[derive(Debug, thiserror::Error)]

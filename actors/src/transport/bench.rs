@@ -133,7 +133,10 @@ fn failed(problem: impl std::fmt::Display) -> RuntimeError {
 
 /// Measures `seconds` of episode throughput, then the broadcasts, against a peer process
 /// started as `peer_command` (`garla bench transport-peer`; `--connect ENDPOINT` is added).
-pub async fn measure(seconds: f64, mut peer_command: Command) -> Result<TransportReport, RuntimeError> {
+pub async fn measure(
+    seconds: f64,
+    mut peer_command: Command,
+) -> Result<TransportReport, RuntimeError> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
         .map_err(RuntimeError::io("127.0.0.1:0"))?
@@ -213,7 +216,11 @@ pub async fn measure(seconds: f64, mut peer_command: Command) -> Result<Transpor
             }
         })
         .await;
-        acked.map_err(|_| failed(format!("no acknowledgement of weights v{version} within 10 s")))??;
+        acked.map_err(|_| {
+            failed(format!(
+                "no acknowledgement of weights v{version} within 10 s"
+            ))
+        })??;
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     transport
@@ -221,7 +228,11 @@ pub async fn measure(seconds: f64, mut peer_command: Command) -> Result<Transpor
             command: ControlCommand::Stop,
         }))
         .await?;
-    let stdout = peer.0.stdout.take().ok_or_else(|| failed("the peer has no stdout"))?;
+    let stdout = peer
+        .0
+        .stdout
+        .take()
+        .ok_or_else(|| failed("the peer has no stdout"))?;
     let line = tokio::task::spawn_blocking(move || {
         let mut line = String::new();
         std::io::BufReader::new(stdout)

@@ -113,7 +113,6 @@ pub enum SessionMode {
     Client,
 }
 
-
 /// Where a process's zenoh session listens and connects, as whom, and how it is secured.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct TransportConfig {

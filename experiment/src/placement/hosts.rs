@@ -71,16 +71,12 @@ pub fn parse_hostfile(text: &str, origin: &str) -> Result<Vec<Host>> {
                 }
                 let slots = match rest {
                     [] => 1,
-                    [n] => n
-                        .parse::<usize>()
-                        .ok()
-                        .filter(|&n| n >= 1)
-                        .ok_or_else(|| {
-                            ExperimentError::Invalid(format!(
-                                "{}: slots {n:?} must be a whole number ≥ 1",
-                                at()
-                            ))
-                        })?,
+                    [n] => n.parse::<usize>().ok().filter(|&n| n >= 1).ok_or_else(|| {
+                        ExperimentError::Invalid(format!(
+                            "{}: slots {n:?} must be a whole number ≥ 1",
+                            at()
+                        ))
+                    })?,
                     _ => bail!("{}: expected `host DESTINATION [SLOTS]`", at()),
                 };
                 if hosts.iter().any(|h| h.destination == *destination) {
@@ -158,12 +154,7 @@ pub fn shell_line<S: AsRef<str>>(words: &[S]) -> Result<String> {
 
 /// The remote command line of one run: in the same folder as here, record the process's pid
 /// in `pid_file` (on the shared filesystem), then become `exe args…`.
-pub fn run_line(
-    cwd: &Path,
-    pid_file: &Path,
-    exe: &Path,
-    args: &[String],
-) -> Result<String> {
+pub fn run_line(cwd: &Path, pid_file: &Path, exe: &Path, args: &[String]) -> Result<String> {
     let path = |p: &Path| p.display().to_string();
     let mut words = vec![path(exe)];
     words.extend(args.iter().cloned());
@@ -375,7 +366,9 @@ impl Placement for Hosts {
             None
         } else {
             self.down.insert(i);
-            Some(format!("host {host} no longer answers ssh: it takes no more runs"))
+            Some(format!(
+                "host {host} no longer answers ssh: it takes no more runs"
+            ))
         }
     }
 
@@ -469,7 +462,11 @@ mod tests {
             "#!/bin/sh\n[ \"$1\" = dead ] && exit 255\nshift\nexec /bin/sh -c \"$1\"\n",
         )
         .unwrap();
-        std::process::Command::new("chmod").arg("+x").arg(&script).status().unwrap();
+        std::process::Command::new("chmod")
+            .arg("+x")
+            .arg(&script)
+            .status()
+            .unwrap();
         vec![script.display().to_string()]
     }
 

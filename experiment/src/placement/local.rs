@@ -70,7 +70,11 @@ impl Placement for Local {
 mod tests {
     use super::*;
 
-    fn launch<'a>(dir: &'a std::path::Path, args: &'a [String], log: &'a std::path::Path) -> Launch<'a> {
+    fn launch<'a>(
+        dir: &'a std::path::Path,
+        args: &'a [String],
+        log: &'a std::path::Path,
+    ) -> Launch<'a> {
         Launch {
             run: "r",
             task: 0,
@@ -100,11 +104,17 @@ mod tests {
             }
             std::thread::sleep(std::time::Duration::from_millis(10));
         };
-        assert!(!ended.success && ended.description.contains('3'), "{ended:?}");
+        assert!(
+            !ended.success && ended.description.contains('3'),
+            "{ended:?}"
+        );
         assert_eq!(p.ended("a", process, &ended), None);
         assert_eq!(p.slot_for("b"), Some(()), "freed");
         let text = std::fs::read_to_string(&log).unwrap();
-        assert!(text.starts_with("== attempt 1 on localhost") && text.ends_with("hello\n"), "{text}");
+        assert!(
+            text.starts_with("== attempt 1 on localhost") && text.ends_with("hello\n"),
+            "{text}"
+        );
     }
 
     #[test]
@@ -112,7 +122,10 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let log = tmp.path().join("garla.log");
         let mut p = Local::new(2).unwrap();
-        let args = ["-c".to_string(), "trap 'exit 7' INT; while :; do sleep 0.01; done".to_string()];
+        let args = [
+            "-c".to_string(),
+            "trap 'exit 7' INT; while :; do sleep 0.01; done".to_string(),
+        ];
         let mut process = p.start((), &launch(tmp.path(), &args, &log)).unwrap();
         std::thread::sleep(std::time::Duration::from_millis(200));
         p.interrupt(&process);

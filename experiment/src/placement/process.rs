@@ -50,12 +50,7 @@ pub struct Spawned {
 impl Spawned {
     /// Starts `command` with its stdout and stderr appended to `log`, after the line
     /// `== attempt {attempt} on {host} at unix …: {command}`.
-    pub fn start(
-        mut command: Command,
-        log: &Path,
-        attempt: u32,
-        host: &str,
-    ) -> Result<Self> {
+    pub fn start(mut command: Command, log: &Path, attempt: u32, host: &str) -> Result<Self> {
         let mut file = append_to(log)?;
         writeln!(
             file,

@@ -75,7 +75,7 @@ pub fn measure_truth(
     }
     let ids = table.ids();
     garla_support::parallel::try_map(
-        &ids,
+        ids,
         config.threads,
         || -> Result<_, RuntimeError> {
             let env = ManipulationEnv::new(config.env.clone())?;

@@ -163,12 +163,7 @@ fn paired_diffs(
     }
 }
 
-fn plot(
-    options: &StudyOptions,
-    rows: &[StudyRow],
-    episodes: &[u64],
-    names: &[&str],
-) -> Result<()> {
+fn plot(options: &StudyOptions, rows: &[StudyRow], episodes: &[u64], names: &[&str]) -> Result<()> {
     let path = options.out.join("study.svg");
     garla_plots::register_font();
     let root = SVGBackend::new(&path, (1100, 800)).into_drawing_area();
