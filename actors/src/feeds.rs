@@ -169,18 +169,10 @@ pub async fn follow_weights(
                 continue;
             }
             let newer = held.is_none_or(|c| (v.incarnation, v.version) > c);
-            if !newer || !accept(&v, &decoded.header.sender, &check, metrics.as_ref()) {
-                continue;
+            // This task is the watch's one sender: what it held is still what it holds.
+            if newer && accept(&v, &decoded.header.sender, &check, metrics.as_ref()) {
+                tx.send_replace(Some(Arc::new(v)));
             }
-            tx.send_if_modified(|current| {
-                let newer = current
-                    .as_ref()
-                    .is_none_or(|c| (v.incarnation, v.version) > (c.incarnation, c.version));
-                if newer {
-                    *current = Some(Arc::new(v.clone()));
-                }
-                newer
-            });
         }
     });
     Ok((rx, task))

@@ -2,7 +2,7 @@
 //! object-frame pose input, and the world pose the grasp controller executes.
 
 use garla_envs::osc::Pose;
-use garla_learner::TogcInput;
+use garla_learner::{LearnerError, Togc, TogcInput};
 
 /// One feasible grasp candidate.
 #[derive(Debug, Clone)]
@@ -67,10 +67,7 @@ impl GraspTable {
     /// Refuses a table whose inputs do not fit `togc` (a stability prior it does not read, or
     /// lacks one it reads), naming the first grasp that does not: checked when an actor
     /// starts, so an unfit table is a supervised start failure, not a lost outcome later.
-    pub fn check_fits(
-        &self,
-        togc: &garla_learner::Togc,
-    ) -> Result<(), garla_learner::LearnerError> {
+    pub fn check_fits(&self, togc: &Togc) -> Result<(), LearnerError> {
         for (id, input) in self.ids.iter().zip(&self.inputs) {
             togc.check_input(input, &format!("grasp {id} of the candidate table"))?;
         }

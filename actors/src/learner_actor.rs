@@ -95,11 +95,9 @@ impl LearnerState {
             bytes,
         });
         self.latest.publish(&self.args.transport, &message).await?;
-        self.args.metrics.policy_version.set(version as i64);
-        self.args
-            .metrics
-            .policy_incarnation
-            .set(self.args.carried.resumes as i64);
+        let m = &self.args.metrics;
+        m.policy_version.set(version as i64);
+        m.policy_incarnation.set(self.args.carried.resumes as i64);
         Ok(())
     }
 
@@ -199,7 +197,6 @@ fn next_multiple(episodes: u64, every: u64) -> u64 {
     (episodes / every + 1) * every
 }
 
-/// `Result<Result<T, E>, CallResult>`-style unwrapping of a ractor call's outcome.
 /// Asks actor `name` for its checkpoint part; a refusal (its `Err` text) becomes an error
 /// naming it, like a timeout or a stopped actor.
 async fn snapshot_of<M, T>(
@@ -213,10 +210,7 @@ where
 {
     call_within(actor, build, name, SNAPSHOT_TIMEOUT)
         .await?
-        .map_err(|problem| RuntimeError::Actor {
-            actor: name,
-            problem,
-        })
+        .map_err(RuntimeError::actor(name))
 }
 
 impl Actor for LearnerActor {

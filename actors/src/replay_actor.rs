@@ -78,15 +78,6 @@ pub struct DataCut {
 /// learner's own 120 s wait for the whole cut, so a slow classifier is named as such.
 const CLASSIFIER_SNAPSHOT_TIMEOUT: Duration = Duration::from_secs(100);
 
-/// What the replay actor reports about itself.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ReplayStatus {
-    /// The run's counters (episodes, successes, env steps, replay size, limiter).
-    pub counters: RunCounters,
-    /// Whether the rollout actors are paused.
-    pub paused: bool,
-}
-
 /// The replay actor's messages.
 #[derive(Debug)]
 pub enum ReplayMsg {
@@ -110,8 +101,6 @@ pub enum ReplayMsg {
     /// The buffer's snapshot, the counters and the classifier's snapshot of the same moment,
     /// for a checkpoint.
     Snapshot(RpcReplyPort<Result<DataCut, String>>),
-    /// The counters.
-    Status(RpcReplyPort<ReplayStatus>),
     /// Timer: republish the Pause while it still holds, so it does not lapse
     /// ([`crate::feeds::PAUSE_LEASE`]), and recount the connected actors, so that actors
     /// that went silent stop counting even when no process says hello any more.
@@ -138,9 +127,10 @@ pub struct ReplayState {
 }
 
 impl ReplayState {
-    /// Whether this is the first drop of `reason` from `sender`, to be logged (remembered for
-    /// at most 1,024 pairs, so forged sender names cannot grow it without bound).
-    fn first_drop(&mut self, sender: &str, reason: &'static str) -> bool {
+    /// Counts a dropped episode; whether it is the first drop of `reason` from `sender`, to be
+    /// logged (at most 1,024 pairs are remembered, so forged sender names cannot grow it).
+    fn count_drop(&mut self, sender: &str, reason: &'static str) -> bool {
+        self.args.metrics.record_drop(reason);
         // Past 1,024 pairs nothing more is logged (only counted): forged sender names must
         // not flood the log either.
         self.logged_drops.len() < 1024 && self.logged_drops.insert((sender.to_string(), reason))
@@ -149,17 +139,15 @@ impl ReplayState {
     fn ingest(&mut self, report: EpisodeReport, sender: String) -> Result<(), ActorProcessingErr> {
         let steps = report.episode.len() as u64;
         if let Err(problem) = check_rewards(&report.episode, &self.args.reward) {
-            if self.first_drop(&sender, "reward") {
+            if self.count_drop(&sender, "reward") {
                 tracing::warn!(%sender, %problem, "episode whose rewards are not the task's; dropped (further ones from this sender are only counted)");
             }
-            self.args.metrics.record_drop("reward");
             return Ok(());
         }
         if let Err(e) = self.args.buffer.insert_episode(&report.episode) {
-            if self.first_drop(&sender, "dimension") {
+            if self.count_drop(&sender, "dimension") {
                 tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped (further ones from this sender are only counted)");
             }
-            self.args.metrics.record_drop("dimension");
             return Ok(());
         }
         let a = &mut self.args;
@@ -217,16 +205,14 @@ impl ReplayState {
             .await
             .map_err(|e| format!("classifier: {e}"))?;
         let (classifier, classifier_version) = match answer {
-            ractor::rpc::CallResult::Success(part) => part?,
-            ractor::rpc::CallResult::Timeout => {
-                return Err(format!(
-                    "the classifier did not answer within {CLASSIFIER_SNAPSHOT_TIMEOUT:?}"
-                ));
-            }
+            ractor::rpc::CallResult::Success(part) => part,
+            ractor::rpc::CallResult::Timeout => Err(format!(
+                "the classifier did not answer within {CLASSIFIER_SNAPSHOT_TIMEOUT:?}"
+            )),
             ractor::rpc::CallResult::SenderError => {
-                return Err("the classifier stopped before answering".into());
+                Err("the classifier stopped before answering".into())
             }
-        };
+        }?;
         Ok(DataCut {
             replay,
             counters,
@@ -267,11 +253,13 @@ impl ReplayState {
         c
     }
 
-    fn connected_actors(&mut self) -> i64 {
+    /// Forgets processes silent for [`CONNECTED_FOR`]; counts the others' actors.
+    fn count_connected(&mut self) {
         let now = Instant::now();
         self.hellos
             .retain(|_, (seen, _)| now.duration_since(*seen) < CONNECTED_FOR);
-        self.hellos.values().map(|(_, n)| i64::from(*n)).sum()
+        let n = self.hellos.values().map(|(_, n)| i64::from(*n)).sum();
+        self.args.metrics.connected_actors.set(n);
     }
 }
 
@@ -432,8 +420,7 @@ impl Actor for ReplayActor {
                     let behind = state.learner_behind();
                     state.set_paused(behind).await;
                 }
-                let n = state.connected_actors();
-                state.args.metrics.connected_actors.set(n);
+                state.count_connected();
             }
             ReplayMsg::Sample(reply) => {
                 let a = &mut state.args;
@@ -457,8 +444,7 @@ impl Actor for ReplayActor {
                 if state.paused && !state.closed {
                     state.set_paused(true).await;
                 }
-                let n = state.connected_actors();
-                state.args.metrics.connected_actors.set(n);
+                state.count_connected();
             }
             ReplayMsg::Close(reply) => {
                 state.closed = true;
@@ -466,12 +452,6 @@ impl Actor for ReplayActor {
                     task.abort();
                 }
                 let _ = reply.send(());
-            }
-            ReplayMsg::Status(reply) => {
-                let _ = reply.send(ReplayStatus {
-                    counters: state.counters(),
-                    paused: state.paused,
-                });
             }
         }
         Ok(())

@@ -78,7 +78,6 @@ pub struct RolloutState {
     /// dead one's at once, though their versions start again lower.
     policy_stamp: Option<WeightsStamp>,
     togc: Togc,
-    classifier_version: u64,
     /// Incarnation and version of the held classifier.
     classifier_stamp: Option<WeightsStamp>,
     predictions: Option<Vec<f32>>,
@@ -113,7 +112,6 @@ impl RolloutState {
             && self.classifier_stamp.is_none_or(|held| w.stamp() > held)
         {
             self.togc.load_weights(&w.bytes)?;
-            self.classifier_version = w.version;
             self.classifier_stamp = Some(w.stamp());
             self.predictions = None;
         }
@@ -124,7 +122,8 @@ impl RolloutState {
     /// limit.
     fn run_episode(&mut self) -> Result<EpisodeReport, RuntimeError> {
         let policy = self.policy.as_ref().expect("checked by the caller");
-        if self.classifier_version > 0 && self.predictions.is_none() {
+        let classifier_version = self.classifier_stamp.map_or(0, |held| held.version);
+        if classifier_version > 0 && self.predictions.is_none() {
             self.predictions = Some(self.togc.predict_success(self.args.table.inputs())?);
         }
         let id = self
@@ -139,12 +138,11 @@ impl RolloutState {
             Some(plan) => *plan,
             None => {
                 let plan = grasp::plan(&mut self.env, &entry.world_pose, &self.args.controller)?
-                    .map_err(|reason| RuntimeError::Actor {
-                        actor: "rollout",
-                        problem: format!(
+                    .map_err(|reason| {
+                        RuntimeError::actor("rollout")(format!(
                             "grasp {id} of the candidate set is not reachable here ({reason:?}): \
                              every process of a run must use the same config"
-                        ),
+                        ))
                     })?;
                 self.plans.insert(id, plan);
                 plan
@@ -175,7 +173,7 @@ impl RolloutState {
                 label,
             },
             policy_version: version,
-            classifier_version: self.classifier_version,
+            classifier_version,
             env_steps: steps,
             run_digest: self.args.run_digest,
         })
@@ -245,7 +243,6 @@ impl Actor for RolloutActor {
             policy: None,
             policy_stamp: None,
             togc,
-            classifier_version: 0,
             classifier_stamp: None,
             predictions: None,
             episodes: 0,

@@ -72,16 +72,41 @@ fn read(path: &Path) -> Result<Vec<u8>, RuntimeError> {
     std::fs::read(path).map_err(RuntimeError::io(path))
 }
 
+/// The [`RuntimeError::BadRunFolder`] of `path`.
+fn bad(path: &Path, problem: impl Into<String>) -> RuntimeError {
+    RuntimeError::BadRunFolder {
+        path: path.display().to_string(),
+        problem: problem.into(),
+    }
+}
+
+/// Writes the files of a checkpoint into `dir` (`replay.bin` only `with_replay`), each whole,
+/// `state.json` last.
+fn write_files(dir: &Path, files: &CheckpointFiles, with_replay: bool) -> Result<(), RuntimeError> {
+    let state = serde_json::to_vec_pretty(&files.counters).expect("counters serialize");
+    let mut parts = vec![
+        ("learner.ckpt", &files.learner[..]),
+        ("classifier.ckpt", &files.classifier[..]),
+    ];
+    if with_replay {
+        parts.push(("replay.bin", &files.replay[..]));
+    }
+    parts.push(("state.json", &state[..]));
+    for (name, bytes) in parts {
+        let path = dir.join(name);
+        garla_support::fs::write_atomic(&path, bytes).map_err(RuntimeError::io(&path))?;
+    }
+    Ok(())
+}
+
 impl RunFolder {
     /// Creates `dir` (which must not hold a run already) and writes `config.toml`.
     pub fn create(dir: &Path, config_toml: &str) -> Result<Self, RuntimeError> {
         if dir.join("episodes.csv").exists() || dir.join("checkpoint").exists() {
-            return Err(RuntimeError::BadRunFolder {
-                path: dir.display().to_string(),
-                problem:
-                    "already holds a run: pass --resume to continue it, or choose another --run-dir"
-                        .into(),
-            });
+            return Err(bad(
+                dir,
+                "already holds a run: pass --resume to continue it, or choose another --run-dir",
+            ));
         }
         std::fs::create_dir_all(dir).map_err(RuntimeError::io(dir))?;
         let config = dir.join("config.toml");
@@ -116,12 +141,11 @@ impl RunFolder {
             dir: dir.to_path_buf(),
         };
         if folder.checkpoint_dir().is_none() {
-            return Err(RuntimeError::BadRunFolder {
-                path: dir.display().to_string(),
-                problem: "holds no checkpoint/ folder: it is not a garla run folder, or the run \
-                          was killed before its first checkpoint (start it afresh)"
-                    .into(),
-            });
+            return Err(bad(
+                dir,
+                "holds no checkpoint/ folder: it is not a garla run folder, or the run \
+                 was killed before its first checkpoint (start it afresh)",
+            ));
         }
         Ok(folder)
     }
@@ -129,12 +153,6 @@ impl RunFolder {
     /// The folder.
     pub fn dir(&self) -> &Path {
         &self.dir
-    }
-
-    /// The config the run was started with.
-    pub fn config_toml(&self) -> Result<String, RuntimeError> {
-        let path = self.dir.join("config.toml");
-        std::fs::read_to_string(&path).map_err(RuntimeError::io(&path))
     }
 
     /// The newest complete checkpoint folder (`checkpoint/`, or `checkpoint.old/` after a
@@ -173,16 +191,7 @@ impl RunFolder {
             std::fs::remove_dir_all(&new).map_err(RuntimeError::io(&new))?;
         }
         std::fs::create_dir_all(&new).map_err(RuntimeError::io(&new))?;
-        let state = serde_json::to_vec_pretty(&files.counters).expect("counters serialize");
-        for (name, bytes) in [
-            ("learner.ckpt", &files.learner[..]),
-            ("classifier.ckpt", &files.classifier[..]),
-            ("replay.bin", &files.replay[..]),
-            ("state.json", &state[..]),
-        ] {
-            garla_support::fs::write_atomic(&new.join(name), bytes)
-                .map_err(RuntimeError::io(new.join(name)))?;
-        }
+        write_files(&new, files, true)?;
         if current.exists() {
             if old.exists() {
                 std::fs::remove_dir_all(&old).map_err(RuntimeError::io(&old))?;
@@ -207,15 +216,7 @@ impl RunFolder {
             .join("checkpoints")
             .join(format!("episode-{:07}", files.counters.episodes));
         std::fs::create_dir_all(&dir).map_err(RuntimeError::io(&dir))?;
-        let state = serde_json::to_vec_pretty(&files.counters).expect("counters serialize");
-        for (name, bytes) in [
-            ("learner.ckpt", &files.learner[..]),
-            ("classifier.ckpt", &files.classifier[..]),
-            ("state.json", &state[..]),
-        ] {
-            garla_support::fs::write_atomic(&dir.join(name), bytes)
-                .map_err(RuntimeError::io(dir.join(name)))?;
-        }
+        write_files(&dir, files, false)?;
         Ok(dir)
     }
 
@@ -238,22 +239,15 @@ impl RunFolder {
     pub fn read_checkpoint(&self) -> Result<CheckpointFiles, RuntimeError> {
         let dir = self
             .checkpoint_dir()
-            .ok_or_else(|| RuntimeError::BadRunFolder {
-                path: self.dir.display().to_string(),
-                problem: "holds no complete checkpoint".into(),
-            })?;
+            .ok_or_else(|| bad(&self.dir, "holds no complete checkpoint"))?;
         Self::read_checkpoint_dir(&dir)
     }
 
     /// Reads the checkpoint in `dir` (a run's `checkpoint/`, or one it kept).
     pub fn read_checkpoint_dir(dir: &Path) -> Result<CheckpointFiles, RuntimeError> {
         let state_path = dir.join("state.json");
-        let counters = serde_json::from_slice(&read(&state_path)?).map_err(|e| {
-            RuntimeError::BadRunFolder {
-                path: state_path.display().to_string(),
-                problem: format!("is not a garla checkpoint state: {e}"),
-            }
-        })?;
+        let counters = serde_json::from_slice(&read(&state_path)?)
+            .map_err(|e| bad(&state_path, format!("is not a garla checkpoint state: {e}")))?;
         Ok(CheckpointFiles {
             learner: read(&dir.join("learner.ckpt"))?,
             classifier: read(&dir.join("classifier.ckpt"))?,

@@ -56,8 +56,6 @@ pub struct SupervisorArgs<A: Restartable> {
 /// The supervisor's messages.
 #[derive(Debug)]
 pub enum SupervisorMsg {
-    /// Reply with the number of children alive.
-    Alive(ractor::RpcReplyPort<usize>),
     /// Timer: restart child `index`, whose backoff has passed.
     Restart(usize),
 }
@@ -79,13 +77,19 @@ pub struct SupervisorState<A: Restartable> {
     gave_up: watch::Sender<Option<String>>,
 }
 
+/// Sets `watch` to `why` unless it holds a reason already: the first one is kept.
+fn keep_first(watch: &watch::Sender<Option<String>>, why: String) {
+    watch.send_if_modified(|held| {
+        let first = held.is_none();
+        held.get_or_insert(why);
+        first
+    });
+}
+
 async fn start_child<A: Restartable>(
     myself: &ActorRef<SupervisorMsg>,
     args: A::Arguments,
-) -> Result<ActorId, ActorProcessingErr>
-where
-    A::Arguments: Clone,
-{
+) -> Result<ActorId, ActorProcessingErr> {
     let (child, _handle) = Actor::spawn_linked(None, A::default(), args, myself.get_cell()).await?;
     Ok(child.get_id())
 }
@@ -126,16 +130,10 @@ where
         message: Self::Msg,
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
-        match message {
-            SupervisorMsg::Alive(reply) => {
-                let _ = reply.send(state.children.len());
-            }
-            SupervisorMsg::Restart(index) => {
-                if let Some(args) = state.pending.remove(&index) {
-                    let id = start_child::<A>(&myself, args.clone()).await?;
-                    state.children.insert(id, (index, args));
-                }
-            }
+        let SupervisorMsg::Restart(index) = message;
+        if let Some(args) = state.pending.remove(&index) {
+            let id = start_child::<A>(&myself, args.clone()).await?;
+            state.children.insert(id, (index, args));
         }
         Ok(())
     }
@@ -162,13 +160,7 @@ where
                         state.restarts, state.policy.budget
                     );
                     tracing::error!("{why}");
-                    state.gave_up.send_if_modified(|g| {
-                        let first = g.is_none();
-                        if first {
-                            *g = Some(why.clone());
-                        }
-                        first
-                    });
+                    keep_first(&state.gave_up, why.clone());
                     state.pending.clear();
                     myself.stop_children(None);
                     myself.stop(Some(why));
@@ -205,12 +197,12 @@ where
 pub struct Escalate;
 
 /// The first failure among an [`Escalate`] supervisor's children, as `actor: error`.
-pub type FailureWatch = tokio::sync::watch::Receiver<Option<String>>;
+pub type FailureWatch = watch::Receiver<Option<String>>;
 
 impl Actor for Escalate {
     type Msg = ();
-    type State = tokio::sync::watch::Sender<Option<String>>;
-    type Arguments = tokio::sync::watch::Sender<Option<String>>;
+    type State = watch::Sender<Option<String>>;
+    type Arguments = watch::Sender<Option<String>>;
 
     async fn pre_start(
         &self,
@@ -229,13 +221,7 @@ impl Actor for Escalate {
         if let SupervisionEvent::ActorFailed(cell, error) = event {
             let name = cell.get_name().unwrap_or_else(|| cell.get_id().to_string());
             tracing::error!(actor = %name, %error, "actor failed; the run stops");
-            failure.send_if_modified(|f| {
-                let first = f.is_none();
-                if first {
-                    *f = Some(format!("{name}: {error}"));
-                }
-                first
-            });
+            keep_first(failure, format!("{name}: {error}"));
         }
         Ok(())
     }

@@ -17,10 +17,10 @@ use ractor::{Actor, ActorRef};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
-use crate::classifier::{ClassifierActor, ClassifierArgs, ClassifierMsg, ClassifierStatus};
+use crate::classifier::{ClassifierActor, ClassifierArgs, ClassifierMsg};
 use crate::feeds::{ControlWatch, WeightsCheck, follow_weights};
 use crate::learner_actor::{CheckpointInfo, LearnerActor, LearnerArgs, LearnerMsg};
-use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg, ReplayStatus};
+use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg};
 use crate::rollout::{RolloutActor, RolloutArgs};
 use crate::run_config::actor_seed;
 use crate::run_folder::{RunCounters, RunFolder};
@@ -88,10 +88,6 @@ pub fn expectation(run_id: &str, dims: ReplayDims, max_episode_steps: usize) -> 
     )
 }
 
-fn spawn_error(actor: &'static str) -> impl FnOnce(ractor::SpawnErr) -> RuntimeError {
-    RuntimeError::actor(actor)
-}
-
 /// The check of policy weights: their declared shape is the run's (input, action and hidden
 /// widths) before any tensor is built, and every parameter is finite.
 pub fn policy_check(dims: ReplayDims, hidden: [usize; 2]) -> WeightsCheck {
@@ -147,7 +143,7 @@ pub async fn start_learner_side(
             }),
         )
         .await?;
-    let (td3, togc, buffer, limiter, mut counters) = if config.resume {
+    let (td3, togc, buffer, limiter, counters) = if config.resume {
         let files = tokio::task::block_in_place(|| config.folder.read_checkpoint())?;
         let restored = restore_bytes(&files.learner, &device)?;
         let togc =
@@ -156,7 +152,16 @@ pub async fn start_learner_side(
         let limiter =
             SampleToInsertRatio::restore(lc.rate_limiter.clone(), files.counters.limiter)?;
         metrics.continue_from(&files.counters);
-        (restored.td3, togc, buffer, limiter, files.counters)
+        let mut counters = files.counters;
+        counters.resumes += 1;
+        tracing::info!(
+            updates = counters.updates,
+            episodes = counters.episodes,
+            replay = counters.replay_transitions,
+            dataset = counters.grasp_dataset,
+            "resumed from checkpoint"
+        );
+        (restored.td3, togc, buffer, limiter, counters)
     } else {
         let td3 = Td3::new(
             lc.td3.clone(),
@@ -169,22 +174,14 @@ pub async fn start_learner_side(
         let limiter = SampleToInsertRatio::new(lc.rate_limiter.clone())?;
         (td3, togc, buffer, limiter, RunCounters::default())
     };
-    if config.resume {
-        counters.resumes += 1;
-        tracing::info!(
-            updates = counters.updates,
-            episodes = counters.episodes,
-            replay = counters.replay_transitions,
-            dataset = counters.grasp_dataset,
-            "resumed from checkpoint"
-        );
-    }
     let resumed_from = counters.clone();
+    // On resume, the logs are cut back to the checkpoint's counters.
+    let keep_episodes = config.resume.then_some(counters.episodes);
     let started = Instant::now();
     let (failure_tx, failure) = watch::channel(None);
     let (escalate, _) = Actor::spawn(None, Escalate, failure_tx)
         .await
-        .map_err(spawn_error("learner-side supervisor"))?;
+        .map_err(RuntimeError::actor("learner-side supervisor"))?;
     let (policy_watch, policy_task) = follow_weights(
         &transport,
         MessageKind::PolicyWeights,
@@ -205,20 +202,16 @@ pub async fn start_learner_side(
             policy: policy_watch,
             transport: Arc::clone(&transport),
             metrics: metrics.clone(),
-            log: config
-                .folder
-                .weights_log(config.resume.then_some(counters.episodes))?,
+            log: config.folder.weights_log(keep_episodes)?,
             episodes: counters.episodes,
             incarnation: counters.resumes,
         },
         escalate.get_cell(),
     )
     .await
-    .map_err(spawn_error("classifier"))?;
+    .map_err(RuntimeError::actor("classifier"))?;
     let (done_tx, done) = watch::channel(false);
-    let log = config
-        .folder
-        .episode_log(config.resume.then_some(counters.episodes))?;
+    let log = config.folder.episode_log(keep_episodes)?;
     let (replay, replay_handle) = Actor::spawn_linked(
         Some("replay".into()),
         ReplayActor,
@@ -241,7 +234,7 @@ pub async fn start_learner_side(
         escalate.get_cell(),
     )
     .await
-    .map_err(spawn_error("replay"))?;
+    .map_err(RuntimeError::actor("replay"))?;
     let (learner, learner_handle) = Actor::spawn_linked(
         Some("learner".into()),
         LearnerActor,
@@ -254,14 +247,13 @@ pub async fn start_learner_side(
             publish_every_updates: config.publish_every_updates,
             checkpoint_every_updates: config.checkpoint_every_updates,
             keep_checkpoint_every_episodes: config.keep_checkpoint_every_episodes,
-            learner_log: (config.learner_log_every_updates > 0)
-                .then(|| {
-                    let log = config
-                        .folder
-                        .learner_log(config.resume.then_some(counters.updates))?;
-                    Ok::<_, RuntimeError>((log, config.learner_log_every_updates))
-                })
-                .transpose()?,
+            learner_log: match config.learner_log_every_updates {
+                0 => None,
+                every => {
+                    let keep = config.resume.then_some(counters.updates);
+                    Some((config.folder.learner_log(keep)?, every))
+                }
+            },
             folder: config.folder,
             carried: counters,
             started,
@@ -269,7 +261,7 @@ pub async fn start_learner_side(
         escalate.get_cell(),
     )
     .await
-    .map_err(spawn_error("learner"))?;
+    .map_err(RuntimeError::actor("learner"))?;
     Ok(LearnerSide {
         replay,
         learner,
@@ -285,24 +277,11 @@ pub async fn start_learner_side(
 }
 
 impl LearnerSide {
-    /// The replay actor's counters.
-    pub async fn replay_status(&self) -> Result<ReplayStatus, RuntimeError> {
-        call(&self.replay, ReplayMsg::Status, "replay").await
-    }
-
-    /// The classifier's dataset size and version.
-    pub async fn classifier_status(&self) -> Result<ClassifierStatus, RuntimeError> {
-        call(&self.classifier, ClassifierMsg::Status, "classifier").await
-    }
-
     /// Writes a checkpoint now.
     pub async fn checkpoint(&self) -> Result<CheckpointInfo, RuntimeError> {
         call(&self.learner, LearnerMsg::Checkpoint, "learner")
             .await?
-            .map_err(|problem| RuntimeError::Actor {
-                actor: "learner",
-                problem,
-            })
+            .map_err(RuntimeError::actor("learner"))
     }
 
     /// Stops updating, writes the final checkpoint, and stops every actor of this half.
@@ -355,14 +334,13 @@ where
         .map_err(RuntimeError::actor(name))?
     {
         ractor::rpc::CallResult::Success(v) => Ok(v),
-        ractor::rpc::CallResult::Timeout => Err(RuntimeError::Actor {
-            actor: name,
-            problem: format!("did not answer within {} s", timeout.as_secs()),
-        }),
-        ractor::rpc::CallResult::SenderError => Err(RuntimeError::Actor {
-            actor: name,
-            problem: "stopped before answering".into(),
-        }),
+        ractor::rpc::CallResult::Timeout => Err(RuntimeError::actor(name)(format!(
+            "did not answer within {} s",
+            timeout.as_secs()
+        ))),
+        ractor::rpc::CallResult::SenderError => {
+            Err(RuntimeError::actor(name)("stopped before answering"))
+        }
     }
 }
 
@@ -471,7 +449,7 @@ pub async fn start_rollouts(
         },
     )
     .await
-    .map_err(spawn_error("rollout supervisor"))?;
+    .map_err(RuntimeError::actor("rollout supervisor"))?;
     let actors = config.actors as u32;
     let heartbeat = tokio::spawn(async move {
         let mut interval = tokio::time::interval(HEARTBEAT);
@@ -496,11 +474,6 @@ pub async fn start_rollouts(
 }
 
 impl RolloutSide {
-    /// Rollout actors alive.
-    pub async fn alive(&self) -> Result<usize, RuntimeError> {
-        call(&self.supervisor, SupervisorMsg::Alive, "rollout supervisor").await
-    }
-
     /// Completes when the supervisor has stopped (every rollout actor stopped, or the
     /// supervisor itself failed).
     pub async fn stopped(&mut self) {

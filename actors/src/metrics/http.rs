@@ -158,30 +158,24 @@ async fn serve_connection(
     guard: ScrapeGuard,
     limits: ScrapeLimits,
 ) {
-    let auth = guard.auth.clone();
-    let service = {
-        let metrics = metrics.clone();
-        hyper::service::service_fn(move |request| {
-            let (metrics, auth) = (metrics.clone(), auth.clone());
-            async move {
-                let allowed = match &auth {
-                    None => true,
-                    Some(auth) => {
-                        let header = request
-                            .headers()
-                            .get(header::AUTHORIZATION)
-                            .and_then(|v| v.to_str().ok());
-                        auth.allows(header).await
-                    }
-                };
-                if !allowed {
-                    metrics.scrape_unauthorized.inc();
-                    return Ok::<_, Infallible>(unauthorized());
-                }
-                Ok::<_, Infallible>(answer(&request, &metrics))
+    let service = hyper::service::service_fn(|request| {
+        let (metrics, auth) = (metrics.clone(), guard.auth.clone());
+        async move {
+            let header = request
+                .headers()
+                .get(header::AUTHORIZATION)
+                .and_then(|v| v.to_str().ok());
+            let allowed = match &auth {
+                None => true,
+                Some(auth) => auth.allows(header).await,
+            };
+            if !allowed {
+                metrics.scrape_unauthorized.inc();
+                return Ok::<_, Infallible>(unauthorized());
             }
-        })
-    };
+            Ok::<_, Infallible>(answer(&request, &metrics))
+        }
+    });
     let result = match &guard.tls {
         None => {
             builder
@@ -193,13 +187,11 @@ async fn serve_connection(
                 tokio::time::timeout(limits.header_read_timeout, acceptor.accept(stream));
             match handshake.await {
                 Ok(Ok(tls)) => builder.serve_connection(TokioIo::new(tls), service).await,
-                Ok(Err(e)) => {
+                failed => {
                     metrics.scrape_tls_failures.inc();
-                    tracing::debug!(error = %e, "metrics TLS handshake failed");
-                    return;
-                }
-                Err(_) => {
-                    metrics.scrape_tls_failures.inc();
+                    if let Ok(Err(e)) = failed {
+                        tracing::debug!(error = %e, "metrics TLS handshake failed");
+                    }
                     return;
                 }
             }
@@ -212,20 +204,17 @@ async fn serve_connection(
 
 /// The answer to a request without a valid login.
 fn unauthorized() -> Response<Full<Bytes>> {
-    let mut response = Response::new(Full::new(Bytes::from_static(
-        b"garla's /metrics asks for a login ([scrape] basic_auth_users)\n",
-    )));
-    *response.status_mut() = StatusCode::UNAUTHORIZED;
-    let headers = response.headers_mut();
-    headers.insert(
-        header::WWW_AUTHENTICATE,
-        header::HeaderValue::from_static("Basic realm=\"garla metrics\", charset=\"UTF-8\""),
-    );
-    headers.insert(
-        header::CONTENT_TYPE,
-        header::HeaderValue::from_static("text/plain; charset=utf-8"),
-    );
-    response
+    Response::builder()
+        .status(StatusCode::UNAUTHORIZED)
+        .header(
+            header::WWW_AUTHENTICATE,
+            "Basic realm=\"garla metrics\", charset=\"UTF-8\"",
+        )
+        .header(header::CONTENT_TYPE, "text/plain; charset=utf-8")
+        .body(Full::new(Bytes::from_static(
+            b"garla's /metrics asks for a login ([scrape] basic_auth_users)\n",
+        )))
+        .expect("static headers are valid")
 }
 
 /// The response to one request.
@@ -244,11 +233,9 @@ fn answer(request: &Request<Incoming>, metrics: &Metrics) -> Response<Full<Bytes
                 "garla serves only GET /metrics\n".to_string(),
             )
         };
-    let mut response = Response::new(Full::new(Bytes::from(body)));
-    *response.status_mut() = status;
-    response.headers_mut().insert(
-        header::CONTENT_TYPE,
-        header::HeaderValue::from_static(content_type),
-    );
-    response
+    Response::builder()
+        .status(status)
+        .header(header::CONTENT_TYPE, content_type)
+        .body(Full::new(Bytes::from(body)))
+        .expect("static headers are valid")
 }

@@ -137,8 +137,9 @@ impl std::fmt::Debug for Metrics {
 
 fn register<C: prometheus::core::Collector + Clone + 'static>(
     registry: &Registry,
-    collector: C,
+    collector: prometheus::Result<C>,
 ) -> C {
+    let collector = collector.expect("valid metric name");
     registry
         .register(Box::new(collector.clone()))
         .expect("every garla metric has a unique name");
@@ -158,32 +159,16 @@ impl Metrics {
         let registry = if labels.is_empty() {
             Registry::new()
         } else {
-            let labels: HashMap<String, String> =
-                labels.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+            let labels: HashMap<String, String> = labels.clone().into_iter().collect();
             Registry::new_custom(None, Some(labels)).expect("valid constant label names")
         };
-        let counter = |name: &str, help: &str| {
-            register(
-                &registry,
-                IntCounter::with_opts(Opts::new(name, help)).expect("valid metric name"),
-            )
-        };
-        let gauge = |name: &str, help: &str| {
-            register(
-                &registry,
-                Gauge::with_opts(Opts::new(name, help)).expect("valid metric name"),
-            )
-        };
-        let int_gauge = |name: &str, help: &str| {
-            register(
-                &registry,
-                IntGauge::with_opts(Opts::new(name, help)).expect("valid metric name"),
-            )
-        };
+        let counter = |name: &str, help: &str| register(&registry, IntCounter::new(name, help));
+        let gauge = |name: &str, help: &str| register(&registry, Gauge::new(name, help));
+        let int_gauge = |name: &str, help: &str| register(&registry, IntGauge::new(name, help));
         let counter_vec = |name: &str, help: &str, label: &str| {
             register(
                 &registry,
-                IntCounterVec::new(Opts::new(name, help), &[label]).expect("valid metric name"),
+                IntCounterVec::new(Opts::new(name, help), &[label]),
             )
         };
         let episodes = counter_vec(
@@ -291,26 +276,30 @@ impl Metrics {
         let result = if success { "success" } else { "failure" };
         self.episodes.with_label_values(&[result]).inc();
         self.env_steps.inc_by(steps);
-        let rate = {
-            let mut window = self
-                .window
-                .lock()
-                .unwrap_or_else(|poisoned| poisoned.into_inner());
-            window.push(success);
-            window.rate()
-        };
-        self.success_rate.set(rate);
+        self.push_outcomes([success]);
         let newest = self.policy_version.get().max(0) as u64;
         self.policy_staleness_versions
             .set(newest.saturating_sub(policy_version_used) as i64);
     }
 
-    /// The success window's outcomes, oldest first (saved with a checkpoint).
-    pub fn recent_outcomes(&self) -> Vec<bool> {
+    /// Pushes `outcomes` into the success window and sets the success rate from it.
+    fn push_outcomes(&self, outcomes: impl IntoIterator<Item = bool>) {
+        let mut window = self.lock_window();
+        for success in outcomes {
+            window.push(success);
+        }
+        self.success_rate.set(window.rate());
+    }
+
+    fn lock_window(&self) -> std::sync::MutexGuard<'_, SuccessWindow> {
         self.window
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner())
-            .outcomes()
+    }
+
+    /// The success window's outcomes, oldest first (saved with a checkpoint).
+    pub fn recent_outcomes(&self) -> Vec<bool> {
+        self.lock_window().outcomes()
     }
 
     /// Starts the counters of a resumed run where its checkpoint left them (a fresh registry
@@ -330,17 +319,7 @@ impl Metrics {
         self.replay_transitions
             .set(counters.replay_transitions as i64);
         self.grasp_dataset_size.set(counters.grasp_dataset as i64);
-        let rate = {
-            let mut window = self
-                .window
-                .lock()
-                .unwrap_or_else(|poisoned| poisoned.into_inner());
-            for &s in &counters.recent_successes {
-                window.push(s);
-            }
-            window.rate()
-        };
-        self.success_rate.set(rate);
+        self.push_outcomes(counters.recent_successes.iter().copied());
     }
 
     /// Counts one dropped message; `reason` is one of [`DropReason::LABELS`] or

@@ -120,11 +120,6 @@ impl ScrapeSecurity {
         Ok(())
     }
 
-    /// Whether the endpoint is plain HTTP with no login.
-    pub fn is_open(&self) -> bool {
-        !self.tls && self.basic_auth_users.is_empty()
-    }
-
     /// Reads the files and builds what the endpoint checks with, for a process of `role`
     /// secured by `transport`.
     pub fn load(
@@ -133,20 +128,18 @@ impl ScrapeSecurity {
         transport: &TransportSecurity,
     ) -> Result<ScrapeGuard, ScrapeSecurityError> {
         self.validate()?;
-        let tls = if self.tls {
-            Some(self.acceptor(role, transport)?)
-        } else {
-            None
-        };
-        let auth = (!self.basic_auth_users.is_empty()).then(|| BasicAuth {
-            users: self.basic_auth_users.clone(),
-            remembered: Mutex::new(HashSet::new()),
-            checks: Semaphore::new(1),
+        let tls = self
+            .tls
+            .then(|| self.acceptor(role, transport))
+            .transpose()?;
+        let auth = (!self.basic_auth_users.is_empty()).then(|| {
+            Arc::new(BasicAuth {
+                users: self.basic_auth_users.clone(),
+                remembered: Mutex::new(HashSet::new()),
+                checks: Semaphore::new(1),
+            })
         });
-        Ok(ScrapeGuard {
-            tls,
-            auth: auth.map(Arc::new),
-        })
+        Ok(ScrapeGuard { tls, auth })
     }
 
     fn acceptor(
@@ -159,15 +152,11 @@ impl ScrapeSecurity {
             Role::Learner => "transport.learner",
             Role::Actor => "transport.actor",
         };
-        let (cert_key, cert, key_key, key) = match (&self.certificate, &self.key) {
-            (Some(c), Some(k)) => ("scrape.certificate".into(), c, "scrape.key".into(), k),
+        // Which table the certificate and key come from (named in errors).
+        let (table, cert, key) = match (&self.certificate, &self.key) {
+            (Some(c), Some(k)) => ("scrape", c, k),
             _ => match (&identity.certificate, &identity.key) {
-                (Some(c), Some(k)) => (
-                    format!("{role_key}.certificate"),
-                    c,
-                    format!("{role_key}.key"),
-                    k,
-                ),
+                (Some(c), Some(k)) => (role_key, c, k),
                 _ => {
                     return Err(ScrapeSecurityError::Invalid {
                         key: "tls".into(),
@@ -179,9 +168,10 @@ impl ScrapeSecurity {
                 }
             },
         };
+        let cert_key = format!("{table}.certificate");
         let chain = read_certificates(&cert_key, cert)?;
         let private = PrivateKeyDer::from_pem_file(key).map_err(|e| ScrapeSecurityError::File {
-            key: key_key,
+            key: format!("{table}.key"),
             path: key.clone(),
             message: format!("no PEM private key could be read ({e})"),
         })?;

@@ -11,11 +11,10 @@
 
 use std::io::BufRead;
 use std::process::{Command, Stdio};
-
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crate::{RuntimeError, SessionMode, Transport, TransportConfig};
+use crate::{Inbox, RuntimeError, SessionMode, Transport, TransportConfig};
 use garla_learner::{Device, Policy, Td3, Td3Config};
 use garla_protocol::{
     Control, ControlCommand, DropCounter, EpisodeReport, Expectation, GraspOutcome, Hello, Message,
@@ -125,9 +124,18 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 /// A failure of the benchmark, named as the actor `transport bench`.
 fn failed(problem: impl std::fmt::Display) -> RuntimeError {
-    RuntimeError::Actor {
-        actor: "transport bench",
-        problem: problem.to_string(),
+    RuntimeError::actor("transport bench")(problem)
+}
+
+/// Waits for the peer's hello whose `actors` is `value` (0: it is connected; a version: it
+/// has decoded those weights).
+async fn hello_of(acks: &Inbox, value: u64) -> Result<(), RuntimeError> {
+    loop {
+        if let Message::Hello(h) = acks.recv().await?.message
+            && u64::from(h.actors) == value
+        {
+            return Ok(());
+        }
     }
 }
 
@@ -162,16 +170,7 @@ pub async fn measure(
             .spawn()
             .map_err(|e| failed(format!("cannot start the peer process: {e}")))?,
     );
-    let ready = tokio::time::timeout(Duration::from_secs(30), async {
-        loop {
-            if let Message::Hello(h) = acks.recv().await?.message
-                && h.actors == 0
-            {
-                return Ok::<_, RuntimeError>(());
-            }
-        }
-    })
-    .await;
+    let ready = tokio::time::timeout(Duration::from_secs(30), hello_of(&acks, 0)).await;
     ready.map_err(|_| failed("the peer process did not connect within 30 s"))??;
 
     let message = episode();
@@ -182,40 +181,25 @@ pub async fn measure(
         transport.publish(&message).await?;
         sent += 1;
     }
+    let control = |command| Message::Control(Control { command });
     // Marks the end of the episodes (control messages are ordered after them).
     transport
-        .publish(&Message::Control(Control {
-            command: ControlCommand::Checkpoint,
-        }))
+        .publish(&control(ControlCommand::Checkpoint))
         .await?;
 
     let mut times = Vec::with_capacity(BROADCASTS);
-    let weight_bytes = transport
-        .envelope(&Message::PolicyWeights(PolicyWeights {
+    let weights_message = |version| {
+        Message::PolicyWeights(PolicyWeights {
             incarnation: 0,
-            version: 1,
+            version,
             bytes: weights.clone(),
-        }))?
-        .len();
+        })
+    };
+    let weight_bytes = transport.envelope(&weights_message(1))?.len();
     for version in 1..=BROADCASTS as u64 {
         let t = Instant::now();
-        transport
-            .publish(&Message::PolicyWeights(PolicyWeights {
-                incarnation: 0,
-                version,
-                bytes: weights.clone(),
-            }))
-            .await?;
-        let acked = tokio::time::timeout(Duration::from_secs(10), async {
-            loop {
-                if let Message::Hello(h) = acks.recv().await?.message
-                    && u64::from(h.actors) == version
-                {
-                    return Ok::<_, RuntimeError>(());
-                }
-            }
-        })
-        .await;
+        transport.publish(&weights_message(version)).await?;
+        let acked = tokio::time::timeout(Duration::from_secs(10), hello_of(&acks, version)).await;
         acked.map_err(|_| {
             failed(format!(
                 "no acknowledgement of weights v{version} within 10 s"
@@ -223,11 +207,7 @@ pub async fn measure(
         })??;
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    transport
-        .publish(&Message::Control(Control {
-            command: ControlCommand::Stop,
-        }))
-        .await?;
+    transport.publish(&control(ControlCommand::Stop)).await?;
     let stdout = peer
         .0
         .stdout
@@ -263,88 +243,71 @@ pub async fn measure(
 
 /// The peer process: receives, decodes and acknowledges until a stop; what it received.
 pub async fn peer(connect: String) -> Result<PeerReport, RuntimeError> {
-    {
-        let config = TransportConfig {
-            mode: SessionMode::Client,
-            listen: vec![],
-            connect: vec![connect],
-            ..Default::default()
-        };
-        let transport = Arc::new(Transport::open(&config, RUN, "bench-peer").await?);
-        let drops = Arc::new(DropCounter::new());
-        let episodes = transport
-            .subscribe(
-                MessageKind::EpisodeReport,
-                expectation(),
-                drops.clone(),
-                None,
-            )
-            .await?;
-        let policies = transport
-            .subscribe(
-                MessageKind::PolicyWeights,
-                expectation(),
-                drops.clone(),
-                None,
-            )
-            .await?;
-        let control = transport
-            .subscribe(MessageKind::Control, expectation(), drops, None)
-            .await?;
-        let hello = |actors| {
-            Message::Hello(Hello {
-                role: Role::Rollout,
-                actors,
-                fingerprint: bench_fingerprint(),
-            })
-        };
-        let announcer = {
-            let transport = Arc::clone(&transport);
-            tokio::spawn(async move {
-                let mut interval = tokio::time::interval(Duration::from_millis(100));
-                loop {
-                    interval.tick().await;
-                    let _ = transport.publish(&hello(0)).await;
+    let config = TransportConfig {
+        mode: SessionMode::Client,
+        listen: vec![],
+        connect: vec![connect],
+        ..Default::default()
+    };
+    let transport = Arc::new(Transport::open(&config, RUN, "bench-peer").await?);
+    let drops = Arc::new(DropCounter::new());
+    let subscribe = |kind| transport.subscribe(kind, expectation(), drops.clone(), None);
+    let episodes = subscribe(MessageKind::EpisodeReport).await?;
+    let policies = subscribe(MessageKind::PolicyWeights).await?;
+    let control = subscribe(MessageKind::Control).await?;
+    let hello = |actors| {
+        Message::Hello(Hello {
+            role: Role::Rollout,
+            actors,
+            fingerprint: bench_fingerprint(),
+        })
+    };
+    let announcer = {
+        let transport = Arc::clone(&transport);
+        tokio::spawn(async move {
+            let mut interval = tokio::time::interval(Duration::from_millis(100));
+            loop {
+                interval.tick().await;
+                let _ = transport.publish(&hello(0)).await;
+            }
+        })
+    };
+    let device = Device::flex();
+    let (mut count, mut transitions) = (0u64, 0u64);
+    let mut first: Option<Instant> = None;
+    let mut last = Instant::now();
+    loop {
+        tokio::select! {
+            got = episodes.recv() => {
+                if let Message::EpisodeReport(r) = got?.message {
+                    announcer.abort();
+                    first.get_or_insert_with(Instant::now);
+                    last = Instant::now();
+                    count += 1;
+                    transitions += r.episode.len() as u64;
                 }
-            })
-        };
-        let device = Device::flex();
-        let (mut count, mut transitions) = (0u64, 0u64);
-        let mut first: Option<Instant> = None;
-        let mut last = Instant::now();
-        loop {
-            tokio::select! {
-                got = episodes.recv() => {
-                    if let Message::EpisodeReport(r) = got?.message {
-                        announcer.abort();
-                        first.get_or_insert_with(Instant::now);
-                        last = Instant::now();
-                        count += 1;
-                        transitions += r.episode.len() as u64;
-                    }
+            }
+            got = policies.recv() => {
+                if let Message::PolicyWeights(w) = got?.message {
+                    let policy = Policy::from_bytes(&w.bytes, &device)?;
+                    transport.publish(&hello(policy.version().max(w.version) as u32)).await?;
                 }
-                got = policies.recv() => {
-                    if let Message::PolicyWeights(w) = got?.message {
-                        let policy = Policy::from_bytes(&w.bytes, &device)?;
-                        transport.publish(&hello(policy.version().max(w.version) as u32)).await?;
-                    }
-                }
-                got = control.recv() => {
-                    if let Message::Control(c) = got?.message
-                        && c.command == ControlCommand::Stop
-                    {
-                        break;
-                    }
+            }
+            got = control.recv() => {
+                if let Message::Control(c) = got?.message
+                    && c.command == ControlCommand::Stop
+                {
+                    break;
                 }
             }
         }
-        let seconds = first.map_or(0.0, |f| last.duration_since(f).as_secs_f64());
-        Ok(PeerReport {
-            episodes: count,
-            transitions,
-            seconds: seconds.max(1e-9),
-        })
     }
+    let seconds = first.map_or(0.0, |f| last.duration_since(f).as_secs_f64());
+    Ok(PeerReport {
+        episodes: count,
+        transitions,
+        seconds: seconds.max(1e-9),
+    })
 }
 
 /// The fingerprint the benchmark's hellos carry (no task, no candidates).

@@ -13,17 +13,21 @@ use rcgen::{
     KeyUsagePurpose,
 };
 
-/// What `garla certs` makes.
-#[derive(Debug)]
+/// What `garla certs` makes (its command-line options).
+#[derive(Debug, clap::Args)]
 pub struct CertsOptions {
-    /// The folder to write (created; files already there are refused unless `force`).
+    /// The folder to write (created; files already there are refused unless --force).
+    #[arg(long)]
     pub out: PathBuf,
-    /// Host names or IP addresses the actors use to reach the learner (the learner
-    /// certificate's subject alternative names).
+    /// The learner's host name or IP address as the actors reach it (repeat for more): the
+    /// learner certificate's subject alternative names.
+    #[arg(long = "learner", required = true)]
     pub learner_hosts: Vec<String>,
     /// Days the certificates are valid.
+    #[arg(long, default_value_t = 365)]
     pub days: u32,
-    /// Overwrite files already in `out`.
+    /// Replace the files of an earlier set in the folder.
+    #[arg(long)]
     pub force: bool,
 }
 
@@ -81,10 +85,7 @@ pub fn run(options: &CertsOptions) -> Result<String, CertsError> {
         return Err(CertsError::Options("--days must be at least 1".into()));
     }
     let out = &options.out;
-    std::fs::create_dir_all(out).map_err(|source| CertsError::Write {
-        path: out.display().to_string(),
-        source,
-    })?;
+    std::fs::create_dir_all(out).map_err(write_error(out))?;
     let cert_error = |source| CertsError::Certificate {
         hosts: options.learner_hosts.clone(),
         source,
@@ -149,23 +150,11 @@ pub fn run(options: &CertsOptions) -> Result<String, CertsError> {
         let cert = params.signed_by(&key, &issuer).map_err(cert_error)?;
         write(out, &format!("{role}.pem"), &cert.pem(), false)?;
         write(out, &format!("{role}-key.pem"), &key.serialize_pem(), true)?;
-        let password = random_password();
-        write(
-            out,
-            &format!("{role}.password"),
-            &format!("{password}\n"),
-            true,
-        )?;
+        let password = new_password(out, &format!("{role}.password"))?;
         dictionary += &format!("{name}:{password}\n");
     }
     write(out, "passwords.txt", &dictionary, true)?;
-    let scrape_password = random_password();
-    write(
-        out,
-        "scrape.password",
-        &format!("{scrape_password}\n"),
-        true,
-    )?;
+    let scrape_password = new_password(out, "scrape.password")?;
     let scrape_hash = bcrypt::hash(&scrape_password, SCRAPE_HASH_COST)?;
 
     let dir = out.display().to_string();
@@ -214,13 +203,15 @@ const SCRAPE_HASH_COST: u32 = 10;
 /// The basic-auth user `garla certs` makes for Prometheus.
 const SCRAPE_USER: &str = "prometheus";
 
-/// 32 random letters and digits.
-fn random_password() -> String {
-    rand::rng()
+/// A new password of 32 random letters and digits, written as the secret file `out/name`.
+fn new_password(out: &Path, name: &str) -> Result<String, CertsError> {
+    let password: String = rand::rng()
         .sample_iter(rand::distr::Alphanumeric)
         .take(32)
         .map(char::from)
-        .collect()
+        .collect();
+    write(out, name, &format!("{password}\n"), true)?;
+    Ok(password)
 }
 
 /// Writes `out/name`; `secret` files are readable by their owner only.
@@ -235,10 +226,13 @@ fn write(out: &Path, name: &str, text: &str, secret: bool) -> Result<(), CertsEr
     }
     open.open(&path)
         .and_then(|mut file| file.write_all(text.as_bytes()))
-        .map_err(|source| CertsError::Write {
-            path: path.display().to_string(),
-            source,
-        })
+        .map_err(write_error(&path))
+}
+
+/// The [`CertsError::Write`] of `path`.
+fn write_error(path: &Path) -> impl FnOnce(std::io::Error) -> CertsError {
+    let path = path.display().to_string();
+    move |source| CertsError::Write { path, source }
 }
 
 #[cfg(test)]

@@ -397,13 +397,11 @@ impl Inbox {
     /// The next message that decodes and validates; the others are dropped and counted.
     pub async fn recv(&self) -> Result<Decoded, TransportError> {
         loop {
-            let sample =
-                self.subscriber
-                    .recv_async()
-                    .await
-                    .map_err(|_| TransportError::Closed {
-                        key: self.key.clone(),
-                    })?;
+            let Ok(sample) = self.subscriber.recv_async().await else {
+                return Err(TransportError::Closed {
+                    key: self.key.clone(),
+                });
+            };
             if let Some(metrics) = &self.metrics {
                 metrics.record_received(self.kind);
             }

@@ -30,6 +30,14 @@ impl Role {
             Role::Actor => "actor",
         }
     }
+
+    /// The identity name of the role when the config gives none.
+    pub fn default_name(self) -> &'static str {
+        match self {
+            Role::Learner => "garla-learner",
+            Role::Actor => "garla-actor",
+        }
+    }
 }
 
 /// Errors of the `[transport]` table and of the files it names.
@@ -79,16 +87,6 @@ pub struct Identity {
     pub key: Option<String>,
     /// File holding the identity's password (needed when `password_dictionary` is set).
     pub password_file: Option<String>,
-}
-
-impl Role {
-    /// The identity name of the role when the config gives none.
-    pub fn default_name(self) -> &'static str {
-        match self {
-            Role::Learner => "garla-learner",
-            Role::Actor => "garla-actor",
-        }
-    }
 }
 
 /// The `[transport]` table: how a run's sessions authenticate and what each identity may do.
@@ -245,13 +243,7 @@ impl TransportSecurity {
         match &self.zenoh_config {
             None => Ok(zenoh::Config::default()),
             Some(path) => {
-                if let Err(source) = std::fs::metadata(path) {
-                    return Err(SecurityError::File {
-                        key: "zenoh_config".into(),
-                        path: path.clone(),
-                        source,
-                    });
-                }
+                std::fs::metadata(path).map_err(file_error("zenoh_config", path))?;
                 zenoh::Config::from_file(path).map_err(|e| SecurityError::Zenoh {
                     what: format!("transport.zenoh_config = {path:?}"),
                     message: e.to_string(),
@@ -296,11 +288,7 @@ impl TransportSecurity {
         if self.password_dictionary.is_some() {
             let file = id.password_file.as_deref().unwrap_or_default();
             let key = format!("{}.password_file", role.key());
-            let password = std::fs::read_to_string(file).map_err(|source| SecurityError::File {
-                key: key.clone(),
-                path: file.to_string(),
-                source,
-            })?;
+            let password = std::fs::read_to_string(file).map_err(file_error(&key, file))?;
             let password = password.trim_end_matches(['\n', '\r']);
             if password.is_empty() {
                 return Err(SecurityError::Invalid {
@@ -308,21 +296,13 @@ impl TransportSecurity {
                     message: format!("{file:?} is empty: the password is its first line"),
                 });
             }
-            settings.push((
-                "transport/auth/usrpwd/user".into(),
-                json_string(self.name(role)),
-            ));
-            settings.push((
-                "transport/auth/usrpwd/password".into(),
-                json_string(password),
-            ));
+            let usrpwd = "transport/auth/usrpwd";
+            settings.push((format!("{usrpwd}/user"), json_string(self.name(role))));
+            settings.push((format!("{usrpwd}/password"), json_string(password)));
             if listens {
                 let dict = self.password_dictionary.as_deref().unwrap_or_default();
                 check_readable("password_dictionary", dict)?;
-                settings.push((
-                    "transport/auth/usrpwd/dictionary_file".into(),
-                    json_string(dict),
-                ));
+                settings.push((format!("{usrpwd}/dictionary_file"), json_string(dict)));
             }
         }
         if listens && self.access_control_on() {
@@ -364,20 +344,11 @@ impl TransportSecurity {
                 "key_exprs": key_exprs,
             })
         };
-        let weights = [keys.policy_weights(), keys.classifier_weights()];
-        let from_learner = [
-            keys.policy_weights(),
-            keys.classifier_weights(),
-            keys.control(),
-        ];
+        let [policy, classifier] = [keys.policy_weights(), keys.classifier_weights()];
+        let from_learner = [policy, classifier, keys.control()];
         // The weights, and the learner's hello (its task and candidate set).
-        let asked = [weights[0], weights[1], keys.hello()];
-        let answered = [
-            keys.policy_weights(),
-            keys.classifier_weights(),
-            keys.control(),
-            keys.hello(),
-        ];
+        let asked = [policy, classifier, keys.hello()];
+        let answered = [policy, classifier, keys.control(), keys.hello()];
         let rules = [
             rule(
                 "learner-anything",
@@ -438,11 +409,13 @@ impl TransportSecurity {
 fn check_readable(key: &str, path: &str) -> Result<(), SecurityError> {
     std::fs::File::open(Path::new(path))
         .map(drop)
-        .map_err(|source| SecurityError::File {
-            key: key.to_string(),
-            path: path.to_string(),
-            source,
-        })
+        .map_err(file_error(key, path))
+}
+
+/// The [`SecurityError::File`] of `transport.<key> = path`.
+fn file_error(key: &str, path: &str) -> impl FnOnce(std::io::Error) -> SecurityError {
+    let (key, path) = (key.to_string(), path.to_string());
+    move |source| SecurityError::File { key, path, source }
 }
 
 fn json_string(s: &str) -> String {
