@@ -70,7 +70,7 @@ pub fn measure(config: &EnvConfig, seconds: f64) -> Result<EnvBenchReport, EnvEr
     let control_steps_per_s = control_steps as f64 / env_time.as_secs_f64();
     let physics_steps_per_s = physics_steps as f64 / physics_time.as_secs_f64();
     let frame_skip = config.frame_skip;
-    let report = EnvBenchReport {
+    Ok(EnvBenchReport {
         task: config.task.name(),
         control_steps_per_s,
         physics_steps_per_s,
@@ -78,8 +78,7 @@ pub fn measure(config: &EnvConfig, seconds: f64) -> Result<EnvBenchReport, EnvEr
         ratio: control_steps_per_s * frame_skip as f64 / physics_steps_per_s,
         control_steps,
         episodes,
-    };
-    Ok(report)
+    })
 }
 
 /// Steps `data` with bare `mj_step` through the recorded inputs; returns the steps taken.

@@ -147,10 +147,9 @@ pub fn task_candidates(
                 reachable.insert(candidate.id);
             }
         }
+        // `retain` counts the dropped ones in `stats` (GEN's own set counts none).
         let mut feasible = geometric.clone();
-        let unreachable = feasible.retain(|c| reachable.contains(&c.id));
-        feasible.stats.unreachable = unreachable;
-        feasible.stats.feasible = feasible.candidates.len();
+        feasible.retain(|c| reachable.contains(&c.id));
         if let Some(dir) = cache_file.parent() {
             std::fs::create_dir_all(dir).map_err(|source| EnvError::CacheFolder {
                 path: dir.to_path_buf(),

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::EnvError;
+use crate::error::check;
 
 /// Which manipulation task to build.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -182,23 +183,19 @@ impl Default for FreeObjectConfig {
 impl FreeObjectConfig {
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let check = |key, v: f64, lo: f64, hi: f64, expected| {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(EnvError::out_of_range(key, v, expected))
-            }
+        let within = |key, v: f64, lo: f64, hi: f64, expected| {
+            check(v.is_finite() && v >= lo && v <= hi, key, v, expected)
         };
-        check(
+        within(
             "env.object.radius",
             self.radius,
             0.005,
             0.04,
             "0.005 to 0.04 m (the open hand spans about 7 cm)",
         )?;
-        check("env.object.height", self.height, 0.03, 0.4, "0.03 to 0.4 m")?;
-        check("env.object.mass", self.mass, 0.005, 3.0, "0.005 to 3 kg")?;
-        check("env.object.friction", self.friction, 0.05, 3.0, "0.05 to 3")
+        within("env.object.height", self.height, 0.03, 0.4, "0.03 to 0.4 m")?;
+        within("env.object.mass", self.mass, 0.005, 3.0, "0.005 to 3 kg")?;
+        within("env.object.friction", self.friction, 0.05, 3.0, "0.05 to 3")
     }
 }
 
@@ -288,126 +285,105 @@ impl EnvConfig {
 
     /// Checks every value against its range; the error names the first bad key.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let positive = |key, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(EnvError::out_of_range(key, v, "a finite number > 0"))
-            }
-        };
+        let positive = |key, v: f64| check(v.is_finite() && v > 0.0, key, v, "a finite number > 0");
         positive("env.timestep", self.timestep)?;
-        if self.timestep > 0.02 {
-            return Err(EnvError::out_of_range(
-                "env.timestep",
-                self.timestep,
-                "at most 0.02 s",
-            ));
-        }
-        if !(1..=1000).contains(&self.frame_skip) {
-            return Err(EnvError::out_of_range(
-                "env.frame_skip",
-                self.frame_skip,
-                "1 to 1000",
-            ));
-        }
-        if self.max_episode_steps == 0 {
-            return Err(EnvError::out_of_range(
-                "env.max_episode_steps",
-                0,
-                "at least 1",
-            ));
-        }
+        check(
+            self.timestep <= 0.02,
+            "env.timestep",
+            self.timestep,
+            "at most 0.02 s",
+        )?;
+        check(
+            (1..=1000).contains(&self.frame_skip),
+            "env.frame_skip",
+            self.frame_skip,
+            "1 to 1000",
+        )?;
+        check(
+            self.max_episode_steps > 0,
+            "env.max_episode_steps",
+            self.max_episode_steps,
+            "at least 1",
+        )?;
         positive("env.max_delta_position", self.max_delta_position)?;
-        if self.max_delta_position > 0.2 {
-            return Err(EnvError::out_of_range(
-                "env.max_delta_position",
-                self.max_delta_position,
-                "at most 0.2 m per control step",
-            ));
-        }
+        check(
+            self.max_delta_position <= 0.2,
+            "env.max_delta_position",
+            self.max_delta_position,
+            "at most 0.2 m per control step",
+        )?;
         positive("env.max_delta_orientation", self.max_delta_orientation)?;
-        if self.max_delta_orientation > 1.0 {
-            return Err(EnvError::out_of_range(
-                "env.max_delta_orientation",
-                self.max_delta_orientation,
-                "at most 1 rad per control step",
-            ));
-        }
-        if !(self.door_open_angle > 0.0 && self.door_open_angle < 1.6) {
-            return Err(EnvError::out_of_range(
-                "env.door_open_angle",
-                self.door_open_angle,
-                "between 0 and 1.6 rad (the hinge's range)",
-            ));
-        }
-        if !(self.latch_angle > 0.0 && self.latch_angle < 1.7) {
-            return Err(EnvError::out_of_range(
-                "env.latch_angle",
-                self.latch_angle,
-                "between 0 and 1.7 rad (the handle's range)",
-            ));
-        }
-        if !(self.switch_angle > 0.0 && self.switch_angle < 3.3) {
-            return Err(EnvError::out_of_range(
-                "env.switch_angle",
-                self.switch_angle,
-                "between 0 and 3.3 rad (the lever's range)",
-            ));
-        }
-        if !(self.reset_noise >= 0.0 && self.reset_noise <= 0.5) {
-            return Err(EnvError::out_of_range(
-                "env.reset_noise",
-                self.reset_noise,
-                "0 to 0.5 rad",
-            ));
-        }
+        check(
+            self.max_delta_orientation <= 1.0,
+            "env.max_delta_orientation",
+            self.max_delta_orientation,
+            "at most 1 rad per control step",
+        )?;
+        check(
+            self.door_open_angle > 0.0 && self.door_open_angle < 1.6,
+            "env.door_open_angle",
+            self.door_open_angle,
+            "between 0 and 1.6 rad (the hinge's range)",
+        )?;
+        check(
+            self.latch_angle > 0.0 && self.latch_angle < 1.7,
+            "env.latch_angle",
+            self.latch_angle,
+            "between 0 and 1.7 rad (the handle's range)",
+        )?;
+        check(
+            self.switch_angle > 0.0 && self.switch_angle < 3.3,
+            "env.switch_angle",
+            self.switch_angle,
+            "between 0 and 3.3 rad (the lever's range)",
+        )?;
+        check(
+            (0.0..=0.5).contains(&self.reset_noise),
+            "env.reset_noise",
+            self.reset_noise,
+            "0 to 0.5 rad",
+        )?;
         self.object.validate()?;
-        if self.object.top == ObjectTop::Dome && self.task != TaskKind::Cylinder {
-            return Err(EnvError::out_of_range(
-                "env.object.top",
-                "dome",
-                "\"flat\" for the mug and pitcher (a dome top is for the stability dataset's \
-                 capsules, task \"cylinder\")",
-            ));
-        }
-        if !(self.lift_height > 0.0 && self.lift_height <= 0.3) {
-            return Err(EnvError::out_of_range(
-                "env.lift_height",
-                self.lift_height,
-                "between 0 and 0.3 m",
-            ));
-        }
-        if !(self.pour_angle > 0.0 && self.pour_angle < 2.5) {
-            return Err(EnvError::out_of_range(
-                "env.pour_angle",
-                self.pour_angle,
-                "between 0 and 2.5 rad",
-            ));
-        }
+        check(
+            self.object.top != ObjectTop::Dome || self.task == TaskKind::Cylinder,
+            "env.object.top",
+            "dome",
+            "\"flat\" for the mug and pitcher (a dome top is for the stability dataset's \
+             capsules, task \"cylinder\")",
+        )?;
+        check(
+            self.lift_height > 0.0 && self.lift_height <= 0.3,
+            "env.lift_height",
+            self.lift_height,
+            "between 0 and 0.3 m",
+        )?;
+        check(
+            self.pour_angle > 0.0 && self.pour_angle < 2.5,
+            "env.pour_angle",
+            self.pour_angle,
+            "between 0 and 2.5 rad",
+        )?;
         let c = &self.controller;
         positive("env.controller.kp_position", c.kp_position)?;
         positive("env.controller.kp_orientation", c.kp_orientation)?;
         positive("env.controller.damping_ratio", c.damping_ratio)?;
-        if !(c.kp_null >= 0.0 && c.kp_null.is_finite()) {
-            return Err(EnvError::out_of_range(
-                "env.controller.kp_null",
-                c.kp_null,
-                "a finite number >= 0",
-            ));
-        }
+        check(
+            c.kp_null >= 0.0 && c.kp_null.is_finite(),
+            "env.controller.kp_null",
+            c.kp_null,
+            "a finite number >= 0",
+        )?;
         positive("env.controller.max_lead_position", c.max_lead_position)?;
         positive(
             "env.controller.max_lead_orientation",
             c.max_lead_orientation,
         )?;
-        if !(-1.0..=1.0).contains(&c.gripper_command) {
-            return Err(EnvError::out_of_range(
-                "env.controller.gripper_command",
-                c.gripper_command,
-                "-1 (open) to 1 (closed)",
-            ));
-        }
-        Ok(())
+        check(
+            (-1.0..=1.0).contains(&c.gripper_command),
+            "env.controller.gripper_command",
+            c.gripper_command,
+            "-1 (open) to 1 (closed)",
+        )
     }
 
     /// Control steps per second.

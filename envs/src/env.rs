@@ -287,17 +287,11 @@ impl ManipulationEnv {
             observation.extend(self.robot.fingers.iter().map(|j| qvel(j.dof)));
             observation.extend(self.objects.coordinates(d));
             observation.extend(self.objects.velocities(d));
-            observation.extend(
-                self.robot
-                    .touch_adr
-                    .iter()
-                    .map(|&a| *d.sensordata.add(a) as f32),
-            );
         }
-        let achieved_goal = observation[24..24 + k].to_vec();
+        observation.extend(self.touch().map(|t| t as f32));
         GoalObs {
+            achieved_goal: observation[24..24 + k].to_vec(),
             observation,
-            achieved_goal,
             desired_goal: self.desired_goal.clone(),
         }
     }
@@ -363,14 +357,11 @@ impl ManipulationEnv {
                     *data.ctrl.add(act) = gripper;
                 }
                 if let Some(log) = self.input_log.as_mut() {
-                    log.ctrl.extend_from_slice(std::slice::from_raw_parts(
-                        data.ctrl,
-                        model.nu as usize,
-                    ));
-                    log.eq_active.extend_from_slice(std::slice::from_raw_parts(
-                        data.eq_active,
-                        model.neq as usize,
-                    ));
+                    let (nu, neq) = (model.nu as usize, model.neq as usize);
+                    log.ctrl
+                        .extend_from_slice(std::slice::from_raw_parts(data.ctrl, nu));
+                    log.eq_active
+                        .extend_from_slice(std::slice::from_raw_parts(data.eq_active, neq));
                 }
                 mj_step2(model, data);
             }
@@ -418,9 +409,7 @@ impl GoalEnv for ManipulationEnv {
         self.simulate(delta_position, delta_euler)?;
         self.steps += 1;
         let obs = self.observe();
-        let reward = self
-            .rule
-            .compute_reward(&obs.achieved_goal, &obs.desired_goal);
+        let reward = self.compute_reward(&obs.achieved_goal, &obs.desired_goal);
         let terminated = reward > 0.5;
         let truncated = !terminated && self.steps >= self.config.max_episode_steps;
         self.episode_over = terminated || truncated;

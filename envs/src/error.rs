@@ -5,14 +5,6 @@ use std::path::PathBuf;
 /// Everything that can go wrong building or stepping a task environment.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
-    /// A config file could not be read.
-    #[error("cannot read config file {path}: {source}; check the path passed with --config")]
-    ConfigRead {
-        /// The file.
-        path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
-    },
     /// A config file is not valid TOML for this schema (unknown key, wrong type, ...).
     #[error("invalid config {origin}: {message}")]
     ConfigParse {
@@ -152,13 +144,17 @@ pub enum EnvError {
     EpisodeOver,
 }
 
-impl EnvError {
-    /// The error for config key `key` holding `value` where `expected` was required.
-    pub fn out_of_range(key: &'static str, value: impl ToString, expected: &'static str) -> Self {
-        EnvError::ConfigOutOfRange {
-            key,
-            value: value.to_string(),
-            expected,
-        }
-    }
+/// `Ok` when `ok`, else the error for config key `key` holding `value` where `expected` was
+/// required.
+pub(crate) fn check(
+    ok: bool,
+    key: &'static str,
+    value: impl ToString,
+    expected: &'static str,
+) -> Result<(), EnvError> {
+    ok.then_some(()).ok_or_else(|| EnvError::ConfigOutOfRange {
+        key,
+        value: value.to_string(),
+        expected,
+    })
 }

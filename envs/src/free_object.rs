@@ -123,14 +123,12 @@ impl FreeBody {
     /// Finds the free joint and body of a free-object task.
     pub fn new(model: &MjModel) -> Result<Self, EnvError> {
         let j = joint(model, FREE_JOINT)?;
-        let body = find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?;
-        // SAFETY: `qpos0` holds nq entries; the free joint's 7 start at its address.
-        let rest_height = unsafe { *model.ffi().qpos0.add(j.qpos + 2) };
         Ok(FreeBody {
             qpos: j.qpos,
             dof: j.dof,
-            body,
-            rest_height,
+            body: find(model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?,
+            // SAFETY: `qpos0` holds nq entries; the free joint's 7 start at its address.
+            rest_height: unsafe { *model.ffi().qpos0.add(j.qpos + 2) },
         })
     }
 

@@ -8,6 +8,7 @@ use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 use crate::env::{ArmStart, HOME_ARM_QPOS, OPEN_FINGER_QPOS};
+use crate::error::check;
 use crate::ik::IkOptions;
 use crate::osc::Pose;
 use crate::{EnvError, ManipulationEnv};
@@ -67,36 +68,30 @@ impl Default for GraspControllerConfig {
 impl GraspControllerConfig {
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let bad = |key, value: String, expected| Err(EnvError::out_of_range(key, value, expected));
-        if !(self.pregrasp_distance > 0.0 && self.pregrasp_distance <= 0.3) {
-            return bad(
-                "grasps.controller.pregrasp_distance",
-                self.pregrasp_distance.to_string(),
-                "0 to 0.3 m",
-            );
-        }
-        if self.approach_steps == 0 || self.close_steps == 0 {
-            return bad(
-                "grasps.controller.approach_steps",
-                "0".into(),
-                "at least 1 approach and 1 closing step",
-            );
-        }
-        if self.approach_tolerance.is_nan() || self.approach_tolerance <= 0.0 {
-            return bad(
-                "grasps.controller.approach_tolerance",
-                self.approach_tolerance.to_string(),
-                "> 0 m",
-            );
-        }
-        if !(1..=3).contains(&self.min_fingers_in_contact) {
-            return bad(
-                "grasps.controller.min_fingers_in_contact",
-                self.min_fingers_in_contact.to_string(),
-                "1 to 3 fingers",
-            );
-        }
-        Ok(())
+        check(
+            self.pregrasp_distance > 0.0 && self.pregrasp_distance <= 0.3,
+            "grasps.controller.pregrasp_distance",
+            self.pregrasp_distance,
+            "0 to 0.3 m",
+        )?;
+        check(
+            self.approach_steps != 0 && self.close_steps != 0,
+            "grasps.controller.approach_steps",
+            0,
+            "at least 1 approach and 1 closing step",
+        )?;
+        check(
+            self.approach_tolerance > 0.0,
+            "grasps.controller.approach_tolerance",
+            self.approach_tolerance,
+            "> 0 m",
+        )?;
+        check(
+            (1..=3).contains(&self.min_fingers_in_contact),
+            "grasps.controller.min_fingers_in_contact",
+            self.min_fingers_in_contact,
+            "1 to 3 fingers",
+        )
     }
 }
 
@@ -148,8 +143,7 @@ pub fn plan(
         env.reset_to(&rest, 0)?;
         return Ok(Err(Unreachable::PregraspIk));
     };
-    let grasp_ik = env.solve_ik(grasp, pregrasp_qpos, &ik);
-    let verdict = match grasp_ik {
+    let verdict = match env.solve_ik(grasp, pregrasp_qpos, &ik) {
         Err(_) => Err(Unreachable::GraspIk),
         Ok(grasp_qpos) => {
             if env.contacts_at(&pregrasp_qpos, &OPEN_FINGER_QPOS) > 0 {

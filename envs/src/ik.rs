@@ -1,12 +1,12 @@
 //! Inverse kinematics of the arm by damped least squares on MuJoCo's site Jacobian:
 //! `Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e`, clamped to the joint limits.
 
-use mujoco_rs::mujoco_c::{mj_comPos, mj_jacSite, mj_kinematics, mjData, mjModel};
+use mujoco_rs::mujoco_c::{mj_comPos, mj_kinematics, mjData, mjModel};
 use nalgebra::{Matrix6, Vector6};
 
 use crate::EnvError;
 use crate::model::RobotIndex;
-use crate::osc::Pose;
+use crate::osc::{Pose, arm_columns, site_jacobian};
 
 /// Settings of the solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,8 +47,7 @@ pub fn solve(
     options: &IkOptions,
 ) -> Result<[f64; 6], EnvError> {
     let nv = robot.nv;
-    let mut jacp = vec![0.0; 3 * nv];
-    let mut jacr = vec![0.0; 3 * nv];
+    let mut jac_full = vec![0.0; 6 * nv];
     let mut q = Vector6::from_column_slice(&initial);
     let mut limits = [(f64::NEG_INFINITY, f64::INFINITY); 6];
     // SAFETY: joint ids come from this model; jnt_range holds 2 values per joint.
@@ -64,7 +63,7 @@ pub fn solve(
     }
     let mut error = Vector6::zeros();
     for _ in 0..options.max_iterations {
-        // SAFETY: as above; the buffers hold 3·nv values each.
+        // SAFETY: as above; the Jacobian buffer holds 6·nv values.
         unsafe {
             for (i, arm) in robot.arm.iter().enumerate() {
                 *data.qpos.add(arm.qpos) = q[i];
@@ -78,27 +77,11 @@ pub fn solve(
         if position_error < options.position_tolerance
             && orientation_error < options.orientation_tolerance
         {
-            let mut out = [0.0; 6];
-            out.copy_from_slice(q.as_slice());
-            return Ok(out);
+            return Ok(q.into());
         }
         // SAFETY: as above.
-        unsafe {
-            mj_jacSite(
-                model,
-                data,
-                jacp.as_mut_ptr(),
-                jacr.as_mut_ptr(),
-                robot.ee_site as i32,
-            )
-        };
-        let mut jac = Matrix6::zeros();
-        for (c, arm) in robot.arm.iter().enumerate() {
-            for r in 0..3 {
-                jac[(r, c)] = jacp[r * nv + arm.dof];
-                jac[(r + 3, c)] = jacr[r * nv + arm.dof];
-            }
-        }
+        unsafe { site_jacobian(model, data, robot.ee_site, &mut jac_full) };
+        let jac = arm_columns(&jac_full, nv, robot);
         let damped = jac * jac.transpose() + Matrix6::identity() * options.damping.powi(2);
         let Some(solved) = damped.cholesky().map(|c| c.solve(&error)) else {
             break;

@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::MjVfs;
+use nalgebra::Vector3;
 
 use crate::{EnvConfig, EnvError, TaskKind};
 
@@ -98,16 +99,14 @@ fn load_embedded(name: &str, xml: &str) -> Result<MjModel, EnvError> {
 
 /// Loads an MJCF file from disk; the error names the file and carries MuJoCo's message.
 pub fn load_file(path: &Path) -> Result<MjModel, EnvError> {
-    if !path.is_file() {
-        return Err(EnvError::ModelLoad {
-            path: path.to_path_buf(),
-            message: "no such file".to_string(),
-        });
-    }
-    MjModel::from_xml(path).map_err(|e| EnvError::ModelLoad {
+    let model_error = |message: String| EnvError::ModelLoad {
         path: path.to_path_buf(),
-        message: e.to_string(),
-    })
+        message,
+    };
+    if !path.is_file() {
+        return Err(model_error("no such file".to_string()));
+    }
+    MjModel::from_xml(path).map_err(|e| model_error(e.to_string()))
 }
 
 /// Where a named hinge joint lives in `qpos` / `qvel`.
@@ -177,6 +176,15 @@ pub fn joint(model: &MjModel, name: &str) -> Result<JointIndex, EnvError> {
         qpos: model.jnt_qposadr()[id] as usize,
         dof: model.jnt_dofadr()[id] as usize,
     })
+}
+
+/// Vector `i` of a MuJoCo array of 3-vectors (`xpos`, `site_xpos`, `xaxis`, ...).
+///
+/// # Safety
+/// `array` must hold at least `3 * (i + 1)` values.
+pub(crate) unsafe fn vec3(array: *const f64, i: usize) -> Vector3<f64> {
+    // SAFETY: the caller's promise.
+    Vector3::from_column_slice(unsafe { std::slice::from_raw_parts(array.add(3 * i), 3) })
 }
 
 impl RobotIndex {

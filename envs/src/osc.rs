@@ -16,7 +16,7 @@ use mujoco_rs::mujoco_c::{mj_jacSite, mj_solveM, mjData, mjModel};
 use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
 
 use crate::ControllerConfig;
-use crate::model::RobotIndex;
+use crate::model::{RobotIndex, vec3};
 
 /// An end-effector pose in the world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,13 +31,12 @@ impl Pose {
     /// Reads the pose of site `site` from MuJoCo's `site_xpos` / `site_xmat`.
     pub fn of_site(data: &mjData, site: usize) -> Pose {
         // SAFETY: `site` was looked up in this model, so it indexes arrays of length nsite.
-        let (p, m) = unsafe {
-            let p = std::slice::from_raw_parts(data.site_xpos.add(3 * site), 3);
+        let (position, m) = unsafe {
             let m = std::slice::from_raw_parts(data.site_xmat.add(9 * site), 9);
-            (p, m)
+            (vec3(data.site_xpos, site), m)
         };
         Pose {
-            position: Vector3::new(p[0], p[1], p[2]),
+            position,
             rotation: Rotation3::from_matrix_unchecked(Matrix3::from_row_slice(m)),
         }
     }
@@ -88,18 +87,11 @@ pub struct OperationalSpaceController {
 impl OperationalSpaceController {
     /// A controller for a model with `nv` dofs.
     pub fn new(config: &ControllerConfig, nv: usize, home: [f64; 6]) -> Self {
-        let kp = Vector6::new(
-            config.kp_position,
-            config.kp_position,
-            config.kp_position,
-            config.kp_orientation,
-            config.kp_orientation,
-            config.kp_orientation,
-        );
-        let kd = kp.map(|k| 2.0 * config.damping_ratio * k.sqrt());
+        let (p, o) = (config.kp_position, config.kp_orientation);
+        let kp = Vector6::new(p, p, p, o, o, o);
         OperationalSpaceController {
             kp,
-            kd,
+            kd: kp.map(|k| 2.0 * config.damping_ratio * k.sqrt()),
             kp_null: config.kp_null,
             kd_null: 2.0 * config.kp_null.sqrt(),
             gravity_compensation: config.gravity_compensation,
@@ -154,17 +146,10 @@ impl OperationalSpaceController {
         }
         self.target = Pose { position, rotation };
         let nv = robot.nv;
-        let (jacp, jacr) = self.jac_full.split_at_mut(3 * nv);
-        // SAFETY: the buffers hold 3·nv values each, as mj_jacSite and mj_solveM require;
+        // SAFETY: the buffers hold 6·nv values each, as site_jacobian and mj_solveM require;
         // the site id belongs to this model.
         unsafe {
-            mj_jacSite(
-                model,
-                data,
-                jacp.as_mut_ptr(),
-                jacr.as_mut_ptr(),
-                robot.ee_site as i32,
-            );
+            site_jacobian(model, data, robot.ee_site, &mut self.jac_full);
             // Solves M x = y for the 6 Jacobian rows: x = rows of J M⁻¹ (M is symmetric).
             mj_solveM(
                 model,
@@ -174,19 +159,13 @@ impl OperationalSpaceController {
                 6,
             );
         }
-        let mut lambda_inv = Matrix6::zeros();
-        let mut jac_minv_arm = Matrix6::zeros();
-        for r in 0..6 {
-            for (c, arm) in robot.arm.iter().enumerate() {
-                self.jacobian[(r, c)] = self.jac_full[r * nv + arm.dof];
-                jac_minv_arm[(r, c)] = self.jac_minv[r * nv + arm.dof];
-            }
-            for c in 0..6 {
-                let row_x = &self.jac_minv[r * nv..(r + 1) * nv];
-                let row_j = &self.jac_full[c * nv..(c + 1) * nv];
-                lambda_inv[(r, c)] = row_x.iter().zip(row_j).map(|(x, j)| x * j).sum();
-            }
-        }
+        self.jacobian = arm_columns(&self.jac_full, nv, robot);
+        let jac_minv_arm = arm_columns(&self.jac_minv, nv, robot);
+        let lambda_inv = Matrix6::from_fn(|r, c| {
+            let row_x = &self.jac_minv[r * nv..(r + 1) * nv];
+            let row_j = &self.jac_full[c * nv..(c + 1) * nv];
+            row_x.iter().zip(row_j).map(|(x, j)| x * j).sum()
+        });
         self.lambda = invert_damped(&lambda_inv);
         // J̄ᵀ = Λ J M⁻¹ (arm columns); the projector lets the posture term act only where it
         // does not disturb the end effector.
@@ -219,6 +198,23 @@ impl OperationalSpaceController {
         let posture = (self.home - q) * self.kp_null - qdot * self.kd_null;
         self.jacobian.transpose() * wrench + self.null_projector_t * posture + bias
     }
+}
+
+/// Writes the site Jacobian of `site` into `jac` as 6 rows of `jac.len() / 6` values: the
+/// `jacp` rows, then the `jacr` rows.
+///
+/// # Safety
+/// `data` must belong to `model`, `site` must be a site of it and `jac` hold 6·nv values.
+pub(crate) unsafe fn site_jacobian(model: &mjModel, data: &mjData, site: usize, jac: &mut [f64]) {
+    let (jacp, jacr) = jac.split_at_mut(jac.len() / 2);
+    let site = site as i32;
+    // SAFETY: the caller's promise; each half holds 3·nv values.
+    unsafe { mj_jacSite(model, data, jacp.as_mut_ptr(), jacr.as_mut_ptr(), site) };
+}
+
+/// The arm columns of a 6 × nv row-major matrix.
+pub(crate) fn arm_columns(rows: &[f64], nv: usize, robot: &RobotIndex) -> Matrix6<f64> {
+    Matrix6::from_fn(|r, c| rows[r * nv + robot.arm[c].dof])
 }
 
 /// Inverse of the symmetric positive semi-definite 6×6 matrix `J M⁻¹ Jᵀ`, with a small

@@ -9,6 +9,8 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
+use crate::error::check;
+use crate::model::vec3;
 use crate::{EnvError, ManipulationEnv};
 
 /// One virtual depth camera, placed relative to the centre of the graspable part.
@@ -64,59 +66,51 @@ impl Default for PerceptionConfig {
 impl PerceptionConfig {
     /// Checks every value; the error names the first bad key.
     pub fn validate(&self) -> Result<(), EnvError> {
-        let bad = |key, value: String, expected| Err(EnvError::out_of_range(key, value, expected));
-        if self.cameras.is_empty() {
-            return bad(
-                "grasps.perception.cameras",
-                "[]".into(),
-                "at least one camera",
-            );
-        }
+        check(
+            !self.cameras.is_empty(),
+            "grasps.perception.cameras",
+            "[]",
+            "at least one camera",
+        )?;
         for c in &self.cameras {
-            if c.width == 0 || c.height == 0 || c.width * c.height > 1_000_000 {
-                return bad(
-                    "grasps.perception.cameras.width",
-                    format!("{}x{}", c.width, c.height),
-                    "1 to 10^6 pixels per camera",
-                );
-            }
-            if !(c.fov_y_deg > 0.0 && c.fov_y_deg < 170.0) {
-                return bad(
-                    "grasps.perception.cameras.fov_y_deg",
-                    c.fov_y_deg.to_string(),
-                    "between 0 and 170 degrees",
-                );
-            }
-            if Vector3::from(c.offset).norm() < 1e-3 {
-                return bad(
-                    "grasps.perception.cameras.offset",
-                    format!("{:?}", c.offset),
-                    "a camera away from the part",
-                );
-            }
+            check(
+                c.width != 0 && c.height != 0 && c.width * c.height <= 1_000_000,
+                "grasps.perception.cameras.width",
+                format!("{}x{}", c.width, c.height),
+                "1 to 10^6 pixels per camera",
+            )?;
+            check(
+                c.fov_y_deg > 0.0 && c.fov_y_deg < 170.0,
+                "grasps.perception.cameras.fov_y_deg",
+                c.fov_y_deg,
+                "between 0 and 170 degrees",
+            )?;
+            let at_the_part = Vector3::from(c.offset).norm() < 1e-3;
+            check(
+                !at_the_part,
+                "grasps.perception.cameras.offset",
+                format!("{:?}", c.offset),
+                "a camera away from the part",
+            )?;
         }
-        if !(self.depth_noise >= 0.0 && self.depth_noise < 0.05) {
-            return bad(
-                "grasps.perception.depth_noise",
-                self.depth_noise.to_string(),
-                "0 to 0.05 m",
-            );
-        }
-        if self.graspable_group >= 6 {
-            return bad(
-                "grasps.perception.graspable_group",
-                self.graspable_group.to_string(),
-                "a MuJoCo geom group, 0 to 5",
-            );
-        }
-        if self.max_range.is_nan() || self.max_range <= 0.0 {
-            return bad(
-                "grasps.perception.max_range",
-                self.max_range.to_string(),
-                "a distance > 0",
-            );
-        }
-        Ok(())
+        check(
+            (0.0..0.05).contains(&self.depth_noise),
+            "grasps.perception.depth_noise",
+            self.depth_noise,
+            "0 to 0.05 m",
+        )?;
+        check(
+            self.graspable_group < 6,
+            "grasps.perception.graspable_group",
+            self.graspable_group,
+            "a MuJoCo geom group, 0 to 5",
+        )?;
+        check(
+            self.max_range > 0.0,
+            "grasps.perception.max_range",
+            self.max_range,
+            "a distance > 0",
+        )
     }
 }
 
@@ -138,14 +132,12 @@ pub fn body_pose(env: &ManipulationEnv, body: usize) -> Isometry3<f64> {
     let d = env.data().ffi();
     // SAFETY: `body` indexes this model's bodies.
     let (p, q) = unsafe {
-        (
-            std::slice::from_raw_parts(d.xpos.add(3 * body), 3),
-            std::slice::from_raw_parts(d.xquat.add(4 * body), 4),
-        )
+        let q = std::slice::from_raw_parts(d.xquat.add(4 * body), 4);
+        (vec3(d.xpos, body), q)
     };
     let rotation =
         UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
-    Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), rotation)
+    Isometry3::from_parts(Translation3::from(p), rotation)
 }
 
 /// The body of the graspable part: that of the first geom of `group`.
@@ -182,9 +174,7 @@ pub fn capture(
         let sum: Vector3<f64> = geoms
             .iter()
             // SAFETY: geom ids from this model.
-            .map(|&g| unsafe {
-                Vector3::from_column_slice(std::slice::from_raw_parts(d.geom_xpos.add(3 * g), 3))
-            })
+            .map(|&g| unsafe { vec3(d.geom_xpos, g) })
             .sum();
         sum / geoms.len() as f64
     };

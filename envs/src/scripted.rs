@@ -10,7 +10,7 @@ use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use crate::env::{ArmStart, ManipulationEnv, OPEN_FINGER_QPOS};
 use crate::free_object::OBJECT_BODY;
 use crate::ik::IkOptions;
-use crate::model::find;
+use crate::model::{find, vec3};
 use crate::osc::Pose;
 use crate::{EnvError, TaskKind};
 
@@ -27,13 +27,8 @@ pub const CLOSE_STEPS: usize = 40;
 pub fn hand_placed_grasp(env: &ManipulationEnv) -> Result<Pose, EnvError> {
     let model = env.model();
     let data = env.data().ffi();
-    let xpos = |body: usize| -> Vector3<f64> {
-        // SAFETY: `body` was looked up in this model.
-        unsafe {
-            let p = std::slice::from_raw_parts(data.xpos.add(3 * body), 3);
-            Vector3::new(p[0], p[1], p[2])
-        }
-    };
+    // SAFETY: `body` was looked up in this model.
+    let xpos = |body: usize| unsafe { vec3(data.xpos, body) };
     let (position, closing, along_bar) = match env.config().task {
         TaskKind::Door => {
             let hub = xpos(find(model, MjtObjBase::mjOBJ_BODY, "handle")?);
@@ -108,14 +103,7 @@ pub fn turn_about(
 fn hinge_axis(env: &ManipulationEnv, joint: usize) -> (Vector3<f64>, Vector3<f64>) {
     let data = env.data().ffi();
     // SAFETY: `joint` was looked up in this model.
-    unsafe {
-        let a = std::slice::from_raw_parts(data.xanchor.add(3 * joint), 3);
-        let x = std::slice::from_raw_parts(data.xaxis.add(3 * joint), 3);
-        (
-            Vector3::new(a[0], a[1], a[2]),
-            Vector3::new(x[0], x[1], x[2]),
-        )
-    }
+    unsafe { (vec3(data.xanchor, joint), vec3(data.xaxis, joint)) }
 }
 
 /// A waypoint policy: the switch's lever is turned upwards about its hinge; the door's handle

@@ -146,27 +146,21 @@ impl TaskObjects {
 
     /// The object coordinates `q_o` now.
     pub fn coordinates(&self, data: &mjData) -> Vec<f32> {
+        // SAFETY: joint addresses were looked up in this model.
+        let qpos = |j: &JointIndex| unsafe { *data.qpos.add(j.qpos) } as f32;
         match &self.free_body {
             Some(body) => body.coordinates(data).map(|v| v as f32).to_vec(),
-            // SAFETY: joint addresses were looked up in this model.
-            None => self
-                .joints
-                .iter()
-                .map(|j| unsafe { *data.qpos.add(j.qpos) } as f32)
-                .collect(),
+            None => self.joints.iter().map(qpos).collect(),
         }
     }
 
     /// The rates `q̇_o` now.
     pub fn velocities(&self, data: &mjData) -> Vec<f32> {
+        // SAFETY: as above.
+        let qvel = |j: &JointIndex| unsafe { *data.qvel.add(j.dof) } as f32;
         match &self.free_body {
             Some(body) => body.velocities(data).map(|v| v as f32).to_vec(),
-            // SAFETY: as above.
-            None => self
-                .joints
-                .iter()
-                .map(|j| unsafe { *data.qvel.add(j.dof) } as f32)
-                .collect(),
+            None => self.joints.iter().map(qvel).collect(),
         }
     }
 

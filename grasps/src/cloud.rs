@@ -73,17 +73,11 @@ impl PointCloud {
         if self.points.is_empty() {
             return Err(CloudError::Empty);
         }
-        if let Some((index, p)) = self.points.iter().enumerate().find(|(_, p)| !finite(p)) {
-            return Err(CloudError::NonFinitePoint {
-                index,
-                point: [p.x, p.y, p.z],
-            });
+        if let Some((index, point)) = first_non_finite(&self.points) {
+            return Err(CloudError::NonFinitePoint { index, point });
         }
-        if let Some((index, p)) = self.viewpoints.iter().enumerate().find(|(_, p)| !finite(p)) {
-            return Err(CloudError::NonFiniteViewpoint {
-                index,
-                point: [p.x, p.y, p.z],
-            });
+        if let Some((index, point)) = first_non_finite(&self.viewpoints) {
+            return Err(CloudError::NonFiniteViewpoint { index, point });
         }
         Ok(())
     }
@@ -133,8 +127,12 @@ impl PointCloud {
     }
 }
 
-fn finite(p: &Vector3<f64>) -> bool {
-    p.iter().all(|c| c.is_finite())
+/// The index and coordinates of the first point with a NaN or infinite coordinate.
+fn first_non_finite(points: &[Vector3<f64>]) -> Option<(usize, [f64; 3])> {
+    let index = points
+        .iter()
+        .position(|p| !p.iter().all(|c| c.is_finite()))?;
+    Some((index, points[index].into()))
 }
 
 #[cfg(test)]

@@ -65,6 +65,7 @@ pub fn generate_candidates(
     };
     let mut candidates = Vec::new();
     let mut scratch = Vec::new();
+    let min_points = config.min_points_in_closing_region;
     for &c in &centroids {
         let Some(frame) =
             frame_with_cache(&mut normals, &tree, c, config.axis_radius, &mut scratch)
@@ -75,13 +76,7 @@ pub fn generate_candidates(
         for (variant, rotation) in [(0u8, frame), (1u8, turn_about_approach(&frame))] {
             stats.generated += 1;
             let position = cloud.points[c] + config.grasp_depth * rotation.column(2);
-            match model.check(
-                cloud,
-                &tree,
-                &position,
-                &rotation,
-                config.min_points_in_closing_region,
-            ) {
+            match model.check(cloud, &tree, &position, &rotation, min_points) {
                 Err(PruneReason::Collision) => stats.collision += 1,
                 Err(PruneReason::EmptyClosingRegion) => stats.empty_closing_region += 1,
                 Ok(()) => candidates.push(Candidate {
@@ -135,13 +130,8 @@ pub fn darboux_frame(
     config: &GenConfig,
 ) -> Option<Matrix3<f64>> {
     let mut normals = NormalCache::new(cloud, tree, config.normal_radius, config.min_neighbours);
-    frame_with_cache(
-        &mut normals,
-        tree,
-        index,
-        config.axis_radius,
-        &mut Vec::new(),
-    )
+    let radius = config.axis_radius;
+    frame_with_cache(&mut normals, tree, index, radius, &mut Vec::new())
 }
 
 fn frame_with_cache(

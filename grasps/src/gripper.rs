@@ -142,16 +142,11 @@ pub struct GripperModel {
 impl GripperModel {
     /// Builds the model from a validated config.
     pub fn new(config: &GripperConfig) -> Self {
-        let solid: Vec<PlacedBox> = [
-            config.palm,
-            config.wrist,
-            config.thumb,
-            config.finger1,
-            config.finger2,
-        ]
-        .iter()
-        .map(PlacedBox::new)
-        .collect();
+        // Every box but the closing region, the last.
+        let solid: Vec<PlacedBox> = config.named_boxes()[..5]
+            .iter()
+            .map(|(_, b)| PlacedBox::new(b))
+            .collect();
         let closing = PlacedBox::new(&config.closing_region);
         let mut lower = Vector3::repeat(f64::INFINITY);
         let mut upper = Vector3::repeat(f64::NEG_INFINITY);
@@ -170,10 +165,8 @@ impl GripperModel {
     /// The smallest ball (hand-frame centre, radius) around the box that bounds every box;
     /// only cloud points inside it are tested.
     pub fn bounding_ball(&self) -> (Vector3<f64>, f64) {
-        (
-            (self.lower + self.upper) / 2.0,
-            (self.upper - self.lower).norm() / 2.0,
-        )
+        let (lower, upper) = (self.lower, self.upper);
+        ((lower + upper) / 2.0, (upper - lower).norm() / 2.0)
     }
 
     /// Tests the open hand at `position` with `rotation` (columns = hand x, y, z in the object

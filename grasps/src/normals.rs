@@ -141,16 +141,10 @@ impl<'a> NormalCache<'a> {
         if let Some(p) = self.patches[i] {
             return p;
         }
-        let point = self.cloud.points[i];
+        let (point, radius, min) = (self.cloud.points[i], self.radius, self.min_neighbours);
         self.tree
-            .within_radius_into(&point, self.radius, &mut self.scratch);
-        let patch = patch_from_neighbours(
-            self.cloud,
-            &self.scratch,
-            &point,
-            self.radius,
-            self.min_neighbours,
-        );
+            .within_radius_into(&point, radius, &mut self.scratch);
+        let patch = patch_from_neighbours(self.cloud, &self.scratch, &point, radius, min);
         self.patches[i] = Some(patch);
         patch
     }

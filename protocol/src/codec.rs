@@ -146,26 +146,18 @@ pub fn decode(bytes: &[u8], expect: &Expectation) -> Result<Decoded, Dropped> {
     };
     let kind = read_prefix(bytes).map_err(anonymous)?;
     let (header, used) =
-        bincode::serde::decode_from_slice::<Header, _>(&bytes[PREFIX_LEN..], config()).map_err(
-            |e| {
-                anonymous(DropReason::Decode {
-                    detail: format!("header: {e}"),
-                })
-            },
-        )?;
+        bincode::serde::decode_from_slice::<Header, _>(&bytes[PREFIX_LEN..], config())
+            .map_err(|e| anonymous(undecodable(format!("header: {e}"))))?;
     let sender = Some(clip(&header.sender));
     let dropped = |reason| Dropped {
         sender: sender.clone(),
         reason,
     };
     if !is_valid_sender_id(&header.sender) {
-        return Err(Dropped {
-            sender: None,
-            reason: DropReason::Sender {
-                found: clip(&header.sender),
-                allowed: SENDER_ID_CHARS,
-            },
-        });
+        return Err(anonymous(DropReason::Sender {
+            found: clip(&header.sender),
+            allowed: SENDER_ID_CHARS,
+        }));
     }
     if header.run_id != expect.run_id {
         return Err(dropped(DropReason::RunId {
@@ -174,16 +166,13 @@ pub fn decode(bytes: &[u8], expect: &Expectation) -> Result<Decoded, Dropped> {
         }));
     }
     let body = &bytes[PREFIX_LEN + used..];
-    let (message, used) =
-        bincode::serde::decode_from_slice::<Message, _>(body, config()).map_err(|e| {
-            dropped(DropReason::Decode {
-                detail: format!("{kind} body: {e}"),
-            })
-        })?;
+    let (message, used) = bincode::serde::decode_from_slice::<Message, _>(body, config())
+        .map_err(|e| dropped(undecodable(format!("{kind} body: {e}"))))?;
     if used != body.len() {
-        return Err(dropped(DropReason::Decode {
-            detail: format!("{} trailing bytes after the {kind} body", body.len() - used),
-        }));
+        let trailing = body.len() - used;
+        return Err(dropped(undecodable(format!(
+            "{trailing} trailing bytes after the {kind} body"
+        ))));
     }
     if message.kind() != kind {
         return Err(dropped(DropReason::Kind {
@@ -230,12 +219,10 @@ fn read_prefix(bytes: &[u8]) -> Result<MessageKind, DropReason> {
         });
     }
     if bytes.len() < PREFIX_LEN {
-        return Err(DropReason::Decode {
-            detail: format!(
-                "truncated: {} bytes, the envelope prefix alone is {PREFIX_LEN}",
-                bytes.len()
-            ),
-        });
+        return Err(undecodable(format!(
+            "truncated: {} bytes, the envelope prefix alone is {PREFIX_LEN}",
+            bytes.len()
+        )));
     }
     let schema = u16::from_le_bytes([bytes[4], bytes[5]]);
     if schema != SCHEMA_VERSION {
@@ -244,7 +231,11 @@ fn read_prefix(bytes: &[u8]) -> Result<MessageKind, DropReason> {
             expected: SCHEMA_VERSION,
         });
     }
-    MessageKind::from_tag(bytes[6]).ok_or_else(|| DropReason::Decode {
-        detail: format!("unknown message kind tag {}", bytes[6]),
-    })
+    MessageKind::from_tag(bytes[6])
+        .ok_or_else(|| undecodable(format!("unknown message kind tag {}", bytes[6])))
+}
+
+/// [`DropReason::Decode`] with `detail`.
+fn undecodable(detail: String) -> DropReason {
+    DropReason::Decode { detail }
 }

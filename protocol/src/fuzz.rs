@@ -71,20 +71,14 @@ impl Mutator {
                     2 => u32::MAX as u64,
                     _ => self.next_u64(),
                 };
-                for (i, b) in value.to_le_bytes().iter().enumerate() {
-                    if at + i < bytes.len() {
-                        bytes[at + i] = *b;
-                    }
-                }
+                let n = (bytes.len() - at).min(8);
+                bytes[at..at + n].copy_from_slice(&value.to_le_bytes()[..n]);
             }
             // A varint marker followed by a huge value.
             3 => {
+                let end = (at + 9).min(bytes.len());
                 bytes[at] = 0xfd;
-                for i in 1..9 {
-                    if at + i < bytes.len() {
-                        bytes[at + i] = 0xff;
-                    }
-                }
+                bytes[at + 1..end].fill(0xff);
             }
             // Cut the tail.
             4 => bytes.truncate(at),

@@ -62,19 +62,17 @@ pub fn validate(message: &Message, expect: &Expectation) -> Result<(), DropReaso
         Message::EpisodeReport(report) => validate_report(report, expect),
         Message::PolicyWeights(w) => non_empty("policy weights", &w.bytes),
         Message::ClassifierWeights(w) => non_empty("classifier weights", &w.bytes),
-        Message::Hello(hello) => match &expect.fingerprint {
-            Some(ours) => match ours.difference(&hello.fingerprint) {
-                Some(detail) => Err(DropReason::Fingerprint { detail }),
-                None => Ok(()),
-            },
-            None => Ok(()),
-        },
+        Message::Hello(hello) => expect
+            .fingerprint
+            .as_ref()
+            .and_then(|ours| ours.difference(&hello.fingerprint))
+            .map_or(Ok(()), |detail| Err(DropReason::Fingerprint { detail })),
         Message::Control(_) => Ok(()),
     }
 }
 
-fn non_empty(field: &str, bytes: &[u8]) -> Result<(), DropReason> {
-    if bytes.is_empty() {
+fn non_empty<T>(field: &str, values: &[T]) -> Result<(), DropReason> {
+    if values.is_empty() {
         return Err(DropReason::Empty {
             field: field.to_owned(),
         });
@@ -83,11 +81,7 @@ fn non_empty(field: &str, bytes: &[u8]) -> Result<(), DropReason> {
 }
 
 fn validate_report(report: &EpisodeReport, expect: &Expectation) -> Result<(), DropReason> {
-    if report.episode.transitions.is_empty() {
-        return Err(DropReason::Empty {
-            field: "episode".to_owned(),
-        });
-    }
+    non_empty("episode", &report.episode.transitions)?;
     for (i, t) in report.episode.transitions.iter().enumerate() {
         validate_transition(i, t, expect)?;
     }
@@ -153,18 +147,11 @@ fn validate_shape(report: &EpisodeReport, limit: usize) -> Result<(), String> {
         _ => {}
     }
     if report.grasp.label != last.terminated {
+        let word = |yes: bool, then: &'static str, otherwise| if yes { then } else { otherwise };
         return Err(format!(
             "the grasp's label says {} but the episode {}",
-            if report.grasp.label {
-                "success"
-            } else {
-                "failure"
-            },
-            if last.terminated {
-                "succeeded"
-            } else {
-                "failed"
-            }
+            word(report.grasp.label, "success", "failure"),
+            word(last.terminated, "succeeded", "failed")
         ));
     }
     if let Some(i) = transitions
@@ -197,18 +184,13 @@ fn validate_transition(i: usize, t: &Transition, expect: &Expectation) -> Result
         },
         TransitionFault::NonFinite {
             field,
-            index: Some(index),
+            index,
             value,
         } => DropReason::NonFinite {
-            field: format!("transition {i}: {field}[{index}]"),
-            value,
-        },
-        TransitionFault::NonFinite {
-            field,
-            index: None,
-            value,
-        } => DropReason::NonFinite {
-            field: format!("transition {i}: {field}"),
+            field: match index {
+                Some(index) => format!("transition {i}: {field}[{index}]"),
+                None => format!("transition {i}: {field}"),
+            },
             value,
         },
     })?;

@@ -211,30 +211,25 @@ impl ReplayBuffer {
             });
         }
         let d = self.dims;
+        let dims = TransitionDims {
+            obs_dim: d.obs_dim,
+            goal_dim: d.goal_dim,
+            action_dim: d.action_dim,
+        };
         for (step, tr) in episode.transitions.iter().enumerate() {
-            let dims = TransitionDims {
-                obs_dim: d.obs_dim,
-                goal_dim: d.goal_dim,
-                action_dim: d.action_dim,
-            };
-            match tr.check(&dims) {
-                Ok(()) => {}
-                Err(TransitionFault::WrongLength {
+            tr.check(&dims).map_err(|fault| match fault {
+                TransitionFault::WrongLength {
                     field,
                     expected,
                     got,
-                }) => {
-                    return Err(ReplayError::DimensionMismatch {
-                        field,
-                        step,
-                        expected,
-                        got,
-                    });
-                }
-                Err(TransitionFault::NonFinite { field, .. }) => {
-                    return Err(ReplayError::NonFinite { field, step });
-                }
-            }
+                } => ReplayError::DimensionMismatch {
+                    field,
+                    step,
+                    expected,
+                    got,
+                },
+                TransitionFault::NonFinite { field, .. } => ReplayError::NonFinite { field, step },
+            })?;
             if step + 1 < len {
                 if tr.terminated || tr.truncated {
                     return Err(ReplayError::MalformedEpisode { len, step });
@@ -257,11 +252,8 @@ impl ReplayBuffer {
         batch_size: usize,
         reward_fn: &dyn GoalReward,
     ) -> Result<Batch, ReplayError> {
-        let mut batch = Batch::with_capacity(
-            batch_size,
-            self.dims.policy_input_dim(),
-            self.dims.action_dim,
-        );
+        let d = self.dims;
+        let mut batch = Batch::with_capacity(batch_size, d.policy_input_dim(), d.action_dim);
         self.sample_into(batch_size, reward_fn, &mut batch)?;
         Ok(batch)
     }
@@ -309,32 +301,34 @@ impl ReplayBuffer {
                     GoalStrategy::Future { .. } => self.rng.random_range(1..=remaining),
                     GoalStrategy::Final | GoalStrategy::None => remaining,
                 };
-                let goal_row = (row + offset) % cap;
-                goal.copy_from_slice(&self.achieved_goal[goal_row * g..(goal_row + 1) * g]);
-                let next_achieved = &self.achieved_goal[next * g..(next + 1) * g];
+                goal.copy_from_slice(row_of(&self.achieved_goal, (row + offset) % cap, g));
+                let next_achieved = row_of(&self.achieved_goal, next, g);
                 let r = reward_fn.compute_reward(next_achieved, &goal);
                 (r, reward_fn.is_success(next_achieved, &goal))
             } else {
-                goal.copy_from_slice(&self.desired_goal[row * g..(row + 1) * g]);
+                goal.copy_from_slice(row_of(&self.desired_goal, row, g));
                 (self.reward[row], self.terminated[row] != 0)
             };
             batch
                 .obs
-                .extend_from_slice(&self.observation[row * o..(row + 1) * o]);
+                .extend_from_slice(row_of(&self.observation, row, o));
             batch.obs.extend_from_slice(&goal);
             batch
                 .next_obs
-                .extend_from_slice(&self.observation[next * o..(next + 1) * o]);
+                .extend_from_slice(row_of(&self.observation, next, o));
             batch.next_obs.extend_from_slice(&goal);
-            batch
-                .action
-                .extend_from_slice(&self.action[row * a..(row + 1) * a]);
+            batch.action.extend_from_slice(row_of(&self.action, row, a));
             batch.reward.push(reward);
             batch.terminated.push(if terminated { 1.0 } else { 0.0 });
         }
         batch.size = batch_size;
         Ok(())
     }
+}
+
+/// Row `row` of a row-major array of `width` values per row.
+fn row_of(values: &[f32], row: usize, width: usize) -> &[f32] {
+    &values[row * width..(row + 1) * width]
 }
 
 #[cfg(test)]

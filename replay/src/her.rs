@@ -38,36 +38,26 @@ impl GoalStrategy {
     }
 }
 
-fn default_capacity() -> usize {
-    1_000_000
-}
-
-fn default_seed() -> u64 {
-    0
-}
-
-/// Configuration of a [`crate::ReplayBuffer`] (TOML table `[replay]`).
+/// Configuration of a [`crate::ReplayBuffer`] (TOML table `[replay]`); a missing key takes
+/// its default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ReplayConfig {
     /// Rows of storage. An episode of `T` steps takes `T + 1` rows (its states `s_0..s_T`);
     /// the oldest whole episodes are evicted to make room.
-    #[serde(default = "default_capacity")]
     pub capacity: usize,
     /// HER goal strategy.
-    #[serde(default)]
     pub her: GoalStrategy,
     /// Seed of the sampling RNG (ChaCha8).
-    #[serde(default = "default_seed")]
     pub seed: u64,
 }
 
 impl Default for ReplayConfig {
     fn default() -> Self {
         Self {
-            capacity: default_capacity(),
+            capacity: 1_000_000,
             her: GoalStrategy::default(),
-            seed: default_seed(),
+            seed: 0,
         }
     }
 }

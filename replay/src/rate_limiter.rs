@@ -11,42 +11,28 @@ use serde::{Deserialize, Serialize};
 
 use crate::ReplayError;
 
-fn default_samples_per_insert() -> f64 {
-    // The seed's ratio (§5.3.2: "both the actor and critic networks are updated at each time
-    // step"): one update of batch 256 per inserted transition. Other ratios are departures.
-    256.0
-}
-
-fn default_min_size() -> u64 {
-    1_000
-}
-
-fn default_error_buffer() -> f64 {
-    // Room for a few batches of slack either way.
-    8.0 * 256.0
-}
-
-/// Configuration (TOML table `[replay.rate_limiter]`).
+/// Configuration (TOML table `[replay.rate_limiter]`); a missing key takes its default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct RateLimiterConfig {
     /// Transitions sampled per transition inserted (updates per insert × batch size).
-    #[serde(default = "default_samples_per_insert")]
     pub samples_per_insert: f64,
     /// Inserts needed before the first sample; inserts are never blocked before this.
-    #[serde(default = "default_min_size")]
     pub min_size_to_sample: u64,
     /// Allowed deviation of `diff` from its target, in sampled transitions.
-    #[serde(default = "default_error_buffer")]
     pub error_buffer: f64,
 }
 
 impl Default for RateLimiterConfig {
     fn default() -> Self {
         Self {
-            samples_per_insert: default_samples_per_insert(),
-            min_size_to_sample: default_min_size(),
-            error_buffer: default_error_buffer(),
+            // The seed's ratio (§5.3.2: "both the actor and critic networks are updated at
+            // each time step"): one update of batch 256 per inserted transition. Other ratios
+            // are departures.
+            samples_per_insert: 256.0,
+            min_size_to_sample: 1_000,
+            // Room for a few batches of slack either way.
+            error_buffer: 8.0 * 256.0,
         }
     }
 }
@@ -92,14 +78,9 @@ impl SampleToInsertRatio {
         })
     }
 
-    fn min_diff(&self) -> f64 {
+    /// The target of `diff`, which it is kept within `error_buffer` of.
+    fn target_diff(&self) -> f64 {
         self.config.samples_per_insert * self.config.min_size_to_sample as f64
-            - self.config.error_buffer
-    }
-
-    fn max_diff(&self) -> f64 {
-        self.config.samples_per_insert * self.config.min_size_to_sample as f64
-            + self.config.error_buffer
     }
 
     /// Whether `n` more transitions may be inserted now.
@@ -108,7 +89,7 @@ impl SampleToInsertRatio {
             return true;
         }
         let diff = (self.inserts + n) as f64 * self.config.samples_per_insert - self.samples as f64;
-        diff <= self.max_diff()
+        diff <= self.target_diff() + self.config.error_buffer
     }
 
     /// Whether `n` more transitions may be sampled now (one update samples `batch` of them).
@@ -117,7 +98,7 @@ impl SampleToInsertRatio {
             return false;
         }
         let diff = self.inserts as f64 * self.config.samples_per_insert - (self.samples + n) as f64;
-        diff >= self.min_diff()
+        diff >= self.target_diff() - self.config.error_buffer
     }
 
     /// Records `n` inserted transitions.

@@ -72,6 +72,15 @@ fn inconsistent(problem: impl Into<String>) -> ReplayError {
     }
 }
 
+/// Returns [`ReplayError::SnapshotInconsistent`] with the `format!`ted problem unless `$ok`.
+macro_rules! ensure {
+    ($ok:expr, $($problem:tt)+) => {
+        if !$ok {
+            return Err(inconsistent(format!($($problem)+)));
+        }
+    };
+}
+
 /// Writes `data` as little-endian bytes, one chunk of [`CHUNK_BYTES`] per `write_all`.
 fn write_array<T: LeBytes<N>, const N: usize>(
     w: &mut impl Write,
@@ -227,39 +236,29 @@ impl Header {
         let [tag] = h.bytes::<1>()?;
         let k = u32::from_le_bytes(h.bytes()?);
         let seed = h.u64()?;
-        let dims = ReplayDims {
-            obs_dim: h.usize("the observation length")?,
-            goal_dim: h.usize("the goal length")?,
-            action_dim: h.usize("the action length")?,
-        };
-        let write = h.usize("the write row")?;
-        let used_rows = h.usize("the used row count")?;
-        let filled_rows = h.usize("the filled row count")?;
-        let transitions = h.usize("the transition count")?;
-        let episodes_inserted = h.u64()?;
-        let transitions_inserted = h.u64()?;
-        let num_episodes = h.usize("the episode count")?;
-        let rng_seed = h.bytes()?;
-        let rng_stream = h.u64()?;
-        let rng_word_pos = u128::from_le_bytes(h.bytes()?);
-        let config = ReplayConfig {
-            capacity,
-            her: decode_her(tag, k)?,
-            seed,
-        };
+        // Fields are evaluated in the order written: the order of the bytes, and the HER code
+        // is checked only once the whole section has been read.
         Ok(Self {
-            config,
-            dims,
-            write,
-            used_rows,
-            filled_rows,
-            transitions,
-            episodes_inserted,
-            transitions_inserted,
-            num_episodes,
-            rng_seed,
-            rng_stream,
-            rng_word_pos,
+            dims: ReplayDims {
+                obs_dim: h.usize("the observation length")?,
+                goal_dim: h.usize("the goal length")?,
+                action_dim: h.usize("the action length")?,
+            },
+            write: h.usize("the write row")?,
+            used_rows: h.usize("the used row count")?,
+            filled_rows: h.usize("the filled row count")?,
+            transitions: h.usize("the transition count")?,
+            episodes_inserted: h.u64()?,
+            transitions_inserted: h.u64()?,
+            num_episodes: h.usize("the episode count")?,
+            rng_seed: h.bytes()?,
+            rng_stream: h.u64()?,
+            rng_word_pos: u128::from_le_bytes(h.bytes()?),
+            config: ReplayConfig {
+                capacity,
+                her: decode_her(tag, k)?,
+                seed,
+            },
         })
     }
 
@@ -270,59 +269,48 @@ impl Header {
             .map_err(|e| inconsistent(format!("its config is invalid ({e})")))?;
         let cap = self.config.capacity;
         let (write, used, filled) = (self.write, self.used_rows, self.filled_rows);
-        if filled > cap {
-            return Err(inconsistent(format!(
-                "{filled} filled rows exceed the capacity of {cap} rows"
-            )));
-        }
-        if write >= cap {
-            return Err(inconsistent(format!(
-                "the write row {write} is outside the capacity of {cap} rows"
-            )));
-        }
-        if filled < cap && write != filled {
-            return Err(inconsistent(format!(
-                "the ring has not wrapped yet ({filled} of {cap} rows filled) but its write row \
-                 is {write} instead of {filled}"
-            )));
-        }
-        if used > filled {
-            return Err(inconsistent(format!(
-                "{used} used rows exceed the {filled} filled rows"
-            )));
-        }
-        if self.num_episodes > used / 2 {
-            return Err(inconsistent(format!(
-                "{} episodes cannot fit in {used} used rows (an episode takes at least 2)",
-                self.num_episodes
-            )));
-        }
-        if self.transitions != used - self.num_episodes {
-            return Err(inconsistent(format!(
-                "{} transitions held, but {} episodes in {used} rows hold {}",
-                self.transitions,
-                self.num_episodes,
-                used - self.num_episodes
-            )));
-        }
-        if self.episodes_inserted < self.num_episodes as u64 {
-            return Err(inconsistent(format!(
-                "{} episodes held but only {} ever inserted",
-                self.num_episodes, self.episodes_inserted
-            )));
-        }
-        if self.transitions_inserted < self.transitions as u64 {
-            return Err(inconsistent(format!(
-                "{} transitions held but only {} ever inserted",
-                self.transitions, self.transitions_inserted
-            )));
-        }
-        if self.rng_word_pos >= WORD_POS_LIMIT {
-            return Err(inconsistent(format!(
-                "the RNG word position {} exceeds ChaCha's 2^68",
-                self.rng_word_pos
-            )));
-        }
+        let (episodes, transitions) = (self.num_episodes, self.transitions);
+        ensure!(
+            filled <= cap,
+            "{filled} filled rows exceed the capacity of {cap} rows"
+        );
+        ensure!(
+            write < cap,
+            "the write row {write} is outside the capacity of {cap} rows"
+        );
+        ensure!(
+            filled == cap || write == filled,
+            "the ring has not wrapped yet ({filled} of {cap} rows filled) but its write row is \
+             {write} instead of {filled}"
+        );
+        ensure!(
+            used <= filled,
+            "{used} used rows exceed the {filled} filled rows"
+        );
+        ensure!(
+            episodes <= used / 2,
+            "{episodes} episodes cannot fit in {used} used rows (an episode takes at least 2)"
+        );
+        ensure!(
+            transitions == used - episodes,
+            "{transitions} transitions held, but {episodes} episodes in {used} rows hold {}",
+            used - episodes
+        );
+        let (episodes_inserted, transitions_inserted) =
+            (self.episodes_inserted, self.transitions_inserted);
+        ensure!(
+            episodes_inserted >= episodes as u64,
+            "{episodes} episodes held but only {episodes_inserted} ever inserted"
+        );
+        ensure!(
+            transitions_inserted >= transitions as u64,
+            "{transitions} transitions held but only {transitions_inserted} ever inserted"
+        );
+        ensure!(
+            self.rng_word_pos < WORD_POS_LIMIT,
+            "the RNG word position {} exceeds ChaCha's 2^68",
+            self.rng_word_pos
+        );
         Ok(())
     }
 
@@ -353,38 +341,34 @@ fn read_episodes(
     let mut rows_sum = 0_u64;
     for (i, pair) in raw.chunks_exact(2).enumerate() {
         let (start, rows) = (pair[0], pair[1]);
-        if start >= cap as u64 || rows < 2 || rows > cap as u64 {
-            return Err(inconsistent(format!(
-                "episode {i} (oldest first) of {rows} rows from row {start} does not fit the \
-                 capacity of {cap} rows"
-            )));
-        }
+        ensure!(
+            start < cap as u64 && (2..=cap as u64).contains(&rows),
+            "episode {i} (oldest first) of {rows} rows from row {start} does not fit the \
+             capacity of {cap} rows"
+        );
         let (start, rows) = (start as usize, rows as usize);
-        if let Some(expected) = next_start
-            && start != expected
-        {
-            return Err(inconsistent(format!(
+        if let Some(expected) = next_start {
+            ensure!(
+                start == expected,
                 "episode {i} (oldest first) starts at row {start}, but the one before it ends \
                  at row {expected}"
-            )));
+            );
         }
         next_start = Some((start + rows) % cap);
         rows_sum += rows as u64;
         slots.push_back(EpisodeSlot { start, rows });
     }
-    if rows_sum != h.used_rows as u64 {
-        return Err(inconsistent(format!(
-            "the episodes take {rows_sum} rows, the header says {} are used",
-            h.used_rows
-        )));
-    }
-    if let Some(end) = next_start
-        && end != h.write
-    {
-        return Err(inconsistent(format!(
+    ensure!(
+        rows_sum == h.used_rows as u64,
+        "the episodes take {rows_sum} rows, the header says {} are used",
+        h.used_rows
+    );
+    if let Some(end) = next_start {
+        ensure!(
+            end == h.write,
             "the newest episode ends at row {end}, but the write row is {}",
             h.write
-        )));
+        );
     }
     Ok(slots)
 }
@@ -558,27 +542,24 @@ impl ReplayBuffer {
         for slot in &episodes {
             for i in 0..slot.rows {
                 let row = (slot.start + i) % cap;
-                if row >= f {
-                    return Err(inconsistent(format!(
-                        "an episode occupies row {row}, beyond the {f} filled rows"
-                    )));
-                }
+                ensure!(
+                    row < f,
+                    "an episode occupies row {row}, beyond the {f} filled rows"
+                );
                 let expected = (slot.rows - 1 - i) as u64;
-                if u64::from(remaining[row]) != expected {
-                    return Err(inconsistent(format!(
-                        "row {row} has {} steps remaining, its episode says {expected}",
-                        remaining[row]
-                    )));
-                }
+                ensure!(
+                    u64::from(remaining[row]) == expected,
+                    "row {row} has {} steps remaining, its episode says {expected}",
+                    remaining[row]
+                );
             }
         }
         let sampleable = remaining[..f].iter().filter(|&&n| n > 0).count();
-        if sampleable != h.transitions {
-            return Err(inconsistent(format!(
-                "{sampleable} rows are marked sampleable, but the episodes hold {} transitions",
-                h.transitions
-            )));
-        }
+        ensure!(
+            sampleable == h.transitions,
+            "{sampleable} rows are marked sampleable, but the episodes hold {} transitions",
+            h.transitions
+        );
 
         let mut rng = ChaCha8Rng::from_seed(h.rng_seed);
         rng.set_stream(h.rng_stream);
