@@ -57,8 +57,7 @@ impl Atog {
 
     /// §4.4.2's retraining of the tail on the training set (the branch stays as it is).
     pub fn retrain(&mut self, examples: &[AtogExample]) -> Result<f32, AtogError> {
-        let tail_examples = self.tail_examples(examples);
-        self.tail.retrain(&tail_examples)
+        self.tail.retrain(&self.tail_examples(examples))
     }
 
     /// The predicted task-success probability of each example.

@@ -36,19 +36,20 @@ pub(crate) fn read_cache<T: DeserializeOwned>(
     let Ok(file) = std::fs::File::open(path) else {
         return Ok(None);
     };
+    let fail = AtogError::file(path);
     let cache: Read<T> = bincode::serde::decode_from_std_read(
         &mut BufReader::new(file),
         bincode::config::standard(),
     )
-    .map_err(|e| AtogError::Cache {
-        path: path.to_path_buf(),
-        problem: format!("cannot be decoded ({e}); delete it to rebuild {what}"),
+    .map_err(|e| {
+        fail(format!(
+            "cannot be decoded ({e}); delete it to rebuild {what}"
+        ))
     })?;
     if cache.format != format || cache.key != key {
-        return Err(AtogError::Cache {
-            path: path.to_path_buf(),
-            problem: "was written for another config or format; delete it to rebuild".into(),
-        });
+        return Err(fail(
+            "was written for another config or format; delete it to rebuild".into(),
+        ));
     }
     Ok(Some(cache.data))
 }
@@ -61,10 +62,7 @@ pub(crate) fn write_cache<T: Serialize>(
     key: &str,
     data: &T,
 ) -> Result<(), AtogError> {
-    let fail = |problem: String| AtogError::Cache {
-        path: path.to_path_buf(),
-        problem,
-    };
+    let fail = AtogError::file(path);
     let bytes =
         bincode::serde::encode_to_vec(Written { format, key, data }, bincode::config::standard())
             .map_err(|e| fail(format!("cannot be encoded: {e}")))?;

@@ -199,10 +199,9 @@ impl CompareConfig {
 
     /// PoMS's settings on `task`.
     pub fn poms(&self, task: TaskKind) -> PomsConfig {
-        let spacing = if task == TaskKind::Mug {
-            self.poms_spacing_mug
-        } else {
-            self.poms_spacing
+        let spacing = match task {
+            TaskKind::Mug => self.poms_spacing_mug,
+            _ => self.poms_spacing,
         };
         PomsConfig {
             m: self.poms_m,
@@ -269,8 +268,7 @@ impl PreparedDomain {
             own = plans_for(&self.data, branch)?;
             &own
         };
-        let retrained = probabilities(net, &plans.iter().collect::<Vec<_>>());
-        self.retrained = Some(retrained);
+        self.retrained = Some(probabilities(net, &plans.iter().collect::<Vec<_>>()));
         Ok(self)
     }
 }
@@ -336,6 +334,20 @@ pub fn split(n: usize, test_fraction: f64, seed: u64) -> Split {
     Split { test: order, draws }
 }
 
+/// The object-frame positions and 0/1 task outcomes of the examples `indices`.
+pub fn positions_and_truth(
+    examples: &[crate::DomainExample],
+    indices: &[usize],
+) -> (Vec<[f32; 3]>, Vec<f64>) {
+    indices
+        .iter()
+        .map(|&i| {
+            let p = examples[i].pose;
+            ([p[0], p[1], p[2]], f64::from(u8::from(examples[i].success)))
+        })
+        .unzip()
+}
+
 /// What one (domain, seed) job produced.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeedRun {
@@ -358,19 +370,7 @@ pub fn run_seed(
     let split = split(domain.data.examples.len(), config.test_fraction, seed);
     let examples = config.max_examples.min(split.draws.len());
     let poms = config.poms(task);
-    let positions: Vec<[f32; 3]> = split
-        .test
-        .iter()
-        .map(|&i| {
-            let p = domain.data.examples[i].pose;
-            [p[0], p[1], p[2]]
-        })
-        .collect();
-    let truth: Vec<f64> = split
-        .test
-        .iter()
-        .map(|&i| f64::from(u8::from(domain.data.examples[i].success)))
-        .collect();
+    let (positions, truth) = positions_and_truth(&domain.data.examples, &split.test);
     let mut points = Vec::new();
     let mut seconds = Vec::new();
     for &method in &config.methods {
@@ -536,11 +536,9 @@ impl<'a> Trainer<'a> {
                             .iter()
                             .map(|&i| self.domain.data.examples[i].success)
                             .collect();
-                        let loss = weighted_cross_entropy(
-                            net.forward(&plans, &autodiff),
-                            &labels,
-                            &vec![1.0; labels.len()],
-                        );
+                        let logits = net.forward(&plans, &autodiff);
+                        let ones = vec![1.0; labels.len()];
+                        let loss = weighted_cross_entropy(logits, &labels, &ones);
                         let grads = GradientsParams::from_grads(loss.backward(), &*net);
                         *net = optimizer.step(f.lr, net.clone(), grads);
                         if epoch + 1 == f.epochs {

@@ -107,6 +107,14 @@ pub struct MethodSummary {
     pub poms_reaches: Vec<(f64, Option<usize>)>,
 }
 
+/// The distinct seeds of the points `keep` selects, in increasing order.
+fn seeds_of(points: &[CurvePoint], keep: impl Fn(&CurvePoint) -> bool) -> Vec<u64> {
+    let mut seeds: Vec<u64> = points.iter().filter(|p| keep(p)).map(|p| p.seed).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    seeds
+}
+
 /// Summarises each (domain, method) of `points`.
 pub fn summarise(points: &[CurvePoint]) -> Vec<MethodSummary> {
     let mut keys: Vec<(TaskKind, Method)> = Vec::new();
@@ -126,17 +134,10 @@ pub fn summarise(points: &[CurvePoint]) -> Vec<MethodSummary> {
                 })
                 .collect();
             let poms = curve(points, task, method, Metric::Poms);
-            let mut seeds: Vec<u64> = points
-                .iter()
-                .filter(|p| p.task == task && p.method == method)
-                .map(|p| p.seed)
-                .collect();
-            seeds.sort_unstable();
-            seeds.dedup();
             MethodSummary {
                 task,
                 method,
-                seeds: seeds.len(),
+                seeds: seeds_of(points, |p| p.task == task && p.method == method).len(),
                 average,
                 poms_at: poms
                     .iter()
@@ -203,13 +204,7 @@ pub fn paired_differences(points: &[CurvePoint]) -> Vec<PairedDifference> {
         }
     }
     for task in tasks {
-        let mut seeds: Vec<u64> = points
-            .iter()
-            .filter(|p| p.task == task)
-            .map(|p| p.seed)
-            .collect();
-        seeds.sort_unstable();
-        seeds.dedup();
+        let seeds = seeds_of(points, |p| p.task == task);
         for baseline in [Method::PoseNet, Method::PointConv, Method::AtogRetrained] {
             for metric in Metric::ALL {
                 let diffs: Vec<f64> = seeds

@@ -34,10 +34,8 @@ impl AtogConfig {
 
     /// Reads, parses and validates a file.
     pub fn load(path: &Path) -> Result<Self, AtogError> {
-        let text = std::fs::read_to_string(path).map_err(|e| AtogError::Cache {
-            path: path.to_path_buf(),
-            problem: format!("cannot be read: {e}"),
-        })?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| AtogError::file(path)(format!("cannot be read: {e}")))?;
         Self::parse(&text, &path.display().to_string())
     }
 

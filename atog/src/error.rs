@@ -54,6 +54,14 @@ pub enum AtogError {
 }
 
 impl AtogError {
+    /// [`AtogError::Cache`] of the file `path`, for the problem it is given.
+    pub(crate) fn file(path: &std::path::Path) -> impl Fn(String) -> AtogError + '_ {
+        |problem| AtogError::Cache {
+            path: path.to_path_buf(),
+            problem,
+        }
+    }
+
     pub(crate) fn config(key: &str, problem: &str) -> Self {
         AtogError::Config {
             key: key.to_string(),

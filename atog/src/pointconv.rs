@@ -212,27 +212,6 @@ impl PointConvLayer {
         }
     }
 
-    /// A layer from its parts (tests): `mlp` ends in `channels`, `weight_net` in `weights`;
-    /// `density` is (1 → h, h → 1); `out` reads `channels · weights`.
-    pub fn from_parts(
-        mlp: ReluMlp,
-        weight_net: ReluMlp,
-        density: (Dense, Dense),
-        out: Dense,
-        channels: usize,
-        weights: usize,
-    ) -> Self {
-        PointConvLayer {
-            mlp,
-            weight_net,
-            density_hidden: density.0,
-            density_out: density.1,
-            out,
-            channels,
-            weights,
-        }
-    }
-
     /// Features of every centroid of `plans` (one per cloud of the batch), as rows
     /// `[clouds · centroids, out]`, from `features` of the layer's input points as rows
     /// `[clouds · points, input]` (`None` for bare coordinates). Every cloud's plan has the
@@ -295,6 +274,29 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     use super::*;
+
+    impl PointConvLayer {
+        /// A layer from its parts: `mlp` ends in `channels`, `weight_net` in `weights`;
+        /// `density` is (1 → h, h → 1); `out` reads `channels · weights`.
+        fn from_parts(
+            mlp: ReluMlp,
+            weight_net: ReluMlp,
+            density: (Dense, Dense),
+            out: Dense,
+            channels: usize,
+            weights: usize,
+        ) -> Self {
+            PointConvLayer {
+                mlp,
+                weight_net,
+                density_hidden: density.0,
+                density_out: density.1,
+                out,
+                channels,
+                weights,
+            }
+        }
+    }
 
     fn cpu() -> Device {
         Device::flex()

@@ -228,19 +228,15 @@ pub fn pretrain(
     for epoch in 1..=config.epochs {
         let started = Instant::now();
         order.shuffle(&mut rng);
-        let (mut total, mut batches) = (0.0f32, 0usize);
+        let mut total = 0.0f32;
         for chunk in order.chunks(config.batch_size) {
             let plans: Vec<&GroupingPlan> = chunk.iter().map(|&i| &train[i].plan).collect();
             let labels: Vec<bool> = chunk.iter().map(|&i| train[i].label).collect();
-            let loss = weighted_cross_entropy(
-                net.forward(&plans, &autodiff),
-                &labels,
-                &vec![1.0; labels.len()],
-            );
+            let logits = net.forward(&plans, &autodiff);
+            let loss = weighted_cross_entropy(logits, &labels, &vec![1.0; labels.len()]);
             let grads = GradientsParams::from_grads(loss.backward(), &net);
             net = optimizer.step(config.lr, net, grads);
             total += to_vec(loss)[0];
-            batches += 1;
         }
         let seconds = started.elapsed().as_secs_f64();
         let valid = net.valid();
@@ -248,7 +244,7 @@ pub fn pretrain(
         let (held_out_accuracy, held_out_precision, held_out_auc) = scores(&valid, &test, &device);
         let row = EpochScores {
             epoch,
-            loss: total / batches as f32,
+            loss: total / order.len().div_ceil(config.batch_size) as f32,
             train_accuracy,
             held_out_accuracy,
             held_out_precision,
@@ -294,10 +290,7 @@ pub fn save_branch(
     branch: &BranchConfig,
     crop: &CropConfig,
 ) -> Result<(), AtogError> {
-    let fail = |problem: String| AtogError::Cache {
-        path: path.to_path_buf(),
-        problem,
-    };
+    let fail = AtogError::file(path);
     let header = serde_json::to_vec(&CheckpointHeader {
         format: CHECKPOINT_FORMAT,
         branch: branch.clone(),
@@ -329,10 +322,7 @@ pub fn load_branch(
     expect: Option<(&BranchConfig, &CropConfig)>,
     device: &Device,
 ) -> Result<(StabilityNet, BranchConfig, CropConfig), AtogError> {
-    let fail = |problem: String| AtogError::Cache {
-        path: path.to_path_buf(),
-        problem,
-    };
+    let fail = AtogError::file(path);
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot be read: {e}")))?;
     let Some(rest) = bytes.strip_prefix(MAGIC.as_slice()) else {
         return Err(fail(

@@ -44,14 +44,11 @@ pub fn stability_priors(
     let refs: Vec<&GroupingPlan> = plans.iter().collect();
     let priors = net.success_probabilities(&refs, &Device::flex());
     if let Some((k, p)) = priors.iter().enumerate().find(|(_, p)| !p.is_finite()) {
-        return Err(AtogError::Cache {
-            path: branch_file.to_path_buf(),
-            problem: format!(
-                "gives candidate {} a stability of {p}: its weights are not finite \
-                 (pre-train the branch again)",
-                candidates.feasible.candidates[k].id
-            ),
-        });
+        return Err(AtogError::file(branch_file)(format!(
+            "gives candidate {} a stability of {p}: its weights are not finite (pre-train the \
+             branch again)",
+            candidates.feasible.candidates[k].id
+        )));
     }
     Ok(priors)
 }

@@ -104,15 +104,13 @@ impl StabilityDatasetConfig {
                 "must be \"cylinder\" (the grasp-and-lift task)",
             ));
         }
-        for (i, c) in self.cylinders.iter().enumerate() {
-            let env = EnvConfig {
-                object: c.clone(),
-                ..self.env.clone()
-            };
-            env.validate().map_err(|e| AtogError::Config {
-                key: format!("dataset.cylinders[{i}]"),
-                problem: e.to_string(),
-            })?;
+        for i in 0..self.cylinders.len() {
+            self.cylinder_env(i)
+                .validate()
+                .map_err(|e| AtogError::Config {
+                    key: format!("dataset.cylinders[{i}]"),
+                    problem: e.to_string(),
+                })?;
         }
         self.grasps.validate().map_err(|e| AtogError::Config {
             key: "dataset.grasps".into(),
@@ -214,17 +212,12 @@ mod object_in_cache {
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<FreeObjectConfig, D::Error> {
-        let Stored {
-            radius,
-            height,
-            mass,
-            friction,
-        } = Stored::deserialize(d)?;
+        let s = Stored::deserialize(d)?;
         Ok(FreeObjectConfig {
-            radius,
-            height,
-            mass,
-            friction,
+            radius: s.radius,
+            height: s.height,
+            mass: s.mass,
+            friction: s.friction,
             top: ObjectTop::Flat,
         })
     }

@@ -160,7 +160,6 @@ impl Tail {
         for _ in 0..self.config.epochs {
             order.shuffle(&mut self.rng);
             let mut total = 0.0;
-            let mut batches = 0;
             for chunk in order.chunks(self.config.batch_size) {
                 let batch: Vec<TailExample> = chunk.iter().map(|&i| examples[i]).collect();
                 let x = matrix(self.inputs(&batch), batch.len(), self.width(), &self.device);
@@ -170,9 +169,8 @@ impl Tail {
                 let grads = GradientsParams::from_grads(loss.backward(), &self.net);
                 self.net = optimizer.step(self.config.lr, self.net.clone(), grads);
                 total += to_vec(loss)[0];
-                batches += 1;
             }
-            last = total / batches as f32;
+            last = total / order.len().div_ceil(self.config.batch_size) as f32;
         }
         Ok(last)
     }

@@ -121,10 +121,13 @@ pub fn checkpoint_bytes(
 
 /// Decodes [`checkpoint_bytes`] output onto `device` (e.g. `Device::flex()`).
 pub fn restore_bytes(bytes: &[u8], device: &Device) -> Result<Restored, LearnerError> {
-    restore(bytes, device).map_err(|problem| LearnerError::BadCheckpoint {
-        path: "(bytes)".into(),
-        problem,
-    })
+    restore(bytes, device).map_err(bad_checkpoint("(bytes)"))
+}
+
+/// [`LearnerError::BadCheckpoint`] of `path`, for the problem it is given.
+fn bad_checkpoint(path: impl Into<String>) -> impl FnOnce(String) -> LearnerError {
+    let path = path.into();
+    move |problem| LearnerError::BadCheckpoint { path, problem }
 }
 
 fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
@@ -222,10 +225,7 @@ pub fn restore_classifier_bytes(
         let meta: TogcMeta = serde_json::from_slice(r.bytes()?).map_err(|e| e.to_string())?;
         togc_restore(meta, &mut r, device)
     };
-    restore().map_err(|problem| LearnerError::BadCheckpoint {
-        path: origin.into(),
-        problem,
-    })
+    restore().map_err(bad_checkpoint(origin))
 }
 
 /// Reads a checkpoint written by [`save_checkpoint`].
@@ -234,10 +234,7 @@ pub fn load_checkpoint(path: &Path, device: &Device) -> Result<Restored, Learner
         path: path.display().to_string(),
         source,
     })?;
-    restore(&bytes, device).map_err(|problem| LearnerError::BadCheckpoint {
-        path: path.display().to_string(),
-        problem,
-    })
+    restore(&bytes, device).map_err(bad_checkpoint(path.display().to_string()))
 }
 
 #[cfg(test)]

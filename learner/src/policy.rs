@@ -49,32 +49,13 @@ pub(crate) fn all_finite<M: Module>(module: &M) -> bool {
 /// Actor `π` and twin critics `[Q1, Q2]` without autodiff.
 #[derive(Debug, Clone)]
 pub struct Policy {
-    actor: Mlp3,
-    qf: EnsembleMlp3,
-    obs_dim: usize,
-    action_dim: usize,
-    hidden: [usize; 2],
-    exploration_noise: f32,
-    version: u64,
-}
-
-/// `clip(π(s) + N(0, noise), −1, 1)` for one state with an actor on a plain device.
-pub(crate) fn act_with(
-    actor: &Mlp3,
-    obs_input: &[f32],
-    noise: f32,
-    device: &Device,
-    rng: &mut impl Rng,
-) -> Vec<f32> {
-    let x = matrix(obs_input.to_vec(), 1, obs_input.len(), device);
-    let mut action = to_vec(actor.forward(x).tanh());
-    if noise > 0.0 {
-        let normal = Normal::new(0.0, noise).expect("std validated ≥ 0");
-        for a in &mut action {
-            *a = (*a + normal.sample(rng)).clamp(-1.0, 1.0);
-        }
-    }
-    action
+    pub(crate) actor: Mlp3,
+    pub(crate) qf: EnsembleMlp3,
+    pub(crate) obs_dim: usize,
+    pub(crate) action_dim: usize,
+    pub(crate) hidden: [usize; 2],
+    pub(crate) exploration_noise: f32,
+    pub(crate) version: u64,
 }
 
 pub(crate) fn record_bytes<M: Module>(module: M) -> Result<Vec<u8>, LearnerError> {
@@ -94,26 +75,6 @@ pub(crate) fn load_bytes<M: Module>(module: M, bytes: &[u8]) -> Result<M, Learne
 }
 
 impl Policy {
-    pub(crate) fn from_parts(
-        actor: Mlp3,
-        qf: EnsembleMlp3,
-        obs_dim: usize,
-        action_dim: usize,
-        hidden: [usize; 2],
-        exploration_noise: f32,
-        version: u64,
-    ) -> Self {
-        Self {
-            actor,
-            qf,
-            obs_dim,
-            action_dim,
-            hidden,
-            exploration_noise,
-            version,
-        }
-    }
-
     /// Whether every parameter of the actor and the critics is finite.
     pub fn parameters_finite(&self) -> bool {
         all_finite(&self.actor) && all_finite(&self.qf)
@@ -163,15 +124,16 @@ impl Policy {
         rng: &mut impl Rng,
     ) -> Result<Vec<f32>, LearnerError> {
         self.check("obs_input", obs_input.len(), self.obs_dim)?;
-        let noise = if explore { self.exploration_noise } else { 0.0 };
-        Ok(act_with(&self.actor, obs_input, noise, &self.device(), rng))
-    }
-
-    /// `π(s)` for many states, row by row, without noise.
-    pub fn act_batch(&self, states: &[Vec<f32>]) -> Result<Vec<Vec<f32>>, LearnerError> {
-        let x = self.stack(states, self.obs_dim, "state")?;
-        let a = to_vec(self.actor.forward(x).tanh());
-        Ok(a.chunks(self.action_dim).map(<[f32]>::to_vec).collect())
+        let x = matrix(obs_input.to_vec(), 1, obs_input.len(), &self.device());
+        let mut action = to_vec(self.actor.forward(x).tanh());
+        // `clip(π(s) + N(0, noise), −1, 1)`.
+        if explore && self.exploration_noise > 0.0 {
+            let normal = Normal::new(0.0, self.exploration_noise).expect("std validated ≥ 0");
+            for a in &mut action {
+                *a = (*a + normal.sample(rng)).clamp(-1.0, 1.0);
+            }
+        }
+        Ok(action)
     }
 
     fn stack(
@@ -294,19 +256,29 @@ impl Policy {
         let actor = load_bytes(actor, r.bytes().map_err(LearnerError::Record)?)?;
         let qf = load_bytes(qf, r.bytes().map_err(LearnerError::Record)?)?;
         if !(all_finite(&actor) && all_finite(&qf)) {
-            // Checked before `from_parts`, so a bad snapshot never becomes a `Policy`.
+            // Checked before the `Policy` is built, so a bad snapshot never becomes one.
             return Err(LearnerError::Record(
                 "a parameter is NaN or infinite (the sender's learner diverged)".into(),
             ));
         }
-        Ok(Self::from_parts(
+        Ok(Self {
             actor,
             qf,
             obs_dim,
             action_dim,
-            [h1, h2],
+            hidden: [h1, h2],
             exploration_noise,
             version,
-        ))
+        })
+    }
+}
+
+#[cfg(test)]
+impl Policy {
+    /// `π(s)` for many states, row by row, without noise (the tests' view of the actor).
+    pub(crate) fn act_batch(&self, states: &[Vec<f32>]) -> Result<Vec<Vec<f32>>, LearnerError> {
+        let x = self.stack(states, self.obs_dim, "state")?;
+        let a = to_vec(self.actor.forward(x).tanh());
+        Ok(a.chunks(self.action_dim).map(<[f32]>::to_vec).collect())
     }
 }

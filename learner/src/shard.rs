@@ -65,14 +65,12 @@ where
             results.push(h.join().expect("a TD3 shard thread panicked"));
         }
     });
-    let mut loss: Option<Tensor<1>> = None;
     let mut grads = MultiGradientsParams::default();
+    let mut losses = Vec::with_capacity(results.len());
     for (g, l, device) in results {
-        loss = Some(match loss {
-            None => l,
-            Some(acc) => acc + l,
-        });
         grads.grads.push((g, device));
+        losses.push(l);
     }
+    let loss = losses.into_iter().reduce(|acc, l| acc + l);
     (grads, loss.expect("at least one shard"))
 }

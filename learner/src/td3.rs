@@ -284,22 +284,18 @@ impl Td3 {
     }
 
     fn check_batch(&self, batch: &Batch) -> Result<(), LearnerError> {
-        let hint = "build the replay buffer with the same dimensions as the learner";
-        if batch.obs_width != self.obs_dim {
-            return Err(LearnerError::Dimension {
-                what: "batch.obs row",
-                expected: self.obs_dim,
-                got: batch.obs_width,
-                hint,
-            });
-        }
-        if batch.action_width != self.action_dim {
-            return Err(LearnerError::Dimension {
-                what: "batch.action row",
-                expected: self.action_dim,
-                got: batch.action_width,
-                hint,
-            });
+        for (what, expected, got) in [
+            ("batch.obs row", self.obs_dim, batch.obs_width),
+            ("batch.action row", self.action_dim, batch.action_width),
+        ] {
+            if got != expected {
+                return Err(LearnerError::Dimension {
+                    what,
+                    expected,
+                    got,
+                    hint: "build the replay buffer with the same dimensions as the learner",
+                });
+            }
         }
         Ok(())
     }
@@ -395,15 +391,15 @@ impl Td3 {
 
     /// A frozen copy of the current actor (and critics), for acting and for WeightGrasp.
     pub fn policy(&self) -> Policy {
-        Policy::from_parts(
-            self.actor.valid(),
-            self.qf.valid(),
-            self.obs_dim,
-            self.action_dim,
-            self.config.hidden,
-            self.config.exploration_noise,
-            self.actor_updates,
-        )
+        Policy {
+            actor: self.actor.valid(),
+            qf: self.qf.valid(),
+            obs_dim: self.obs_dim,
+            action_dim: self.action_dim,
+            hidden: self.config.hidden,
+            exploration_noise: self.config.exploration_noise,
+            version: self.actor_updates,
+        }
     }
 
     /// `π(s)` for one policy input, plus `N(0, exploration_noise)` clipped to `[-1, 1]` when
@@ -414,27 +410,7 @@ impl Td3 {
         explore: bool,
         rng: &mut impl Rng,
     ) -> Result<Vec<f32>, LearnerError> {
-        if obs_input.len() != self.obs_dim {
-            return Err(LearnerError::Dimension {
-                what: "obs_input",
-                expected: self.obs_dim,
-                got: obs_input.len(),
-                hint: "pass `GoalObs::policy_input()` (observation ++ desired goal)",
-            });
-        }
-        let noise = if explore {
-            self.config.exploration_noise
-        } else {
-            0.0
-        };
-        let plain = self.device.clone().inner();
-        Ok(crate::policy::act_with(
-            &self.actor.valid(),
-            obs_input,
-            noise,
-            &plain,
-            rng,
-        ))
+        self.policy().act(obs_input, explore, rng)
     }
 
     /// `[Q1(s, π(s)), Q2(s, π(s))]` for each state (WeightGrasp's `q_g`).
@@ -470,20 +446,17 @@ impl Td3 {
     /// learner actor, which reads the losses anyway).
     pub fn check_losses(&self, losses: &Losses) -> Result<(), LearnerError> {
         let actor_updated = self.updates.is_multiple_of(self.config.policy_delay);
-        let bad = if !losses.qf_loss.is_finite() {
-            Some(format!("critic loss {}", losses.qf_loss))
+        let what = if !losses.qf_loss.is_finite() {
+            format!("critic loss {}", losses.qf_loss)
         } else if actor_updated && self.actor_updates > 0 && !losses.actor_loss.is_finite() {
-            Some(format!("actor loss {}", losses.actor_loss))
+            format!("actor loss {}", losses.actor_loss)
         } else {
-            None
+            return Ok(());
         };
-        match bad {
-            Some(what) => Err(LearnerError::Diverged {
-                update: self.updates,
-                what,
-            }),
-            None => Ok(()),
-        }
+        Err(LearnerError::Diverged {
+            update: self.updates,
+            what,
+        })
     }
 }
 

@@ -33,15 +33,8 @@ pub fn canonical_pose(position: [f32; 3], quaternion_wxyz: [f32; 4]) -> [f32; PO
     if first < 0.0 {
         q = q.map(|v| -v);
     }
-    [
-        position[0],
-        position[1],
-        position[2],
-        q[0],
-        q[1],
-        q[2],
-        q[3],
-    ]
+    let ([px, py, pz], [w, x, y, z]) = (position, q);
+    [px, py, pz, w, x, y, z]
 }
 
 /// What the TOGC reads of one grasp: its canonical pose and, for a classifier configured with
@@ -397,11 +390,8 @@ impl Togc {
                 );
                 let labels: Vec<bool> = chunk.iter().map(|&i| examples[i].label).collect();
                 let w: Vec<f32> = chunk.iter().map(|&i| weights[i]).collect();
-                let width = self.config.input_dim();
-                let logits = self
-                    .net
-                    .forward(matrix(rows, chunk.len(), width, &self.device));
-                let loss = weighted_cross_entropy(logits, &labels, &w);
+                let x = matrix(rows, chunk.len(), self.config.input_dim(), &self.device);
+                let loss = weighted_cross_entropy(self.net.forward(x), &labels, &w);
                 let grads = GradientsParams::from_grads(loss.backward(), &self.net);
                 self.net = self.optimizer.step(self.config.lr, self.net.clone(), grads);
                 losses.push(loss.inner());
@@ -460,8 +450,8 @@ impl Togc {
         }
         let net = self.net.valid();
         let flat = self.features(inputs.iter().map(|i| (&i.pose, i.stability)));
-        let width = self.config.input_dim();
-        let x = matrix(flat, inputs.len(), width, &self.device.clone().inner());
+        let device = self.device.clone().inner();
+        let x = matrix(flat, inputs.len(), self.config.input_dim(), &device);
         let p = to_vec(softmax(net.forward(x), 1));
         Ok(p.chunks(2).map(|c| c[1]).collect())
     }

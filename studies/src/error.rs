@@ -7,8 +7,8 @@ use thiserror::Error;
 /// Errors of `garla-studies`.
 #[derive(Debug, Error)]
 pub enum StudyError {
-    /// An option, a run folder or a checkpoint cannot serve the study; the message says
-    /// which and what to do.
+    /// An option, a run folder or a checkpoint cannot serve the study (the message says
+    /// which and what to do), or a picture drawn here with plotters could not be drawn.
     #[error("{0}")]
     Invalid(String),
     /// An operating-system call failed.
@@ -38,9 +38,6 @@ pub enum StudyError {
     /// A picture could not be drawn.
     #[error(transparent)]
     Plot(#[from] garla_plots::PlotError),
-    /// A picture drawn here with plotters could not be drawn.
-    #[error("{0}")]
-    Draw(String),
     /// A report's text could not be formatted.
     #[error("cannot format the report: {0}")]
     Fmt(#[from] std::fmt::Error),
@@ -59,7 +56,7 @@ impl<E: std::error::Error + Send + Sync> From<plotters::drawing::DrawingAreaErro
     for StudyError
 {
     fn from(e: plotters::drawing::DrawingAreaErrorKind<E>) -> Self {
-        StudyError::Draw(e.to_string())
+        StudyError::Invalid(e.to_string())
     }
 }
 

@@ -12,3 +12,14 @@ pub mod truth;
 pub mod weighting;
 
 pub use error::{Context, Result, StudyError};
+
+/// Writes `rows` to the CSV file `path`, one row each (the header from their fields).
+pub(crate) fn write_csv<T: serde::Serialize>(path: &std::path::Path, rows: &[T]) -> Result<()> {
+    let mut writer =
+        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
+    for row in rows {
+        writer.serialize(row)?;
+    }
+    writer.flush()?;
+    Ok(())
+}

@@ -9,7 +9,8 @@ use std::time::Instant;
 
 use crate::error::{Context, Result, bail};
 use garla_atog::compare::{
-    CompareConfig, CurvePoint, Job, Method, PreparedDomain, SeedRun, jobs, run_comparison, split,
+    CompareConfig, CurvePoint, Job, Method, PreparedDomain, SeedRun, jobs, positions_and_truth,
+    run_comparison, split,
 };
 use garla_atog::compare_summary::{
     MethodSummary, Metric, PairedDifference, curve, paired_differences, summarise,
@@ -21,9 +22,7 @@ use garla_grasps::CacheKey;
 use garla_nets::scores::poms;
 use serde::{Deserialize, Serialize};
 
-use super::domain::{
-    DomainReport, chapter4_task, label, positions_and_truth, references, report_of,
-};
+use super::domain::{DomainReport, chapter4_task, label, report_of};
 
 /// What `compare` writes to summary.json.
 #[derive(Debug, Serialize)]
@@ -62,27 +61,25 @@ pub fn compare(
     let config = &config;
     let expected = Some((&config.pretrain.branch, &config.dataset.crop));
     let (net, branch_config, _) = load_frozen_branch(branch, expected)?;
-    let second = match retrained {
-        Some(file) => {
+    let second = retrained
+        .map(|file| -> Result<_> {
             let (net, branch, _) = load_frozen_branch(file, expected)?;
-            Some((net, branch, file_hash(file)?))
-        }
-        None => None,
-    };
+            Ok((net, branch, file_hash(file)?))
+        })
+        .transpose()?;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let started = Instant::now();
     let mut labelled = Vec::new();
     for &task in &config.compare.domains {
         let domain = label(config, &chapter4_task(task)?)?;
-        let report = report_of(&domain.data, domain.cached);
         tracing::info!(
             task = task.name(),
-            labelled = report.labelled,
-            positive_fraction = report.positive_fraction,
+            labelled = domain.data.examples.len(),
+            positive_fraction = domain.data.positive_fraction(),
             cached = domain.cached,
             "domain ready"
         );
-        labelled.push((domain, report));
+        labelled.push(domain);
     }
     let seconds_labels = started.elapsed().as_secs_f64();
     let started = Instant::now();
@@ -90,28 +87,19 @@ pub fn compare(
     let mut domains = Vec::new();
     let mut reports = Vec::new();
     let mut keys = Vec::new();
-    for (domain, mut report) in labelled {
-        keys.push(job_key(
-            &config.compare,
-            branch_hash,
-            second.as_ref().map(|s| s.2),
-            &domain.file,
-        ));
-        let levels = references(&domain.data, &config.compare);
-        report.test_positive_fraction = Some(levels.positive);
-        report.random_poms = Some(levels.random_poms);
-        report.perfect_poms = Some(levels.perfect_poms);
+    let retrained_hash = second.as_ref().map(|s| s.2);
+    for domain in labelled {
+        let key = job_key(&config.compare, branch_hash, retrained_hash, &domain.file);
+        keys.push(key);
+        let mut report = report_of(&domain.data, domain.cached, &config.compare);
         let mut prepared = PreparedDomain::new(domain.data, &net, &branch_config)?;
-        let (stability_poms, stability_auc) =
+        (report.stability_poms, report.stability_auc) =
             stability_alone(&prepared, &prepared.stability, &config.compare);
-        report.stability_poms = Some(stability_poms);
-        report.stability_auc = Some(stability_auc);
         if let Some((second_net, second_branch, _)) = &second {
             prepared = prepared.with_retrained(second_net, second_branch)?;
             let probabilities = prepared.retrained.as_deref().expect("just scored");
-            let (poms, auc) = stability_alone(&prepared, probabilities, &config.compare);
-            report.retrained_poms = Some(poms);
-            report.retrained_auc = Some(auc);
+            (report.retrained_poms, report.retrained_auc) =
+                stability_alone(&prepared, probabilities, &config.compare);
         }
         domains.push(prepared);
         reports.push(report);
@@ -133,8 +121,7 @@ pub fn compare(
         .copied()
         .collect();
     tracing::info!(saved = saved.len(), to_run = todo.len(), "comparison jobs");
-    let write_error: std::sync::Mutex<Option<crate::error::StudyError>> =
-        std::sync::Mutex::new(None);
+    let write_error = std::sync::Mutex::new(None);
     let ran = run_comparison(&domains, &todo, &config.compare, branch, &|job, run| {
         let task = domains[job.domain].data.task;
         tracing::info!(
@@ -155,7 +142,7 @@ pub fn compare(
     let runs: Vec<SeedRun> = all.iter().map(|j| saved[j].clone()).collect();
     let seconds_compare = started.elapsed().as_secs_f64();
     let points: Vec<CurvePoint> = runs.iter().flat_map(|r| r.points.clone()).collect();
-    write_curves(&out.join("curves.csv"), &points)?;
+    crate::write_csv(&out.join("curves.csv"), &points)?;
     let summary = Summary {
         domains: reports,
         methods: summarise(&points),
@@ -168,10 +155,8 @@ pub fn compare(
         branch: branch.display().to_string(),
         retrained: retrained.map(|r| r.display().to_string()),
     };
-    std::fs::write(
-        out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?,
-    )?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(out.join("summary.json"), json)?;
     std::fs::write(out.join("summary.md"), markdown(&summary))?;
     draw_figure(&points, &config.compare, &out.join("figure.png"))?;
     println!("{}", markdown(&summary));
@@ -180,12 +165,12 @@ pub fn compare(
 
 /// A frozen branch's stability probabilities (one per example) alone as a task prediction:
 /// their mean PoMS on the seeds' test sets, and their ROC AUC for the task labels over the
-/// whole domain.
+/// whole domain (both `Some`, as the report holds them).
 fn stability_alone(
     domain: &PreparedDomain,
     stability: &[f32],
     config: &CompareConfig,
-) -> (f64, f64) {
+) -> (Option<f64>, Option<f64>) {
     let examples = &domain.data.examples;
     let poms_config = config.poms(domain.data.task);
     let mut total = 0.0;
@@ -196,7 +181,8 @@ fn stability_alone(
         total += poms(&positions, &predictions, &truth, &poms_config);
     }
     let labels: Vec<bool> = examples.iter().map(|e| e.success).collect();
-    (total / config.seeds.len() as f64, auc(stability, &labels))
+    let poms = total / config.seeds.len() as f64;
+    (Some(poms), Some(auc(stability, &labels)))
 }
 
 /// The file of a finished job.
@@ -258,12 +244,9 @@ fn read_job(file: &Path, key: &str) -> Result<Option<SeedRun>> {
     let Ok(text) = std::fs::read_to_string(file) else {
         return Ok(None);
     };
-    let saved: SavedJob = serde_json::from_str(&text).with_context(|| {
-        format!(
-            "{} is not a saved comparison job; delete it",
-            file.display()
-        )
-    })?;
+    let shown = file.display();
+    let saved: SavedJob = serde_json::from_str(&text)
+        .with_context(|| format!("{shown} is not a saved comparison job; delete it"))?;
     if saved.key != key {
         tracing::warn!(file = %file.display(), "saved job of other settings: running it again");
         return Ok(None);
@@ -296,16 +279,6 @@ fn method_seconds(runs: &[SeedRun], methods: &[Method]) -> Vec<(Method, f64)> {
             (m, total)
         })
         .collect()
-}
-
-fn write_curves(path: &Path, points: &[CurvePoint]) -> Result<()> {
-    let mut writer =
-        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
-    for p in points {
-        writer.serialize(p)?;
-    }
-    writer.flush()?;
-    Ok(())
 }
 
 fn points(v: f64) -> String {

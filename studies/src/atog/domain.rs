@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Context, Result, bail};
-use garla_atog::compare::{CompareConfig, split};
+use garla_atog::compare::{CompareConfig, positions_and_truth, split};
 use garla_atog::{AtogConfig, DomainData, DomainSpec, build_domain};
 use garla_envs::{CacheUse, DoorGoalRule, ManipulationEnv, TaskKind, task_candidates};
 use garla_grasps::Label;
@@ -47,7 +47,7 @@ pub fn chapter4_task(task: TaskKind) -> Result<GarlaConfig> {
 }
 
 /// What `garla atog domain` prints, and each domain's line of the comparison's summary.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct DomainReport {
     /// The task.
     pub task: TaskKind,
@@ -95,8 +95,9 @@ pub struct DomainReport {
     pub retrained_auc: Option<f64>,
 }
 
-pub(crate) fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
+pub(crate) fn report_of(data: &DomainData, cached: bool, config: &CompareConfig) -> DomainReport {
     let held = data.examples.iter().filter(|e| e.held).count();
+    let levels = references(data, config);
     DomainReport {
         task: data.task,
         generated: data.generated,
@@ -106,15 +107,12 @@ pub(crate) fn report_of(data: &DomainData, from_cache: bool) -> DomainReport {
         held_fraction: held as f64 / data.examples.len().max(1) as f64,
         positive_fraction: data.positive_fraction(),
         seed_positive_fraction: seed_positive_fraction(data.task),
-        from_cache,
+        from_cache: cached,
         label_seconds: data.seconds,
-        test_positive_fraction: None,
-        random_poms: None,
-        perfect_poms: None,
-        stability_poms: None,
-        stability_auc: None,
-        retrained_poms: None,
-        retrained_auc: None,
+        test_positive_fraction: Some(levels.positive),
+        random_poms: Some(levels.random_poms),
+        perfect_poms: Some(levels.perfect_poms),
+        ..DomainReport::default()
     }
 }
 
@@ -204,26 +202,7 @@ pub fn domain(
         )
         .with_context(|| format!("cannot draw the label map to {}", png.display()))?;
     }
-    let mut report = report_of(&data, cached);
-    let levels = references(&data, &config.compare);
-    report.test_positive_fraction = Some(levels.positive);
-    report.random_poms = Some(levels.random_poms);
-    report.perfect_poms = Some(levels.perfect_poms);
-    Ok(report)
-}
-
-/// The object-frame positions and 0/1 task outcomes of the examples `indices`.
-pub(crate) fn positions_and_truth(
-    examples: &[garla_atog::DomainExample],
-    indices: &[usize],
-) -> (Vec<[f32; 3]>, Vec<f64>) {
-    indices
-        .iter()
-        .map(|&i| {
-            let p = examples[i].pose;
-            ([p[0], p[1], p[2]], f64::from(u8::from(examples[i].success)))
-        })
-        .unzip()
+    Ok(report_of(&data, cached, &config.compare))
 }
 
 /// A domain's reference levels, each a mean over the config's seeds' test sets.

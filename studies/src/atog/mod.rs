@@ -7,7 +7,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::{Context, Result};
-use garla_atog::stability_data::CylinderData;
 use garla_atog::{AtogConfig, StabilityDataset, build_dataset, pretrain, save_branch};
 use garla_envs::FreeObjectConfig;
 use serde::Serialize;
@@ -48,19 +47,6 @@ pub struct CylinderSummary {
     pub seconds: f64,
 }
 
-fn summary_of(index: usize, c: &CylinderData) -> CylinderSummary {
-    CylinderSummary {
-        cylinder: index,
-        object: c.object.clone(),
-        generated: c.generated,
-        feasible: c.feasible,
-        labelled: c.examples.len(),
-        lifted: c.positives(),
-        too_few_points: c.too_few_points,
-        seconds: c.seconds,
-    }
-}
-
 /// What `garla atog dataset` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct DatasetReport {
@@ -97,7 +83,16 @@ pub fn dataset(config: &AtogConfig) -> Result<(StabilityDataset, DatasetReport)>
         .cylinders
         .iter()
         .enumerate()
-        .map(|(i, c)| summary_of(i, c))
+        .map(|(cylinder, c)| CylinderSummary {
+            cylinder,
+            object: c.object.clone(),
+            generated: c.generated,
+            feasible: c.feasible,
+            labelled: c.examples.len(),
+            lifted: c.positives(),
+            too_few_points: c.too_few_points,
+            seconds: c.seconds,
+        })
         .collect();
     let report = DatasetReport {
         labelled: data.len(),
@@ -160,19 +155,10 @@ pub fn pretrain_branch(
         );
     })
     .context("pre-training the stability branch")?;
-    save_branch(
-        out,
-        &trained.net,
-        &config.pretrain.branch,
-        &config.dataset.crop,
-    )?;
+    let crop = &config.dataset.crop;
+    save_branch(out, &trained.net, &config.pretrain.branch, crop)?;
     if let Some(csv) = csv {
-        let mut writer = csv::Writer::from_path(csv)
-            .with_context(|| format!("cannot write {}", csv.display()))?;
-        for row in &trained.epochs {
-            writer.serialize(row)?;
-        }
-        writer.flush()?;
+        crate::write_csv(csv, &trained.epochs)?;
     }
     let last = trained.epochs.last().expect("at least one epoch");
     let seconds: f64 = trained.epochs.iter().map(|r| r.seconds).sum();

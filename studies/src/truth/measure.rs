@@ -33,7 +33,7 @@ pub struct TruthConfig {
 }
 
 /// One grasp's measured outcomes for one policy (a row of `garla truth`'s CSV).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct GraspTruth {
     /// The candidate's id.
     pub grasp_id: u32,
@@ -106,13 +106,7 @@ fn measure_grasp(
     let mut row = GraspTruth {
         grasp_id: entry.id,
         repeats: config.repeats,
-        held: 0,
-        deterministic_successes: 0,
-        deterministic_rate: 0.0,
-        noisy_successes: 0,
-        noisy_rate: 0.0,
-        q_value: 0.0,
-        final_goal_distance: 0.0,
+        ..GraspTruth::default()
     };
     let mut q_sum = 0.0;
     let mut distance_sum = 0.0;

@@ -20,20 +20,26 @@ pub use measure::{GraspTruth, TruthConfig, measure_truth};
 
 mod measure;
 
-/// What `garla truth` is asked to do.
-#[derive(Debug, Clone)]
+/// What `garla truth` is asked to do (its command-line options).
+#[derive(Debug, Clone, clap::Args)]
 pub struct TruthOptions {
     /// The run folder (its `config.toml` names the task and the candidates).
+    #[arg(long)]
     pub run: PathBuf,
-    /// A checkpoint folder (default: the run's newest, `RUN/checkpoint`).
+    /// A checkpoint folder of that run (default: its newest, `RUN/checkpoint`).
+    #[arg(long)]
     pub checkpoint: Option<PathBuf>,
     /// Episodes per grasp and per mode.
+    #[arg(long, default_value_t = 5)]
     pub repeats: usize,
     /// Worker threads (default: the machine's cores).
+    #[arg(long)]
     pub threads: Option<usize>,
     /// Seed of the episodes.
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// The CSV to write.
+    #[arg(long)]
     pub out: PathBuf,
 }
 
@@ -177,13 +183,7 @@ pub fn write_rows(path: &Path, rows: &[GraspTruth]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
-    let mut w =
-        csv::Writer::from_path(path).with_context(|| format!("cannot write {}", path.display()))?;
-    for row in rows {
-        w.serialize(row)?;
-    }
-    w.flush()?;
-    Ok(())
+    crate::write_csv(path, rows)
 }
 
 /// Reads a CSV written by [`write_rows`].

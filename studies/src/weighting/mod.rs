@@ -82,24 +82,33 @@ impl std::str::FromStr for Variant {
 /// The variants of the issue: garla's default, the ablation, c ∈ {0.01, 1}, and `min`.
 pub const DEFAULT_VARIANTS: &str = "fm-c0.1-two,unweighted,fm-c0.01-two,fm-c1-two,fm-c0.1-min";
 
-/// What `garla weighting-study` is asked to do.
-#[derive(Debug, Clone)]
+/// What `garla weighting-study` is asked to do (its command-line options).
+#[derive(Debug, Clone, clap::Args)]
 pub struct StudyOptions {
-    /// The run folder (with kept checkpoints).
+    /// The run folder (trained with run.keep_checkpoint_every_episodes > 0).
+    #[arg(long)]
     pub run: PathBuf,
-    /// The study folder.
+    /// The study folder (ground truths are cached in it, so a rerun is quicker).
+    #[arg(long)]
     pub out: PathBuf,
     /// Classifier seeds per variant.
+    #[arg(long, default_value_t = 20)]
     pub seeds: u64,
     /// Ground-truth episodes per grasp and mode.
+    #[arg(long, default_value_t = 3)]
     pub repeats: usize,
     /// Epochs of each classifier training.
+    #[arg(long, default_value_t = 50)]
     pub epochs: usize,
-    /// The variants compared; the first is compared against `unweighted`.
+    /// Comma-separated variants: unweighted, fm-c<c>-<two|min>; the first is compared
+    /// against `unweighted`.
+    #[arg(long, default_value = DEFAULT_VARIANTS, value_delimiter = ',')]
     pub variants: Vec<Variant>,
     /// Worker threads (default: the machine's cores).
+    #[arg(long)]
     pub threads: Option<usize>,
-    /// Study only the kept checkpoints of these episodes (default: every kept one).
+    /// Comma-separated episodes of the kept checkpoints to study (default: every kept one).
+    #[arg(long, value_delimiter = ',')]
     pub checkpoints: Option<Vec<u64>>,
 }
 
@@ -232,12 +241,8 @@ fn train_and_score(
         .iter()
         .map(|i| [i.pose[0], i.pose[1], i.pose[2]])
         .collect();
-    Ok(score(
-        &positions,
-        &predictions,
-        truth,
-        &PomsConfig::default(),
-    ))
+    let poms = PomsConfig::default();
+    Ok(score(&positions, &predictions, truth, &poms))
 }
 
 /// Runs `garla weighting-study`; the path of its summary.
@@ -301,13 +306,7 @@ pub fn run(options: &StudyOptions) -> Result<PathBuf> {
             skipped.join("; ")
         );
     }
-    let csv_path = options.out.join("study.csv");
-    let mut w = csv::Writer::from_path(&csv_path)
-        .with_context(|| format!("cannot write {}", csv_path.display()))?;
-    for row in &rows {
-        w.serialize(row)?;
-    }
-    w.flush()?;
+    crate::write_csv(&options.out.join("study.csv"), &rows)?;
     report::write(options, &rows, &skipped, task.table.len())
 }
 

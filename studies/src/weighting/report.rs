@@ -87,16 +87,14 @@ pub fn write(
                 let (m, se) = mean_and_stderr(&v);
                 format!("{m:.3} ± {se:.3}")
             };
+            let cells: Vec<String> = SCORES.iter().map(|&(_, f)| cell(f)).collect();
             writeln!(
                 md,
-                "| {e} | {} ({}) | {name} | {:.2} | {} | {} | {} | {} |",
+                "| {e} | {} ({}) | {name} | {:.2} | {} |",
                 first.dataset,
                 first.positives,
                 first.weight_mean,
-                cell(SCORES[0].1),
-                cell(SCORES[1].1),
-                cell(SCORES[2].1),
-                cell(SCORES[3].1)
+                cells.join(" | ")
             )?;
         }
     }
