@@ -94,11 +94,9 @@ pub struct ExperimentConfig {
     #[serde(default)]
     pub root_seed: u64,
     /// Rollout actors per run (default: the base config's `run.actors`).
-    #[serde(default)]
     pub actors: Option<usize>,
     /// The oracle's grasp list (JSON list of ids), relative to the experiment file; default:
     /// the final grasps of the oracle's source run (see the module docs).
-    #[serde(default)]
     pub oracle_file: Option<PathBuf>,
     /// How many final successful grasps make the oracle's list.
     #[serde(default = "default_oracle_grasps")]
@@ -106,7 +104,6 @@ pub struct ExperimentConfig {
     /// The pre-trained stability branch (`garla atog pretrain`'s checkpoint) whose prior the
     /// `garla_stability` agent's classifier reads, relative to the experiment file; needed by
     /// that agent alone.
-    #[serde(default)]
     pub stability_branch: Option<PathBuf>,
     /// Processes started per run (the first and its retries from the last checkpoint) before
     /// the run is reported failed.
@@ -180,15 +177,14 @@ pub(crate) fn agent_config(
     c.learner.td3.seed = seed;
     c.learner.replay.seed = seed;
     c.learner.togc.seed = seed;
+    if matches!(agent, Agent::GarlaStability | Agent::GarlaMeanPrior) {
+        c.learner.togc.stability_branch = stability_branch.map(Path::to_path_buf);
+    }
+    if agent == Agent::GarlaMeanPrior {
+        c.learner.togc.stability_input = StabilityInput::Mean;
+    }
     let (selector, weighting) = match agent {
-        Agent::Garla => (GraspSelector::Togc, Weighting::FlippingMass),
-        Agent::GarlaStability => {
-            c.learner.togc.stability_branch = stability_branch.map(Path::to_path_buf);
-            (GraspSelector::Togc, Weighting::FlippingMass)
-        }
-        Agent::GarlaMeanPrior => {
-            c.learner.togc.stability_branch = stability_branch.map(Path::to_path_buf);
-            c.learner.togc.stability_input = StabilityInput::Mean;
+        Agent::Garla | Agent::GarlaStability | Agent::GarlaMeanPrior => {
             (GraspSelector::Togc, Weighting::FlippingMass)
         }
         Agent::Unweighted => (GraspSelector::Togc, Weighting::Unweighted),

@@ -45,13 +45,10 @@ pub fn read_curves(path: &Path) -> Result<Vec<garla_plots::Curve>> {
         csv::Reader::from_path(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut curves: Vec<garla_plots::Curve> = Vec::new();
     for (i, row) in reader.deserialize::<CurveRow>().enumerate() {
-        let row = row.with_context(|| format!("{} line {}", path.display(), i + 2))?;
+        let at = || format!("{} line {}", path.display(), i + 2);
+        let row = row.with_context(at)?;
         if !(row.mean.is_finite() && row.stderr.is_finite()) {
-            bail!(
-                "{} line {}: mean and stderr must be numbers",
-                path.display(),
-                i + 2
-            );
+            bail!("{}: mean and stderr must be numbers", at());
         }
         match curves.iter_mut().find(|c| c.name == row.agent) {
             Some(curve) => curve.points.push((row.mean, row.stderr)),

@@ -11,10 +11,6 @@ pub enum ExperimentError {
     /// or option and what to do.
     #[error("{0}")]
     Invalid(String),
-    /// Some runs did not finish (failed every attempt, or an interrupt stopped them); the
-    /// message says which and how to resume.
-    #[error("{0}")]
-    Unfinished(String),
     /// An operating-system call failed (a file, a process, the current folder).
     #[error(transparent)]
     Io(#[from] std::io::Error),
@@ -24,9 +20,6 @@ pub enum ExperimentError {
     /// A JSON file could not be read or written.
     #[error(transparent)]
     Json(#[from] serde_json::Error),
-    /// A TOML text could not be read or written.
-    #[error(transparent)]
-    Toml(#[from] toml::de::Error),
     /// A config could not be written as TOML.
     #[error(transparent)]
     TomlWrite(#[from] toml::ser::Error),
@@ -39,9 +32,6 @@ pub enum ExperimentError {
     /// A picture could not be drawn.
     #[error(transparent)]
     Plot(#[from] garla_plots::PlotError),
-    /// A report's text could not be formatted.
-    #[error("cannot format the report: {0}")]
-    Fmt(#[from] std::fmt::Error),
     /// Where `source` happened (the file, the host, the run).
     #[error("{context}")]
     Context {
@@ -58,10 +48,25 @@ pub type Result<T, E = ExperimentError> = std::result::Result<T, E>;
 
 garla_support::error_context!(ExperimentError);
 
+/// Reads the JSON file `path`; the error says which file could not be read or is malformed.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &std::path::Path) -> Result<T> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is malformed", path.display()))
+}
+
+/// An [`ExperimentError::Invalid`] made like `format!`.
+macro_rules! invalid {
+    ($($arg:tt)*) => {
+        $crate::error::ExperimentError::Invalid(format!($($arg)*))
+    };
+}
+pub(crate) use invalid;
+
 /// Returns an [`ExperimentError::Invalid`] made like `format!`.
 macro_rules! bail {
     ($($arg:tt)*) => {
-        return Err($crate::error::ExperimentError::Invalid(format!($($arg)*)))
+        return Err($crate::error::invalid!($($arg)*))
     };
 }
 pub(crate) use bail;

@@ -19,7 +19,7 @@ use garla_run::{GarlaConfig, METRICS_ENDPOINT_FILE};
 
 use crate::placement::process::unix_now;
 use crate::placement::{Launch, Placement};
-use crate::state::{ExperimentState, RUN_LOG, RunRecord, RunStatus, finished, last_error};
+use crate::state::{ExperimentState, RUN_LOG, RunStatus, finished, last_error};
 use crate::targets::PrometheusTargets;
 
 /// One run to take to its episode target.
@@ -152,10 +152,7 @@ async fn schedule<P: Placement>(
     let mut queue: Vec<usize> = Vec::new();
     let mut finished_before = Vec::new();
     for (i, job) in jobs.iter().enumerate() {
-        let record = state
-            .runs
-            .entry(job.name.clone())
-            .or_insert_with(|| RunRecord::queued(job.episodes));
+        let record = state.runs.entry(job.name.clone()).or_default();
         record.target = job.episodes;
         if finished(&job.dir, job.episodes) {
             record.status = RunStatus::Done;
@@ -185,7 +182,6 @@ async fn schedule<P: Placement>(
     let mut ctrl_c = Box::pin(tokio::signal::ctrl_c());
     let mut poll = tokio::time::interval(Duration::from_millis(200));
     loop {
-        // Fill the free slots with jobs whose configs are known.
         // Jobs that can never start are failed with their reason.
         for pos in (0..queue.len()).rev() {
             let i = queue[pos];
@@ -210,15 +206,11 @@ async fn schedule<P: Placement>(
             .flatten()
         {
             let i = queue.remove(pos);
-            let record = state
-                .runs
-                .get_mut(&jobs[i].name)
-                .expect("every job has a record");
+            let record = state.runs.get_mut(&jobs[i].name).expect("record");
             record.attempts += 1;
             let args = attempt_args(&jobs[i], out, options)?;
             let log = jobs[i].dir.join(RUN_LOG);
             let launch = Launch {
-                run: &jobs[i].name,
                 task: i,
                 cpus: jobs[i].actors,
                 program: &options.program,
@@ -252,18 +244,17 @@ async fn schedule<P: Placement>(
             for i in queue.drain(..) {
                 let name = jobs[i].name.clone();
                 let reason = if placer.exhausted() {
-                    "never placed: every host of the hostfile stopped answering ssh".to_string()
+                    "never placed: every host of the hostfile stopped answering ssh"
                 } else {
                     "never started: the run it waits for (the oracle's source) did not finish"
-                        .to_string()
                 };
                 let record = state.runs.get_mut(&name).expect("record");
                 if outcome.interrupted {
                     record.status = RunStatus::Interrupted;
                 } else {
                     record.status = RunStatus::Failed;
-                    record.error = Some(reason.clone());
-                    outcome.failed.push((name, reason));
+                    record.error = Some(reason.to_string());
+                    outcome.failed.push((name, reason.to_string()));
                 }
             }
             state.write(out)?;

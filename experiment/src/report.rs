@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Context, Result};
+use crate::error::{Context, Result, read_json};
 use garla_actors::logs::{EpisodeRow, read_episodes};
 use garla_actors::metrics::SUCCESS_WINDOW;
 use garla_support::serde_fmt::bool_digit;
@@ -32,7 +32,7 @@ struct ExperimentEpisode<'a> {
 
 /// The summary's paired comparisons of every two agents: per-seed differences of mean
 /// smoothed success with Student-t and bootstrap 95 % intervals and the seeds for 80 % power.
-fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> Result<String> {
+fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> String {
     let mut text = String::from(
         "\nPaired by seed: differences of mean smoothed success (first − second), with 95 % \
          intervals (Student t, and percentile bootstrap of 10,000 resamples), and the seeds a \
@@ -57,7 +57,7 @@ fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> Result<String>
             } else {
                 "one seed".into()
             };
-            writeln!(
+            let _ = writeln!(
                 text,
                 "| {} − {} | {} | {:+.1} % | {t} | [{:.1}, {:.1}] % | {} |",
                 a.name(),
@@ -68,10 +68,10 @@ fn comparisons(means_by_agent: &[(Agent, BTreeMap<u64, f64>)]) -> Result<String>
                 100.0 * c.bootstrap.1,
                 c.seeds_for_power
                     .map_or("no difference observed".into(), |n| n.to_string())
-            )?;
+            );
         }
     }
-    Ok(if any { text } else { String::new() })
+    if any { text } else { String::new() }
 }
 
 /// The first episode (1-based) at which `curve` reaches `level` with a full smoothing
@@ -101,15 +101,6 @@ struct RunFacts {
     wall_seconds: f64,
 }
 
-impl RunFacts {
-    fn read(run_dir: &Path) -> Result<Self> {
-        let path = run_dir.join("summary.json");
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        serde_json::from_str(&text).with_context(|| format!("{} is malformed", path.display()))
-    }
-}
-
 /// Writes the experiment's outputs from the finished `runs` (and the `failed` ones' errors);
 /// `partial_of` (the number of runs in all) marks them partial.
 pub fn write_outputs(
@@ -136,21 +127,21 @@ pub fn write_outputs(
         exp.root_seed
     );
     if let Some(total) = partial_of {
-        write!(
+        let _ = write!(
             summary,
             "**Partial**: {} of {total} runs finished so far; this file is rewritten as runs \
              finish (`garla experiment status {}` shows the others).\n\n",
             runs.len(),
             out.display()
-        )?;
+        );
     }
     if !overrides.is_empty() {
-        write!(
+        let _ = write!(
             summary,
             "Overrides over the base config `{}`:\n\n```toml\n{}```\n\n",
             exp.base.display(),
             toml::to_string(overrides)?
-        )?;
+        );
     }
     summary.push_str(
         "Success is smoothed over the last 200 episodes of each run, then averaged over seeds \
@@ -184,8 +175,8 @@ pub fn write_outputs(
             }
             let s: Vec<bool> = rows.iter().map(|r| r.success).collect();
             let curve = smoothed(&s, SUCCESS_WINDOW);
-            let run = RunFacts::read(&runs[&(agent, k)])?;
-            writeln!(
+            let run: RunFacts = read_json(&runs[&(agent, k)].join("summary.json"))?;
+            let _ = writeln!(
                 per_run,
                 "| {}-seed{k} | {} / {} | {:.1} % | {} | {} | {} | {:.0} |",
                 agent.name(),
@@ -196,11 +187,11 @@ pub fn write_outputs(
                 run.grasp_dataset,
                 distinct_recent_grasps(&rows, SUCCESS_WINDOW),
                 run.wall_seconds
-            )?;
+            );
             per_seed.push(curve);
         }
         if per_seed.is_empty() {
-            writeln!(summary, "| {} | no finished run | | |", agent.name())?;
+            let _ = writeln!(summary, "| {} | no finished run | | |", agent.name());
             continue;
         }
         let len = per_seed.iter().map(Vec::len).min().unwrap_or(0);
@@ -222,10 +213,7 @@ pub fn write_outputs(
             .map(|c| c[..len].iter().sum::<f64>() / len.max(1) as f64)
             .collect();
         let (overall, overall_se) = mean_and_stderr(&seed_means);
-        means_by_agent.push((
-            agent,
-            seeds.iter().copied().zip(seed_means.clone()).collect(),
-        ));
+        means_by_agent.push((agent, seeds.into_iter().zip(seed_means).collect()));
         let seed_lasts: Vec<f64> = per_seed
             .iter()
             .map(|c| c[..len].last().copied().unwrap_or(0.0))
@@ -233,7 +221,7 @@ pub fn write_outputs(
         let (last, last_se) = mean_and_stderr(&seed_lasts);
         let to60 = episodes_to_reach(&means, 0.6, SUCCESS_WINDOW)
             .map_or("not reached".to_string(), |e| e.to_string());
-        writeln!(
+        let _ = writeln!(
             summary,
             "| {} | {:.1} ± {:.1} % | {:.1} ± {:.1} % | {to60} |",
             agent.name(),
@@ -241,14 +229,14 @@ pub fn write_outputs(
             100.0 * overall_se,
             100.0 * last,
             100.0 * last_se
-        )?;
+        );
     }
     summary.push_str(&per_run);
-    summary.push_str(&comparisons(&means_by_agent)?);
+    summary.push_str(&comparisons(&means_by_agent));
     if !failed.is_empty() {
         summary.push_str("\nRuns that failed every attempt (not in the tables above):\n\n");
         for (name, error) in failed {
-            writeln!(summary, "- `{name}`:\n\n```text\n{error}\n```\n")?;
+            let _ = writeln!(summary, "- `{name}`:\n\n```text\n{error}\n```\n");
         }
     }
     let state = ExperimentState::read(out)?;
@@ -265,19 +253,15 @@ pub fn write_outputs(
         );
         for (name, record) in retried {
             let last_host = record.host.as_deref().unwrap_or("?");
-            writeln!(
+            let n = record.retries.len();
+            let plural = if n == 1 { "y" } else { "ies" };
+            let _ = writeln!(
                 summary,
-                "- `{name}`: {} retr{}, last process on {last_host}:",
-                record.retries.len(),
-                if record.retries.len() == 1 {
-                    "y"
-                } else {
-                    "ies"
-                }
-            )?;
+                "- `{name}`: {n} retr{plural}, last process on {last_host}:"
+            );
             for retry in &record.retries {
                 let first = retry.lines().next().unwrap_or("");
-                writeln!(summary, "  - {first}")?;
+                let _ = writeln!(summary, "  - {first}");
             }
         }
     }
@@ -291,10 +275,10 @@ pub fn write_outputs(
                 oracle_source_seed(exp.root_seed)
             ),
         };
-        write!(
+        let _ = write!(
             summary,
             "\nThe oracle's grasps (`oracle-grasps.json`): {source}.\n"
-        )?;
+        );
     }
     let episodes = episodes.into_inner().map_err(|e| e.into_error())?;
     for (name, bytes) in [

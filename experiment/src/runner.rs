@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Context, Result, bail};
+use crate::error::{Context, Result, bail, invalid};
 use garla_actors::logs::read_episodes;
 use garla_run::GarlaConfig;
 
@@ -69,12 +69,10 @@ pub fn run_with<P: Placement>(
 ) -> Result<PathBuf> {
     let text =
         std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
-    let exp: ExperimentFile = toml::from_str(&text)
-        .map_err(|e| crate::ExperimentError::Invalid(format!("{}: {e}", file.display())))?;
     let ExperimentFile {
         experiment: exp,
         overrides,
-    } = exp;
+    } = toml::from_str(&text).map_err(|e| invalid!("{}: {e}", file.display()))?;
     exp.validate()
         .with_context(|| format!("in {}", file.display()))?;
     let here = file.parent().unwrap_or(Path::new("."));
@@ -86,18 +84,15 @@ pub fn run_with<P: Placement>(
     std::fs::create_dir_all(out.join("runs"))
         .with_context(|| format!("cannot create {}", out.display()))?;
     let _lock = FolderLock::take(out)?;
-    let file_oracle: Option<Vec<u64>> =
-        match &exp.oracle_file {
-            Some(p) => {
-                let path = here.join(p);
-                let text = std::fs::read_to_string(&path)
-                    .with_context(|| format!("cannot read the oracle file {}", path.display()))?;
-                Some(serde_json::from_str(&text).with_context(|| {
-                    format!("{} is not a JSON list of grasp ids", path.display())
-                })?)
-            }
-            None => None,
-        };
+    let mut file_oracle: Option<Vec<u64>> = None;
+    if let Some(p) = &exp.oracle_file {
+        let path = here.join(p);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("cannot read the oracle file {}", path.display()))?;
+        let ids = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not a JSON list of grasp ids", path.display()))?;
+        file_oracle = Some(ids);
+    }
     let branch = exp.stability_branch.as_ref().map(|p| here.join(p));
     let actors = exp.actors.unwrap_or(base.run.actors);
     let job = |name: String, config: Option<GarlaConfig>| RunJob {

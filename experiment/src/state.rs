@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Context, Result, bail};
+use crate::error::{Context, Result, bail, read_json};
 use serde::{Deserialize, Serialize};
 
 /// The experiment folder's record of its runs.
@@ -17,10 +17,11 @@ pub const LOCK_FILE: &str = "experiment.lock";
 pub const RUN_LOG: &str = "garla.log";
 
 /// Where a run stands.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RunStatus {
     /// Waiting for a free slot (or for its config).
+    #[default]
     Queued,
     /// A process is training it.
     Running,
@@ -33,7 +34,7 @@ pub enum RunStatus {
 }
 
 /// One run's entry in `experiment-state.json`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
     /// Where it stands.
     pub status: RunStatus,
@@ -55,25 +56,7 @@ pub struct RunRecord {
     /// Why earlier attempts were retried, oldest first.
     pub retries: Vec<String>,
     /// `host:port` of its current process's `/metrics` (while it runs).
-    #[serde(default)]
     pub metrics: Option<String>,
-}
-
-impl RunRecord {
-    pub(crate) fn queued(target: u64) -> Self {
-        Self {
-            status: RunStatus::Queued,
-            attempts: 0,
-            target,
-            host: None,
-            pid: None,
-            started_unix: None,
-            finished_unix: None,
-            error: None,
-            retries: Vec::new(),
-            metrics: None,
-        }
-    }
 }
 
 /// `experiment-state.json`: every run's record, by name.
@@ -154,10 +137,8 @@ struct EndOfRun {
 /// episode target with at least that many episodes; an interrupted run's summary does not
 /// count).
 pub fn finished(dir: &Path, episodes: u64) -> bool {
-    std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
-        .and_then(|text| serde_json::from_str::<EndOfRun>(&text).ok())
-        .is_some_and(|end| end.ended_by == "episodes" && end.episodes >= episodes)
+    read_json::<EndOfRun>(&dir.join("summary.json"))
+        .is_ok_and(|end| end.ended_by == "episodes" && end.episodes >= episodes)
 }
 
 /// The end of a failed attempt's log: from its last `Error:` line (anyhow's report) on, or

@@ -57,13 +57,11 @@ pub struct ExperimentProgress {
 /// last drop in time count).
 fn recent_rate(rows: &[EpisodeRow], window: usize) -> Option<f64> {
     let wall = |i: usize| rows[i].wall_seconds;
-    let mut start = rows.len().saturating_sub(window);
-    if let Some(resumed) = (start + 1..rows.len())
+    let last_window = rows.len().saturating_sub(window);
+    let start = (last_window + 1..rows.len())
         .rev()
         .find(|&i| wall(i) < wall(i - 1))
-    {
-        start = resumed;
-    }
+        .unwrap_or(last_window);
     let span = rows.last()?.wall_seconds - wall(start);
     let episodes = (rows.len() - 1 - start) as f64;
     (span > 0.0 && episodes > 0.0).then(|| episodes / span)
@@ -84,20 +82,18 @@ pub fn progress(dir: &Path) -> Result<ExperimentProgress> {
     for (name, record) in &state.runs {
         let run_dir = dir.join("runs").join(name);
         let rows = read_episodes(&run_dir).unwrap_or_default();
-        let window = SUCCESS_WINDOW;
-        let recent = &rows[rows.len().saturating_sub(window)..];
+        let recent = &rows[rows.len().saturating_sub(SUCCESS_WINDOW)..];
         let success_last_200 = if recent.is_empty() {
             0.0
         } else {
             recent.iter().filter(|r| r.success).count() as f64 / recent.len() as f64
         };
-        let rate = recent_rate(&rows, window);
+        let rate = recent_rate(&rows, SUCCESS_WINDOW);
         let target = record.target;
         let episodes = rows.len() as u64;
-        let eta_seconds = match (record.status == RunStatus::Running, rate) {
-            (true, Some(r)) => Some(target.saturating_sub(episodes) as f64 / r),
-            _ => None,
-        };
+        let eta_seconds = rate
+            .filter(|_| record.status == RunStatus::Running)
+            .map(|r| target.saturating_sub(episodes) as f64 / r);
         runs.push(RunProgress {
             run: name.clone(),
             status: record.status.clone(),

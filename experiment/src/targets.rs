@@ -73,21 +73,17 @@ impl PrometheusTargets {
         self.live.contains_key(run)
     }
 
-    /// The target groups, one per live run, in run-name order.
-    pub fn groups(&self) -> Vec<TargetGroup> {
-        self.live
+    /// Writes the target groups, one per live run, in run-name order.
+    fn write(&self) -> Result<()> {
+        let groups: Vec<TargetGroup> = self
+            .live
             .values()
             .map(|endpoint| TargetGroup {
                 targets: vec![endpoint.clone()],
-                labels: [("experiment".to_string(), self.experiment.clone())]
-                    .into_iter()
-                    .collect(),
+                labels: BTreeMap::from([("experiment".to_string(), self.experiment.clone())]),
             })
-            .collect()
-    }
-
-    fn write(&self) -> Result<()> {
-        let text = serde_json::to_string_pretty(&self.groups())?;
+            .collect();
+        let text = serde_json::to_string_pretty(&groups)?;
         garla_support::fs::write_atomic(&self.path, text.as_bytes())
             .with_context(|| format!("cannot write {}", self.path.display()))
     }

@@ -24,9 +24,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-use crate::error::{Context, ExperimentError, Result, bail};
+use crate::error::{Context, Result, bail, invalid};
 
-use super::process::Spawned;
+use super::process::{Spawned, quietly};
 use super::{Ended, Launch, Placement};
 
 /// The environment variable that replaces the ssh command (split into words like a shell).
@@ -52,37 +52,29 @@ pub fn read_hostfile(path: &Path) -> Result<Vec<Host>> {
 pub fn parse_hostfile(text: &str, origin: &str) -> Result<Vec<Host>> {
     let mut hosts: Vec<Host> = Vec::new();
     for (i, line) in text.lines().enumerate() {
-        let at = || format!("{origin} line {}", i + 1);
-        let words: Vec<&str> = line
-            .split('#')
-            .next()
-            .unwrap_or("")
-            .split_whitespace()
-            .collect();
+        let at = format!("{origin} line {}", i + 1);
+        let content = line.split('#').next().unwrap_or("");
+        let words: Vec<&str> = content.split_whitespace().collect();
         match words.as_slice() {
             [] => continue,
             ["host", destination, rest @ ..] => {
                 if !valid_destination(destination) {
                     bail!(
-                        "{}: {destination:?} is not an ssh destination: use [user@]host with \
-                         letters, digits, '.', '_' and '-', starting with a letter or digit",
-                        at()
+                        "{at}: {destination:?} is not an ssh destination: use [user@]host with \
+                         letters, digits, '.', '_' and '-', starting with a letter or digit"
                     );
                 }
                 let slots = match rest {
                     [] => 1,
-                    [n] => n.parse::<usize>().ok().filter(|&n| n >= 1).ok_or_else(|| {
-                        ExperimentError::Invalid(format!(
-                            "{}: slots {n:?} must be a whole number ≥ 1",
-                            at()
-                        ))
-                    })?,
-                    _ => bail!("{}: expected `host DESTINATION [SLOTS]`", at()),
+                    [n] => match n.parse::<usize>() {
+                        Ok(n) if n >= 1 => n,
+                        _ => bail!("{at}: slots {n:?} must be a whole number ≥ 1"),
+                    },
+                    _ => bail!("{at}: expected `host DESTINATION [SLOTS]`"),
                 };
                 if hosts.iter().any(|h| h.destination == *destination) {
                     bail!(
-                        "{}: {destination} is listed twice; give it one line with all its slots",
-                        at()
+                        "{at}: {destination} is listed twice; give it one line with all its slots"
                     );
                 }
                 hosts.push(Host {
@@ -90,10 +82,9 @@ pub fn parse_hostfile(text: &str, origin: &str) -> Result<Vec<Host>> {
                     slots,
                 });
             }
-            [word, ..] => bail!(
-                "{}: unknown line start {word:?}: expected `host DESTINATION [SLOTS]`",
-                at()
-            ),
+            [word, ..] => {
+                bail!("{at}: unknown line start {word:?}: expected `host DESTINATION [SLOTS]`")
+            }
         }
     }
     if hosts.is_empty() {
@@ -104,17 +95,12 @@ pub fn parse_hostfile(text: &str, origin: &str) -> Result<Vec<Host>> {
 
 fn valid_destination(destination: &str) -> bool {
     let host = destination.rsplit('@').next().unwrap_or("");
-    let user_ok = match destination.split_once('@') {
-        Some((user, _)) => !user.is_empty() && !user.contains('@'),
-        None => true,
-    };
     let name_ok = |s: &str| {
         s.chars().next().is_some_and(|c| c.is_ascii_alphanumeric())
             && s.chars()
                 .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'))
     };
-    user_ok
-        && name_ok(host)
+    name_ok(host)
         && destination
             .split_once('@')
             .is_none_or(|(user, _)| name_ok(user))
@@ -123,14 +109,9 @@ fn valid_destination(destination: &str) -> bool {
 /// The ssh command's words: `GARLA_SSH`'s, or `ssh -o BatchMode=yes -o ConnectTimeout=10`.
 pub fn ssh_command() -> Result<Vec<String>> {
     match std::env::var(SSH_ENV) {
-        Ok(words) => {
-            let split = shlex::split(&words)
-                .filter(|w| !w.is_empty())
-                .ok_or_else(|| {
-                    ExperimentError::Invalid(format!("{SSH_ENV}={words:?} is not a command line"))
-                })?;
-            Ok(split)
-        }
+        Ok(words) => shlex::split(&words)
+            .filter(|w| !w.is_empty())
+            .ok_or_else(|| invalid!("{SSH_ENV}={words:?} is not a command line")),
         Err(_) => Ok(["ssh", "-o", "BatchMode=yes", "-o", "ConnectTimeout=10"]
             .map(String::from)
             .to_vec()),
@@ -146,24 +127,18 @@ pub fn remote(ssh: &[String], destination: &str, remote: &str) -> Command {
 
 /// Quotes words into one POSIX shell command line.
 pub fn shell_line<S: AsRef<str>>(words: &[S]) -> Result<String> {
-    let words: Vec<&str> = words.iter().map(AsRef::as_ref).collect();
-    shlex::try_join(words).map_err(|_| {
-        ExperimentError::Invalid("a word of the remote command holds a NUL byte".into())
-    })
+    shlex::try_join(words.iter().map(AsRef::as_ref))
+        .map_err(|_| invalid!("a word of the remote command holds a NUL byte"))
 }
 
 /// The remote command line of one run: in the same folder as here, record the process's pid
 /// in `pid_file` (on the shared filesystem), then become `exe args…`.
 pub fn run_line(cwd: &Path, pid_file: &Path, exe: &Path, args: &[String]) -> Result<String> {
-    let path = |p: &Path| p.display().to_string();
-    let mut words = vec![path(exe)];
-    words.extend(args.iter().cloned());
-    Ok(format!(
-        "cd {} && echo $$ > {} && exec {}",
-        shell_line(&[path(cwd)])?,
-        shell_line(&[path(pid_file)])?,
-        shell_line(&words)?
-    ))
+    let quoted = |p: &Path| shell_line(&[p.display().to_string()]);
+    let mut words = vec![exe.display().to_string()];
+    words.extend_from_slice(args);
+    let (cwd, pid_file, line) = (quoted(cwd)?, quoted(pid_file)?, shell_line(&words)?);
+    Ok(format!("cd {cwd} && echo $$ > {pid_file} && exec {line}"))
 }
 
 /// Checks that `host` answers over ssh and sees `exe` (the shared filesystem); the error
@@ -196,25 +171,15 @@ pub fn preflight(ssh: &[String], host: &Host, exe: &Path) -> Result<()> {
 
 /// Whether `host` still answers over ssh (after a run's process there ended abnormally).
 pub fn answers(ssh: &[String], host: &str) -> bool {
-    remote(ssh, host, "true")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
+    quietly(&mut remote(ssh, host, "true"))
 }
 
 /// Sends `signal` (`INT`, `TERM`) to the process whose pid is in `pid_file` on `host`; best
 /// effort (the host may be gone).
 pub fn signal(ssh: &[String], host: &str, pid_file: &Path, signal: &str) {
-    let Some(pid) = read_pid(pid_file) else {
-        return;
-    };
-    let _ = remote(ssh, host, &format!("kill -{signal} {pid}"))
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status();
+    if let Some(pid) = read_pid(pid_file) {
+        quietly(&mut remote(ssh, host, &format!("kill -{signal} {pid}")));
+    }
 }
 
 /// The pid a run's remote shell wrote.
@@ -234,7 +199,7 @@ pub fn pid_file(run_dir: &Path) -> PathBuf {
 pub struct Hosts {
     hosts: Vec<Host>,
     ssh: Vec<String>,
-    busy: BTreeMap<usize, usize>,
+    busy: Vec<usize>,
     down: BTreeSet<usize>,
     failed_on: BTreeMap<String, BTreeSet<usize>>,
 }
@@ -273,9 +238,9 @@ impl Hosts {
     /// These hosts, reached with the words of `ssh`, unchecked.
     pub fn new(hosts: Vec<Host>, ssh: Vec<String>) -> Self {
         Self {
+            busy: vec![0; hosts.len()],
             hosts,
             ssh,
-            busy: BTreeMap::new(),
             down: BTreeSet::new(),
             failed_on: BTreeMap::new(),
         }
@@ -291,22 +256,11 @@ impl Placement for Hosts {
     /// that is up has failed it, any of them with a free slot; the one with the most free
     /// slots (hostfile order among equals).
     fn slot_for(&self, run: &str) -> Option<usize> {
-        let up: Vec<usize> = (0..self.hosts.len())
-            .filter(|i| !self.down.contains(i))
-            .collect();
-        let failed = self.failed_on.get(run);
-        let fresh: Vec<usize> = up
-            .iter()
-            .copied()
-            .filter(|i| failed.is_none_or(|f| !f.contains(i)))
-            .collect();
-        let candidates = if fresh.is_empty() { up } else { fresh };
-        candidates
-            .into_iter()
-            .map(|i| {
-                let used = self.busy.get(&i).copied().unwrap_or(0);
-                (self.hosts[i].slots.saturating_sub(used), i)
-            })
+        let up = (0..self.hosts.len()).filter(|i| !self.down.contains(i));
+        let failed = |i: &usize| self.failed_on.get(run).is_some_and(|f| f.contains(i));
+        let any_fresh = up.clone().any(|i| !failed(&i));
+        up.filter(|i| !any_fresh || !failed(i))
+            .map(|i| (self.hosts[i].slots.saturating_sub(self.busy[i]), i))
             .filter(|&(free, _)| free > 0)
             .max_by_key(|&(free, i)| (free, std::cmp::Reverse(i)))
             .map(|(_, i)| i)
@@ -322,9 +276,9 @@ impl Placement for Hosts {
         let cwd = std::env::current_dir().context("cannot read the current folder")?;
         let line = run_line(&cwd, &pid_file, launch.program, launch.args)?;
         let destination = self.hosts[slot].destination.clone();
-        let command = remote(&self.ssh, &destination, &line);
-        let client = Spawned::start(command, launch.log, launch.attempt, &destination)?;
-        *self.busy.entry(slot).or_default() += 1;
+        let mut command = remote(&self.ssh, &destination, &line);
+        let client = Spawned::start(&mut command, launch.log, launch.attempt, &destination)?;
+        self.busy[slot] += 1;
         Ok(RemoteProcess {
             host: slot,
             client,
@@ -354,9 +308,7 @@ impl Placement for Hosts {
     /// no longer answers ssh takes no more runs.
     fn ended(&mut self, run: &str, process: RemoteProcess, ended: &Ended) -> Option<String> {
         let i = process.host;
-        if let Some(used) = self.busy.get_mut(&i) {
-            *used = used.saturating_sub(1);
-        }
+        self.busy[i] = self.busy[i].saturating_sub(1);
         if ended.success {
             return None;
         }
@@ -435,12 +387,12 @@ mod tests {
     fn runs_fill_the_freest_host_and_a_failed_run_moves_to_another() {
         let mut p = hosts(&[1, 2]);
         assert_eq!(p.slot_for("a"), Some(1));
-        *p.busy.entry(1).or_default() += 1;
+        p.busy[1] += 1;
         // One free slot on each: hostfile order.
         assert_eq!(p.slot_for("b"), Some(0));
         // `a` failed on h0: it waits for h1 rather than go back to h0.
         p.failed_on.entry("a".into()).or_default().insert(0);
-        *p.busy.entry(1).or_default() += 1;
+        p.busy[1] += 1;
         assert_eq!(p.slot_for("a"), None);
         assert_eq!(p.slot_for("b"), Some(0));
         // Once it failed on every host that is up, any free slot will do.
@@ -482,7 +434,6 @@ mod tests {
         let log = tmp.path().join("garla.log");
         let args = ["-c".to_string(), "exit 4".to_string()];
         let launch = Launch {
-            run: "r",
             task: 0,
             cpus: 1,
             program: Path::new("/bin/sh"),

@@ -39,7 +39,7 @@ impl Placement for Local {
     fn start(&mut self, _slot: (), launch: &Launch<'_>) -> Result<Spawned> {
         let mut command = Command::new(launch.program);
         command.args(launch.args);
-        let process = Spawned::start(command, launch.log, launch.attempt, "localhost")?;
+        let process = Spawned::start(&mut command, launch.log, launch.attempt, "localhost")?;
         self.busy += 1;
         Ok(process)
     }
@@ -76,7 +76,6 @@ mod tests {
         log: &'a std::path::Path,
     ) -> Launch<'a> {
         Launch {
-            run: "r",
             task: 0,
             cpus: 1,
             program: std::path::Path::new("/bin/sh"),

@@ -17,8 +17,6 @@ pub mod slurm;
 /// One attempt of a run, as the queue asks a backend to start it.
 #[derive(Debug, Clone, Copy)]
 pub struct Launch<'a> {
-    /// The run's name in the experiment.
-    pub run: &'a str,
     /// The run's index in the experiment (its Slurm array index).
     pub task: usize,
     /// The cores it needs (its Slurm `--cpus-per-task`).

@@ -19,10 +19,9 @@ use super::Ended;
 pub fn garla_binary() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot find the garla binary")?;
     let text = exe.to_string_lossy();
-    Ok(match text.strip_suffix(" (deleted)") {
-        Some(path) => PathBuf::from(path),
-        None => exe,
-    })
+    Ok(text
+        .strip_suffix(" (deleted)")
+        .map_or_else(|| exe.clone(), PathBuf::from))
 }
 
 /// Unix seconds now.
@@ -30,6 +29,17 @@ pub fn unix_now() -> f64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
+}
+
+/// Runs `command` to its end with no input and its output dropped; whether it exited with
+/// status 0 (false when it could not start).
+pub fn quietly(command: &mut Command) -> bool {
+    command
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
 }
 
 /// Opens a run's log for appending.
@@ -50,7 +60,7 @@ pub struct Spawned {
 impl Spawned {
     /// Starts `command` with its stdout and stderr appended to `log`, after the line
     /// `== attempt {attempt} on {host} at unix …: {command}`.
-    pub fn start(mut command: Command, log: &Path, attempt: u32, host: &str) -> Result<Self> {
+    pub fn start(command: &mut Command, log: &Path, attempt: u32, host: &str) -> Result<Self> {
         let mut file = append_to(log)?;
         writeln!(
             file,

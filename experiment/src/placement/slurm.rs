@@ -13,10 +13,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use crate::error::{Context, ExperimentError, Result, bail};
+use crate::error::{Context, Result, bail, invalid, read_json};
 use serde::{Deserialize, Serialize};
 
-use super::process::{append_to, garla_binary, unix_now};
+use super::process::{append_to, garla_binary, quietly, unix_now};
 use super::{Ended, Launch, Placement};
 
 /// The tasks file in the experiment folder: each task's `garla` command line and log.
@@ -73,44 +73,13 @@ impl TaskState {
     }
 }
 
-/// Checks that Slurm's client commands are here, and finds the template.
-pub fn check(options: &SlurmOptions) -> Result<()> {
-    for tool in ["sbatch", "squeue", "scancel"] {
-        let found = Command::new(tool)
-            .arg("--version")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        if !found {
-            bail!(
-                "{tool} is not installed here: --slurm submits with Slurm's client commands \
-                 (sbatch, squeue, scancel); run garla experiment on a machine of the cluster \
-                 (a login node), or install them (Debian: apt-get install slurm-client)"
-            );
-        }
-    }
-    if !options.template.is_file() {
-        bail!(
-            "the job script template {} is missing: pass --slurm-template FILE (the checkout's \
-             cluster/garla.slurm)",
-            options.template.display()
-        );
-    }
-    Ok(())
-}
-
 /// The template next to this binary's checkout (`target/*/garla` → `cluster/garla.slurm`),
 /// else `cluster/garla.slurm` from the current folder.
 pub fn default_template() -> PathBuf {
     garla_binary()
         .ok()
         .and_then(|exe| {
-            let file = exe
-                .parent()?
-                .parent()?
-                .parent()?
-                .join("cluster/garla.slurm");
+            let file = exe.ancestors().nth(3)?.join("cluster/garla.slurm");
             file.is_file().then_some(file)
         })
         .unwrap_or_else(|| PathBuf::from("cluster/garla.slurm"))
@@ -119,16 +88,16 @@ pub fn default_template() -> PathBuf {
 /// Adds `tasks` (by task index) to the experiment's tasks file.
 pub fn write_tasks(out: &Path, tasks: &BTreeMap<usize, SlurmTask>) -> Result<()> {
     let path = out.join(TASKS_FILE);
-    let mut all = read_tasks(&path).unwrap_or_default();
+    let mut all: BTreeMap<String, SlurmTask> = read_json(&path).unwrap_or_default();
     all.extend(tasks.iter().map(|(i, t)| (i.to_string(), t.clone())));
     garla_support::fs::write_atomic(&path, serde_json::to_string_pretty(&all)?.as_bytes())
         .with_context(|| format!("cannot write {}", path.display()))
 }
 
-fn read_tasks(path: &Path) -> Result<BTreeMap<String, SlurmTask>> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{} is malformed", path.display()))
+/// The task indices as Slurm lists them: `0,3,4`.
+fn comma_list(indices: &[usize]) -> String {
+    let list: Vec<String> = indices.iter().map(usize::to_string).collect();
+    list.join(",")
 }
 
 /// Submits the tasks `indices` of the experiment in `out` as one array job; its job id.
@@ -145,11 +114,10 @@ pub fn submit(
         .unwrap_or_else(|| "experiment".into());
     let logs = out.join("slurm");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
-    let list: Vec<String> = indices.iter().map(usize::to_string).collect();
     let mut command = Command::new("sbatch");
     command
         .arg("--parsable")
-        .arg(format!("--array={}", list.join(",")))
+        .arg(format!("--array={}", comma_list(indices)))
         .arg(format!("--job-name=garla-{name}"))
         .args(["--nodes=1", "--ntasks=1"])
         .arg(format!("--cpus-per-task={}", cpus_per_task.max(1)))
@@ -232,23 +200,18 @@ pub fn cancel(task: &str, signal: Option<&str>) {
     if let Some(signal) = signal {
         command.args(["--batch", "--signal", signal]);
     }
-    let _ = command
-        .arg(task)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status();
+    quietly(command.arg(task));
 }
 
 /// `garla experiment task --tasks FILE --index I`: becomes task `I`'s `garla` command line,
 /// its output appended to its run's log. Only returns on error.
 pub fn run_task(tasks: &Path, index: usize) -> Result<()> {
-    let all = read_tasks(tasks)?;
+    let all: BTreeMap<String, SlurmTask> = read_json(tasks)?;
     let task = all.get(&index.to_string()).ok_or_else(|| {
-        ExperimentError::Invalid(format!(
+        invalid!(
             "{} has no task {index}: was it written by this experiment?",
             tasks.display()
-        ))
+        )
     })?;
     let log = append_to(&task.log)?;
     let exe = garla_binary()?;
@@ -288,7 +251,22 @@ pub struct SlurmProcess {
 impl Slurm {
     /// Checks that Slurm's client commands are here and the template exists.
     pub fn new(options: SlurmOptions) -> Result<Self> {
-        check(&options)?;
+        for tool in ["sbatch", "squeue", "scancel"] {
+            if !quietly(Command::new(tool).arg("--version")) {
+                bail!(
+                    "{tool} is not installed here: --slurm submits with Slurm's client commands \
+                     (sbatch, squeue, scancel); run garla experiment on a machine of the cluster \
+                     (a login node), or install them (Debian: apt-get install slurm-client)"
+                );
+            }
+        }
+        if !options.template.is_file() {
+            bail!(
+                "the job script template {} is missing: pass --slurm-template FILE (the checkout's \
+                 cluster/garla.slurm)",
+                options.template.display()
+            );
+        }
         Ok(Self {
             options,
             program: None,
@@ -357,22 +335,14 @@ impl Placement for Slurm {
         }
         write_tasks(out, &self.unsubmitted)?;
         let indices: Vec<usize> = self.unsubmitted.keys().copied().collect();
-        let program = match &self.program {
-            Some(p) => p.clone(),
-            None => garla_binary()?,
-        };
+        let program = self.program.clone().map_or_else(garla_binary, Ok)?;
         let job = submit(&self.options, out, &indices, self.cpus_per_task, &program)?;
         eprintln!(
             "submitted Slurm array job {job} (tasks {})",
-            indices
-                .iter()
-                .map(usize::to_string)
-                .collect::<Vec<_>>()
-                .join(",")
+            comma_list(&indices)
         );
-        for index in indices {
-            self.task_ids.insert(index, format!("{job}_{index}"));
-        }
+        self.task_ids
+            .extend(indices.into_iter().map(|i| (i, format!("{job}_{i}"))));
         self.unsubmitted.clear();
         // Read the queue at the next poll.
         self.last_query = None;
@@ -399,12 +369,9 @@ impl Placement for Slurm {
     }
 
     fn try_wait(&self, process: &mut SlurmProcess) -> Result<Option<Ended>> {
-        let Some(id) = self.task_ids.get(&process.index) else {
+        let (Some(id), Some(_)) = (self.task_ids.get(&process.index), self.last_query) else {
             return Ok(None);
         };
-        if self.last_query.is_none() {
-            return Ok(None);
-        }
         Ok(match self.task_states.get(id) {
             Some(state) if !state.ended() => None,
             Some(state) => Some(Ended {
@@ -471,7 +438,7 @@ mod tests {
         };
         write_tasks(dir.path(), &[(0, task("a")), (1, task("b"))].into()).unwrap();
         write_tasks(dir.path(), &[(1, task("--resume"))].into()).unwrap();
-        let all = read_tasks(&dir.path().join(TASKS_FILE)).unwrap();
+        let all: BTreeMap<String, SlurmTask> = read_json(&dir.path().join(TASKS_FILE)).unwrap();
         assert_eq!(all["0"].args[1], "a");
         assert_eq!(all["1"].args[1], "--resume");
     }
