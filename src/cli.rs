@@ -155,20 +155,7 @@ pub(crate) enum Command {
     },
     /// Makes a run's CA, the learner's and the actors' certificates and passwords, and the
     /// `[transport]` table that turns on TLS, logins and access control with them.
-    Certs {
-        /// The folder to write.
-        #[arg(long)]
-        out: PathBuf,
-        /// The learner's host name or IP address as the actors reach it (repeat for more).
-        #[arg(long = "learner", required = true)]
-        learner_hosts: Vec<String>,
-        /// Days the certificates are valid.
-        #[arg(long, default_value_t = 365)]
-        days: u32,
-        /// Replace the files of an earlier set in the folder.
-        #[arg(long)]
-        force: bool,
-    },
+    Certs(garla_actors::transport::certs::CertsOptions),
     /// Ends every process of a run: publishes a stop on its control key.
     Stop {
         /// The run's config file (names the run id).
@@ -188,18 +175,8 @@ pub(crate) enum Command {
     Grasps {
         #[command(flatten)]
         task: TaskArgs,
-        /// Execute every feasible candidate and record whether the task succeeds.
-        #[arg(long)]
-        label: bool,
-        /// Draw the label map (cloud and candidates coloured by label) to this PNG.
-        #[arg(long)]
-        png: Option<PathBuf>,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-        /// Candidate cache file (default: one file per config under grasps.cache_dir).
-        #[arg(long)]
-        cache: Option<PathBuf>,
+        #[command(flatten)]
+        options: crate::commands::grasps::GraspsOptions,
     },
     /// Chapter 4's ATOG: the stability dataset and the pre-training of its branch.
     Atog {
@@ -209,55 +186,11 @@ pub(crate) enum Command {
     /// The ground truth of one policy: every feasible grasp executed R times with the
     /// policy's deterministic actions and R times with its training noise; writes each
     /// grasp's success rates as CSV.
-    Truth {
-        /// The run folder.
-        #[arg(long)]
-        run: PathBuf,
-        /// A checkpoint folder of that run (default: its newest).
-        #[arg(long)]
-        checkpoint: Option<PathBuf>,
-        /// Episodes per grasp and per mode.
-        #[arg(long, default_value_t = 5)]
-        repeats: usize,
-        /// Worker threads (default: the machine's cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Seed of the episodes.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// The CSV to write.
-        #[arg(long)]
-        out: PathBuf,
-    },
+    Truth(garla_studies::truth::TruthOptions),
     /// Does flipping mass help? At each checkpoint a run kept, retrains the classifier on the
     /// dataset as it stood under each weighting variant and several seeds, and scores it
     /// against that policy's ground truth; writes study.csv, study.svg and summary.md.
-    WeightingStudy {
-        /// The run folder (trained with run.keep_checkpoint_every_episodes > 0).
-        #[arg(long)]
-        run: PathBuf,
-        /// The study folder (ground truths are cached in it, so a rerun is quicker).
-        #[arg(long)]
-        out: PathBuf,
-        /// Classifier seeds per variant.
-        #[arg(long, default_value_t = 20)]
-        seeds: u64,
-        /// Ground-truth episodes per grasp and mode.
-        #[arg(long, default_value_t = 3)]
-        repeats: usize,
-        /// Epochs of each classifier training.
-        #[arg(long, default_value_t = 50)]
-        epochs: usize,
-        /// Comma-separated variants: unweighted, fm-c<c>-<two|min>.
-        #[arg(long, default_value = garla_studies::weighting::DEFAULT_VARIANTS, value_delimiter = ',')]
-        variants: Vec<garla_studies::weighting::Variant>,
-        /// Worker threads (default: the machine's cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Comma-separated episodes of the kept checkpoints to study (default: all).
-        #[arg(long, value_delimiter = ',')]
-        checkpoints: Option<Vec<u64>>,
-    },
+    WeightingStudy(garla_studies::weighting::StudyOptions),
     /// Throughput benchmarks.
     Bench {
         #[command(subcommand)]

@@ -157,24 +157,12 @@ fn main() -> anyhow::Result<()> {
                 garla_experiment::curves::write_curves_png(&dir)?.display()
             );
         }
-        Command::Certs {
-            out,
-            learner_hosts,
-            days,
-            force,
-        } => {
-            let table = garla_actors::transport::certs::run(
-                &garla_actors::transport::certs::CertsOptions {
-                    out: out.clone(),
-                    learner_hosts,
-                    days,
-                    force,
-                },
-            )?;
+        Command::Certs(options) => {
+            let table = garla_actors::transport::certs::run(&options)?;
             eprintln!(
                 "wrote {}: add its transport.toml to the run's config (below), copy the files \
                  to the machines it names, and use tls/HOST:PORT endpoints",
-                out.display()
+                options.out.display()
             );
             print!("{table}");
         }
@@ -186,19 +174,7 @@ fn main() -> anyhow::Result<()> {
         } => {
             commands::env_check::run(&task.load()?, seed, json)?;
         }
-        Command::Grasps {
-            task,
-            label,
-            png,
-            json,
-            cache,
-        } => {
-            let options = commands::grasps::GraspsOptions {
-                label,
-                png,
-                json,
-                cache,
-            };
+        Command::Grasps { task, options } => {
             commands::grasps::run(&task.load()?, &options)?;
         }
         Command::Atog {
@@ -248,44 +224,12 @@ fn main() -> anyhow::Result<()> {
             }
             atog::compare::compare(&config, &branch, retrained.as_deref(), &out)?;
         }
-        Command::Truth {
-            run,
-            checkpoint,
-            repeats,
-            threads,
-            seed,
-            out,
-        } => {
-            let report = truth::run(&truth::TruthOptions {
-                run,
-                checkpoint,
-                repeats,
-                threads,
-                seed,
-                out,
-            })?;
+        Command::Truth(options) => {
+            let report = truth::run(&options)?;
             println!("{}", serde_json::to_string(&report)?);
         }
-        Command::WeightingStudy {
-            run,
-            out,
-            seeds,
-            repeats,
-            epochs,
-            variants,
-            threads,
-            checkpoints,
-        } => {
-            let summary = weighting::run(&weighting::StudyOptions {
-                run,
-                out,
-                seeds,
-                repeats,
-                epochs,
-                variants,
-                threads,
-                checkpoints,
-            })?;
+        Command::WeightingStudy(options) => {
+            let summary = weighting::run(&options)?;
             print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Bench {

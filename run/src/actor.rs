@@ -3,8 +3,7 @@
 
 use std::time::Duration;
 
-use garla_actors::feeds::follow_control;
-use garla_actors::system::{expectation, start_rollouts};
+use garla_actors::system::expectation;
 use garla_actors::{Role, SessionMode, TransportConfig};
 
 use crate::GarlaConfig;
@@ -51,27 +50,18 @@ async fn run_async(options: ActorOptions) -> Result<()> {
     let mut io = open_io(&transport, &config.run.id, &sender, &labels).await?;
     let expect = expectation(&config.run.id, task.dims, config.env.max_episode_steps);
     check_learner_fingerprint(&io.transport, &expect, &task, config).await?;
-    let (control, control_tx, _task) = follow_control(
-        &io.transport,
-        expect,
-        io.drops.clone(),
-        Some(io.metrics.clone()),
-    )
-    .await?;
-    let rollouts = start_rollouts(
-        io.transport.clone(),
-        io.metrics.clone(),
-        io.drops.clone(),
-        rollout_config(
+    let (control, control_tx, _task) = io.follow_control(expect).await?;
+    let local_metrics = Some(io.metrics.clone());
+    let rollouts = io
+        .start_rollouts(rollout_config(
             config,
             &task,
             options.actors,
             seed,
             control.clone(),
-            Some(io.metrics.clone()),
-        ),
-    )
-    .await?;
+            local_metrics,
+        ))
+        .await?;
     io.serve_metrics(
         options.metrics.as_deref(),
         garla_actors::Role::Actor,

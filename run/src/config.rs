@@ -10,7 +10,7 @@ use garla_envs::{EnvConfig, GraspsConfig, TaskKind};
 use garla_learner::LearnerConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Result, RunError};
+use crate::error::{Context, Result, RunError};
 
 /// A whole garla config file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -69,11 +69,7 @@ impl GarlaConfig {
 
     /// Parses and validates config text; `origin` names it in errors.
     pub fn parse(text: &str, origin: &str) -> Result<Self> {
-        let config: GarlaConfig =
-            toml::from_str(text).map_err(|e| garla_envs::EnvError::ConfigParse {
-                origin: origin.to_string(),
-                message: e.to_string(),
-            })?;
+        let config: GarlaConfig = parse_toml(text, origin)?;
         config.validate()?;
         Ok(config)
     }
@@ -97,26 +93,23 @@ impl GarlaConfig {
     /// The shipped config of a task (`configs/<task>.toml`, embedded in the binary): the
     /// seed's settings for it.
     pub fn shipped(task: TaskKind) -> Result<Self> {
-        match task {
-            TaskKind::Door => {
-                Self::parse(include_str!("../../configs/door.toml"), "configs/door.toml")
-            }
-            TaskKind::Switch => Self::parse(
-                include_str!("../../configs/switch.toml"),
-                "configs/switch.toml",
-            ),
-            TaskKind::Mug => {
-                Self::parse(include_str!("../../configs/mug.toml"), "configs/mug.toml")
-            }
-            TaskKind::Pitcher => Self::parse(
-                include_str!("../../configs/pitcher.toml"),
-                "configs/pitcher.toml",
-            ),
-            TaskKind::Cylinder => Self::parse(
-                include_str!("../../configs/cylinder.toml"),
-                "configs/cylinder.toml",
-            ),
+        // The file's text and its name in errors, from one spelling of the name.
+        macro_rules! shipped {
+            ($file:literal) => {
+                (
+                    include_str!(concat!("../../configs/", $file)),
+                    concat!("configs/", $file),
+                )
+            };
         }
+        let (text, origin) = match task {
+            TaskKind::Door => shipped!("door.toml"),
+            TaskKind::Switch => shipped!("switch.toml"),
+            TaskKind::Mug => shipped!("mug.toml"),
+            TaskKind::Pitcher => shipped!("pitcher.toml"),
+            TaskKind::Cylinder => shipped!("cylinder.toml"),
+        };
+        Self::parse(text, origin)
     }
 
     /// The config of a task: the file if given, else the task's shipped config (see
@@ -150,11 +143,7 @@ const MAX_BASE_DEPTH: usize = 8;
 /// A config file as a table, with its `base` chain (if any) resolved.
 fn read_table(path: &Path, depth: usize) -> Result<toml::Table> {
     let text = read_config(path)?;
-    let mut table: toml::Table =
-        toml::from_str(&text).map_err(|e| garla_envs::EnvError::ConfigParse {
-            origin: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+    let mut table: toml::Table = parse_toml(&text, &path.display().to_string())?;
     let Some(base) = table.remove("base") else {
         return Ok(table);
     };
@@ -172,20 +161,26 @@ fn read_table(path: &Path, depth: usize) -> Result<toml::Table> {
         )));
     }
     let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
-    let mut merged = read_table(&base_path, depth + 1).map_err(|e| RunError::Base {
-        path: path.display().to_string(),
-        source: Box::new(e),
-    })?;
+    let mut merged = read_table(&base_path, depth + 1)
+        .with_context(|| format!("in the base of {}", path.display()))?;
     merge_tables(&mut merged, &table);
     Ok(merged)
 }
 
+/// `text` as TOML of type `T`; a syntax or schema error names `origin`.
+fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, origin: &str) -> Result<T> {
+    toml::from_str(text).map_err(|e| {
+        RunError::Env(garla_envs::EnvError::ConfigParse {
+            origin: origin.to_string(),
+            message: e.to_string(),
+        })
+    })
+}
+
 /// The text of a config file.
 fn read_config(path: &Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|source| RunError::ReadConfig {
-        path: path.display().to_string(),
-        source,
-    })
+    std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config file {}", path.display()))
 }
 
 /// Writes every key of `over` into `base`; tables merge recursively, anything else replaces.

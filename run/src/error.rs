@@ -5,24 +5,6 @@ use thiserror::Error;
 /// Errors of `garla-run`.
 #[derive(Debug, Error)]
 pub enum RunError {
-    /// A config file cannot be read.
-    #[error("cannot read config file {path}")]
-    ReadConfig {
-        /// The file.
-        path: String,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The `base` of a config file is broken (its own error follows).
-    #[error("in the base of {path}")]
-    Base {
-        /// The file whose `base` it is.
-        path: String,
-        /// What is wrong with the base.
-        #[source]
-        source: Box<RunError>,
-    },
     /// A config, a command-line option or a run's files cannot work together; the message
     /// names the key or option and what to do.
     #[error("{0}")]
@@ -31,45 +13,15 @@ pub enum RunError {
     /// and how to continue the run.
     #[error("{0}")]
     Stopped(String),
-    /// A file of the run could not be written.
-    #[error("cannot write {path}")]
-    Write {
-        /// The file.
-        path: String,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The process could not start what it runs on (the async runtime, a signal handler).
-    #[error("cannot {what}")]
-    System {
-        /// What could not be started.
-        what: &'static str,
-        /// The operating system's error.
-        #[source]
-        source: std::io::Error,
-    },
-    /// The stability prior of the task's candidates could not be computed.
-    #[error(
-        "config key `learner.togc.stability_branch`: the stability prior of the task's \
-         candidates from {branch}"
-    )]
-    StabilityPrior {
-        /// The branch checkpoint.
-        branch: String,
-        /// Why.
-        #[source]
-        source: garla_atog::AtogError,
-    },
+    /// An operating-system call failed (a config file, a run file, the async runtime).
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+    /// The task's stability prior could not be computed.
+    #[error(transparent)]
+    Atog(#[from] garla_atog::AtogError),
     /// The run's learning curve could not be drawn.
-    #[error("cannot draw {path}")]
-    Plot {
-        /// The picture.
-        path: String,
-        /// Why.
-        #[source]
-        source: garla_plots::PlotError,
-    },
+    #[error(transparent)]
+    Plot(#[from] garla_plots::PlotError),
     /// The config could not be written as TOML.
     #[error("cannot write the config as TOML: {0}")]
     Toml(#[from] toml::ser::Error),
@@ -94,26 +46,26 @@ pub enum RunError {
     /// The `/metrics` endpoint.
     #[error(transparent)]
     Metrics(#[from] garla_actors::MetricsError),
-}
-
-impl RunError {
-    /// A constructor for [`RunError::Write`] naming `path`.
-    pub fn write(path: impl AsRef<std::path::Path>) -> impl FnOnce(std::io::Error) -> RunError {
-        let path = path.as_ref().display().to_string();
-        move |source| RunError::Write { path, source }
-    }
+    /// Where `source` happened (the config file, the run file, what was starting).
+    #[error("{context}")]
+    Context {
+        /// Where, or doing what.
+        context: String,
+        /// What went wrong there.
+        #[source]
+        source: Box<RunError>,
+    },
 }
 
 /// `Result` with a [`RunError`].
 pub type Result<T, E = RunError> = std::result::Result<T, E>;
+
+garla_support::error_context!(RunError);
 
 /// A multi-threaded tokio runtime for one of a run's processes.
 pub(crate) fn runtime() -> Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
-        .map_err(|source| RunError::System {
-            what: "start the tokio runtime",
-            source,
-        })
+        .context("cannot start the tokio runtime")
 }

@@ -4,6 +4,8 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use garla_actors::feeds::{ControlWatch, RunControl, follow_control};
+use garla_actors::system::{RolloutSide, RolloutSideConfig, start_rollouts};
 use garla_actors::{
     GraspEntry, GraspTable, Metrics, MetricsServer, Role, Transport, TransportConfig,
 };
@@ -12,9 +14,11 @@ use garla_learner::{GraspSelector, StabilityInput, TogcInput, Weighting};
 use garla_protocol::DropCounter;
 use garla_replay::ReplayDims;
 use garla_types::{GoalEnv, GoalReward};
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
 
 use crate::GarlaConfig;
-use crate::error::{Result, RunError};
+use crate::error::{Context, Result, RunError};
 
 /// The task as the runtime sees it.
 pub struct TaskSetup {
@@ -77,11 +81,12 @@ fn stability_priors(
         return Ok(None);
     };
     let started = std::time::Instant::now();
-    let priors = garla_atog::stability_priors(candidates, branch).map_err(|source| {
-        RunError::StabilityPrior {
-            branch: branch.display().to_string(),
-            source,
-        }
+    let priors = garla_atog::stability_priors(candidates, branch).with_context(|| {
+        format!(
+            "config key `learner.togc.stability_branch`: the stability prior of the task's \
+             candidates from {}",
+            branch.display()
+        )
     })?;
     let mean = priors.iter().map(|&p| f64::from(p)).sum::<f64>() / priors.len().max(1) as f64;
     tracing::info!(
@@ -127,10 +132,10 @@ pub fn rollout_config(
     task: &TaskSetup,
     actors: usize,
     seed: u64,
-    control: garla_actors::feeds::ControlWatch,
+    control: ControlWatch,
     local_metrics: Option<Metrics>,
-) -> garla_actors::system::RolloutSideConfig {
-    garla_actors::system::RolloutSideConfig {
+) -> RolloutSideConfig {
+    RolloutSideConfig {
         env: config.env.clone(),
         controller: config.grasps.controller.clone(),
         table: task.table.clone(),
@@ -204,6 +209,22 @@ pub async fn open_io(
 }
 
 impl RunIo {
+    /// Follows the run's control key (stop, pause, checkpoint) on this session, counting
+    /// what it drops in this process's metrics.
+    pub async fn follow_control(
+        &self,
+        expect: garla_protocol::Expectation,
+    ) -> Result<(ControlWatch, watch::Sender<RunControl>, JoinHandle<()>)> {
+        let metrics = Some(self.metrics.clone());
+        Ok(follow_control(&self.transport, expect, self.drops.clone(), metrics).await?)
+    }
+
+    /// Starts the rollout actors of `config` on this session.
+    pub async fn start_rollouts(&self, config: RolloutSideConfig) -> Result<RolloutSide> {
+        let (transport, metrics) = (self.transport.clone(), self.metrics.clone());
+        Ok(start_rollouts(transport, metrics, self.drops.clone(), config).await?)
+    }
+
     /// Serves `/metrics` at `addr` (if given) from now on: called once the process's state is
     /// built (a resumed learner has restored its counters), so a scrape never sees a
     /// half-built process.

@@ -6,16 +6,15 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use garla_actors::feeds::follow_control;
 use garla_actors::run_folder::RunCounters;
-use garla_actors::system::{LearnerSideConfig, expectation, start_learner_side, start_rollouts};
+use garla_actors::system::{LearnerSideConfig, expectation, start_learner_side};
 use garla_actors::{RunFolder, TransportConfig};
 use garla_protocol::{Control, ControlCommand, Message};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::GarlaConfig;
-use crate::error::{Result, RunError, runtime};
+use crate::error::{Context, Result, RunError, runtime};
 use crate::setup::{agent_name, metric_labels, open_io, rollout_config, sender_id, task_setup};
 
 /// The file of a live run folder that names its process's `/metrics` endpoint (`host:port`).
@@ -107,10 +106,8 @@ pub fn draw_run_curve(dir: &std::path::Path, agent: &str) -> Result<PathBuf> {
         name: agent.to_string(),
         points,
     };
-    garla_plots::draw_curves(&[curve], &path).map_err(|source| RunError::Plot {
-        path: path.display().to_string(),
-        source,
-    })?;
+    garla_plots::draw_curves(&[curve], &path)
+        .with_context(|| format!("cannot draw {}", path.display()))?;
     Ok(path)
 }
 
@@ -179,13 +176,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     )
     .await?;
     let expect = expectation(&config.run.id, task.dims, config.env.max_episode_steps);
-    let (control, control_tx, _control_task) = follow_control(
-        &io.transport,
-        expect,
-        io.drops.clone(),
-        Some(io.metrics.clone()),
-    )
-    .await?;
+    let (control, control_tx, _control_task) = io.follow_control(expect).await?;
     let side = start_learner_side(
         io.transport.clone(),
         io.metrics.clone(),
@@ -220,31 +211,18 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         Some(endpoint) => {
             // Whole or not at all: the experiment's Prometheus targets read it while it runs.
             garla_support::fs::write_atomic(&endpoint_file, format!("{endpoint}\n").as_bytes())
-                .map_err(RunError::write(&endpoint_file))?;
+                .with_context(|| format!("cannot write {}", endpoint_file.display()))?;
             Some(RemoveOnDrop(endpoint_file))
         }
         None => None,
     };
     let rollouts = match options.embedded_actors {
-        Some(actors) => Some(
-            start_rollouts(
-                io.transport.clone(),
-                io.metrics.clone(),
-                io.drops.clone(),
-                rollout_config(
-                    &config,
-                    &task,
-                    actors,
-                    garla_actors::run_config::actor_seed(
-                        config.run.seed,
-                        1_000 * resumed_from.resumes,
-                    ),
-                    control.clone(),
-                    None,
-                ),
-            )
-            .await?,
-        ),
+        Some(actors) => {
+            let seed =
+                garla_actors::run_config::actor_seed(config.run.seed, 1_000 * resumed_from.resumes);
+            let rollouts = rollout_config(&config, &task, actors, seed, control.clone(), None);
+            Some(io.start_rollouts(rollouts).await?)
+        }
         None => None,
     };
     eprintln!(
@@ -278,10 +256,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     let mut last_log = Instant::now();
     let m = io.metrics.clone();
     let mut terminate = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .map_err(|source| RunError::System {
-        what: "listen for SIGTERM",
-        source,
-    })?;
+        .context("cannot listen for SIGTERM")?;
     let ended_by = loop {
         tokio::select! {
             _ = done.changed() => if *done.borrow() { break "episodes" },

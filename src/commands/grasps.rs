@@ -13,15 +13,19 @@ use serde::Serialize;
 use garla_run::GarlaConfig;
 
 /// Options of `garla grasps`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct GraspsOptions {
-    /// Execute every feasible candidate and record success.
+    /// Execute every feasible candidate and record whether the task succeeds.
+    #[arg(long)]
     pub label: bool,
-    /// Draw the label map to this PNG file.
+    /// Draw the label map (cloud and candidates coloured by label) to this PNG.
+    #[arg(long)]
     pub png: Option<PathBuf>,
     /// Print one JSON object.
+    #[arg(long)]
     pub json: bool,
-    /// Candidate cache file (default: one per config under the config's cache folder).
+    /// Candidate cache file (default: one file per config under grasps.cache_dir).
+    #[arg(long)]
     pub cache: Option<PathBuf>,
 }
 
