@@ -117,6 +117,30 @@ fn train_writes_a_run_folder_and_resume_continues_it() {
         "{second}"
     );
 
+    // A run folder whose config was edited to another replay capacity is refused on resume
+    // (the snapshot's header no longer sizes the buffer), naming what differs and touching
+    // nothing of the run.
+    let state = std::fs::read(run.join("checkpoint/state.json")).unwrap();
+    edit_config(
+        &run.join("config.toml"),
+        &[(
+            &["learner", "replay", "capacity"],
+            toml::Value::Integer(50_000),
+        )],
+    );
+    let edited = garla(&["train", "--resume", run_str, "--episodes", "24"]);
+    assert!(!edited.status.success());
+    let stderr = String::from_utf8_lossy(&edited.stderr);
+    assert!(
+        stderr.contains("capacity 100000 rows") && stderr.contains("says 50000 rows"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read(run.join("checkpoint/state.json")).unwrap(),
+        state
+    );
+    assert_eq!(csv_episodes(&run), (1..=20).collect::<Vec<u64>>());
+
     // A folder that is not a run cannot be resumed; the error names it.
     let bad = garla(&["train", "--resume", tmp.path().to_str().unwrap()]);
     assert!(!bad.status.success());

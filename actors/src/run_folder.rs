@@ -10,11 +10,12 @@
 //! ```
 //! A checkpoint is written into `checkpoint.new/` and then swapped in with renames, so a
 //! crash at any moment leaves a complete `checkpoint/` (or, between the two renames, a
-//! complete `checkpoint.old/`, which [`RunFolder::read_checkpoint`] falls back to).
+//! complete `checkpoint.old/`, which [`RunFolder::read_checkpoint`] and
+//! [`RunFolder::resume_checkpoint`] fall back to).
 
 use std::path::{Path, PathBuf};
 
-use garla_replay::RateLimiterCounters;
+use garla_replay::{RateLimiterCounters, ReplayBuffer, ReplayConfig, ReplayDims};
 use serde::{Deserialize, Serialize};
 
 use crate::RuntimeError;
@@ -70,6 +71,23 @@ pub struct RunFolder {
 
 fn read(path: &Path) -> Result<Vec<u8>, RuntimeError> {
     std::fs::read(path).map_err(RuntimeError::io(path))
+}
+
+/// The files of the checkpoint in `dir`; `replay.bin` too if `with_replay` and it is there
+/// (a kept checkpoint has no replay buffer).
+fn read_files(dir: &Path, with_replay: bool) -> Result<CheckpointFiles, RuntimeError> {
+    let state_path = dir.join("state.json");
+    let counters = serde_json::from_slice(&read(&state_path)?)
+        .map_err(|e| bad(&state_path, format!("is not a garla checkpoint state: {e}")))?;
+    Ok(CheckpointFiles {
+        learner: read(&dir.join("learner.ckpt"))?,
+        classifier: read(&dir.join("classifier.ckpt"))?,
+        replay: match dir.join("replay.bin") {
+            path if with_replay && path.exists() => read(&path)?,
+            _ => Vec::new(),
+        },
+        counters,
+    })
 }
 
 /// The [`RuntimeError::BadRunFolder`] of `path`.
@@ -243,21 +261,29 @@ impl RunFolder {
         Self::read_checkpoint_dir(&dir)
     }
 
+    /// The newest complete checkpoint, for a resume: its files (`replay` left empty) and its
+    /// replay buffer, streamed from `replay.bin` into a buffer of the run's `config` and
+    /// `dims`. A snapshot of another buffer is refused from its header, before anything is
+    /// allocated, and the file's bytes are never held beside the buffer they fill.
+    pub fn resume_checkpoint(
+        &self,
+        config: &ReplayConfig,
+        dims: ReplayDims,
+    ) -> Result<(CheckpointFiles, ReplayBuffer), RuntimeError> {
+        let dir = self
+            .checkpoint_dir()
+            .ok_or_else(|| bad(&self.dir, "holds no complete checkpoint"))?;
+        let files = read_files(&dir, false)?;
+        let path = dir.join("replay.bin");
+        let file = std::fs::File::open(&path).map_err(RuntimeError::io(&path))?;
+        let mut reader = std::io::BufReader::new(file);
+        let buffer = ReplayBuffer::read_snapshot_for(&mut reader, config, dims)?;
+        Ok((files, buffer))
+    }
+
     /// Reads the checkpoint in `dir` (a run's `checkpoint/`, or one it kept).
     pub fn read_checkpoint_dir(dir: &Path) -> Result<CheckpointFiles, RuntimeError> {
-        let state_path = dir.join("state.json");
-        let counters = serde_json::from_slice(&read(&state_path)?)
-            .map_err(|e| bad(&state_path, format!("is not a garla checkpoint state: {e}")))?;
-        Ok(CheckpointFiles {
-            learner: read(&dir.join("learner.ckpt"))?,
-            classifier: read(&dir.join("classifier.ckpt"))?,
-            // A kept checkpoint has no replay buffer.
-            replay: match dir.join("replay.bin") {
-                path if path.exists() => read(&path)?,
-                _ => Vec::new(),
-            },
-            counters,
-        })
+        read_files(dir, true)
     }
 
     /// Writes `summary.json` (whole: an experiment reads it to tell a finished run).

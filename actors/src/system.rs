@@ -144,11 +144,11 @@ pub async fn start_learner_side(
         )
         .await?;
     let (td3, togc, buffer, limiter, counters) = if config.resume {
-        let files = tokio::task::block_in_place(|| config.folder.read_checkpoint())?;
+        let (files, buffer) =
+            tokio::task::block_in_place(|| config.folder.resume_checkpoint(&lc.replay, dims))?;
         let restored = restore_bytes(&files.learner, &device)?;
         let togc =
             restore_classifier_bytes(&files.classifier, &device, "checkpoint/classifier.ckpt")?;
-        let buffer = ReplayBuffer::read_snapshot(&mut files.replay.as_slice())?;
         let limiter =
             SampleToInsertRatio::restore(lc.rate_limiter.clone(), files.counters.limiter)?;
         metrics.continue_from(&files.counters);

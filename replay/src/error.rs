@@ -148,6 +148,22 @@ pub enum ReplayError {
         /// What contradicts what.
         problem: String,
     },
+    /// A whole, consistent snapshot of another buffer than the one the run's config describes:
+    /// its capacity, HER strategy or dimensions differ. Refused before its arrays are
+    /// allocated, so a header cannot size the memory a resumed run takes.
+    #[error(
+        "the replay snapshot holds a buffer with {what} {snapshot}, the run's config says \
+         {expected}: resume with the run folder's own config.toml (the one the snapshot was \
+         written with), or start a new run"
+    )]
+    SnapshotMismatch {
+        /// What differs: `capacity`, `HER strategy` or `dimensions`.
+        what: &'static str,
+        /// The snapshot's value.
+        snapshot: String,
+        /// The config's value.
+        expected: String,
+    },
     /// Memory for the restored buffer could not be allocated.
     #[error(
         "restoring the replay snapshot needs {bytes} bytes for `{section}` and that allocation \

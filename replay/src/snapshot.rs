@@ -225,6 +225,33 @@ fn decode_her(tag: u8, k: u32) -> Result<GoalStrategy, ReplayError> {
 }
 
 impl Header {
+    /// Refuses a header of another buffer than `config` and `dims` describe.
+    fn check_matches(&self, config: &ReplayConfig, dims: ReplayDims) -> Result<(), ReplayError> {
+        let mismatch = |what, snapshot: String, expected: String| {
+            Err(ReplayError::SnapshotMismatch {
+                what,
+                snapshot,
+                expected,
+            })
+        };
+        if self.config.capacity != config.capacity {
+            let (s, e) = (self.config.capacity, config.capacity);
+            return mismatch("capacity", format!("{s} rows"), format!("{e} rows"));
+        }
+        if self.config.her != config.her {
+            let (s, e) = (self.config.her, config.her);
+            return mismatch("HER strategy", format!("{s:?}"), format!("{e:?}"));
+        }
+        if self.dims != dims {
+            return mismatch(
+                "dimensions",
+                format!("{:?}", self.dims),
+                format!("{dims:?}"),
+            );
+        }
+        Ok(())
+    }
+
     fn read(r: &mut impl Read) -> Result<Self, ReplayError> {
         let mut h = FieldReader {
             r,
@@ -486,6 +513,26 @@ impl ReplayBuffer {
     /// - [`ReplayError::SnapshotTooLarge`]: the full capacity cannot be allocated.
     /// - [`ReplayError::SnapshotIo`]: the reader failed.
     pub fn read_snapshot(r: &mut impl Read) -> Result<ReplayBuffer, ReplayError> {
+        Self::read_snapshot_checked(r, None)
+    }
+
+    /// [`ReplayBuffer::read_snapshot`] for a run resuming with `config` and `dims`: a snapshot
+    /// of another capacity, HER strategy or dimensions is refused
+    /// ([`ReplayError::SnapshotMismatch`]) as soon as its header is read, before anything is
+    /// allocated. The sampling seed is not compared: a restored buffer continues its own
+    /// random stream.
+    pub fn read_snapshot_for(
+        r: &mut impl Read,
+        config: &ReplayConfig,
+        dims: ReplayDims,
+    ) -> Result<ReplayBuffer, ReplayError> {
+        Self::read_snapshot_checked(r, Some((config, dims)))
+    }
+
+    fn read_snapshot_checked(
+        r: &mut impl Read,
+        expected: Option<(&ReplayConfig, ReplayDims)>,
+    ) -> Result<ReplayBuffer, ReplayError> {
         let mut magic = [0_u8; 8];
         let n = read_full(r, &mut magic).map_err(io_error("reading", "magic"))?;
         if magic[..n] != MAGIC[..n] {
@@ -502,6 +549,9 @@ impl ReplayBuffer {
         }
 
         let h = Header::read(r)?;
+        if let Some((config, dims)) = expected {
+            h.check_matches(config, dims)?;
+        }
         h.check()?;
         let mut scratch = Vec::new();
         let episodes = read_episodes(r, &h, &mut scratch)?;

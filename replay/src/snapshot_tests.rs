@@ -453,6 +453,67 @@ fn inconsistent_snapshots_are_refused() {
 }
 
 #[test]
+fn a_snapshot_of_another_buffer_is_refused_before_its_arrays_are_allocated() {
+    let her = GoalStrategy::Future { k: 4 };
+    let buf = wrapped(her);
+    let bytes = snapshot(&buf);
+    let config = buf.config().clone();
+    let same = ReplayBuffer::read_snapshot_for(&mut &bytes[..], &config, DIMS)
+        .expect("the snapshot's own config and dims");
+    assert_same_state(&buf, &same);
+    // The sampling seed is not compared: the restored buffer continues its own stream.
+    let reseeded = ReplayConfig {
+        seed: 12,
+        ..config.clone()
+    };
+    assert!(ReplayBuffer::read_snapshot_for(&mut &bytes[..], &reseeded, DIMS).is_ok());
+    let refused = |bytes: &[u8], config: &ReplayConfig, dims| match ReplayBuffer::read_snapshot_for(
+        &mut &bytes[..],
+        config,
+        dims,
+    )
+    .err()
+    {
+        Some(ReplayError::SnapshotMismatch {
+            what,
+            snapshot,
+            expected,
+        }) => format!("{what}: {snapshot} / {expected}"),
+        other => panic!("not refused as a mismatch: {other:?}"),
+    };
+    let bigger = ReplayConfig {
+        capacity: 24,
+        ..config.clone()
+    };
+    assert_eq!(
+        refused(&bytes, &bigger, DIMS),
+        "capacity: 23 rows / 24 rows"
+    );
+    let final_goal = ReplayConfig {
+        her: GoalStrategy::Final,
+        ..config.clone()
+    };
+    assert_eq!(
+        refused(&bytes, &final_goal, DIMS),
+        "HER strategy: Future { k: 4 } / Final"
+    );
+    let wider = ReplayDims { obs_dim: 4, ..DIMS };
+    assert!(refused(&bytes, &config, wider).starts_with("dimensions: ReplayDims { obs_dim: 3"));
+    // A header that claims 2^40 rows (13 TB of observations) is refused by the run's config
+    // from its header alone.
+    let mut huge = snapshot(&buffer(23, her));
+    huge[OFF_CAPACITY..OFF_CAPACITY + 8].copy_from_slice(&(1_u64 << 40).to_le_bytes());
+    assert_eq!(
+        refused(&huge, &config, DIMS),
+        "capacity: 1099511627776 rows / 23 rows"
+    );
+    let message = ReplayBuffer::read_snapshot_for(&mut &huge[..], &config, DIMS)
+        .expect_err("refused")
+        .to_string();
+    assert!(message.contains("config.toml"), "{message}");
+}
+
+#[test]
 fn io_errors_name_the_section_and_keep_the_io_error_as_source() {
     /// Accepts `left` bytes, then reports a full disk.
     struct FullDisk {
