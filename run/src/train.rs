@@ -20,6 +20,49 @@ use crate::setup::{agent_name, metric_labels, open_io, rollout_config, sender_id
 /// The file of a live run folder that names its process's `/metrics` endpoint (`host:port`).
 pub const METRICS_ENDPOINT_FILE: &str = "metrics-endpoint";
 
+/// A Checkpoint command writes the whole replay buffer: one is served at most this often.
+const CHECKPOINT_COMMAND_EVERY: Duration = Duration::from_secs(30);
+
+/// Serves Checkpoint commands at most once per `every`: the first at once, the ones that come
+/// sooner together when `every` has passed, so that a flood of them (replayed by anyone who
+/// reaches the control key) costs one checkpoint per period instead of one each.
+#[derive(Debug)]
+struct CommandedCheckpoints {
+    every: Duration,
+    last: Option<Instant>,
+    pending: bool,
+}
+
+impl CommandedCheckpoints {
+    fn new(every: Duration) -> Self {
+        Self {
+            every,
+            last: None,
+            pending: false,
+        }
+    }
+
+    /// A Checkpoint command arrived.
+    fn request(&mut self) {
+        self.pending = true;
+    }
+
+    /// Whether a checkpoint is to be written at `now` (it then counts as written).
+    fn take_due(&mut self, now: Instant) -> bool {
+        let due = self.pending
+            && self
+                .last
+                .is_none_or(|last| now.saturating_duration_since(last) >= self.every);
+        if due {
+            self.pending = false;
+            self.last = Some(now);
+        } else if self.pending {
+            tracing::debug!("a Checkpoint command waits for its period");
+        }
+        due
+    }
+}
+
 /// Removes a file when dropped (however the function that holds it returns).
 struct RemoveOnDrop(PathBuf);
 
@@ -252,6 +295,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         .map_or(idle_rollout_failure, |r| r.failure.clone());
     let mut control_rx = control.clone();
     let mut checkpoints_seen = 0;
+    let mut commanded = CommandedCheckpoints::new(CHECKPOINT_COMMAND_EVERY);
     let mut tick = tokio::time::interval(Duration::from_millis(500));
     let mut last_log = Instant::now();
     let m = io.metrics.clone();
@@ -266,6 +310,9 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
                 if c.stopped { break "stop message" }
                 if c.checkpoint_requests > checkpoints_seen {
                     checkpoints_seen = c.checkpoint_requests;
+                    commanded.request();
+                }
+                if commanded.take_due(Instant::now()) {
                     side.checkpoint().await?;
                 }
             }
@@ -292,6 +339,9 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
                 )));
             }
             _ = tick.tick() => {
+                if commanded.take_due(Instant::now()) {
+                    side.checkpoint().await?;
+                }
                 let episodes = m.episodes.with_label_values(&["success"]).get()
                     + m.episodes.with_label_values(&["failure"]).get();
                 let steps = m.env_steps.get().saturating_sub(resumed_from.env_steps);
@@ -358,4 +408,34 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     folder.write_summary(&summary)?;
     drop(io);
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checkpoint_commands_are_served_at_most_once_per_period() {
+        let t0 = Instant::now();
+        let at = |s: u64| t0 + Duration::from_secs(s);
+        let mut c = CommandedCheckpoints::new(Duration::from_secs(30));
+        assert!(!c.take_due(at(0)), "nothing asked");
+        c.request();
+        assert!(c.take_due(at(0)), "the first is served at once");
+        assert!(!c.take_due(at(1)), "and only once");
+        // A flood within the period: one checkpoint when it has passed, not one each.
+        for s in 1..29 {
+            c.request();
+            assert!(!c.take_due(at(s)), "second {s}");
+        }
+        assert!(!c.take_due(at(29)));
+        assert!(c.take_due(at(30)));
+        assert!(!c.take_due(at(31)));
+        assert!(!c.take_due(at(100)), "no request, no checkpoint");
+        c.request();
+        assert!(
+            c.take_due(at(100)),
+            "a request after a quiet period is served at once"
+        );
+    }
 }
