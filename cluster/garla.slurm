@@ -12,9 +12,13 @@
 #   sbatch cluster/garla.slurm
 #   sbatch --nodes=5 --export=ALL,GARLA_CONFIG=configs/switch.toml cluster/garla.slurm
 #
-# A config with TLS ([transport] root_ca, from `garla certs --learner NODE ...` naming every
-# node that may become node 0, or a wildcard; cluster/README.md, "On a shared network") makes
-# the tcp/ endpoints below tls/ ones in every garla process: nothing to change here.
+# Secured by default (cluster/README.md, "On a shared network"): unless the config has its own
+# TLS table ([transport] root_ca), the job makes a fresh certificate set for its node 0 with
+# `garla certs` in GARLA_CERTS (default certs/slurm-JOBID, on the shared filesystem, private
+# to you) and starts every process with --transport GARLA_CERTS/transport.toml: TLS with
+# mutual authentication, logins and access control for zenoh, HTTPS with a login for
+# /metrics. GARLA_INSECURE=1 runs plain TCP and plain-HTTP /metrics instead (a network only
+# you use). Every garla process turns the tcp/ endpoints below into tls/ ones.
 #
 # EDIT: the #SBATCH lines below (nodes, CPUs, time, partition, account).
 #SBATCH --job-name=garla
@@ -40,6 +44,8 @@ METRICS_PORT=${GARLA_METRICS_PORT:-9100} # learner /metrics; each actor node use
 RUN_DIR=${GARLA_RUN_DIR:-}               # empty: garla's default runs/<run id>-<timestamp>
 RESUME=${GARLA_RESUME:-}                 # a run folder to resume from (after a crash), or empty
 WAIT_S=${GARLA_WAIT:-120}                # seconds to wait for the learner's port
+CERTS=${GARLA_CERTS:-}                   # a garla certs folder (made if missing), or empty
+INSECURE=${GARLA_INSECURE:-0}            # 1: no TLS, no logins (a trusted network only)
 
 cd "${SLURM_SUBMIT_DIR:-.}"
 BIN=${GARLA_BIN:-target/release/garla}
@@ -59,12 +65,29 @@ actor_nodes=("${nodes[@]:1}")
 ((${#actor_nodes[@]} > 0)) || echo "garla.slurm: warning: one node only, so no actors; use --nodes=2 or more" >&2
 connect="tcp/$learner:$PORT"
 
+# How every garla process is secured: the config's own table, a certs folder, or nothing.
+security_args=() scheme=https
+if [[ $INSECURE = 1 ]]; then
+  security_args=(--insecure --insecure-metrics) scheme=http
+elif [[ -n $CERTS ]] || ! awk '/^[[:space:]]*\[/ { t = ($0 ~ /^[[:space:]]*\[transport\][[:space:]]*(#.*)?$/) }
+    t && /^[[:space:]]*root_ca[[:space:]]*=/ { found = 1 } END { exit !found }' "$CONFIG"; then
+  CERTS=${CERTS:-certs/slurm-$SLURM_JOB_ID}
+  if [[ ! -f $CERTS/transport.toml ]]; then
+    (umask 077 && mkdir -p "$(dirname "$CERTS")")
+    "$BIN" certs --out "$CERTS" --learner "$learner" >/dev/null ||
+      { echo "garla.slurm: garla certs --out $CERTS failed" >&2; exit 1; }
+    echo "garla.slurm: made the job's certificates in $CERTS (Prometheus: $CERTS/prometheus-tls.yml)"
+  fi
+  security_args=(--transport "$CERTS/transport.toml")
+fi
+
 # One task on one named node per job step; pass the CPUs on explicitly (recent srun versions
 # do not take --cpus-per-task over from sbatch).
 step=(srun --nodes=1 --ntasks=1 --kill-on-bad-exit=0)
 [[ -n ${SLURM_CPUS_PER_TASK:-} ]] && step+=(--cpus-per-task="$SLURM_CPUS_PER_TASK")
 
-learner_args=(learner --config "$CONFIG" --listen "tcp/0.0.0.0:$PORT" --metrics "0.0.0.0:$METRICS_PORT")
+learner_args=(learner --config "$CONFIG" --listen "tcp/0.0.0.0:$PORT" --metrics "0.0.0.0:$METRICS_PORT"
+  "${security_args[@]}")
 [[ -n $RUN_DIR ]] && learner_args+=(--run-dir "$RUN_DIR")
 [[ -n $RESUME ]] && learner_args+=(--resume "$RESUME")
 
@@ -74,7 +97,8 @@ learner_pid=$!
 
 stop_run() {
   echo "garla.slurm: sending stop to the run"
-  "$BIN" stop --config "$CONFIG" --connect "$connect" || echo "garla.slurm: garla stop failed" >&2
+  "$BIN" stop --config "$CONFIG" --connect "$connect" "${security_args[@]}" ||
+    echo "garla.slurm: garla stop failed" >&2
 }
 trap stop_run USR1
 
@@ -92,7 +116,7 @@ until timeout 3 bash -c 'exec 3<>"/dev/tcp/$0/$1"' "$learner" "$PORT" 2>/dev/nul
   fi
   sleep 1
 done
-echo "garla.slurm: learner up at $connect; metrics: http://$learner:$METRICS_PORT/metrics"
+echo "garla.slurm: learner up at $connect; metrics: $scheme://$learner:$METRICS_PORT/metrics"
 
 actor_pids=()
 for i in "${!actor_nodes[@]}"; do
@@ -100,9 +124,10 @@ for i in "${!actor_nodes[@]}"; do
   # A distinct seed per process, 1000 apart, so per-actor seeds derived from it do not collide.
   "${step[@]}" -w "$node" --output="logs/actor-$SLURM_JOB_ID-$node.log" \
     "$BIN" actor --config "$CONFIG" --connect "$connect" --actors "$ACTORS_PER_NODE" \
-    --metrics "0.0.0.0:$((METRICS_PORT + 1))" --seed "$((1000 * (i + 1)))" --name "$node" &
+    --metrics "0.0.0.0:$((METRICS_PORT + 1))" --seed "$((1000 * (i + 1)))" --name "$node" \
+    "${security_args[@]}" &
   actor_pids+=("$!")
-  echo "garla.slurm: actor process on $node; metrics: http://$node:$((METRICS_PORT + 1))/metrics"
+  echo "garla.slurm: actor process on $node; metrics: $scheme://$node:$((METRICS_PORT + 1))/metrics"
 done
 
 # The learner ends after [run] episodes (or on a stop) and then stops every actor. A wait

@@ -4,9 +4,9 @@
 # Usage:
 #   cluster/launch.sh [start] --hostfile FILE --config C [--repo DIR] [--port 7447]
 #                     [--metrics-port 9100] [--run-dir DIR] [--learner-addr ADDR]
-#                     [--wait SECONDS] [--dry-run]
+#                     [--certs DIR | --insecure] [--wait SECONDS] [--dry-run]
 #   cluster/launch.sh stop --hostfile FILE --config C [--port 7447] [--learner-addr ADDR]
-#                     [--dry-run]
+#                     [--certs DIR | --insecure] [--dry-run]
 #
 #   --hostfile FILE      the machines (format below)
 #   --config C           garla config; every process of the run must use the same file.
@@ -21,6 +21,14 @@
 #                        relative to the checkout on the learner's machine
 #   --learner-addr ADDR  address the actors (and this machine) use to reach the learner
 #                        (default: the learner's host from the hostfile, without any user@)
+#   --certs DIR          the run's certificates, as `garla certs --out DIR` makes them
+#                        (default: certs/LEARNER_ADDR): made here first if DIR/transport.toml
+#                        is missing, then each machine is sent its role's files (the learner
+#                        its own and passwords.txt, the actors theirs, both ca.pem and
+#                        transport.toml) into REPO/DIR, and every process is started with
+#                        --transport DIR/transport.toml. Relative to the checkout root.
+#   --insecure           plain TCP and plain-HTTP /metrics, no certificates: for a network
+#                        only you use (every process is given --insecure --insecure-metrics)
 #   --wait S             seconds to wait for the learner's port to answer (default 60)
 #   --dry-run            print the commands, run nothing (no ssh, no port check)
 #
@@ -38,9 +46,11 @@
 #   actor   cpu01 8
 #   actor   alice@cpu02      # 2 rollout actors
 #
-# A config with TLS ([transport] root_ca, made by `garla certs`; cluster/README.md, "On a
-# shared network") secures the run with no option here: every garla process turns the
-# tcp/ endpoints below into tls/ ones, and each machine must hold its role's files.
+# Secured by default: TLS with mutual authentication, logins and access control for zenoh,
+# HTTPS with a login for /metrics (cluster/README.md, "On a shared network"). A config with
+# its own TLS table ([transport] root_ca) is used as it is, its files already on every
+# machine; otherwise --certs (or its default) secures the run. Every garla process turns the
+# tcp/ endpoints below into tls/ ones.
 #
 # Each remote process runs as
 #   ssh HOST "cd REPO && nohup target/release/garla ... > logs/ROLE-HOST[-i].log 2>&1 &"
@@ -92,7 +102,7 @@ if [[ $# -gt 0 ]]; then
 fi
 
 hostfile="" config="" repo="" port=7447 metrics_port=9100 run_dir="" learner_addr=""
-wait_s=60 dry_run=0
+wait_s=60 dry_run=0 certs="" insecure=0
 need_value() { [[ $# -ge 2 && -n $2 ]] || die "option $1 needs a value"; }
 while [[ $# -gt 0 ]]; do
   case $1 in
@@ -104,6 +114,8 @@ while [[ $# -gt 0 ]]; do
     --run-dir) need_value "$@"; run_dir=$2; shift 2 ;;
     --learner-addr) need_value "$@"; learner_addr=$2; shift 2 ;;
     --wait) need_value "$@"; wait_s=$2; shift 2 ;;
+    --certs) need_value "$@"; certs=$2; shift 2 ;;
+    --insecure) insecure=1; shift ;;
     --dry-run) dry_run=1; shift ;;
     -h | --help) usage; exit 0 ;;
     *) die "unknown argument: $1 (see $prog --help)" ;;
@@ -125,6 +137,21 @@ repo=${repo:-$local_repo}
 if [[ $config = /* ]]; then local_config=$config; else local_config=$local_repo/$config; fi
 [[ -f $local_config ]] ||
   die "config not found: $config (looked for $local_config; relative paths are taken from the checkout root)"
+[[ -z $certs || $insecure -eq 0 ]] || die "--certs and --insecure contradict each other: give one"
+# config_has TABLE LINE_REGEX: whether a line of the config's [TABLE] matches (a plain
+# reading of TOML: enough for the tables `garla certs` writes).
+config_has() {
+  awk -v table="$1" -v line="$2" '
+    /^[[:space:]]*\[/ { t = ($0 ~ ("^[[:space:]]*\\[" table "\\][[:space:]]*(#.*)?$")) }
+    t && $0 ~ ("^[[:space:]]*" line) { found = 1 }
+    END { exit !found }' "$local_config"
+}
+config_tls=0
+config_has transport 'root_ca[[:space:]]*=' && config_tls=1
+if ((config_tls && !insecure)) && [[ -z $certs ]] &&
+  ! { config_has scrape 'tls[[:space:]]*=[[:space:]]*true' && config_has scrape 'basic_auth_users[[:space:]]*='; }; then
+  die "$config secures zenoh ([transport] root_ca) but not /metrics, which every process serves on 0.0.0.0: add the [scrape] table of its garla certs folder's transport.toml (tls = true, basic_auth_users), or give --certs DIR"
+fi
 
 # ---------------------------------------------------------------- hostfile
 # Host names start with a letter or digit (so ssh never takes one for an option).
@@ -173,6 +200,18 @@ learner_addr=${learner_addr:-${learner_host#*@}}
 connect="tcp/$learner_addr:$port"
 ((metrics_port + ${#actor_hosts[@]} <= 65535)) || die "--metrics-port $metrics_port leaves no room for ${#actor_hosts[@]} actor ports"
 
+# How every garla process is secured: the config's own table, a --certs folder, or nothing.
+security_args=() scheme=https
+if ((insecure)); then
+  security_args=(--insecure --insecure-metrics) scheme=http
+elif [[ -n $certs ]] || ((!config_tls)); then
+  certs=${certs:-certs/$learner_addr}
+  [[ $certs =~ ^[A-Za-z0-9_./-]+$ && $certs != -* ]] ||
+    die "--certs must be a path of letters, digits, . _ / - (got: $certs)"
+  security_args=(--transport "$certs/transport.toml")
+fi
+if [[ $certs = /* ]]; then local_certs=$certs; else local_certs=$local_repo/$certs; fi
+
 ssh_cmd=(ssh -n -o BatchMode=yes)
 bin=target/release/garla
 
@@ -195,6 +234,50 @@ remote_start() {
     "$(shq "$repo")" "$bin" "$(shjoin "$bin" "$@")" "$(shq "logs/$stem.log")" "$(shq "logs/$stem.pid")"
 }
 
+# The files of a `garla certs` folder each role's machine needs.
+learner_files=(ca.pem learner.pem learner-key.pem learner.password passwords.txt transport.toml)
+actor_files=(ca.pem actor.pem actor-key.pem actor.password transport.toml)
+
+# Makes the --certs folder here with `garla certs` unless it holds a set already.
+make_certs() {
+  local make=("$bin" certs --out "$certs" --learner "$learner_addr")
+  if ((dry_run)); then
+    [[ -f $local_certs/transport.toml ]] || printf 'cd %s && %s\n' "$(shq "$local_repo")" "$(shjoin "${make[@]}")"
+    return 0
+  fi
+  [[ -f $local_certs/transport.toml ]] && return 0
+  [[ -x $local_repo/$bin ]] ||
+    die "$local_repo/$bin not found: build it here first (cargo build --release) to make the certificates in $certs, or give --certs DIR with a set made elsewhere"
+  echo "$prog: making the run's certificates in $certs (garla certs)"
+  (cd "$local_repo" && "${make[@]}" >/dev/null) || die "garla certs failed; see its message above"
+}
+
+# Sends the files of role $2 from the --certs folder to machine $1, into REPO/CERTS (private,
+# written whole: a machine that shares this folder gets the same files back).
+send_certs() {
+  local host=$1 role=$2 files archive
+  if [[ $role = learner ]]; then files=("${learner_files[@]}"); else files=("${actor_files[@]}"); fi
+  local remote
+  remote=$(printf 'cd %s && mkdir -p %s && chmod 700 %s && tar -C %s -xf -' "$(shq "$repo")" \
+    "$(shq "$certs")" "$(shq "$certs")" "$(shq "$certs")")
+  if ((dry_run)); then
+    printf 'tar -C %s -cf - %s | %s %s\n' "$(shq "$local_certs")" "$(shjoin "${files[@]}")" \
+      "$(shjoin ssh -o BatchMode=yes "$host")" "$(shq "$remote")"
+    return 0
+  fi
+  local f
+  for f in "${files[@]}"; do
+    [[ -f $local_certs/$f ]] || die "$local_certs/$f is missing: make the folder again with garla certs --out $certs --force"
+  done
+  archive=$(mktemp)
+  tar -C "$local_certs" -cf "$archive" "${files[@]}" || { rm -f "$archive"; die "cannot pack $local_certs"; }
+  if ! ssh -o BatchMode=yes "$host" "$remote" <"$archive"; then
+    rm -f "$archive"
+    die "could not send the $role's certificates to $host (ssh failed)"
+  fi
+  rm -f "$archive"
+}
+
 port_open() {
   local host=$1 p=$2
   if command -v nc >/dev/null 2>&1; then
@@ -210,7 +293,7 @@ port_open() {
 
 # ---------------------------------------------------------------- stop
 if [[ $action = stop ]]; then
-  stop=("$bin" stop --config "$config" --connect "$connect")
+  stop=("$bin" stop --config "$config" --connect "$connect" "${security_args[@]}")
   if ((dry_run)); then
     echo "# dry run: nothing is executed"
     printf 'cd %s && %s\n' "$(shq "$local_repo")" "$(shjoin "${stop[@]}")"
@@ -225,10 +308,19 @@ fi
 
 # ---------------------------------------------------------------- start
 learner_name=${learner_host#*@}
-learner_args=(learner --config "$config" --listen "tcp/0.0.0.0:$port" --metrics "0.0.0.0:$metrics_port")
+learner_args=(learner --config "$config" --listen "tcp/0.0.0.0:$port" --metrics "0.0.0.0:$metrics_port"
+  "${security_args[@]}")
 [[ -n $run_dir ]] && learner_args+=(--run-dir "$run_dir")
 
 ((dry_run)) && echo "# dry run: nothing is executed"
+if [[ -n $certs ]]; then
+  echo "# certificates in $certs, each machine sent its role's files"
+  make_certs
+  send_certs "$learner_host" learner
+  for host in $(printf '%s\n' "${actor_hosts[@]}" | sort -u); do
+    send_certs "$host" actor
+  done
+fi
 echo "# learner on $learner_host"
 run_ssh "$learner_host" "$(remote_start "learner-$learner_name" "${learner_args[@]}")" ||
   die "could not start the learner on $learner_host (ssh failed, or $repo/$bin is missing there)"
@@ -252,7 +344,8 @@ for i in "${!actor_hosts[@]}"; do
   # A distinct seed per process, 1000 apart, so that per-actor seeds derived from it
   # (e.g. seed + k for the k-th rollout actor) do not collide between processes.
   actor_args=(actor --config "$config" --connect "$connect" --actors "${actor_counts[$i]}"
-    --metrics "0.0.0.0:$((metrics_port + 1 + i))" --seed "$((1000 * (i + 1)))" --name "$name")
+    --metrics "0.0.0.0:$((metrics_port + 1 + i))" --seed "$((1000 * (i + 1)))" --name "$name"
+    "${security_args[@]}")
   echo "# actor process $i on $host (${actor_counts[$i]} rollout actors)"
   run_ssh "$host" "$(remote_start "actor-$name" "${actor_args[@]}")" ||
     die "could not start actor process $i on $host (ssh failed, or $repo/$bin is missing there); the processes started so far keep running: stop them with $prog stop"
@@ -269,10 +362,12 @@ for i in "${!actor_hosts[@]}"; do
   echo "#   ${actor_hosts[$i]}: logs/actor-${actor_hosts[$i]#*@}-$i.log"
 done
 echo "# metrics:"
-echo "#   http://$learner_addr:$metrics_port/metrics   (learner: the whole run)"
+echo "#   $scheme://$learner_addr:$metrics_port/metrics   (learner: the whole run)"
 for i in "${!actor_hosts[@]}"; do
-  echo "#   http://${actor_hosts[$i]#*@}:$((metrics_port + 1 + i))/metrics   (actor process $i)"
+  echo "#   $scheme://${actor_hosts[$i]#*@}:$((metrics_port + 1 + i))/metrics   (actor process $i)"
 done
+[[ -n $certs ]] && echo "# Prometheus: merge $certs/prometheus-tls.yml into its job (login in $certs/scrape.password)"
 stop_line=("$0" stop --hostfile "$hostfile" --config "$config" --port "$port")
+if ((insecure)); then stop_line+=(--insecure); elif [[ -n $certs ]]; then stop_line+=(--certs "$certs"); fi
 [[ -n ${learner_addr} && $learner_addr != "${learner_host#*@}" ]] && stop_line+=(--learner-addr "$learner_addr")
 echo "# stop: $(shjoin "${stop_line[@]}")"

@@ -79,23 +79,67 @@ actor   alice@node3 4   # trailing comment
 ')
 ssh_prefix='ssh -n -o BatchMode=yes'
 
+# Secured by default: certificates made here (certs/LEARNER_ADDR), each machine sent its
+# role's files, every process given --transport.
 run --hostfile "$good" --config "$config" --repo /srv/garla --dry-run
 expect_ok "dry run"
+secured="--transport certs/node1/transport.toml"
 expect_line "learner command" \
-  "$ssh_prefix node1 'cd /srv/garla && test -x target/release/garla && mkdir -p logs && { nohup target/release/garla learner --config configs/door.toml --listen tcp/0.0.0.0:7447 --metrics 0.0.0.0:9100 > logs/learner-node1.log 2>&1 < /dev/null & echo \$! > logs/learner-node1.pid; }'"
+  "$ssh_prefix node1 'cd /srv/garla && test -x target/release/garla && mkdir -p logs && { nohup target/release/garla learner --config configs/door.toml --listen tcp/0.0.0.0:7447 --metrics 0.0.0.0:9100 $secured > logs/learner-node1.log 2>&1 < /dev/null & echo \$! > logs/learner-node1.pid; }'"
 expect_line "first actor (default N=2)" \
-  "$ssh_prefix node2 'cd /srv/garla && test -x target/release/garla && mkdir -p logs && { nohup target/release/garla actor --config configs/door.toml --connect tcp/node1:7447 --actors 2 --metrics 0.0.0.0:9101 --seed 1000 --name node2-0 > logs/actor-node2-0.log 2>&1 < /dev/null & echo \$! > logs/actor-node2-0.pid; }'"
+  "$ssh_prefix node2 'cd /srv/garla && test -x target/release/garla && mkdir -p logs && { nohup target/release/garla actor --config configs/door.toml --connect tcp/node1:7447 --actors 2 --metrics 0.0.0.0:9101 --seed 1000 --name node2-0 $secured > logs/actor-node2-0.log 2>&1 < /dev/null & echo \$! > logs/actor-node2-0.pid; }'"
 expect_line "second actor (user@host, N=4)" \
-  "$ssh_prefix alice@node3 'cd /srv/garla && test -x target/release/garla && mkdir -p logs && { nohup target/release/garla actor --config configs/door.toml --connect tcp/node1:7447 --actors 4 --metrics 0.0.0.0:9102 --seed 2000 --name node3-1 > logs/actor-node3-1.log 2>&1 < /dev/null & echo \$! > logs/actor-node3-1.pid; }'"
+  "$ssh_prefix alice@node3 'cd /srv/garla && test -x target/release/garla && mkdir -p logs && { nohup target/release/garla actor --config configs/door.toml --connect tcp/node1:7447 --actors 4 --metrics 0.0.0.0:9102 --seed 2000 --name node3-1 $secured > logs/actor-node3-1.log 2>&1 < /dev/null & echo \$! > logs/actor-node3-1.pid; }'"
+if [[ ! -e $repo_root/certs/node1/transport.toml ]]; then
+  expect_line "certificates made here" \
+    "cd $repo_root && target/release/garla certs --out certs/node1 --learner node1"
+fi
+expect_line "the learner is sent its files" \
+  "tar -C $repo_root/certs/node1 -cf - ca.pem learner.pem learner-key.pem learner.password passwords.txt transport.toml | ssh -o BatchMode=yes node1 'cd /srv/garla && mkdir -p certs/node1 && chmod 700 certs/node1 && tar -C certs/node1 -xf -'"
+expect_line "an actor is sent its files, not the learner's" \
+  "tar -C $repo_root/certs/node1 -cf - ca.pem actor.pem actor-key.pem actor.password transport.toml | ssh -o BatchMode=yes node2 'cd /srv/garla && mkdir -p certs/node1 && chmod 700 certs/node1 && tar -C certs/node1 -xf -'"
+checks=$((checks + 1))
+[[ $(grep -c '^tar ' <<<"$out") -eq 3 ]] || fail "dry run: expected one copy per machine (3)"
 expect_no_text "actors connect to the learner only" "--connect tcp/node3:"
+expect_no_text "nothing insecure by default" "--insecure"
 expect_line "wait step" "# wait until node1:7447 answers (at most 60 s)"
-expect_line "learner metrics" "#   http://node1:9100/metrics   (learner: the whole run)"
-expect_line "actor metrics" "#   http://node3:9102/metrics   (actor process 1)"
+expect_line "learner metrics" "#   https://node1:9100/metrics   (learner: the whole run)"
+expect_line "actor metrics" "#   https://node3:9102/metrics   (actor process 1)"
 expect_line "totals" "# 2 actor processes, 6 rollout actors, learner at tcp/node1:7447"
 checks=$((checks + 1))
 [[ $(grep -c '^ssh ' <<<"$out") -eq 3 ]] || fail "dry run: expected exactly 3 ssh commands"
 checks=$((checks + 1))
 [[ ! -e $tmp/ssh-was-called ]] || fail "dry run called ssh"
+# every copy's remote part is valid POSIX sh
+while IFS= read -r line; do
+  checks=$((checks + 1))
+  remote=${line#* | }
+  eval "set -- $remote"
+  sh -n -c "${!#}" || fail "copy command is not valid sh: ${!#}"
+done < <(grep '^tar ' <<<"$out")
+
+# --insecure: plain text everywhere, no certificates, said in every command
+run --hostfile "$good" --config "$config" --repo /srv/garla --insecure --dry-run
+expect_ok "insecure dry run"
+expect_text "insecure learner" "--metrics 0.0.0.0:9100 --insecure --insecure-metrics > logs/learner-node1.log"
+expect_text "insecure actor" "--name node2-0 --insecure --insecure-metrics > logs/actor-node2-0.log"
+expect_no_text "insecure: no certificates" "certs"
+expect_line "insecure: plain metrics" "#   http://node1:9100/metrics   (learner: the whole run)"
+
+# A config with its own TLS table is used as it is; one without [scrape] HTTPS is refused
+printf '[transport]\nroot_ca = "c/ca.pem"\n' >"$tmp/tls-only.toml"
+run --hostfile "$good" --config "$tmp/tls-only.toml" --dry-run
+expect_err "config TLS without scrape" "secures zenoh ([transport] root_ca) but not /metrics"
+printf '[transport]\nroot_ca = "c/ca.pem"\n\n[scrape] # comment\ntls = true\nbasic_auth_users = { p = "x" }\n' >"$tmp/tls.toml"
+run --hostfile "$good" --config "$tmp/tls.toml" --repo /srv/garla --dry-run
+expect_ok "config TLS"
+expect_no_text "config TLS: no --transport, no copies" "certs"
+expect_text "config TLS: nothing insecure" "--metrics 0.0.0.0:9100 > logs/learner-node1.log"
+
+run --hostfile "$good" --config "$config" --certs lab/certs --insecure --dry-run
+expect_err "certs and insecure" "--certs and --insecure contradict each other"
+run --hostfile "$good" --config "$config" --certs 'a b' --dry-run
+expect_err "bad certs path" "--certs must be a path"
 
 # every printed ssh command is one ssh invocation whose remote part is valid POSIX sh
 while IFS= read -r line; do
@@ -110,7 +154,7 @@ run --hostfile "$good" --config "$config" --repo "/srv/my garla's" --port 7500 \
   --metrics-port 9200 --run-dir runs/door-a --learner-addr 10.0.0.1 --dry-run
 expect_ok "dry run with options"
 expect_text "quoted repo" "ssh -n -o BatchMode=yes node1 'cd '\\''/srv/my garla'\\''\\'\\'''\\''s'\\'' && "
-expect_text "learner options" "--listen tcp/0.0.0.0:7500 --metrics 0.0.0.0:9200 --run-dir runs/door-a > logs/learner-node1.log"
+expect_text "learner options" "--listen tcp/0.0.0.0:7500 --metrics 0.0.0.0:9200 --transport certs/10.0.0.1/transport.toml --run-dir runs/door-a > logs/learner-node1.log"
 expect_text "learner address" "--connect tcp/10.0.0.1:7500 --actors 2 --metrics 0.0.0.0:9201"
 expect_text "last actor port" "--metrics 0.0.0.0:9202"
 while IFS= read -r line; do
@@ -124,8 +168,10 @@ done < <(grep '^ssh ' <<<"$out")
 # stop
 run stop --hostfile "$good" --config "$config" --dry-run
 expect_ok "stop dry run"
-expect_line "stop command" "cd $repo_root && target/release/garla stop --config configs/door.toml --connect tcp/node1:7447"
+expect_line "stop command" "cd $repo_root && target/release/garla stop --config configs/door.toml --connect tcp/node1:7447 --transport certs/node1/transport.toml"
 expect_no_text "stop starts nothing" "nohup"
+run stop --hostfile "$good" --config "$config" --insecure --dry-run
+expect_line "insecure stop" "cd $repo_root && target/release/garla stop --config configs/door.toml --connect tcp/node1:7447 --insecure --insecure-metrics"
 
 # a learner-only hostfile is fine (actors can be added later by hand)
 run --hostfile "$(hostfile only-learner 'learner solo')" --config "$config" --dry-run
@@ -224,7 +270,7 @@ EOF
   free_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   rc=0
   out=$(PATH="$tmp/fakessh:$PATH" bash "$launch" --hostfile "$(hostfile local $'learner localhost\nactor localhost 3\n')" \
-    --config "$config" --repo "$tmp/remote" --port "$free_port" --metrics-port 19100 --wait 20 2>&1) || rc=$?
+    --config "$config" --repo "$tmp/remote" --port "$free_port" --metrics-port 19100 --wait 20 --insecure 2>&1) || rc=$?
   for f in "$tmp"/remote/logs/*.pid; do
     [[ -f $f ]] && started_pids+=("$(cat "$f")")
   done
@@ -236,6 +282,55 @@ EOF
   checks=$((checks + 1))
   grep -qF "fake garla actor --config configs/door.toml --connect tcp/localhost:$free_port --actors 3 --metrics 0.0.0.0:19101" \
     "$tmp/remote/logs/actor-localhost-0.log" 2>/dev/null || fail "local start: actor log lacks the expected command line"
+  for p in "${started_pids[@]}"; do kill "$p" 2>/dev/null || true; done
+
+  # A secured start with a certificate folder made beforehand: each role's files reach the
+  # remote checkout (private), and the fake garla starts only if its transport file is
+  # there. A copy of launch.sh in a fake local checkout keeps this one's certs/ untouched.
+  mkdir -p "$tmp/localrepo/cluster" "$tmp/localrepo/configs" "$tmp/localrepo/certs/lab"
+  cp "$launch" "$tmp/localrepo/cluster/launch.sh"
+  cp "$repo_root/$config" "$tmp/localrepo/$config"
+  for f in ca.pem learner.pem learner-key.pem learner.password passwords.txt actor.pem \
+    actor-key.pem actor.password transport.toml scrape.password prometheus-tls.yml; do
+    echo "made by test-launch for $f" >"$tmp/localrepo/certs/lab/$f"
+  done
+  cat >"$tmp/remote/target/release/garla" <<'EOF'
+#!/bin/sh
+echo "fake garla $*"
+while [ $# -gt 0 ]; do
+  case $1 in --listen) listen=$2 ;; --transport) transport=$2 ;; esac
+  shift
+done
+[ -f "$transport" ] || { echo "no transport file $transport"; exit 1; }
+case $listen in
+  "") exec sleep 60 ;;
+  *) exec python3 -c 'import socket, sys, time
+s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+s.bind(("127.0.0.1", int(sys.argv[1]))); s.listen(8); time.sleep(60)' "${listen##*:}" ;;
+esac
+EOF
+  secure_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  rm -rf "$tmp/remote/logs"
+  rc=0
+  out=$(PATH="$tmp/fakessh:$PATH" bash "$tmp/localrepo/cluster/launch.sh" --hostfile "$tmp/local" \
+    --config "$config" --repo "$tmp/remote" --port "$secure_port" --metrics-port 19200 --wait 20 \
+    --certs certs/lab 2>&1) || rc=$?
+  for f in "$tmp"/remote/logs/*.pid; do
+    [[ -f $f ]] && started_pids+=("$(cat "$f")")
+  done
+  expect_ok "secured start through a fake ssh"
+  checks=$((checks + 1))
+  [[ -f $tmp/remote/certs/lab/learner-key.pem && -f $tmp/remote/certs/lab/actor-key.pem ]] ||
+    fail "secured start: the role files did not reach the remote checkout"
+  checks=$((checks + 1))
+  [[ ! -e $tmp/remote/certs/lab/scrape.password ]] ||
+    fail "secured start: the Prometheus password was sent to a garla machine"
+  checks=$((checks + 1))
+  [[ $(stat -c %a "$tmp/remote/certs/lab") = 700 ]] || fail "secured start: the remote certs folder is not private"
+  sleep 0.5
+  checks=$((checks + 1))
+  grep -qF -- "--name localhost-0 --transport certs/lab/transport.toml" "$tmp/remote/logs/actor-localhost-0.log" 2>/dev/null ||
+    fail "secured start: actor log lacks --transport"
 
   # the learner never opens its port: a clear timeout error
   cat >"$tmp/remote/target/release/garla" <<'EOF'
@@ -245,7 +340,7 @@ EOF
   dead_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   rc=0
   out=$(PATH="$tmp/fakessh:$PATH" bash "$launch" --hostfile "$tmp/local" --config "$config" \
-    --repo "$tmp/remote" --port "$dead_port" --wait 2 2>&1) || rc=$?
+    --repo "$tmp/remote" --port "$dead_port" --wait 2 --insecure 2>&1) || rc=$?
   expect_err "learner port timeout" "the learner's port localhost:$dead_port did not answer within 2 s"
 else
   echo "(python3 not found: skipping the local start through a fake ssh)"

@@ -56,6 +56,9 @@ pub(crate) enum Command {
         /// Serve Prometheus metrics at this address (e.g. 127.0.0.1:9100).
         #[arg(long)]
         metrics: Option<String>,
+        /// Allow --metrics in plain HTTP without a login on an address other machines reach.
+        #[arg(long)]
+        insecure_metrics: bool,
         /// No progress bar.
         #[arg(long)]
         no_progress: bool,
@@ -68,15 +71,22 @@ pub(crate) enum Command {
     Learner {
         #[command(flatten)]
         run: RunArgs,
-        /// Endpoints to listen on.
-        #[arg(long, default_value = "tcp/0.0.0.0:7447")]
+        /// Endpoints to listen on (this machine only by default: tcp/0.0.0.0:7447, any
+        /// interface, needs TLS from the config or --transport, or --insecure).
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
         listen: Vec<String>,
         /// Endpoints of a zenoh router to connect to (instead of, or besides, listening).
         #[arg(long)]
         connect: Vec<String>,
-        /// Serve Prometheus metrics at this address (e.g. 0.0.0.0:9100).
+        #[command(flatten)]
+        network: NetworkArgs,
+        /// Serve Prometheus metrics at this address (e.g. 127.0.0.1:9100; another machine's
+        /// Prometheus needs the [scrape] table's HTTPS and login, or --insecure-metrics).
         #[arg(long)]
         metrics: Option<String>,
+        /// Allow --metrics in plain HTTP without a login on an address other machines reach.
+        #[arg(long)]
+        insecure_metrics: bool,
         /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
@@ -89,12 +99,17 @@ pub(crate) enum Command {
         /// The learner's (or a router's) endpoint, e.g. tcp/learner-host:7447.
         #[arg(long, required = true)]
         connect: Vec<String>,
+        #[command(flatten)]
+        network: NetworkArgs,
         /// Rollout actors in this process (default: the config's run.actors).
         #[arg(long)]
         actors: Option<usize>,
         /// Serve this process's own Prometheus metrics at this address.
         #[arg(long)]
         metrics: Option<String>,
+        /// Allow --metrics in plain HTTP without a login on an address other machines reach.
+        #[arg(long)]
+        insecure_metrics: bool,
         /// Base seed of this process's actors (default: from run.seed and the pid).
         #[arg(long)]
         seed: Option<u64>,
@@ -144,9 +159,13 @@ pub(crate) enum Command {
         #[arg(long, requires = "slurm")]
         slurm_template: Option<PathBuf>,
         /// The address each run serves /metrics on (a free port each; listed in
-        /// DIR/prometheus-targets.json): 0.0.0.0 for a Prometheus on another machine.
+        /// DIR/prometheus-targets.json): 0.0.0.0 for a Prometheus on another machine, with
+        /// the runs' [scrape] HTTPS and login or --insecure-metrics.
         #[arg(long, default_value = "127.0.0.1")]
         metrics_bind: String,
+        /// Let every run serve /metrics in plain HTTP without a login on --metrics-bind.
+        #[arg(long)]
+        insecure_metrics: bool,
     },
     /// Redraws an experiment's curves.png from its curves.csv.
     Plot {
@@ -164,6 +183,8 @@ pub(crate) enum Command {
         /// The learner's (or a router's) endpoint.
         #[arg(long, required = true)]
         connect: Vec<String>,
+        #[command(flatten)]
+        network: NetworkArgs,
     },
     /// Checks of the simulated tasks.
     Env {
@@ -196,6 +217,29 @@ pub(crate) enum Command {
         #[command(subcommand)]
         command: BenchCommand,
     },
+}
+
+/// How a process that talks to other machines is secured.
+#[derive(Debug, clap::Args)]
+pub(crate) struct NetworkArgs {
+    /// A file with the [transport] and [scrape] tables, used instead of the config's: what
+    /// `garla certs --out DIR` writes to DIR/transport.toml.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) transport: Option<PathBuf>,
+    /// Allow plain-text zenoh endpoints that other machines reach, on a network you trust.
+    /// Without it, such an endpoint is refused unless TLS is on (protected mode).
+    #[arg(long)]
+    pub(crate) insecure: bool,
+}
+
+impl NetworkArgs {
+    /// `config` secured by the --transport file, if one is given.
+    pub(crate) fn secure(&self, config: GarlaConfig) -> anyhow::Result<GarlaConfig> {
+        Ok(match &self.transport {
+            Some(file) => config.secured_by(file)?,
+            None => config,
+        })
+    }
 }
 
 /// Options of a training run: a config, or a run folder to resume.
@@ -242,27 +286,34 @@ impl RunArgs {
         Ok(config)
     }
 
+    /// The options of a `garla train` (no `network`) or `garla learner` run; the caller
+    /// sets the embedded actors and whether metrics may be served insecurely.
     pub(crate) fn options(
         &self,
-        embedded_actors: Option<usize>,
         transport: garla_actors::TransportConfig,
+        network: Option<&NetworkArgs>,
         metrics: Option<String>,
         progress: bool,
     ) -> anyhow::Result<garla_run::TrainOptions> {
-        let config = self.load()?;
+        let config = match network {
+            Some(network) => network.secure(self.load()?)?,
+            None => self.load()?,
+        };
         // The learner's identity and the run's `[transport]` security, whatever the endpoints.
         let transport = garla_actors::TransportConfig {
             role: garla_actors::Role::Learner,
             security: config.transport.clone(),
+            insecure: network.is_some_and(|n| n.insecure),
             ..transport
         };
         Ok(garla_run::TrainOptions {
             config,
             resume: self.resume.clone(),
             run_dir: self.run_dir.clone(),
-            embedded_actors,
+            embedded_actors: None,
             transport,
             metrics,
+            insecure_metrics: false,
             progress,
         })
     }
@@ -418,5 +469,18 @@ mod tests {
         // clap's own checks (unique names, valid defaults) on every subcommand; a clash
         // otherwise shows only when that subcommand is run.
         <Cli as clap::CommandFactory>::command().debug_assert();
+    }
+
+    #[test]
+    fn a_learner_listens_on_this_machine_only_unless_told_otherwise() {
+        let cli = Cli::try_parse_from(["garla", "learner", "--config", "c.toml"]).unwrap();
+        let Command::Learner {
+            listen, network, ..
+        } = cli.command
+        else {
+            panic!("not the learner command")
+        };
+        assert_eq!(listen, ["tcp/127.0.0.1:7447"]);
+        assert!(!network.insecure && network.transport.is_none());
     }
 }

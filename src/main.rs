@@ -63,18 +63,22 @@ fn main() -> anyhow::Result<()> {
             run,
             actors,
             metrics,
+            insecure_metrics,
             no_progress,
             json,
         } => {
-            let mut options = run.options(None, Default::default(), metrics, !no_progress)?;
+            let mut options = run.options(Default::default(), None, metrics, !no_progress)?;
             options.embedded_actors = Some(actors.unwrap_or(options.config.run.actors));
+            options.insecure_metrics = insecure_metrics;
             print_summary(&garla_run::train::run(options)?, json)?;
         }
         Command::Learner {
             run,
             listen,
             connect,
+            network,
             metrics,
+            insecure_metrics,
             json,
         } => {
             let transport = garla_actors::TransportConfig {
@@ -83,24 +87,29 @@ fn main() -> anyhow::Result<()> {
                 connect,
                 ..Default::default()
             };
-            let options = run.options(None, transport, metrics, false)?;
+            let mut options = run.options(transport, Some(&network), metrics, false)?;
+            options.insecure_metrics = insecure_metrics;
             print_summary(&garla_run::train::run(options)?, json)?;
         }
         Command::Actor {
             config,
             connect,
+            network,
             actors,
             metrics,
+            insecure_metrics,
             seed,
             name,
         } => {
-            let config = GarlaConfig::load(&config)?;
+            let config = network.secure(GarlaConfig::load(&config)?)?;
             let actors = actors.unwrap_or(config.run.actors);
             garla_run::actor::run(garla_run::actor::ActorOptions {
                 config,
                 connect,
                 actors,
                 metrics,
+                insecure_metrics,
+                insecure: network.insecure,
                 seed,
                 name,
             })?;
@@ -132,6 +141,7 @@ fn main() -> anyhow::Result<()> {
             slurm_args,
             slurm_template,
             metrics_bind,
+            insecure_metrics,
         } => {
             let (Some(config), Some(out)) = (config, out) else {
                 anyhow::bail!("garla experiment needs --config FILE and --out DIR");
@@ -148,7 +158,11 @@ fn main() -> anyhow::Result<()> {
                     jobs.unwrap_or_else(|| garla_support::parallel::threads_or_cores(None)),
                 ),
             };
-            let summary = garla_experiment::run(&config, &out, &place, &metrics_bind)?;
+            let metrics = garla_experiment::MetricsBind {
+                address: metrics_bind,
+                insecure: insecure_metrics,
+            };
+            let summary = garla_experiment::run(&config, &out, &place, &metrics)?;
             print!("{}", std::fs::read_to_string(summary)?);
         }
         Command::Plot { dir } => {
@@ -160,14 +174,20 @@ fn main() -> anyhow::Result<()> {
         Command::Certs(options) => {
             let table = garla_actors::transport::certs::run(&options)?;
             eprintln!(
-                "wrote {}: add its transport.toml to the run's config (below), copy the files \
-                 to the machines it names, and use tls/HOST:PORT endpoints",
+                "wrote {}: pass its transport.toml to every process of the run with \
+                 --transport (or add it, below, to the run's config), and copy the files to \
+                 the machines it names",
                 options.out.display()
             );
             print!("{table}");
         }
-        Command::Stop { config, connect } => {
-            garla_run::actor::stop(&GarlaConfig::load(&config)?, connect)?;
+        Command::Stop {
+            config,
+            connect,
+            network,
+        } => {
+            let config = network.secure(GarlaConfig::load(&config)?)?;
+            garla_run::actor::stop(&config, connect, network.insecure)?;
         }
         Command::Env {
             command: EnvCommand::Check { task, seed, json },

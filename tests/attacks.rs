@@ -5,7 +5,9 @@
 //! step limit, a 1-step episode (a stream of those would end the run early), and an episode
 //! under a sender name that would forge a row of `episodes.csv`. Each is dropped and counted
 //! by its reason (the Pause outlives its lease at most), and the run completes its episodes,
-//! every one of them the actor's.
+//! every one of them the actor's. A flood of hellos from made-up senders, each claiming 1,000
+//! rollout actors, leaves `garla_connected_actors` at the real actor's count, and a captured
+//! broadcast republished with a raised incarnation leaves the actor following the learner.
 
 mod common;
 
@@ -13,9 +15,9 @@ use std::time::Duration;
 
 use common::{
     actor_process, client_transport, dropped, edit_config, forged_switch_episode as episode,
-    free_port, learner_run_digest, learner_up, small_switch_config, wait_scrape,
+    free_port, learner_hello, learner_run_digest, learner_up, small_switch_config, wait_scrape,
 };
-use garla_protocol::{Control, ControlCommand, Message, PolicyWeights};
+use garla_protocol::{Control, ControlCommand, Hello, Message, PolicyWeights};
 
 const RUN: &str = "attack-test";
 /// The switch task's step limit.
@@ -53,6 +55,58 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     let vandal = client_transport(port, RUN, "vandal").await;
     // The run's digest is no secret: the learner tells anyone who asks.
     let digest = learner_run_digest(&vandal).await;
+
+    // A hello flood: 300 made-up actor processes, each claiming 1,000 rollout actors, with the
+    // run's real fingerprint. Only a process that delivered an episode counts.
+    let real = wait_scrape(
+        "the learner to count the real actor",
+        &learner_metrics,
+        Duration::from_secs(90),
+        |m| m["garla_connected_actors"] >= 1.0,
+    )
+    .await["garla_connected_actors"];
+    let hellos = |m: &std::collections::BTreeMap<String, f64>| {
+        let key = "garla_messages_received_total{kind=\"hello\"}";
+        m.get(key).copied().unwrap_or(0.0)
+    };
+    let before = hellos(
+        &wait_scrape("a scrape", &learner_metrics, Duration::from_secs(5), |_| {
+            true
+        })
+        .await,
+    );
+    let fingerprint = learner_hello(&vandal).await.fingerprint;
+    for i in 0..300 {
+        let hello = Message::Hello(Hello {
+            role: garla_protocol::Role::Rollout,
+            actors: 1000,
+            fingerprint: fingerprint.clone(),
+            incarnation: 0,
+        });
+        let header = garla_protocol::Header::new(RUN, format!("flood-{i}"), 0);
+        let bytes = garla_protocol::encode(&header, &hello).unwrap();
+        vandal
+            .put_bytes(garla_protocol::MessageKind::Hello, bytes)
+            .await
+            .unwrap();
+    }
+    wait_scrape(
+        "the learner to receive the flood",
+        &learner_metrics,
+        Duration::from_secs(30),
+        move |m| hellos(m) >= before + 300.0,
+    )
+    .await;
+    // Handled by the replay, and a tick past it.
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    let m = wait_scrape("a scrape", &learner_metrics, Duration::from_secs(5), |_| {
+        true
+    })
+    .await;
+    assert_eq!(
+        m["garla_connected_actors"], real,
+        "a hello flood moved the gauge: {m:?}"
+    );
     // Weights far ahead of the held version, and a Pause nobody will renew.
     vandal
         .publish(&Message::PolicyWeights(PolicyWeights {
@@ -116,6 +170,46 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     )
     .await;
     assert!(m["garla_policy_version"] < 1e12, "{m:?}");
+
+    // A captured broadcast republished with its incarnation raised by one (as if the learner
+    // had resumed): the learner's hello does not announce it, so the actor drops it and goes
+    // on following the real learner.
+    let expect = garla_protocol::Expectation::new(RUN, common::SWITCH_OBS, 1, 6, STEP_LIMIT);
+    let captured = vandal
+        .fetch_latest(
+            garla_protocol::MessageKind::PolicyWeights,
+            &expect,
+            Duration::from_secs(10),
+            &garla_protocol::DropCounter::default(),
+        )
+        .await
+        .unwrap()
+        .expect("the learner answers with its policy");
+    let Message::PolicyWeights(mut forged) = captured.message else {
+        panic!("not policy weights");
+    };
+    let held = forged.version;
+    forged.incarnation += 1;
+    forged.version += 1;
+    vandal
+        .publish(&Message::PolicyWeights(forged))
+        .await
+        .unwrap();
+    let m = wait_scrape(
+        "the actor to refuse the raised incarnation",
+        &actor_metrics,
+        Duration::from_secs(30),
+        |m| dropped(m, "incarnation") >= 1.0,
+    )
+    .await;
+    assert_eq!(m["garla_policy_incarnation"], 0.0, "{m:?}");
+    wait_scrape(
+        "the actor to take the real learner's next policies",
+        &actor_metrics,
+        Duration::from_secs(120),
+        move |m| m["garla_policy_version"] > held as f64 && m["garla_policy_incarnation"] == 0.0,
+    )
+    .await;
 
     // The run ends by itself at its episode target, and every row is the actor's.
     let status = learner

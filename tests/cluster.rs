@@ -84,6 +84,16 @@ impl Watch {
     }
 }
 
+/// The sum of `name` over its labels (the per-peer transport counters).
+fn summed(metrics: &BTreeMap<String, f64>, name: &str) -> f64 {
+    let prefix = format!("{name}{{");
+    metrics
+        .iter()
+        .filter(|(k, _)| *k == name || k.starts_with(&prefix))
+        .map(|(_, v)| v)
+        .sum()
+}
+
 fn csv_rows(run_dir: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(run_dir.join("episodes.csv"))
         .unwrap_or_default()
@@ -135,6 +145,15 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
             (v1 > first.0 && v2 > first.1).then_some(())
         },
     );
+    // One `run` label for every process of the run, the run id, so a dashboard joins them.
+    for addr in [&learner_metrics, &a1_metrics, &a2_metrics] {
+        let runs = common::constant_label_values(addr, "run");
+        assert_eq!(
+            runs,
+            ["cluster-test".to_string()].into(),
+            "run labels of {addr}"
+        );
+    }
     let m = watch.scrape();
     assert!(value(&m, "garla_connected_actors") >= 1.0, "{m:?}");
     let senders: std::collections::HashSet<String> =
@@ -185,6 +204,10 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
         watch.scrape();
         state_path.exists().then_some(())
     });
+    // The actor's link to the learner has held so far: one transport opened, none closed.
+    let (m, _) = scrape(&a2_metrics).expect("a2 answers");
+    assert_eq!(summed(&m, "garla_transports_closed_total"), 0.0, "{m:?}");
+    assert!(summed(&m, "garla_transports_opened_total") >= 1.0, "{m:?}");
     lp.kill();
     let state: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&state_path).unwrap()).unwrap();
@@ -252,6 +275,10 @@ fn a_cluster_survives_killed_actors_and_a_killed_learner() {
         },
     );
     assert_eq!(a2_incarnation, 1.0);
+    // ... and counted the link to the learner that dropped and came back.
+    let (m, _) = scrape(&a2_metrics).expect("a2 answers");
+    assert!(summed(&m, "garla_transports_closed_total") >= 1.0, "{m:?}");
+    assert!(summed(&m, "garla_transports_opened_total") >= 2.0, "{m:?}");
     let after: Vec<Vec<String>> = csv_rows(&run_dir)
         .into_iter()
         .filter(|r| r[0].parse::<u64>().unwrap() > saved("episodes"))

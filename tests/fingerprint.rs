@@ -81,6 +81,7 @@ async fn an_actor_with_another_candidate_set_is_refused_naming_the_difference() 
         role: Role::Rollout,
         actors: 1,
         fingerprint: theirs.clone(),
+        incarnation: 0,
     }))
     .await
     .unwrap();

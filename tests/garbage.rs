@@ -75,6 +75,7 @@ fn one_of_each() -> Vec<Message> {
                 candidates: 0,
                 candidates_digest: 0,
             },
+            incarnation: 0,
         }),
     ]
 }

@@ -132,9 +132,39 @@ fn too_far_ahead((incarnation, version): (u64, u64), current: Option<(u64, u64)>
     })
 }
 
+/// How often a receiver asks the learner's hello whether a later incarnation is real (a
+/// stream of forged ones must not turn into a stream of queries).
+pub const INCARNATION_ASK_EVERY: Duration = Duration::from_secs(1);
+
+/// The incarnation the run's learner announces in its own hello, if one answers in time.
+async fn announced_incarnation(
+    transport: &Transport,
+    expect: &Expectation,
+    drops: &DropCounter,
+) -> Option<u64> {
+    let answer = transport
+        .fetch_latest(MessageKind::Hello, expect, Duration::from_secs(2), drops)
+        .await;
+    match answer {
+        Ok(Some(decoded)) => match decoded.message {
+            Message::Hello(hello) if hello.role == garla_protocol::Role::Learner => {
+                Some(hello.incarnation)
+            }
+            _ => None,
+        },
+        Ok(None) => None,
+        Err(e) => {
+            tracing::debug!(error = %e, "could not ask the learner's hello");
+            None
+        }
+    }
+}
+
 /// Follows the weights of `kind` (policy or classifier): subscribes, asks the run for the
 /// current value (so a late joiner has it before its first episode), then keeps the newest
-/// version whose bytes pass `check`. The task ends when the session closes.
+/// version whose bytes pass `check`. Weights of a later incarnation than the held ones (a
+/// resumed learner) are taken only once the learner's own hello announces that incarnation;
+/// others are dropped as `incarnation`. The task ends when the session closes.
 pub async fn follow_weights(
     transport: &Arc<Transport>,
     kind: MessageKind,
@@ -155,7 +185,11 @@ pub async fn follow_weights(
     {
         tx.send_replace(Some(Arc::new(v)));
     }
+    let transport = Arc::clone(transport);
     let task = tokio::spawn(async move {
+        // The latest incarnation the learner's hello confirmed, and when it was last asked.
+        let mut confirmed: Option<u64> = None;
+        let mut asked: Option<tokio::time::Instant> = None;
         while let Ok(decoded) = inbox.recv().await {
             let Some(v) = versioned(decoded.message) else {
                 continue;
@@ -167,6 +201,21 @@ pub async fn follow_weights(
                     m.record_drop("version_ahead");
                 }
                 continue;
+            }
+            let later = held.is_some_and(|(i, _)| v.incarnation > i);
+            if later && confirmed != Some(v.incarnation) {
+                let may_ask = asked.is_none_or(|t| t.elapsed() >= INCARNATION_ASK_EVERY);
+                if may_ask {
+                    asked = Some(tokio::time::Instant::now());
+                    confirmed = announced_incarnation(&transport, &expect, &drops).await;
+                }
+                if confirmed != Some(v.incarnation) {
+                    tracing::warn!(sender = %decoded.header.sender, incarnation = v.incarnation, announced = ?confirmed, ?held, "weights of an incarnation the learner's hello does not announce; dropped");
+                    if let Some(m) = &metrics {
+                        m.record_drop("incarnation");
+                    }
+                    continue;
+                }
             }
             let newer = held.is_none_or(|c| (v.incarnation, v.version) > c);
             // This task is the watch's one sender: what it held is still what it holds.
@@ -315,6 +364,93 @@ mod tests {
             1,
             "a resumed pause does not lapse"
         );
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_later_incarnation_is_taken_only_once_the_learner_s_hello_announces_it() {
+        let transport = Arc::new(
+            Transport::open(&crate::TransportConfig::default(), "incarnation-test", "t")
+                .await
+                .unwrap(),
+        );
+        let fingerprint = garla_protocol::RunFingerprint {
+            task: "switch".into(),
+            candidates: 1,
+            candidates_digest: 7,
+        };
+        let learner_hello = |incarnation| {
+            Message::Hello(garla_protocol::Hello {
+                role: garla_protocol::Role::Learner,
+                actors: 0,
+                fingerprint: fingerprint.clone(),
+                incarnation,
+            })
+        };
+        let hello = transport.serve_latest(MessageKind::Hello).await.unwrap();
+        hello.publish(&transport, &learner_hello(0)).await.unwrap();
+        let metrics = Metrics::new();
+        let (mut rx, _task) = follow_weights(
+            &transport,
+            MessageKind::PolicyWeights,
+            Expectation::new("incarnation-test", 1, 1, 1, 1),
+            Arc::new(DropCounter::new()),
+            Some(metrics.clone()),
+            Arc::new(|_| Ok(())),
+        )
+        .await
+        .unwrap();
+        let weights = |incarnation, version| {
+            Message::PolicyWeights(garla_protocol::PolicyWeights {
+                incarnation,
+                version,
+                bytes: vec![1, 2, 3],
+            })
+        };
+        let held = |rx: &WeightsWatch| rx.borrow().as_ref().map(|v| (v.incarnation, v.version));
+        let dropped = || {
+            metrics
+                .messages_dropped
+                .with_label_values(&["incarnation"])
+                .get()
+        };
+        transport.publish(&weights(0, 5)).await.unwrap();
+        tokio::time::timeout(Duration::from_secs(10), rx.wait_for(|v| v.is_some()))
+            .await
+            .expect("the first weights")
+            .unwrap();
+        assert_eq!(held(&rx), Some((0, 5)));
+
+        // A broadcast with a raised incarnation the hello does not announce: dropped.
+        transport.publish(&weights(1, 6)).await.unwrap();
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+        while dropped() < 1 {
+            assert!(tokio::time::Instant::now() < deadline, "never dropped");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        assert_eq!(held(&rx), Some((0, 5)));
+        // Its own incarnation still goes on.
+        transport.publish(&weights(0, 7)).await.unwrap();
+        tokio::time::timeout(
+            Duration::from_secs(10),
+            rx.wait_for(|v| v.as_ref().is_some_and(|v| v.version == 7)),
+        )
+        .await
+        .expect("the learner's next version")
+        .unwrap();
+
+        // The learner resumes: its hello says incarnation 1, and its lower versions are taken.
+        hello.publish(&transport, &learner_hello(1)).await.unwrap();
+        tokio::time::sleep(INCARNATION_ASK_EVERY).await;
+        transport.publish(&weights(1, 2)).await.unwrap();
+        tokio::time::timeout(
+            Duration::from_secs(10),
+            rx.wait_for(|v| v.as_ref().is_some_and(|v| v.incarnation == 1)),
+        )
+        .await
+        .expect("the resumed learner's weights")
+        .unwrap();
+        assert_eq!(held(&rx), Some((1, 2)));
+        assert_eq!(dropped(), 1);
     }
 
     #[test]

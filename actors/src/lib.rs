@@ -14,6 +14,7 @@
 
 // The roles of a run and how they are built and supervised.
 pub mod classifier;
+pub mod connected;
 pub mod feeds;
 mod grasp_table;
 pub mod learner_actor;
@@ -31,6 +32,7 @@ pub mod metrics;
 pub mod transport;
 
 mod error;
+pub mod exposure;
 
 pub use error::RuntimeError;
 pub use grasp_table::{GraspEntry, GraspTable};
@@ -41,5 +43,5 @@ pub use metrics::security::{ScrapeGuard, ScrapeSecurity, ScrapeSecurityError};
 pub use metrics::{LOCAL_DROP_REASONS, Metrics, SuccessWindow};
 pub use run_config::RunConfig;
 pub use run_folder::{RunCounters, RunFolder};
-pub use transport::security::{Identity, Role, SecurityError, TransportSecurity};
+pub use transport::security::{Identity, Role, SecureLink, SecurityError, TransportSecurity};
 pub use transport::{Inbox, LatestValue, SessionMode, Transport, TransportConfig, TransportError};

@@ -4,7 +4,6 @@
 //! samples-per-insert rate limiter, and pauses the rollout actors when the learner falls
 //! behind (Acme's "adder" write path apart from the sampling read path).
 
-use std::collections::HashMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -19,14 +18,15 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::classifier::ClassifierMsg;
+use crate::connected::{ConnectedActors, HelloOutcome};
 use crate::feeds::PAUSE_RENEW_EVERY;
 use crate::logs::{EpisodeLog, EpisodeRow};
 use crate::run_folder::RunCounters;
 use crate::{Metrics, Transport};
 
-/// A process announcing `actors` rollout actors counts as connected this long after its
-/// last hello.
-const CONNECTED_FOR: Duration = Duration::from_secs(5);
+/// A new actor process is told the pause state at most this often (a flood of hellos from
+/// made-up senders must not make the learner publish once per sender).
+const JOINER_REPUBLISH_EVERY: Duration = Duration::from_secs(1);
 
 /// Everything the replay actor is built from.
 pub struct ReplayArgs {
@@ -118,7 +118,9 @@ pub struct ReplayActor;
 pub struct ReplayState {
     args: ReplayArgs,
     paused: bool,
-    hellos: HashMap<String, (Instant, u32)>,
+    connected: ConnectedActors,
+    /// When a new process was last told the pause state.
+    joiner_told: Option<Instant>,
     /// (sender, reason) pairs whose drop was logged; later ones are only counted.
     logged_drops: std::collections::HashSet<(String, &'static str)>,
     forwarders: Vec<JoinHandle<()>>,
@@ -149,6 +151,9 @@ impl ReplayState {
                 tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped (further ones from this sender are only counted)");
             }
             return Ok(());
+        }
+        if self.connected.delivered(&sender, Instant::now()) {
+            self.count_connected();
         }
         let a = &mut self.args;
         a.limiter.record_insert(steps);
@@ -253,12 +258,9 @@ impl ReplayState {
         c
     }
 
-    /// Forgets processes silent for [`CONNECTED_FOR`]; counts the others' actors.
+    /// Sets `garla_connected_actors` from the book of hellos ([`ConnectedActors`]).
     fn count_connected(&mut self) {
-        let now = Instant::now();
-        self.hellos
-            .retain(|_, (seen, _)| now.duration_since(*seen) < CONNECTED_FOR);
-        let n = self.hellos.values().map(|(_, n)| i64::from(*n)).sum();
+        let n = self.connected.count(Instant::now());
         self.args.metrics.connected_actors.set(n);
     }
 }
@@ -361,7 +363,8 @@ impl Actor for ReplayActor {
         Ok(ReplayState {
             args,
             paused: false,
-            hellos: HashMap::new(),
+            connected: ConnectedActors::default(),
+            joiner_told: None,
             logged_drops: Default::default(),
             forwarders,
             policy_version: 0,
@@ -410,13 +413,16 @@ impl Actor for ReplayActor {
                 }
             }
             ReplayMsg::Hello { sender, actors } => {
-                let new = state
-                    .hellos
-                    .insert(sender, (Instant::now(), actors))
-                    .is_none();
-                if new {
+                let now = Instant::now();
+                let outcome = state.connected.hello(sender, actors, now);
+                let told_lately = state
+                    .joiner_told
+                    .is_some_and(|t| now.duration_since(t) < JOINER_REPUBLISH_EVERY);
+                if outcome == HelloOutcome::New && !told_lately {
                     // A process that joins (or reconnects to a resumed learner) may hold a
-                    // pause from before: tell it the current state.
+                    // pause from before: tell it the current state (once a second at most;
+                    // a Pause is renewed on every tick anyway, and one lapses on its own).
+                    state.joiner_told = Some(now);
                     let behind = state.learner_behind();
                     state.set_paused(behind).await;
                 }

@@ -130,19 +130,6 @@ pub async fn start_learner_side(
         config.env.max_episode_steps,
     )
     .with_fingerprint(fingerprint.clone());
-    // The learner's own hello, answered to every actor process that asks as it starts, so
-    // that one started with another config is told what differs.
-    let hello = transport.serve_latest(MessageKind::Hello).await?;
-    hello
-        .publish(
-            &transport,
-            &Message::Hello(Hello {
-                role: Role::Learner,
-                actors: 0,
-                fingerprint,
-            }),
-        )
-        .await?;
     let (td3, togc, buffer, limiter, counters) = if config.resume {
         let (files, buffer) =
             tokio::task::block_in_place(|| config.folder.resume_checkpoint(&lc.replay, dims))?;
@@ -174,6 +161,21 @@ pub async fn start_learner_side(
         let limiter = SampleToInsertRatio::new(lc.rate_limiter.clone())?;
         (td3, togc, buffer, limiter, RunCounters::default())
     };
+    // The learner's own hello, answered to every actor process that asks as it starts, so
+    // that one started with another config is told what differs, and to an actor that hears
+    // weights of a new incarnation, which it takes only once this hello announces it.
+    let hello = transport.serve_latest(MessageKind::Hello).await?;
+    hello
+        .publish(
+            &transport,
+            &Message::Hello(Hello {
+                role: Role::Learner,
+                actors: 0,
+                fingerprint,
+                incarnation: counters.resumes,
+            }),
+        )
+        .await?;
     let resumed_from = counters.clone();
     // On resume, the logs are cut back to the checkpoint's counters.
     let keep_episodes = config.resume.then_some(counters.episodes);
@@ -459,6 +461,7 @@ pub async fn start_rollouts(
                 role: Role::Rollout,
                 actors,
                 fingerprint: fingerprint.clone(),
+                incarnation: 0,
             });
             if let Err(e) = transport.publish(&hello).await {
                 tracing::debug!(error = %e, "hello not sent");

@@ -32,4 +32,5 @@ pub mod status;
 pub mod targets;
 
 pub use error::{Context, ExperimentError, Result};
+pub use queue::MetricsBind;
 pub use runner::{Where, run};

@@ -80,10 +80,13 @@ fn attempt_args(job: &RunJob, out: &Path, options: &JobOptions) -> Result<Vec<St
         "--actors".into(),
         job.actors.to_string(),
         "--metrics".into(),
-        format!("{}:0", options.metrics_bind),
+        format!("{}:0", options.metrics.address),
         "--no-progress".into(),
         "--json".into(),
     ]);
+    if options.metrics.insecure {
+        args.push("--insecure-metrics".into());
+    }
     std::fs::create_dir_all(&job.dir)
         .with_context(|| format!("cannot create {}", job.dir.display()))?;
     // An endpoint left by a killed process is stale: this attempt writes its own.
@@ -98,9 +101,19 @@ pub struct JobOptions {
     pub program: PathBuf,
     /// Processes started per run before it is reported failed.
     pub max_attempts: u32,
-    /// The address each run's `/metrics` binds to (on a free port): `127.0.0.1` for a
-    /// Prometheus on this machine, `0.0.0.0` for one elsewhere.
-    pub metrics_bind: String,
+    /// Where each run serves `/metrics`.
+    pub metrics: MetricsBind,
+}
+
+/// Where every run of an experiment serves `/metrics` (a free port each).
+#[derive(Debug, Clone)]
+pub struct MetricsBind {
+    /// The address: `127.0.0.1` for a Prometheus on this machine, `0.0.0.0` for one
+    /// elsewhere (which needs the config's `[scrape]` HTTPS and login, or `insecure`).
+    pub address: String,
+    /// Let the runs serve plain HTTP without a login where other machines reach them
+    /// (`--insecure-metrics`, forwarded to every run).
+    pub insecure: bool,
 }
 
 /// What became of the runs.

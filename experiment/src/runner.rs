@@ -24,7 +24,7 @@ use crate::placement::Placement;
 use crate::placement::hosts::Hosts;
 use crate::placement::local::Local;
 use crate::placement::slurm::{Slurm, SlurmOptions};
-use crate::queue::{JobOptions, RunJob, run_jobs};
+use crate::queue::{JobOptions, MetricsBind, RunJob, run_jobs};
 use crate::report::write_outputs;
 use crate::state::{FolderLock, STATE_FILE};
 
@@ -40,18 +40,18 @@ pub enum Where {
 }
 
 /// Runs (or continues) the experiment of `file` into `out`, its runs placed as `place` says
-/// with `/metrics` of each bound to `metrics_bind`; the path of its `summary.md`.
-pub fn run(file: &Path, out: &Path, place: &Where, metrics_bind: &str) -> Result<PathBuf> {
+/// with `/metrics` of each served as `metrics` says; the path of its `summary.md`.
+pub fn run(file: &Path, out: &Path, place: &Where, metrics: &MetricsBind) -> Result<PathBuf> {
     let program = crate::placement::process::garla_binary()?;
     match place {
-        Where::Local(slots) => run_with(file, out, Local::new(*slots)?, &program, metrics_bind),
+        Where::Local(slots) => run_with(file, out, Local::new(*slots)?, &program, metrics),
         Where::Hosts(hostfile) => {
             let hosts = Hosts::from_hostfile(hostfile, &program)?;
-            run_with(file, out, hosts, &program, metrics_bind)
+            run_with(file, out, hosts, &program, metrics)
         }
         Where::Slurm(options) => {
             let slurm = Slurm::new(options.clone())?;
-            run_with(file, out, slurm, &program, metrics_bind)
+            run_with(file, out, slurm, &program, metrics)
         }
     }
 }
@@ -65,7 +65,7 @@ pub fn run_with<P: Placement>(
     out: &Path,
     placer: P,
     program: &Path,
-    metrics_bind: &str,
+    metrics: &MetricsBind,
 ) -> Result<PathBuf> {
     let text =
         std::fs::read_to_string(file).with_context(|| format!("cannot read {}", file.display()))?;
@@ -162,7 +162,7 @@ pub fn run_with<P: Placement>(
         &JobOptions {
             program: program.to_path_buf(),
             max_attempts: exp.max_attempts,
-            metrics_bind: metrics_bind.to_string(),
+            metrics: metrics.clone(),
         },
         &mut unblock,
     )?;

@@ -168,6 +168,10 @@ pub struct Hello {
     pub actors: u32,
     /// The process's task and candidate set.
     pub fingerprint: RunFingerprint,
+    /// The learner's incarnation (its run's resumes so far; 0 from other roles). An actor
+    /// takes weights of a new incarnation only once the learner's hello announces it, so a
+    /// captured broadcast republished with a raised incarnation cannot freeze its policy.
+    pub incarnation: u64,
 }
 
 /// The roles of a garla process.

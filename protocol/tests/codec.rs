@@ -332,6 +332,7 @@ fn a_hello_or_an_episode_of_another_task_or_candidate_set_is_a_fingerprint_drop_
         role: garla_protocol::Role::Rollout,
         actors: 1,
         fingerprint: theirs.clone(),
+        incarnation: 0,
     });
     let dropped = decode(&encode(&header(1), &hello).unwrap(), &expect).unwrap_err();
     assert_eq!(dropped.reason.as_str(), "fingerprint");

@@ -8,7 +8,9 @@ use garla_actors::{Role, SessionMode, TransportConfig};
 
 use crate::GarlaConfig;
 use crate::error::{Result, RunError, runtime};
-use crate::setup::{TaskSetup, metric_labels, open_io, rollout_config, sender_id, task_setup};
+use crate::setup::{
+    TaskSetup, check_exposure, metric_labels, open_io, rollout_config, sender_id, task_setup,
+};
 
 /// Options of `garla actor`.
 #[derive(Debug, Clone)]
@@ -21,6 +23,10 @@ pub struct ActorOptions {
     pub actors: usize,
     /// Serve this process's own `/metrics` here.
     pub metrics: Option<String>,
+    /// Serve `/metrics` in plain text where other machines reach it (`--insecure-metrics`).
+    pub insecure_metrics: bool,
+    /// Connect in plain text to an endpoint other machines reach (`--insecure`).
+    pub insecure: bool,
     /// Base seed of this process's actors (default: the config's `run.seed` mixed with the pid).
     pub seed: Option<u64>,
     /// Sender id (default `actor-<pid>`).
@@ -34,14 +40,17 @@ pub fn run(options: ActorOptions) -> Result<()> {
 
 async fn run_async(options: ActorOptions) -> Result<()> {
     let config = &options.config;
-    let task = tokio::task::block_in_place(|| task_setup(config))?;
     let transport = TransportConfig {
         mode: SessionMode::Client,
         listen: vec![],
         connect: options.connect.clone(),
         role: Role::Actor,
         security: config.transport.clone(),
+        insecure: options.insecure,
     };
+    let metrics = options.metrics.as_deref();
+    check_exposure(&transport, metrics, options.insecure_metrics, config)?;
+    let task = tokio::task::block_in_place(|| task_setup(config))?;
     let sender = sender_id("actor", options.name.as_deref());
     let seed = options.seed.unwrap_or_else(|| {
         garla_actors::run_config::actor_seed(config.run.seed, u64::from(std::process::id()))
@@ -64,6 +73,7 @@ async fn run_async(options: ActorOptions) -> Result<()> {
         .await?;
     io.serve_metrics(
         options.metrics.as_deref(),
+        options.insecure_metrics,
         garla_actors::Role::Actor,
         config,
     )
@@ -149,8 +159,9 @@ async fn check_learner_fingerprint(
     Ok(())
 }
 
-/// `garla stop`: publishes a stop on the run's control key.
-pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> Result<()> {
+/// `garla stop`: publishes a stop on the run's control key (`insecure`: over plain text to an
+/// endpoint other machines reach).
+pub fn stop(config: &GarlaConfig, connect: Vec<String>, insecure: bool) -> Result<()> {
     runtime()?.block_on(async {
         // A stop is a learner's command: with access control on, only its identity may send it.
         let transport = TransportConfig {
@@ -159,6 +170,7 @@ pub fn stop(config: &GarlaConfig, connect: Vec<String>) -> Result<()> {
             connect: connect.clone(),
             role: Role::Learner,
             security: config.transport.clone(),
+            insecure,
         };
         let io = open_io(
             &transport,

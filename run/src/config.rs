@@ -74,6 +74,34 @@ impl GarlaConfig {
         Ok(config)
     }
 
+    /// The config with the `[transport]` and `[scrape]` tables of `file` (a `--transport`
+    /// file: what `garla certs` writes to DIR/transport.toml) in place of its own, so the
+    /// files that secure a cluster stay apart from the run's settings. The file may hold
+    /// nothing else.
+    pub fn secured_by(mut self, file: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(file)
+            .with_context(|| format!("--transport {}: cannot read it", file.display()))?;
+        let origin = format!(
+            "--transport {} (only [transport] and [scrape])",
+            file.display()
+        );
+        let tables: SecurityTables = parse_toml(&text, &origin)?;
+        if tables.transport.is_none() && tables.scrape.is_none() {
+            return Err(RunError::Invalid(format!(
+                "{origin}: it has neither table; `garla certs --out DIR` writes one as \
+                 DIR/transport.toml"
+            )));
+        }
+        if let Some(transport) = tables.transport {
+            self.transport = transport;
+        }
+        if let Some(scrape) = tables.scrape {
+            self.scrape = scrape;
+        }
+        self.validate().with_context(|| origin.clone())?;
+        Ok(self)
+    }
+
     /// Checks every table; the error names the first bad key.
     pub fn validate(&self) -> Result<()> {
         self.env.validate()?;
@@ -177,6 +205,14 @@ fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, origin: &str) -> Resul
     })
 }
 
+/// What a `--transport` file holds.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SecurityTables {
+    transport: Option<TransportSecurity>,
+    scrape: Option<ScrapeSecurity>,
+}
+
 /// The text of a config file.
 fn read_config(path: &Path) -> Result<String> {
     std::fs::read_to_string(path)
@@ -232,6 +268,69 @@ mod tests {
             err.to_string().contains("frame_skp") && err.to_string().contains("x.toml"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn every_shipped_config_shows_the_security_tables_and_they_parse_uncommented() {
+        for (name, text) in [
+            ("door", include_str!("../../configs/door.toml")),
+            ("switch", include_str!("../../configs/switch.toml")),
+            (
+                "switch-eased",
+                include_str!("../../configs/switch-eased.toml"),
+            ),
+            ("mug", include_str!("../../configs/mug.toml")),
+            ("pitcher", include_str!("../../configs/pitcher.toml")),
+            ("cylinder", include_str!("../../configs/cylinder.toml")),
+        ] {
+            let block: String = text
+                .lines()
+                .skip_while(|l| *l != "# [transport]")
+                .filter_map(|l| l.strip_prefix("# ").or(l.strip_prefix('#')))
+                .map(|l| format!("{l}\n"))
+                .collect();
+            assert!(
+                block.starts_with("[transport]"),
+                "{name}: no commented [transport]"
+            );
+            let tables: SecurityTables = toml::from_str(&block)
+                .unwrap_or_else(|e| panic!("{name}: the commented tables do not parse: {e}"));
+            let transport = tables.transport.expect("[transport]");
+            assert!(transport.tls() && transport.access_control_on(), "{name}");
+            assert!(transport.learner.key.is_some() && transport.actor.key.is_some());
+            assert!(tables.scrape.is_some_and(|s| s.tls), "{name}: [scrape] tls");
+        }
+    }
+
+    #[test]
+    fn a_transport_file_replaces_the_security_tables_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("transport.toml");
+        std::fs::write(
+            &file,
+            "[transport]\nroot_ca = \"ca.pem\"\n\n[transport.learner]\ncertificate = \"l.pem\"\n\
+             key = \"l-key.pem\"\n\n[transport.actor]\ncertificate = \"a.pem\"\nkey = \"a-key.pem\"\n\n\
+             [scrape]\ntls = true\n",
+        )
+        .unwrap();
+        let door = GarlaConfig::shipped(TaskKind::Door).unwrap();
+        let secured = door.clone().secured_by(&file).unwrap();
+        assert_eq!(secured.transport.root_ca.as_deref(), Some("ca.pem"));
+        assert!(secured.scrape.tls);
+        assert_eq!(secured.learner, door.learner);
+        assert_eq!(secured.run, door.run);
+        // Anything but the two tables is refused by name, and so is a file with neither.
+        std::fs::write(&file, "[run]\nepisodes = 3\n").unwrap();
+        let err = door.clone().secured_by(&file).unwrap_err().to_string();
+        assert!(err.contains("run") && err.contains("--transport"), "{err}");
+        std::fs::write(&file, "").unwrap();
+        let err = door.clone().secured_by(&file).unwrap_err().to_string();
+        assert!(err.contains("neither"), "{err}");
+        // A table that cannot work is refused as the config's would be.
+        std::fs::write(&file, "[transport]\nroot_ca = \"ca.pem\"\n").unwrap();
+        let err = door.secured_by(&file).unwrap_err();
+        let chain = format!("{err} {:?}", err);
+        assert!(chain.contains("learner.certificate"), "{chain}");
     }
 
     #[test]

@@ -177,9 +177,10 @@ pub fn agent_name(config: &GarlaConfig) -> &'static str {
     }
 }
 
-/// The constant labels of a process's metrics: `run` (the run folder's name, or the run id
-/// for an actor process, which has no folder), `agent` and `seed`, so that a Prometheus
-/// scraping every run of an experiment keeps their series apart.
+/// The constant labels of a process's metrics: `run` (the run folder's name for `garla
+/// train`; the run id for every process of a cluster run, so the learner's and its actors'
+/// series join), `agent` and `seed`, so that a Prometheus scraping every run of an
+/// experiment keeps their series apart.
 pub fn metric_labels(config: &GarlaConfig, run: &str, seed: u64) -> BTreeMap<String, String> {
     [
         ("run", run.to_string()),
@@ -191,6 +192,23 @@ pub fn metric_labels(config: &GarlaConfig, run: &str, seed: u64) -> BTreeMap<Str
     .collect()
 }
 
+/// Protected mode, checked before a process builds anything: refuses a plain-text zenoh
+/// endpoint other machines reach (unless `transport.insecure`) and a `/metrics` address
+/// they reach without HTTPS and a login (unless `insecure_metrics`), with a message that
+/// says how to secure it.
+pub fn check_exposure(
+    transport: &TransportConfig,
+    metrics: Option<&str>,
+    insecure_metrics: bool,
+    config: &GarlaConfig,
+) -> Result<()> {
+    transport.check_exposure()?;
+    if let Some(addr) = metrics {
+        config.scrape.check_exposure(addr, insecure_metrics)?;
+    }
+    Ok(())
+}
+
 /// Opens the zenoh session (the metrics, with their constant `labels`, are served later, by
 /// [`RunIo::serve_metrics`]).
 pub async fn open_io(
@@ -200,9 +218,11 @@ pub async fn open_io(
     labels: &BTreeMap<String, String>,
 ) -> Result<RunIo> {
     let transport = Arc::new(Transport::open(transport, run_id, sender).await?);
+    let metrics = Metrics::with_labels(labels);
+    transport.count_transports(metrics.clone()).await?;
     Ok(RunIo {
         transport,
-        metrics: Metrics::with_labels(labels),
+        metrics,
         drops: Arc::new(DropCounter::new()),
         server: None,
     })
@@ -230,16 +250,19 @@ impl RunIo {
     /// half-built process.
     /// Returns the endpoint as others reach it (`host:port`, see [`scrape_endpoint`]).
     /// `config`'s `[scrape]` table, with the `[transport]` identity of `role`, says whether it
-    /// is HTTPS and asks for a login.
+    /// is HTTPS and asks for a login; an address other machines reach needs both, or
+    /// `insecure` (`--insecure-metrics`).
     pub async fn serve_metrics(
         &mut self,
         addr: Option<&str>,
+        insecure: bool,
         role: Role,
         config: &GarlaConfig,
     ) -> Result<Option<String>> {
         let Some(addr) = addr else {
             return Ok(None);
         };
+        config.scrape.check_exposure(addr, insecure)?;
         let guard = config.scrape.load(role, &config.transport)?;
         let server = garla_actors::serve_metrics_with(
             addr,

@@ -15,7 +15,9 @@ use serde::Serialize;
 
 use crate::GarlaConfig;
 use crate::error::{Context, Result, RunError, runtime};
-use crate::setup::{agent_name, metric_labels, open_io, rollout_config, sender_id, task_setup};
+use crate::setup::{
+    agent_name, check_exposure, metric_labels, open_io, rollout_config, sender_id, task_setup,
+};
 
 /// The file of a live run folder that names its process's `/metrics` endpoint (`host:port`).
 pub const METRICS_ENDPOINT_FILE: &str = "metrics-endpoint";
@@ -87,6 +89,8 @@ pub struct TrainOptions {
     pub transport: TransportConfig,
     /// Serve `/metrics` here.
     pub metrics: Option<String>,
+    /// Serve `/metrics` in plain text where other machines reach it (`--insecure-metrics`).
+    pub insecure_metrics: bool,
     /// Draw a progress bar (when stderr is a terminal).
     pub progress: bool,
 }
@@ -189,6 +193,13 @@ pub fn run(options: TrainOptions) -> Result<Summary> {
 
 async fn run_async(options: TrainOptions) -> Result<Summary> {
     let config = options.config;
+    let metrics = options.metrics.as_deref();
+    check_exposure(
+        &options.transport,
+        metrics,
+        options.insecure_metrics,
+        &config,
+    )?;
     let folder = match (&options.resume, &options.run_dir) {
         (Some(dir), _) => RunFolder::open(dir)?,
         (None, Some(dir)) => RunFolder::create(dir, &config.to_toml()?)?,
@@ -205,11 +216,18 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     } else {
         "learner"
     };
-    let run_name = folder
-        .dir()
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| config.run.id.clone());
+    // The `run` label: a cluster's processes share the run id (it names their zenoh keys, so
+    // no two live runs share it), and the learner labels its series with it as its actors do,
+    // so a dashboard can join them; one process's run is told apart by its folder instead
+    // (an experiment's runs share a run id).
+    let run_name = match options.embedded_actors {
+        None => config.run.id.clone(),
+        Some(_) => folder
+            .dir()
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| config.run.id.clone()),
+    };
     let labels = metric_labels(&config, &run_name, config.run.seed);
     let mut io = open_io(
         &options.transport,
@@ -246,6 +264,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     let _endpoint_file = match io
         .serve_metrics(
             options.metrics.as_deref(),
+            options.insecure_metrics,
             garla_actors::Role::Learner,
             &config,
         )

@@ -177,6 +177,24 @@ pub fn scrape(
     Some((values, types))
 }
 
+/// The values of the constant label `label` on the series of `http://addr/metrics` (every
+/// series carries it, so one value is expected).
+pub fn constant_label_values(addr: &str, label: &str) -> std::collections::BTreeSet<String> {
+    let body = ureq::get(&format!("http://{addr}/metrics"))
+        .call()
+        .expect("/metrics answers")
+        .body_mut()
+        .read_to_string()
+        .expect("text");
+    let parsed = prometheus_parse::Scrape::parse(body.lines().map(|l| Ok(l.to_string())))
+        .expect("valid Prometheus text");
+    parsed
+        .samples
+        .iter()
+        .map(|s| s.labels.get(label).unwrap_or("(none)").to_string())
+        .collect()
+}
+
 /// Polls `check` every 100 ms until it returns `Some`, at most `timeout`; panics with `what`.
 pub fn wait_for<T>(
     what: &str,
@@ -469,9 +487,9 @@ pub async fn wait_scrape(
 /// The switch task's observation size.
 pub const SWITCH_OBS: usize = 32;
 
-/// The run digest the learner on `transport`'s run announces in its hello (what any peer can
-/// ask for, and what an episode must carry to be judged rather than refused outright).
-pub async fn learner_run_digest(transport: &garla_actors::Transport) -> u64 {
+/// The hello the learner on `transport`'s run answers to anyone who asks (its role and run
+/// fingerprint).
+pub async fn learner_hello(transport: &garla_actors::Transport) -> garla_protocol::Hello {
     let expect = garla_protocol::Expectation::new(transport.keys().run_id(), SWITCH_OBS, 1, 6, 200);
     let hello = transport
         .fetch_latest(
@@ -484,9 +502,15 @@ pub async fn learner_run_digest(transport: &garla_actors::Transport) -> u64 {
         .unwrap()
         .expect("the learner answers with its hello");
     match hello.message {
-        garla_protocol::Message::Hello(h) => h.fingerprint.digest(),
+        garla_protocol::Message::Hello(h) => h,
         other => panic!("not a hello: {other:?}"),
     }
+}
+
+/// The run digest the learner on `transport`'s run announces in its hello (what any peer can
+/// ask for, and what an episode must carry to be judged rather than refused outright).
+pub async fn learner_run_digest(transport: &garla_actors::Transport) -> u64 {
+    learner_hello(transport).await.fingerprint.digest()
 }
 
 /// A switch episode of `steps` transitions whose lever never moves (achieved 0, goal 3):

@@ -16,11 +16,12 @@ pub mod security;
 /// grasp id outside the run's candidate table (`unknown_grasp`), an episode whose rewards are
 /// not the task's (`reward`), weights whose version is implausibly far ahead of the held one
 /// (`version_ahead`), and a Pause that no one renewed (`pause_expired`).
-pub const LOCAL_DROP_REASONS: [&str; 5] = [
+pub const LOCAL_DROP_REASONS: [&str; 6] = [
     "weights",
     "unknown_grasp",
     "reward",
     "version_ahead",
+    "incarnation",
     "pause_expired",
 ];
 
@@ -126,8 +127,19 @@ pub struct Metrics {
     pub scrape_unauthorized: IntCounter,
     /// Connections to an HTTPS `/metrics` whose TLS handshake failed or timed out.
     pub scrape_tls_failures: IntCounter,
+    /// zenoh transports (sessions with another node) that opened, by `peer` (its zenoh id).
+    pub transports_opened: IntCounterVec,
+    /// zenoh transports that closed, by `peer`: a link that drops and comes back counts one
+    /// close and one open.
+    pub transports_closed: IntCounterVec,
+    /// The peers named in the transport counters so far (at most [`MAX_NAMED_PEERS`]).
+    named_peers: Arc<Mutex<std::collections::HashSet<String>>>,
     window: Arc<Mutex<SuccessWindow>>,
 }
+
+/// Peers the transport counters name; later ones are counted as `peer="other"`, so a
+/// stream of new sessions cannot grow the registry without bound.
+pub const MAX_NAMED_PEERS: usize = 64;
 
 impl std::fmt::Debug for Metrics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -257,6 +269,17 @@ impl Metrics {
                 "garla_scrape_tls_failures_total",
                 "Connections to an HTTPS /metrics whose TLS handshake failed or timed out.",
             ),
+            transports_opened: counter_vec(
+                "garla_transports_opened_total",
+                "zenoh transports (sessions with another node) that opened, by peer zenoh id.",
+                "peer",
+            ),
+            transports_closed: counter_vec(
+                "garla_transports_closed_total",
+                "zenoh transports that closed, by peer zenoh id (a link that drops and comes back: one close, one open).",
+                "peer",
+            ),
+            named_peers: Arc::default(),
             window: Arc::new(Mutex::new(SuccessWindow::new(SUCCESS_WINDOW))),
             registry,
         }
@@ -328,6 +351,26 @@ impl Metrics {
         self.messages_dropped.with_label_values(&[reason]).inc();
     }
 
+    /// Counts a zenoh transport with `peer` that opened (`opened`) or closed, under the
+    /// peer's name for the first [`MAX_NAMED_PEERS`] peers and as `other` after them.
+    pub fn record_transport(&self, peer: &str, opened: bool) {
+        let label = {
+            let mut named = self.named_peers.lock().unwrap_or_else(|p| p.into_inner());
+            if named.contains(peer) || named.len() < MAX_NAMED_PEERS {
+                named.insert(peer.to_string());
+                peer
+            } else {
+                "other"
+            }
+        };
+        let counter = if opened {
+            &self.transports_opened
+        } else {
+            &self.transports_closed
+        };
+        counter.with_label_values(&[label]).inc();
+    }
+
     /// Counts one message received on a subscription of `kind`.
     pub fn record_received(&self, kind: garla_protocol::MessageKind) {
         self.messages_received
@@ -352,6 +395,25 @@ impl Default for Metrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn transports_are_counted_by_peer_and_the_names_are_bounded() {
+        let metrics = Metrics::new();
+        metrics.record_transport("a", true);
+        metrics.record_transport("a", false);
+        metrics.record_transport("a", true);
+        assert_eq!(metrics.transports_opened.with_label_values(&["a"]).get(), 2);
+        assert_eq!(metrics.transports_closed.with_label_values(&["a"]).get(), 1);
+        for i in 1..MAX_NAMED_PEERS {
+            metrics.record_transport(&format!("p{i}"), true);
+        }
+        metrics.record_transport("one-too-many", true);
+        metrics.record_transport("a", false);
+        let opened = &metrics.transports_opened;
+        assert_eq!(opened.with_label_values(&["other"]).get(), 1);
+        assert_eq!(opened.with_label_values(&["one-too-many"]).get(), 0);
+        assert_eq!(metrics.transports_closed.with_label_values(&["a"]).get(), 2);
+    }
 
     #[test]
     fn the_success_window_forgets_the_oldest_episode() {

@@ -68,6 +68,20 @@ pub enum ScrapeSecurityError {
         /// What went wrong.
         message: String,
     },
+    /// `/metrics` on an address other machines reach, without HTTPS and a login, and
+    /// without `--insecure-metrics`.
+    #[error(
+        "refusing to serve /metrics on {addr} {missing}: other machines can reach it, and \
+         anyone who does can read the run and hold the endpoint's connections. Bind it to \
+         127.0.0.1, or secure it with the [scrape] table `garla certs` writes (tls = true and \
+         basic_auth_users), or pass --insecure-metrics on a network you trust"
+    )]
+    Exposed {
+        /// The address asked for.
+        addr: String,
+        /// What is missing: `over plain HTTP` or `without a login`.
+        missing: &'static str,
+    },
     /// rustls refused the certificate, key or CA.
     #[error("the metrics endpoint's TLS settings were refused: {0}")]
     Tls(String),
@@ -118,6 +132,26 @@ impl ScrapeSecurity {
             }
         }
         Ok(())
+    }
+
+    /// Refuses to serve `/metrics` on `addr` (`HOST:PORT`) where other machines reach it
+    /// unless the table asks for HTTPS and a login (a password or a client certificate), or
+    /// `insecure` (the `--insecure-metrics` flag) says the network is trusted.
+    pub fn check_exposure(&self, addr: &str, insecure: bool) -> Result<(), ScrapeSecurityError> {
+        if insecure || crate::exposure::is_loopback_address(addr) {
+            return Ok(());
+        }
+        let missing = if !self.tls {
+            "over plain HTTP"
+        } else if self.basic_auth_users.is_empty() && self.client_ca.is_none() {
+            "without a login"
+        } else {
+            return Ok(());
+        };
+        Err(ScrapeSecurityError::Exposed {
+            addr: addr.to_string(),
+            missing,
+        })
     }
 
     /// Reads the files and builds what the endpoint checks with, for a process of `role`
@@ -345,6 +379,41 @@ mod tests {
         assert_eq!(decode_basic("Bearer abc"), None);
         assert_eq!(decode_basic("Basic !!!"), None);
         assert_eq!(decode_basic("Basic"), None);
+    }
+
+    #[test]
+    fn metrics_other_machines_reach_need_https_and_a_login_or_the_flag() {
+        let open = ScrapeSecurity::default();
+        assert!(open.check_exposure("127.0.0.1:9100", false).is_ok());
+        assert!(open.check_exposure("localhost:0", false).is_ok());
+        let err = open.check_exposure("0.0.0.0:9100", false).unwrap_err();
+        let message = err.to_string();
+        for needle in [
+            "0.0.0.0:9100 over plain HTTP",
+            "--insecure-metrics",
+            "[scrape]",
+        ] {
+            assert!(message.contains(needle), "{needle}: {message}");
+        }
+        assert!(open.check_exposure("0.0.0.0:9100", true).is_ok());
+        let https_only = ScrapeSecurity {
+            tls: true,
+            ..Default::default()
+        };
+        let err = https_only.check_exposure("[::]:9100", false).unwrap_err();
+        assert!(err.to_string().contains("without a login"), "{err}");
+        let with_login = ScrapeSecurity {
+            tls: true,
+            basic_auth_users: [("prometheus".to_string(), "$2b$hash".to_string())].into(),
+            ..Default::default()
+        };
+        assert!(with_login.check_exposure("0.0.0.0:9100", false).is_ok());
+        let mutual_tls = ScrapeSecurity {
+            tls: true,
+            client_ca: Some("ca.pem".into()),
+            ..Default::default()
+        };
+        assert!(mutual_tls.check_exposure("0.0.0.0:9100", false).is_ok());
     }
 
     #[test]

@@ -260,6 +260,7 @@ pub async fn peer(connect: String) -> Result<PeerReport, RuntimeError> {
             role: Role::Rollout,
             actors,
             fingerprint: bench_fingerprint(),
+            incarnation: 0,
         })
     };
     let announcer = {

@@ -79,6 +79,20 @@ pub enum TransportError {
     /// The `[transport]` table or a file it names was refused.
     #[error(transparent)]
     Security(#[from] crate::SecurityError),
+    /// A plain-text endpoint that other machines can reach, without `--insecure`.
+    #[error(
+        "refusing to {verb} {endpoint} in plain text: other machines can reach it, and anyone \
+         who does can stop, pause or feed this run. Secure the run: `garla certs --out DIR \
+         --learner HOST` writes the certificates and DIR/transport.toml, to pass with \
+         --transport DIR/transport.toml or to add to the config (cluster/README.md, \"On a \
+         shared network\"); or pass --insecure on a network you trust"
+    )]
+    Exposed {
+        /// `listen on` or `connect to`.
+        verb: &'static str,
+        /// The endpoint as given.
+        endpoint: String,
+    },
     /// The session closed while waiting for a message.
     #[error("the zenoh session closed while waiting on `{key}`")]
     Closed {
@@ -127,6 +141,10 @@ pub struct TransportConfig {
     pub role: crate::Role,
     /// The run config's `[transport]` table: TLS, logins, access control.
     pub security: crate::TransportSecurity,
+    /// Allow plain-text endpoints that other machines can reach (the `--insecure` flag).
+    /// Without it, a session with such an endpoint and no TLS is refused
+    /// ([`TransportError::Exposed`]).
+    pub insecure: bool,
 }
 
 /// zenoh's receive limit: the protocol's largest message plus room for zenoh's own framing
@@ -140,6 +158,7 @@ impl TransportConfig {
     /// 0.5 s per session and finds peers anywhere on the LAN), the receive size limit, and the
     /// TLS, login and access-control keys of `[transport]`.
     pub fn zenoh_config(&self, keys: &Keys) -> Result<zenoh::Config, TransportError> {
+        self.check_exposure()?;
         let listen = self.security.endpoints(&self.listen)?;
         let connect = self.security.endpoints(&self.connect)?;
         let mut config = self.security.base_config()?;
@@ -168,6 +187,26 @@ impl TransportConfig {
         self.security
             .apply(self.role, !self.listen.is_empty(), keys, &mut config)?;
         Ok(config)
+    }
+
+    /// Refuses a plain-text endpoint other machines can reach unless [`Self::insecure`]:
+    /// protected mode. With TLS on every endpoint is secured (and authenticated), so any is
+    /// allowed.
+    pub fn check_exposure(&self) -> Result<(), TransportError> {
+        if self.security.tls() || self.insecure {
+            return Ok(());
+        }
+        let given = self.listen.iter().map(|e| ("listen on", e));
+        let given = given.chain(self.connect.iter().map(|e| ("connect to", e)));
+        for (verb, endpoint) in given {
+            if crate::exposure::is_network_endpoint(endpoint) {
+                return Err(TransportError::Exposed {
+                    verb,
+                    endpoint: endpoint.clone(),
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -218,6 +257,30 @@ impl Transport {
             sequence: AtomicU64::new(0),
             config: config.clone(),
         })
+    }
+
+    /// Counts, in `metrics`, every zenoh transport of this session that opens or closes
+    /// (`garla_transports_{opened,closed}_total{peer}`), and logs each with the peer's id: how
+    /// often a link drops and comes back, for as long as the session lives.
+    pub async fn count_transports(&self, metrics: Metrics) -> Result<(), TransportError> {
+        self.session
+            .info()
+            .transport_events_listener()
+            .history(true)
+            .callback(move |event| {
+                let transport = event.transport();
+                let peer = transport.zid().to_string();
+                let opened = event.kind() == zenoh::sample::SampleKind::Put;
+                if opened {
+                    tracing::info!(%peer, whatami = %transport.whatami(), "zenoh transport opened");
+                } else {
+                    tracing::warn!(%peer, whatami = %transport.whatami(), "zenoh transport closed");
+                }
+                metrics.record_transport(&peer, opened);
+            })
+            .background()
+            .await
+            .map_err(zenoh_error("transport_events_listener", "(session)"))
     }
 
     /// The run's key expressions.

@@ -89,6 +89,29 @@ pub struct Identity {
     pub password_file: Option<String>,
 }
 
+/// The secure link a `tcp/HOST:PORT` endpoint becomes when TLS is on: both use the same
+/// certificates (zenoh's `transport/link/tls` keys) and the same access control.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SecureLink {
+    /// TLS over TCP (`tls/HOST:PORT`).
+    #[default]
+    Tls,
+    /// QUIC over UDP (`quic/HOST:PORT`; quinn), TLS 1.3 inside. A launcher that waits for the
+    /// learner's TCP port does not see a QUIC listener.
+    Quic,
+}
+
+impl SecureLink {
+    /// The endpoint prefix of the link.
+    pub fn name(self) -> &'static str {
+        match self {
+            SecureLink::Tls => "tls",
+            SecureLink::Quic => "quic",
+        }
+    }
+}
+
 /// The `[transport]` table: how a run's sessions authenticate and what each identity may do.
 /// Everything is off by default (the embedded run and a trusted network need none of it).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -97,6 +120,8 @@ pub struct TransportSecurity {
     /// PEM certificate of the run's CA. When set, every session is TLS (`tls/HOST:PORT`
     /// endpoints) and every process must present a certificate this CA signed.
     pub root_ca: Option<String>,
+    /// What a `tcp/HOST:PORT` endpoint becomes when TLS is on: `tls` (default) or `quic`.
+    pub link: SecureLink,
     /// File of `user:password` lines the learner accepts. When set, every process that
     /// connects to the learner must log in as its identity's name.
     pub password_dictionary: Option<String>,
@@ -213,8 +238,9 @@ impl TransportSecurity {
     }
 
     /// The endpoints a session uses for `given`: with TLS on, `tcp/HOST:PORT` becomes
-    /// `tls/HOST:PORT` (so launchers and job scripts need not know), and any other link is
-    /// refused (a plain listener would let anyone in); with TLS off, a `tls/` endpoint is
+    /// `tls/HOST:PORT` (or `quic/HOST:PORT` with `link = "quic"`; so launchers and job
+    /// scripts need not know), `tls/` and `quic/` are kept, and any other link is refused (a
+    /// plain listener would let anyone in); with TLS off, a `tls/` or `quic/` endpoint is
     /// refused, since there is no certificate to present.
     pub fn endpoints(&self, given: &[String]) -> Result<Vec<String>, SecurityError> {
         given
@@ -225,10 +251,10 @@ impl TransportSecurity {
                     message: format!("endpoint {endpoint:?} refused: {fix}"),
                 };
                 match (self.tls(), endpoint.split_once('/')) {
-                    (true, Some(("tls", _))) => Ok(endpoint.clone()),
-                    (true, Some(("tcp", address))) => Ok(format!("tls/{address}")),
-                    (true, _) => Err(refuse("TLS is on: write tls/HOST:PORT")),
-                    (false, Some(("tls", _))) => Err(refuse(
+                    (true, Some(("tls" | "quic", _))) => Ok(endpoint.clone()),
+                    (true, Some(("tcp", address))) => Ok(format!("{}/{address}", self.link.name())),
+                    (true, _) => Err(refuse("TLS is on: write tls/HOST:PORT or quic/HOST:PORT")),
+                    (false, Some(("tls" | "quic", _))) => Err(refuse(
                         "TLS is off: write tcp/HOST:PORT, or set transport.root_ca and the \
                          certificates (`garla certs`)",
                     )),
@@ -282,8 +308,9 @@ impl TransportSecurity {
             }
             settings.push((format!("{tls}/enable_mtls"), "true".into()));
             settings.push((format!("{tls}/verify_name_on_connect"), "true".into()));
-            // No plain link can be opened or accepted beside the TLS ones.
-            settings.push(("transport/link/protocols".into(), "[\"tls\"]".into()));
+            // No plain link can be opened or accepted beside the secure ones.
+            let protocols = "[\"tls\", \"quic\"]";
+            settings.push(("transport/link/protocols".into(), protocols.into()));
         }
         if self.password_dictionary.is_some() {
             let file = id.password_file.as_deref().unwrap_or_default();
@@ -487,13 +514,61 @@ mod tests {
             err.contains("udp/0.0.0.0:7447") && err.contains("tls/"),
             "{err}"
         );
+        let quic = TransportSecurity {
+            link: SecureLink::Quic,
+            ..secured()
+        };
+        assert_eq!(
+            quic.endpoints(&given).unwrap(),
+            ["quic/0.0.0.0:7447", "tls/learner:7447"]
+        );
         let off = TransportSecurity::default();
         assert_eq!(off.endpoints(&given[..1]).unwrap(), ["tcp/0.0.0.0:7447"]);
+        assert!(off.endpoints(&["quic/learner:7447".to_string()]).is_err());
         let err = off.endpoints(&given).unwrap_err().to_string();
         assert!(
             err.contains("tls/learner:7447") && err.contains("root_ca"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_plain_session_other_machines_reach_is_refused_unless_insecure_or_tls() {
+        let plain = |listen: &str, connect: &str| crate::TransportConfig {
+            listen: vec![listen.to_string()]
+                .into_iter()
+                .filter(|e| !e.is_empty())
+                .collect(),
+            connect: vec![connect.to_string()]
+                .into_iter()
+                .filter(|e| !e.is_empty())
+                .collect(),
+            ..Default::default()
+        };
+        assert!(plain("tcp/127.0.0.1:7447", "").check_exposure().is_ok());
+        assert!(plain("", "tcp/localhost:7447").check_exposure().is_ok());
+        // The embedded run opens no endpoint at all.
+        assert!(plain("", "").check_exposure().is_ok());
+        let err = plain("tcp/0.0.0.0:7447", "").check_exposure().unwrap_err();
+        let message = err.to_string();
+        for needle in ["listen on tcp/0.0.0.0:7447", "garla certs", "--insecure"] {
+            assert!(message.contains(needle), "{needle}: {message}");
+        }
+        let err = plain("", "tcp/10.1.2.3:7447").check_exposure().unwrap_err();
+        assert!(
+            err.to_string().contains("connect to tcp/10.1.2.3:7447"),
+            "{err}"
+        );
+        let insecure = crate::TransportConfig {
+            insecure: true,
+            ..plain("tcp/0.0.0.0:7447", "tcp/10.1.2.3:7447")
+        };
+        assert!(insecure.check_exposure().is_ok());
+        let tls = crate::TransportConfig {
+            security: secured(),
+            ..plain("tcp/0.0.0.0:7447", "tcp/10.1.2.3:7447")
+        };
+        assert!(tls.check_exposure().is_ok());
     }
 
     #[test]
@@ -518,6 +593,56 @@ mod tests {
         config
             .insert_json5("access_control", &policy)
             .expect("zenoh parses the policy");
+    }
+
+    #[test]
+    fn the_zenohd_template_parses_and_holds_garla_s_policy_and_size_limit() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../cluster/zenoh-router-tls.json5"
+        );
+        let config = zenoh::Config::from_file(path).expect("zenoh parses the template");
+        let json = |key: &str| -> serde_json::Value {
+            serde_json::from_str(&config.get_json(key).expect(key)).expect("JSON")
+        };
+        // The learner's own policy, for every run id at once.
+        let mut s = secured();
+        s.password_dictionary = Some("passwords.txt".into());
+        let keys = Keys::new("RUNID").unwrap();
+        let ours = s.access_policy(&keys).replace("garla/RUNID/", "garla/*/");
+        let ours: serde_json::Value = serde_json::from_str(&ours).unwrap();
+        let theirs = json("access_control");
+        for key in ["enabled", "default_permission"] {
+            assert_eq!(theirs[key], ours[key], "{key}");
+        }
+        for (list, fields) in [
+            (
+                "rules",
+                &["id", "permission", "messages", "flows", "key_exprs"][..],
+            ),
+            ("subjects", &["id", "cert_common_names", "usernames"][..]),
+            ("policies", &["id", "rules", "subjects"][..]),
+        ] {
+            let (a, b) = (
+                theirs[list].as_array().unwrap(),
+                ours[list].as_array().unwrap(),
+            );
+            assert_eq!(a.len(), b.len(), "{list}");
+            for (a, b) in a.iter().zip(b) {
+                for field in fields {
+                    assert_eq!(a[field], b[field], "{list}.{field} of {}", b["id"]);
+                }
+            }
+        }
+        assert_eq!(
+            json("transport/link/rx/max_message_size"),
+            serde_json::json!(crate::transport::ZENOH_MAX_MESSAGE_BYTES)
+        );
+        assert_eq!(json("transport/link/protocols"), serde_json::json!(["tls"]));
+        assert_eq!(
+            json("transport/link/tls/enable_mtls"),
+            serde_json::json!(true)
+        );
     }
 
     #[test]

@@ -100,6 +100,7 @@ pub fn every_message() -> Vec<Message> {
             role: Role::Rollout,
             actors: 4,
             fingerprint: fingerprint(),
+            incarnation: 2,
         }),
     ]
 }
