@@ -36,10 +36,11 @@ const LEARNER_KINDS: [MessageKind; 3] = [
     MessageKind::Hello,
     MessageKind::Control,
 ];
-const ACTOR_KINDS: [MessageKind; 3] = [
+const ACTOR_KINDS: [MessageKind; 4] = [
     MessageKind::PolicyWeights,
     MessageKind::ClassifierWeights,
     MessageKind::Control,
+    MessageKind::EpisodeAcks,
 ];
 
 fn received(m: &BTreeMap<String, f64>, kind: MessageKind) -> f64 {
@@ -81,7 +82,7 @@ fn steers_the_run(decoded: &Result<Decoded, garla_protocol::Dropped>) -> bool {
 struct Accounting {
     name: &'static str,
     metrics: String,
-    kinds: [MessageKind; 3],
+    kinds: &'static [MessageKind],
     before: BTreeMap<String, f64>,
 }
 
@@ -218,6 +219,17 @@ async fn mutated_messages_into_a_live_run_are_each_received_and_counted_and_cras
             command: ControlCommand::Resume,
         })),
     );
+    // Receipts for another sender's episodes (the actor keeps only its own).
+    seeds.insert(
+        MessageKind::EpisodeAcks,
+        made(Message::EpisodeAcks(garla_protocol::EpisodeAcks {
+            acks: vec![garla_protocol::EpisodeAck {
+                sender: "fuzzer-actor".into(),
+                sequence: 1_766_000_000_000_000,
+                outcome: garla_protocol::AckOutcome::Stored,
+            }],
+        })),
+    );
 
     let before_learner = wait_scrape("learner", &learner_metrics, Duration::from_secs(10), |_| {
         true
@@ -235,20 +247,20 @@ async fn mutated_messages_into_a_live_run_are_each_received_and_counted_and_cras
         Accounting {
             name: "learner",
             metrics: learner_metrics.clone(),
-            kinds: LEARNER_KINDS,
+            kinds: &LEARNER_KINDS,
             before: before_learner,
         },
         Accounting {
             name: "actor",
             metrics: actor_metrics.clone(),
-            kinds: ACTOR_KINDS,
+            kinds: &ACTOR_KINDS,
             before: before_actor,
         },
     ];
     let started = Instant::now();
     let mut i = 0u64;
     while sent.values().sum::<u64>() < total {
-        let kind = MessageKind::ALL[(i % 5) as usize];
+        let kind = MessageKind::ALL[(i % MessageKind::ALL.len() as u64) as usize];
         i += 1;
         let bytes = if i.is_multiple_of(20) {
             let n = mutator.below(512);

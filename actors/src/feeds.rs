@@ -275,6 +275,9 @@ pub async fn follow_control_with_lease(
                         m.record_drop("pause_expired");
                     }
                     tx.send_modify(|state| state.paused = false);
+                    if let Some(m) = &metrics_for_lease {
+                        m.rollouts_paused.set(0);
+                    }
                     continue;
                 }
             };
@@ -289,6 +292,9 @@ pub async fn follow_control_with_lease(
                 ControlCommand::Resume => state.paused = false,
                 ControlCommand::Checkpoint => state.checkpoint_requests += 1,
             });
+            if let Some(m) = &metrics_for_lease {
+                m.rollouts_paused.set(i64::from(tx.borrow().paused));
+            }
         }
     });
     Ok((rx, sender, task))

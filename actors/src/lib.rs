@@ -15,6 +15,7 @@
 // The roles of a run and how they are built and supervised.
 pub mod classifier;
 pub mod connected;
+pub mod delivery;
 pub mod feeds;
 mod grasp_table;
 pub mod learner_actor;

@@ -9,7 +9,8 @@ use std::time::{Duration, Instant};
 
 use garla_envs::GoalRule;
 use garla_protocol::{
-    Control, ControlCommand, DropCounter, EpisodeReport, Expectation, Message, MessageKind, Role,
+    AckOutcome, Control, ControlCommand, DropCounter, EpisodeAck, EpisodeAcks, EpisodeReport,
+    Expectation, MAX_ACKS_PER_MESSAGE, Message, MessageKind, Role,
 };
 use garla_replay::{Batch, ReplayBuffer, SampleToInsertRatio};
 use garla_types::GoalReward;
@@ -19,6 +20,7 @@ use tokio::task::JoinHandle;
 
 use crate::classifier::ClassifierMsg;
 use crate::connected::{ConnectedActors, HelloOutcome};
+use crate::delivery::{RECEIPTS_EVERY, StoredEpisodes};
 use crate::feeds::PAUSE_RENEW_EVERY;
 use crate::logs::{EpisodeLog, EpisodeRow};
 use crate::run_folder::RunCounters;
@@ -87,6 +89,8 @@ pub enum ReplayMsg {
         report: Box<EpisodeReport>,
         /// The sending process.
         sender: String,
+        /// The envelope's sequence number (the same on every resend).
+        sequence: u64,
     },
     /// A process's hello (heartbeat).
     Hello {
@@ -101,10 +105,13 @@ pub enum ReplayMsg {
     /// The buffer's snapshot, the counters and the classifier's snapshot of the same moment,
     /// for a checkpoint.
     Snapshot(RpcReplyPort<Result<DataCut, String>>),
-    /// Timer: republish the Pause while it still holds, so it does not lapse
-    /// ([`crate::feeds::PAUSE_LEASE`]), and recount the connected actors, so that actors
+    /// Timer: republish the pause state (a Pause, so it does not lapse
+    /// ([`crate::feeds::PAUSE_LEASE`]); a Resume, so an actor that missed one on a dropped
+    /// link is released within a tick), and recount the connected actors, so that actors
     /// that went silent stop counting even when no process says hello any more.
     Tick,
+    /// Timer: publish the receipts gathered since the last batch.
+    SendReceipts,
     /// Stop taking episodes (before the final checkpoint, so the checkpoint, the counters and
     /// `episodes.csv` agree).
     Close(RpcReplyPort<()>),
@@ -126,6 +133,10 @@ pub struct ReplayState {
     forwarders: Vec<JoinHandle<()>>,
     policy_version: u64,
     closed: bool,
+    /// What was stored, so that a resent copy is not stored twice.
+    stored: StoredEpisodes,
+    /// Receipts not yet published.
+    receipts: Vec<EpisodeAck>,
 }
 
 impl ReplayState {
@@ -138,19 +149,62 @@ impl ReplayState {
         self.logged_drops.len() < 1024 && self.logged_drops.insert((sender.to_string(), reason))
     }
 
-    fn ingest(&mut self, report: EpisodeReport, sender: String) -> Result<(), ActorProcessingErr> {
+    /// Handles one copy of `sender`'s episode `sequence` and queues its receipt.
+    fn receive(
+        &mut self,
+        report: EpisodeReport,
+        sender: String,
+        sequence: u64,
+    ) -> Result<(), ActorProcessingErr> {
+        let outcome = if self.closed {
+            tracing::debug!(%sender, "an episode arrived after the run closed; not stored");
+            AckOutcome::Closed
+        } else if self.stored.seen(&sender, sequence) {
+            // CRUCIAL: acknowledged again (the first receipt was lost) but not stored again.
+            self.args.metrics.record_drop("duplicate");
+            AckOutcome::Duplicate
+        } else {
+            self.stored.record(&sender, sequence);
+            self.ingest(report, sender.clone())?
+        };
+        self.receipts.push(EpisodeAck {
+            sender,
+            sequence,
+            outcome,
+        });
+        Ok(())
+    }
+
+    /// Publishes the queued receipts (in batches of at most [`MAX_ACKS_PER_MESSAGE`]).
+    async fn send_receipts(&mut self) {
+        while !self.receipts.is_empty() {
+            let n = self.receipts.len().min(MAX_ACKS_PER_MESSAGE);
+            let acks: Vec<EpisodeAck> = self.receipts.drain(..n).collect();
+            let message = Message::EpisodeAcks(EpisodeAcks { acks });
+            if let Err(e) = self.args.transport.publish(&message).await {
+                // The senders resend, and the copies are acknowledged again.
+                tracing::warn!(error = %e, "could not publish episode receipts");
+            }
+        }
+    }
+
+    fn ingest(
+        &mut self,
+        report: EpisodeReport,
+        sender: String,
+    ) -> Result<AckOutcome, ActorProcessingErr> {
         let steps = report.episode.len() as u64;
         if let Err(problem) = check_rewards(&report.episode, &self.args.reward) {
             if self.count_drop(&sender, "reward") {
                 tracing::warn!(%sender, %problem, "episode whose rewards are not the task's; dropped (further ones from this sender are only counted)");
             }
-            return Ok(());
+            return Ok(AckOutcome::Refused);
         }
         if let Err(e) = self.args.buffer.insert_episode(&report.episode) {
             if self.count_drop(&sender, "dimension") {
                 tracing::warn!(%sender, error = %e, "episode refused by the replay buffer; dropped (further ones from this sender are only counted)");
             }
-            return Ok(());
+            return Ok(AckOutcome::Refused);
         }
         if self.connected.delivered(&sender, Instant::now()) {
             self.count_connected();
@@ -188,7 +242,7 @@ impl ReplayState {
             a.done.send_replace(true);
             self.closed = true;
         }
-        Ok(())
+        Ok(AckOutcome::Stored)
     }
 
     /// The replay's and the classifier's snapshots of one moment.
@@ -235,6 +289,7 @@ impl ReplayState {
 
     async fn set_paused(&mut self, paused: bool) {
         self.paused = paused;
+        self.args.metrics.pause_ordered.set(i64::from(paused));
         let command = if paused {
             ControlCommand::Pause
         } else {
@@ -314,6 +369,7 @@ async fn forward_episodes(
                 let msg = ReplayMsg::Ingest {
                     report: Box::new(report),
                     sender: decoded.header.sender,
+                    sequence: decoded.header.sequence,
                 };
                 if me.cast(msg).is_err() {
                     break;
@@ -369,6 +425,8 @@ impl Actor for ReplayActor {
             forwarders,
             policy_version: 0,
             closed: false,
+            stored: StoredEpisodes::default(),
+            receipts: Vec::new(),
         })
     }
 
@@ -381,6 +439,7 @@ impl Actor for ReplayActor {
         let behind = state.learner_behind();
         state.set_paused(behind).await;
         myself.send_interval(PAUSE_RENEW_EVERY, || ReplayMsg::Tick);
+        myself.send_interval(RECEIPTS_EVERY, || ReplayMsg::SendReceipts);
         Ok(())
     }
 
@@ -402,16 +461,19 @@ impl Actor for ReplayActor {
         state: &mut Self::State,
     ) -> Result<(), ActorProcessingErr> {
         match message {
-            ReplayMsg::Ingest { sender, .. } if state.closed => {
-                tracing::info!(%sender, "an episode arrived after the run closed; not stored");
-            }
-            ReplayMsg::Ingest { report, sender } => {
-                state.ingest(*report, sender)?;
+            ReplayMsg::Ingest {
+                report,
+                sender,
+                sequence,
+            } => {
+                let was_closed = state.closed;
+                state.receive(*report, sender, sequence)?;
                 // Republished while the learner stays behind, so late joiners hear it too.
-                if state.learner_behind() {
+                if !was_closed && state.learner_behind() {
                     state.set_paused(true).await;
                 }
             }
+            ReplayMsg::SendReceipts => state.send_receipts().await,
             ReplayMsg::Hello { sender, actors } => {
                 let now = Instant::now();
                 let outcome = state.connected.hello(sender, actors, now);
@@ -447,16 +509,18 @@ impl Actor for ReplayActor {
                 let _ = reply.send(state.cut().await);
             }
             ReplayMsg::Tick => {
-                if state.paused && !state.closed {
-                    state.set_paused(true).await;
+                if !state.closed {
+                    // CRUCIAL: the state, whichever it is, until the run closes: a Resume
+                    // lost on a dropped link must not hold actors until the lease lapses.
+                    state.set_paused(state.paused).await;
                 }
                 state.count_connected();
             }
             ReplayMsg::Close(reply) => {
+                // Episodes still arriving are acknowledged as `closed`, so their senders
+                // stop resending them; none is stored.
                 state.closed = true;
-                for task in &state.forwarders {
-                    task.abort();
-                }
+                state.send_receipts().await;
                 let _ = reply.send(());
             }
         }

@@ -9,12 +9,13 @@ use std::time::Duration;
 use garla_envs::grasp::{self, GraspControllerConfig, GraspPlan};
 use garla_envs::{EnvConfig, ManipulationEnv};
 use garla_learner::{Device, GraspSelector, Policy, Selector, Togc, TogcConfig};
-use garla_protocol::{EpisodeReport, GraspOutcome, Message};
+use garla_protocol::{EpisodeReport, GraspOutcome};
 use garla_types::{Episode, GoalEnv, GoalObs, Transition};
 use ractor::{Actor, ActorProcessingErr, ActorRef};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::delivery::Outbox;
 use crate::feeds::{ControlWatch, WeightsStamp, WeightsWatch};
 use crate::supervisor::Restartable;
 use crate::{GraspTable, Metrics, RuntimeError, Transport};
@@ -41,6 +42,8 @@ pub struct RolloutArgs {
     pub seed: u64,
     /// The process's zenoh session.
     pub transport: Arc<Transport>,
+    /// Where finished episodes go: kept and resent until the replay acknowledges them.
+    pub outbox: Arc<Outbox>,
     /// The newest policy.
     pub policy: WeightsWatch,
     /// The newest classifier.
@@ -269,20 +272,14 @@ impl Actor for RolloutActor {
                     return Ok(());
                 }
                 state.refresh_weights()?;
-                if control.paused || state.policy.is_none() {
-                    // No policy yet (waiting for the learner) or the learner is behind.
+                if control.paused || state.policy.is_none() || !state.args.outbox.has_room() {
+                    // No policy yet (waiting for the learner), the learner is behind, or
+                    // the replay has not acknowledged this process's last episodes.
                     myself.send_after(IDLE_RETRY, || RolloutMsg::RunEpisode);
                     return Ok(());
                 }
                 let report = tokio::task::block_in_place(|| state.run_episode())?;
-                if let Err(e) = state
-                    .args
-                    .transport
-                    .publish(&Message::EpisodeReport(report))
-                    .await
-                {
-                    tracing::warn!(actor = state.args.index, error = %e, "could not send an episode");
-                }
+                state.args.outbox.send(report).await?;
                 myself.cast(RolloutMsg::RunEpisode)?;
             }
         }

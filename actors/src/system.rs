@@ -18,6 +18,7 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 use crate::classifier::{ClassifierActor, ClassifierArgs, ClassifierMsg};
+use crate::delivery::{DeliveryTally, Outbox};
 use crate::feeds::{ControlWatch, WeightsCheck, follow_weights};
 use crate::learner_actor::{CheckpointInfo, LearnerActor, LearnerArgs, LearnerMsg};
 use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg};
@@ -383,6 +384,7 @@ pub struct RolloutSide {
     pub failure: FailureWatch,
     /// `None` once the supervisor has been seen to stop.
     handle: Option<ractor::concurrency::JoinHandle<()>>,
+    outbox: Arc<Outbox>,
     tasks: Vec<JoinHandle<()>>,
 }
 
@@ -413,12 +415,14 @@ pub async fn start_rollouts(
     let (classifier, classifier_task) = follow_weights(
         &transport,
         MessageKind::ClassifierWeights,
-        expect,
-        drops,
+        expect.clone(),
+        Arc::clone(&drops),
         Some(metrics.clone()),
         classifier_check(config.togc.clone()),
     )
     .await?;
+    let (outbox, outbox_task) =
+        Outbox::start(Arc::clone(&transport), metrics.clone(), expect, drops).await?;
     if let Some(w) = policy.borrow().as_ref() {
         tracing::info!(version = w.version, "current policy received");
     }
@@ -432,6 +436,7 @@ pub async fn start_rollouts(
             togc: config.togc.clone(),
             seed: actor_seed(config.seed, index as u64),
             transport: Arc::clone(&transport),
+            outbox: Arc::clone(&outbox),
             policy: policy.clone(),
             classifier: classifier.clone(),
             control: config.control.clone(),
@@ -472,7 +477,8 @@ pub async fn start_rollouts(
         supervisor,
         failure,
         handle: Some(handle),
-        tasks: vec![policy_task, classifier_task, heartbeat],
+        outbox,
+        tasks: vec![policy_task, classifier_task, outbox_task, heartbeat],
     })
 }
 
@@ -486,9 +492,16 @@ impl RolloutSide {
         }
     }
 
+    /// What became of the episodes sent so far.
+    pub fn delivery(&self) -> DeliveryTally {
+        self.outbox.tally()
+    }
+
     /// Waits until every rollout actor has stopped (after a stop on the control key), at
-    /// most `timeout`; then stops whatever is left.
-    pub async fn join(self, timeout: Duration) {
+    /// most `timeout`; then stops whatever is left, and waits at most [`DRAIN_TIMEOUT`] for
+    /// the receipts of the episodes still unacknowledged. Returns what became of every
+    /// episode sent.
+    pub async fn join(self, timeout: Duration) -> DeliveryTally {
         if let Some(mut handle) = self.handle
             && tokio::time::timeout(timeout, &mut handle).await.is_err()
         {
@@ -497,8 +510,19 @@ impl RolloutSide {
             self.supervisor.stop(None);
             let _ = handle.await;
         }
+        let tally = self.outbox.drain(DRAIN_TIMEOUT).await;
+        if tally.unacknowledged > 0 {
+            tracing::warn!(%tally, "episodes without a receipt from the replay at the end");
+        } else {
+            tracing::info!(%tally, "episode delivery");
+        }
         for task in self.tasks {
             task.abort();
         }
+        tally
     }
 }
+
+/// Longest wait, once the rollout actors have stopped, for the receipts of their last
+/// episodes.
+pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);

@@ -142,11 +142,19 @@ pub enum DropReason {
         /// What differs.
         detail: String,
     },
+    /// A batch of episode receipts no garla replay sends: too many in one message.
+    #[error(
+        "episode receipts refused: {detail} (the sender is not this run's replay, or speaks another garla version)"
+    )]
+    Acks {
+        /// What is wrong.
+        detail: String,
+    },
 }
 
 impl DropReason {
     /// Every label [`DropReason::as_str`] can return, in a fixed order.
-    pub const LABELS: [&'static str; 13] = [
+    pub const LABELS: [&'static str; 14] = [
         "decode",
         "too_large",
         "magic",
@@ -160,6 +168,7 @@ impl DropReason {
         "sender",
         "fingerprint",
         "out_of_range",
+        "acks",
     ];
 
     /// The stable lowercase label for `garla_messages_dropped_total{reason}`.
@@ -182,6 +191,7 @@ impl DropReason {
             DropReason::Sender { .. } => 10,
             DropReason::Fingerprint { .. } => 11,
             DropReason::OutOfRange { .. } => 12,
+            DropReason::Acks { .. } => 13,
         }
     }
 }

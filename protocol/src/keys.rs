@@ -90,6 +90,7 @@ pub struct Keys {
     classifier_weights: String,
     control: String,
     hello: String,
+    acks: String,
     all: String,
 }
 
@@ -105,6 +106,7 @@ impl Keys {
             classifier_weights: key("weights/classifier"),
             control: key("control"),
             hello: key("hello"),
+            acks: key("acks"),
             all: key("**"),
         })
     }
@@ -139,6 +141,11 @@ impl Keys {
         &self.hello
     }
 
+    /// `garla/<run>/acks`: [`crate::EpisodeAcks`] from the replay.
+    pub fn acks(&self) -> &str {
+        &self.acks
+    }
+
     /// `garla/<run>/**`: every key of the run (for a test or a monitor subscribing to all).
     pub fn all(&self) -> &str {
         &self.all
@@ -152,6 +159,7 @@ impl Keys {
             MessageKind::ClassifierWeights => self.classifier_weights(),
             MessageKind::Control => self.control(),
             MessageKind::Hello => self.hello(),
+            MessageKind::EpisodeAcks => self.acks(),
         }
     }
 

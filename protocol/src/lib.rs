@@ -58,8 +58,9 @@ pub use keys::{
     validate_run_id,
 };
 pub use message::{
-    ClassifierWeights, Control, ControlCommand, EpisodeReport, GraspOutcome, Hello, Message,
-    MessageKind, PolicyWeights, Role, RunFingerprint,
+    AckOutcome, ClassifierWeights, Control, ControlCommand, EpisodeAck, EpisodeAcks, EpisodeReport,
+    GraspOutcome, Hello, MAX_ACKS_PER_MESSAGE, Message, MessageKind, PolicyWeights, Role,
+    RunFingerprint,
 };
 pub use validate::{Expectation, MAX_ABS_VALUE, validate};
 

@@ -20,6 +20,9 @@ pub enum Message {
     Control(Control),
     /// A process announcing itself, for example an actor process joining a running experiment.
     Hello(Hello),
+    /// The replay's receipts for episodes (replay → rollout actors), so that an actor resends
+    /// what a dropped link lost and forgets what arrived.
+    EpisodeAcks(EpisodeAcks),
 }
 
 impl Message {
@@ -31,6 +34,7 @@ impl Message {
             Message::ClassifierWeights(_) => MessageKind::ClassifierWeights,
             Message::Control(_) => MessageKind::Control,
             Message::Hello(_) => MessageKind::Hello,
+            Message::EpisodeAcks(_) => MessageKind::EpisodeAcks,
         }
     }
 }
@@ -174,6 +178,69 @@ pub struct Hello {
     pub incarnation: u64,
 }
 
+/// Receipts for episodes, batched: the replay publishes one every few hundred milliseconds
+/// while episodes arrive. Every actor process hears every batch and keeps the ones of its own
+/// sender id.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeAcks {
+    /// The receipts, in the order the replay handled the episodes (at most
+    /// [`MAX_ACKS_PER_MESSAGE`]).
+    pub acks: Vec<EpisodeAck>,
+}
+
+/// Most receipts in one [`EpisodeAcks`] (a receiver refuses a bigger batch).
+pub const MAX_ACKS_PER_MESSAGE: usize = 4096;
+
+/// The receipt for one episode.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EpisodeAck {
+    /// The sender id of the episode's envelope.
+    pub sender: String,
+    /// The sequence number of the episode's envelope (the same on every resend).
+    pub sequence: u64,
+    /// What the replay did with it.
+    pub outcome: AckOutcome,
+}
+
+/// What the replay did with an episode. Every outcome ends the sender's resending: a resend
+/// would meet the same answer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum AckOutcome {
+    /// Stored now, for the first time.
+    Stored,
+    /// Stored before (an earlier copy's receipt was lost); this copy was not stored again.
+    Duplicate,
+    /// Refused by the replay (its rewards are not the task's, or the buffer refused it).
+    Refused,
+    /// The run had closed (its episode target reached, or stopping): not stored.
+    Closed,
+}
+
+impl AckOutcome {
+    /// Every outcome.
+    pub const ALL: [AckOutcome; 4] = [
+        AckOutcome::Stored,
+        AckOutcome::Duplicate,
+        AckOutcome::Refused,
+        AckOutcome::Closed,
+    ];
+
+    /// A stable lowercase name, usable as a metric label.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AckOutcome::Stored => "stored",
+            AckOutcome::Duplicate => "duplicate",
+            AckOutcome::Refused => "refused",
+            AckOutcome::Closed => "closed",
+        }
+    }
+
+    /// Whether the episode is in the replay (stored by this copy or an earlier one).
+    pub fn in_replay(self) -> bool {
+        matches!(self, AckOutcome::Stored | AckOutcome::Duplicate)
+    }
+}
+
 /// The roles of a garla process.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Role {
@@ -202,16 +269,19 @@ pub enum MessageKind {
     Control = 5,
     /// [`Message::Hello`].
     Hello = 6,
+    /// [`Message::EpisodeAcks`].
+    EpisodeAcks = 7,
 }
 
 impl MessageKind {
     /// Every kind, in tag order.
-    pub const ALL: [MessageKind; 5] = [
+    pub const ALL: [MessageKind; 6] = [
         MessageKind::EpisodeReport,
         MessageKind::PolicyWeights,
         MessageKind::ClassifierWeights,
         MessageKind::Control,
         MessageKind::Hello,
+        MessageKind::EpisodeAcks,
     ];
 
     /// The wire tag.
@@ -232,6 +302,7 @@ impl MessageKind {
             MessageKind::ClassifierWeights => "classifier_weights",
             MessageKind::Control => "control",
             MessageKind::Hello => "hello",
+            MessageKind::EpisodeAcks => "episode_acks",
         }
     }
 }
@@ -252,6 +323,6 @@ mod tests {
             assert_eq!(MessageKind::from_tag(kind.tag()), Some(kind));
         }
         assert_eq!(MessageKind::from_tag(0), None);
-        assert_eq!(MessageKind::from_tag(7), None);
+        assert_eq!(MessageKind::from_tag(8), None);
     }
 }

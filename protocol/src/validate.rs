@@ -1,7 +1,8 @@
 //! What a receiver accepts: the run it serves and its environment's dimensions.
 
 use crate::drop::DropReason;
-use crate::message::{EpisodeReport, Message, RunFingerprint};
+use crate::keys::{SENDER_ID_CHARS, is_valid_sender_id};
+use crate::message::{EpisodeAcks, EpisodeReport, MAX_ACKS_PER_MESSAGE, Message, RunFingerprint};
 use garla_types::{Transition, TransitionDims, TransitionFault};
 
 /// The receiver's side of the contract: [`crate::decode`] drops anything that does not fit.
@@ -68,6 +69,26 @@ pub fn validate(message: &Message, expect: &Expectation) -> Result<(), DropReaso
             .and_then(|ours| ours.difference(&hello.fingerprint))
             .map_or(Ok(()), |detail| Err(DropReason::Fingerprint { detail })),
         Message::Control(_) => Ok(()),
+        Message::EpisodeAcks(batch) => validate_acks(batch),
+    }
+}
+
+fn validate_acks(batch: &EpisodeAcks) -> Result<(), DropReason> {
+    non_empty("episode receipts", &batch.acks)?;
+    if batch.acks.len() > MAX_ACKS_PER_MESSAGE {
+        return Err(DropReason::Acks {
+            detail: format!(
+                "{} receipts in one message, more than {MAX_ACKS_PER_MESSAGE}",
+                batch.acks.len()
+            ),
+        });
+    }
+    match batch.acks.iter().find(|a| !is_valid_sender_id(&a.sender)) {
+        Some(bad) => Err(DropReason::Sender {
+            found: crate::drop::clip(&bad.sender),
+            allowed: SENDER_ID_CHARS,
+        }),
+        None => Ok(()),
     }
 }
 

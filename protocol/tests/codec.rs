@@ -228,6 +228,29 @@ fn empty_episodes_and_empty_weights_are_dropped() {
 }
 
 #[test]
+fn receipts_that_no_replay_sends_are_dropped() {
+    use garla_protocol::{AckOutcome, EpisodeAck, EpisodeAcks, MAX_ACKS_PER_MESSAGE};
+    let ack = |sender: &str| EpisodeAck {
+        sender: sender.into(),
+        sequence: 3,
+        outcome: AckOutcome::Stored,
+    };
+    let batch = |acks: Vec<EpisodeAck>| {
+        encode(&header(1), &Message::EpisodeAcks(EpisodeAcks { acks })).unwrap()
+    };
+    assert_eq!(reason(&batch(vec![])).as_str(), "empty");
+    assert_eq!(
+        reason(&batch(vec![ack("ok"), ack("a\nb")])).as_str(),
+        "sender"
+    );
+    let flood = batch(vec![ack("a"); MAX_ACKS_PER_MESSAGE + 1]);
+    let r = reason(&flood);
+    assert_eq!(r.as_str(), "acks");
+    assert!(r.to_string().contains("4097 receipts"), "{r}");
+    assert!(decode(&batch(vec![ack("a"); MAX_ACKS_PER_MESSAGE]), &expectation()).is_ok());
+}
+
+#[test]
 fn a_kind_tag_disagreeing_with_the_body_is_a_kind_drop() {
     let mut bytes = encode_report(report(2));
     bytes[6] = MessageKind::Hello.tag();

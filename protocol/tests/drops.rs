@@ -37,7 +37,8 @@ fn labels_are_stable() {
             "episode_shape",
             "sender",
             "fingerprint",
-            "out_of_range"
+            "out_of_range",
+            "acks"
         ]
     );
 }

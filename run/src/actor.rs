@@ -98,7 +98,8 @@ async fn run_async(options: ActorOptions) -> Result<()> {
     };
     eprintln!("{sender}: stopping ({reason})");
     let gave_up = rollouts.failure.borrow().clone();
-    rollouts.join(Duration::from_secs(30)).await;
+    let delivery = rollouts.join(Duration::from_secs(30)).await;
+    eprintln!("{sender}: episode delivery: {delivery}");
     if let Some(why) = gave_up {
         return Err(RunError::Stopped(format!(
             "{sender}: the rollout actors stopped for good: {why}"

@@ -4,6 +4,7 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use garla_actors::run_folder::RunCounters;
@@ -390,6 +391,25 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
             command: ControlCommand::Stop,
         }))
         .await?;
+    // Republished until this process exits: an actor whose link was down when the first
+    // Stop went out hears a later one.
+    let stop_again = {
+        let transport = Arc::clone(&io.transport);
+        tokio::spawn(async move {
+            let mut every = tokio::time::interval(STOP_REPUBLISH_EVERY);
+            every.tick().await;
+            loop {
+                every.tick().await;
+                let stop = Message::Control(Control {
+                    command: ControlCommand::Stop,
+                });
+                if transport.publish(&stop).await.is_err() {
+                    break;
+                }
+            }
+        })
+    };
+    let _stop_again = AbortOnDrop(stop_again);
     if let Some(rollouts) = rollouts {
         rollouts.join(Duration::from_secs(30)).await;
     }
@@ -427,6 +447,18 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     folder.write_summary(&summary)?;
     drop(io);
     Ok(summary)
+}
+
+/// How often a stopping learner process repeats its Stop, until it exits.
+const STOP_REPUBLISH_EVERY: Duration = Duration::from_secs(1);
+
+/// Aborts its task when dropped, on every way out of a function.
+struct AbortOnDrop(tokio::task::JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
 }
 
 #[cfg(test)]

@@ -15,14 +15,16 @@ pub mod security;
 /// [`DropReason::LABELS`]: weights that do not load into the run's networks (`weights`), a
 /// grasp id outside the run's candidate table (`unknown_grasp`), an episode whose rewards are
 /// not the task's (`reward`), weights whose version is implausibly far ahead of the held one
-/// (`version_ahead`), and a Pause that no one renewed (`pause_expired`).
-pub const LOCAL_DROP_REASONS: [&str; 6] = [
+/// (`version_ahead`), a Pause that no one renewed (`pause_expired`), and a resent copy of an
+/// episode the replay had stored already (`duplicate`).
+pub const LOCAL_DROP_REASONS: [&str; 7] = [
     "weights",
     "unknown_grasp",
     "reward",
     "version_ahead",
     "incarnation",
     "pause_expired",
+    "duplicate",
 ];
 
 /// Episodes the success rate is computed over (the seed's §5.4 smoothing window).
@@ -132,6 +134,16 @@ pub struct Metrics {
     /// zenoh transports that closed, by `peer`: a link that drops and comes back counts one
     /// close and one open.
     pub transports_closed: IntCounterVec,
+    /// Episodes this process sent that the replay has not acknowledged yet.
+    pub episodes_unacknowledged: IntGauge,
+    /// Episodes sent again because no receipt came in time (a dropped link, a busy replay).
+    pub episodes_resent: IntCounter,
+    /// Receipts for this process's episodes, by `outcome` (`garla_protocol::AckOutcome`).
+    pub episode_acks: IntCounterVec,
+    /// 1 while this process's replay asks the run's actors to wait (the learner is behind).
+    pub pause_ordered: IntGauge,
+    /// 1 while this process's rollout actors hold for a Pause they heard.
+    pub rollouts_paused: IntGauge,
     /// The peers named in the transport counters so far (at most [`MAX_NAMED_PEERS`]).
     named_peers: Arc<Mutex<std::collections::HashSet<String>>>,
     window: Arc<Mutex<SuccessWindow>>,
@@ -209,6 +221,14 @@ impl Metrics {
         for kind in garla_protocol::MessageKind::ALL {
             messages_received.with_label_values(&[kind.as_str()]);
         }
+        let episode_acks = counter_vec(
+            "garla_episode_acks_total",
+            "Receipts from the replay for this process's episodes, by outcome (stored, duplicate, refused, closed).",
+            "outcome",
+        );
+        for outcome in garla_protocol::AckOutcome::ALL {
+            episode_acks.with_label_values(&[outcome.as_str()]);
+        }
         Metrics {
             env_steps: counter("garla_env_steps_total", "Environment control steps taken."),
             episodes,
@@ -279,6 +299,23 @@ impl Metrics {
                 "zenoh transports that closed, by peer zenoh id (a link that drops and comes back: one close, one open).",
                 "peer",
             ),
+            episodes_unacknowledged: int_gauge(
+                "garla_episodes_unacknowledged",
+                "Episodes this process sent that the replay has not acknowledged yet.",
+            ),
+            episodes_resent: counter(
+                "garla_episodes_resent_total",
+                "Episodes sent again because no receipt came in time.",
+            ),
+            pause_ordered: int_gauge(
+                "garla_pause_ordered",
+                "1 while this process's replay asks the run's actors to wait for the learner.",
+            ),
+            rollouts_paused: int_gauge(
+                "garla_rollouts_paused",
+                "1 while this process's rollout actors hold for a Pause they heard.",
+            ),
+            episode_acks,
             named_peers: Arc::default(),
             window: Arc::new(Mutex::new(SuccessWindow::new(SUCCESS_WINDOW))),
             registry,

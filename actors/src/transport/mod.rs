@@ -254,7 +254,7 @@ impl Transport {
             session,
             keys,
             sender: sender.to_string(),
-            sequence: AtomicU64::new(0),
+            sequence: AtomicU64::new(first_sequence()),
             config: config.clone(),
         })
     }
@@ -295,12 +295,23 @@ impl Transport {
 
     /// The envelope bytes of `message`, with the next sequence number.
     pub fn envelope(&self, message: &Message) -> Result<Vec<u8>, TransportError> {
-        let header = Header::new(
-            self.keys.run_id(),
-            self.sender.clone(),
-            self.sequence.fetch_add(1, Ordering::Relaxed),
-        );
-        Ok(encode(&header, message)?)
+        Ok(self.numbered_envelope(message)?.bytes)
+    }
+
+    /// The envelope of `message` with the next sequence number, and that number (what the
+    /// replay's receipt for an episode names).
+    pub fn numbered_envelope(&self, message: &Message) -> Result<Numbered, TransportError> {
+        let sequence = self.sequence.fetch_add(1, Ordering::Relaxed);
+        let header = Header::new(self.keys.run_id(), self.sender.clone(), sequence);
+        Ok(Numbered {
+            sequence,
+            bytes: encode(&header, message)?,
+        })
+    }
+
+    /// This process's sender id.
+    pub fn sender(&self) -> &str {
+        &self.sender
     }
 
     /// Publishes `message` on its kind's key.
@@ -319,7 +330,10 @@ impl Transport {
         use zenoh::qos::CongestionControl;
         let key = self.keys.for_kind(kind);
         let congestion = match kind {
-            MessageKind::PolicyWeights | MessageKind::ClassifierWeights => CongestionControl::Drop,
+            // Receipts too: a lost one only costs a resend.
+            MessageKind::PolicyWeights
+            | MessageKind::ClassifierWeights
+            | MessageKind::EpisodeAcks => CongestionControl::Drop,
             _ => CongestionControl::Block,
         };
         self.session
@@ -408,6 +422,25 @@ impl Transport {
         }
         Ok(None)
     }
+}
+
+/// An encoded envelope and its sequence number.
+#[derive(Debug, Clone)]
+pub struct Numbered {
+    /// The header's sequence number.
+    pub sequence: u64,
+    /// The envelope.
+    pub bytes: Vec<u8>,
+}
+
+/// Where a session's sequence numbers start: the microseconds since 1970. A process that
+/// restarts under the same sender id then numbers past its earlier life (unless it sent more
+/// than a million messages a second), so the replay's record of stored episodes, kept by
+/// sender and sequence, does not take its new episodes for resent old ones.
+fn first_sequence() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 /// The latest message of one kind, answered to queries while this value lives.

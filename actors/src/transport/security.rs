@@ -349,7 +349,7 @@ impl TransportSecurity {
     /// The learner's access-control policy (zenoh's `access_control` json): everything is
     /// denied that is not allowed here. The learner identity may do anything under the run's
     /// keys; the actor identity may put episodes and hello, subscribe to and query the
-    /// weights and subscribe to control, and receive those; nothing else may declare a
+    /// weights and subscribe to control and the episode receipts, and receive those; nothing else may declare a
     /// queryable (serve weights) or put weights or control.
     pub fn access_policy(&self, keys: &Keys) -> String {
         let subject = |id: &str, name: &str| {
@@ -372,10 +372,16 @@ impl TransportSecurity {
             })
         };
         let [policy, classifier] = [keys.policy_weights(), keys.classifier_weights()];
-        let from_learner = [policy, classifier, keys.control()];
+        let from_learner = [policy, classifier, keys.control(), keys.acks()];
         // The weights, and the learner's hello (its task and candidate set).
         let asked = [policy, classifier, keys.hello()];
-        let answered = [policy, classifier, keys.control(), keys.hello()];
+        let answered = [
+            policy,
+            classifier,
+            keys.control(),
+            keys.acks(),
+            keys.hello(),
+        ];
         let rules = [
             rule(
                 "learner-anything",

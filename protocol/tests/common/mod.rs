@@ -2,8 +2,9 @@
 #![allow(dead_code)]
 
 use garla_protocol::{
-    ClassifierWeights, Control, ControlCommand, Episode, EpisodeReport, Expectation, GraspOutcome,
-    Header, Hello, Message, PolicyWeights, Role, Transition, encode,
+    AckOutcome, ClassifierWeights, Control, ControlCommand, Episode, EpisodeAck, EpisodeAcks,
+    EpisodeReport, Expectation, GraspOutcome, Header, Hello, Message, PolicyWeights, Role,
+    Transition, encode,
 };
 
 /// The door task's dimensions.
@@ -101,6 +102,20 @@ pub fn every_message() -> Vec<Message> {
             actors: 4,
             fingerprint: fingerprint(),
             incarnation: 2,
+        }),
+        Message::EpisodeAcks(EpisodeAcks {
+            acks: vec![
+                EpisodeAck {
+                    sender: "actor@lab-3".into(),
+                    sequence: 1_766_000_000_000_000,
+                    outcome: AckOutcome::Stored,
+                },
+                EpisodeAck {
+                    sender: "actor@lab-4".into(),
+                    sequence: 7,
+                    outcome: AckOutcome::Closed,
+                },
+            ],
         }),
     ]
 }
