@@ -105,13 +105,35 @@ pub fn policy_check(dims: ReplayDims, hidden: [usize; 2]) -> WeightsCheck {
     })
 }
 
-/// The check of classifier weights: they load into a TOGC of the configured shape.
+/// The check of classifier weights: about as many bytes as a TOGC of the configured shape
+/// takes (checked before burn decodes them, so bytes of another shape are never decoded),
+/// then they load into one.
 pub fn classifier_check(config: TogcConfig) -> WeightsCheck {
     let device = Device::flex();
+    let expected_len = Togc::new(config.clone(), &device)
+        .and_then(|togc| togc.weights_bytes())
+        .map(|bytes| bytes.len());
     Arc::new(move |bytes| {
+        if let Ok(expected) = expected_len {
+            check_weights_len(bytes.len(), expected)?;
+        }
         let mut togc = Togc::new(config.clone(), &device).map_err(|e| e.to_string())?;
         togc.load_weights(bytes).map_err(|e| e.to_string())
     })
+}
+
+/// Refuses `found` bytes of classifier weights far from the `expected` length of this run's
+/// shape. The slack covers what varies between two records of one shape (burn's parameter
+/// ids are variable-length integers); another layer width changes the length by at least
+/// one float per input, far more than that for any real change.
+fn check_weights_len(found: usize, expected: usize) -> Result<(), String> {
+    let slack = 256 + expected / 100;
+    if found.abs_diff(expected) > slack {
+        return Err(format!(
+            "{found} bytes of classifier weights; a classifier of this run's shape takes              {expected} (± {slack}): the sender's `togc.hidden` or `togc.stability_branch`              differs"
+        ));
+    }
+    Ok(())
 }
 
 /// Starts the classifier, replay and learner actors (fresh, or from the folder's checkpoint).
@@ -526,3 +548,25 @@ impl RolloutSide {
 /// Longest wait, once the rollout actors have stopped, for the receipts of their last
 /// episodes.
 pub const DRAIN_TIMEOUT: Duration = Duration::from_secs(10);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn classifier_weights_of_another_shape_are_refused_by_their_length() {
+        let device = Device::flex();
+        let ours = TogcConfig::default();
+        let check = classifier_check(ours.clone());
+        let own = Togc::new(ours.clone(), &device).unwrap();
+        check(&own.weights_bytes().unwrap()).expect("this run's shape loads");
+        let other = TogcConfig {
+            hidden: [64, 48],
+            ..ours
+        };
+        let theirs = Togc::new(other, &device).unwrap().weights_bytes().unwrap();
+        let refused = check(&theirs).unwrap_err();
+        assert!(refused.contains("bytes of classifier weights"), "{refused}");
+        assert!(refused.contains("togc.hidden"), "{refused}");
+    }
+}

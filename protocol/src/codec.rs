@@ -145,6 +145,14 @@ pub fn decode(bytes: &[u8], expect: &Expectation) -> Result<Decoded, Dropped> {
         reason,
     };
     let kind = read_prefix(bytes).map_err(anonymous)?;
+    // Each kind its own limit: a hello or a Control of megabytes is not decoded.
+    let limit = expect.max_bytes(kind);
+    if bytes.len() > limit {
+        return Err(anonymous(DropReason::TooLarge {
+            bytes: bytes.len(),
+            limit,
+        }));
+    }
     let (header, used) =
         bincode::serde::decode_from_slice::<Header, _>(&bytes[PREFIX_LEN..], config())
             .map_err(|e| anonymous(undecodable(format!("header: {e}"))))?;

@@ -25,9 +25,10 @@ pub enum DropReason {
         /// What the decoder found wrong.
         detail: String,
     },
-    /// The payload is larger than [`crate::MAX_MESSAGE_BYTES`].
+    /// The payload is larger than its kind allows ([`crate::Expectation::max_bytes`]; at
+    /// most [`crate::MAX_MESSAGE_BYTES`]).
     #[error(
-        "message of {bytes} bytes exceeds the limit of {limit} bytes (split the payload or raise MAX_MESSAGE_BYTES on every role)"
+        "message of {bytes} bytes exceeds its kind's limit of {limit} bytes (control and hello messages take a few KiB, an episode what the run's step limit and dimensions allow, weights up to MAX_MESSAGE_BYTES: is the sender a garla process of this run's config?)"
     )]
     TooLarge {
         /// Size of the payload.

@@ -62,7 +62,7 @@ pub use message::{
     GraspOutcome, Hello, MAX_ACKS_PER_MESSAGE, Message, MessageKind, PolicyWeights, Role,
     RunFingerprint,
 };
-pub use validate::{Expectation, MAX_ABS_VALUE, validate};
+pub use validate::{Expectation, MAX_ABS_VALUE, SMALL_MESSAGE_BYTES, validate};
 
 /// Re-exported so that users of the protocol name the same episode types.
 pub use garla_types::{Episode, Transition};

@@ -1,8 +1,11 @@
 //! What a receiver accepts: the run it serves and its environment's dimensions.
 
+use crate::codec::MAX_MESSAGE_BYTES;
 use crate::drop::DropReason;
 use crate::keys::{SENDER_ID_CHARS, is_valid_sender_id};
-use crate::message::{EpisodeAcks, EpisodeReport, MAX_ACKS_PER_MESSAGE, Message, RunFingerprint};
+use crate::message::{
+    EpisodeAcks, EpisodeReport, MAX_ACKS_PER_MESSAGE, Message, MessageKind, RunFingerprint,
+};
 use garla_types::{Transition, TransitionDims, TransitionFault};
 
 /// The receiver's side of the contract: [`crate::decode`] drops anything that does not fit.
@@ -24,7 +27,43 @@ pub struct Expectation {
     pub fingerprint: Option<RunFingerprint>,
 }
 
+/// The envelope, the header and the fixed fields of any message, generously: what a control
+/// message or a hello may take, and the slack over an episode's or a receipt batch's
+/// transitions or receipts.
+pub const SMALL_MESSAGE_BYTES: usize = 4 << 10;
+
+/// The most one receipt takes encoded: a sender id of 64 bytes and its length, a sequence
+/// number and an outcome as varints.
+const ACK_BYTES: usize = 1 + 64 + 9 + 5;
+
 impl Expectation {
+    /// The largest envelope of `kind` this run can send; a larger one is dropped
+    /// (`too_large`) before its body is decoded. Control and hello messages
+    /// [`SMALL_MESSAGE_BYTES`], receipts [`MAX_ACKS_PER_MESSAGE`] of them, an episode what the
+    /// step limit and the dimensions allow; weights up to [`MAX_MESSAGE_BYTES`] (their shapes
+    /// are checked when they load).
+    pub fn max_bytes(&self, kind: MessageKind) -> usize {
+        let limit = match kind {
+            MessageKind::Control | MessageKind::Hello => SMALL_MESSAGE_BYTES,
+            MessageKind::EpisodeAcks => SMALL_MESSAGE_BYTES + MAX_ACKS_PER_MESSAGE * ACK_BYTES,
+            // The transitions, the grasp's s_g and the fixed fields.
+            MessageKind::EpisodeReport => self
+                .max_episode_steps
+                .saturating_mul(self.max_transition_bytes())
+                .saturating_add(4 * (self.obs_dim + self.goal_dim) + 9)
+                .saturating_add(SMALL_MESSAGE_BYTES),
+            MessageKind::PolicyWeights | MessageKind::ClassifierWeights => MAX_MESSAGE_BYTES,
+        };
+        limit.min(MAX_MESSAGE_BYTES)
+    }
+
+    /// The most one transition of these dimensions takes encoded: its floats (4 bytes each
+    /// in bincode), six vector lengths, the two flags and the policy version as varints.
+    fn max_transition_bytes(&self) -> usize {
+        let floats = 2 * self.obs_dim + 3 * self.goal_dim + self.action_dim + 1;
+        (4 * floats).saturating_add(6 * 9 + 2 + 9)
+    }
+
     /// The expectation of a process serving `run_id` with the given environment dimensions
     /// and step limit.
     pub fn new(

@@ -4,8 +4,9 @@ mod common;
 
 use common::*;
 use garla_protocol::{
-    DropReason, EncodeError, Header, MAGIC, MAX_MESSAGE_BYTES, Message, MessageKind, PREFIX_LEN,
-    PolicyWeights, SCHEMA_VERSION, decode, decode_kind, encode,
+    DropReason, EncodeError, Header, Hello, MAGIC, MAX_MESSAGE_BYTES, Message, MessageKind,
+    PREFIX_LEN, PolicyWeights, Role, RunFingerprint, SCHEMA_VERSION, SMALL_MESSAGE_BYTES, decode,
+    decode_kind, encode,
 };
 
 fn reason(bytes: &[u8]) -> DropReason {
@@ -289,6 +290,44 @@ fn oversized_messages_are_refused_on_both_sides() {
     ));
     let too_long = vec![0u8; MAX_MESSAGE_BYTES + 1];
     assert_eq!(reason(&too_long).as_str(), "too_large");
+}
+
+#[test]
+fn each_kind_has_its_own_size_limit() {
+    let expect = expectation();
+    // An episode at the step limit fits an episode's limit with room to spare (the bound
+    // counts every varint at its widest); one ten times as long is dropped for its size.
+    let at_limit = encode_report(report(STEP_LIMIT));
+    let episode_limit = expect.max_bytes(MessageKind::EpisodeReport);
+    println!(
+        "door episode of {STEP_LIMIT} steps: {} bytes; an episode's limit: {episode_limit}",
+        at_limit.len()
+    );
+    assert!(at_limit.len() < episode_limit, "{} bytes", at_limit.len());
+    assert!(episode_limit < 2 * at_limit.len(), "{episode_limit} bytes");
+    assert!(decode(&at_limit, &expect).is_ok());
+    let r = reason(&encode_report(report(10 * STEP_LIMIT)));
+    assert_eq!(r.as_str(), "too_large", "{r}");
+    assert!(r.to_string().contains(&episode_limit.to_string()), "{r}");
+    // A hello made 8 KiB by a task name is too large for a hello, and a Control cannot be
+    // padded past a few KiB either; weights keep the one limit of every message.
+    let hello = Message::Hello(Hello {
+        role: Role::Rollout,
+        actors: 1,
+        fingerprint: RunFingerprint {
+            task: "x".repeat(8 << 10),
+            ..fingerprint()
+        },
+        incarnation: 0,
+    });
+    let bytes = encode(&header(1), &hello).unwrap();
+    assert_eq!(reason(&bytes).as_str(), "too_large");
+    assert_eq!(expect.max_bytes(MessageKind::Hello), SMALL_MESSAGE_BYTES);
+    assert_eq!(expect.max_bytes(MessageKind::Control), SMALL_MESSAGE_BYTES);
+    assert_eq!(
+        expect.max_bytes(MessageKind::PolicyWeights),
+        MAX_MESSAGE_BYTES
+    );
 }
 
 #[test]
