@@ -18,7 +18,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::delivery::Outbox;
 use crate::feeds::{ControlWatch, WeightsStamp, WeightsWatch};
 use crate::supervisor::Restartable;
-use crate::{GraspTable, Metrics, RuntimeError, Transport};
+use crate::{GraspTable, Metrics, RuntimeError};
 
 /// How long an idle rollout actor (no policy yet, or paused) waits before looking again.
 const IDLE_RETRY: Duration = Duration::from_millis(20);
@@ -40,8 +40,6 @@ pub struct RolloutArgs {
     pub togc: TogcConfig,
     /// Seed of this actor's episodes, exploration noise and grasp choices.
     pub seed: u64,
-    /// The process's zenoh session.
-    pub transport: Arc<Transport>,
     /// Where finished episodes go: kept and resent until the replay acknowledges them.
     pub outbox: Arc<Outbox>,
     /// The newest policy.

@@ -457,7 +457,6 @@ pub async fn start_rollouts(
             selector: config.selector.clone(),
             togc: config.togc.clone(),
             seed: actor_seed(config.seed, index as u64),
-            transport: Arc::clone(&transport),
             outbox: Arc::clone(&outbox),
             policy: policy.clone(),
             classifier: classifier.clone(),

@@ -234,11 +234,6 @@ impl AckOutcome {
             AckOutcome::Closed => "closed",
         }
     }
-
-    /// Whether the episode is in the replay (stored by this copy or an earlier one).
-    pub fn in_replay(self) -> bool {
-        matches!(self, AckOutcome::Stored | AckOutcome::Duplicate)
-    }
 }
 
 /// The roles of a garla process.

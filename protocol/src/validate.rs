@@ -2,7 +2,7 @@
 
 use crate::codec::MAX_MESSAGE_BYTES;
 use crate::drop::DropReason;
-use crate::keys::{SENDER_ID_CHARS, is_valid_sender_id};
+use crate::keys::{MAX_SENDER_ID_LEN, SENDER_ID_CHARS, is_valid_sender_id};
 use crate::message::{
     EpisodeAcks, EpisodeReport, MAX_ACKS_PER_MESSAGE, Message, MessageKind, RunFingerprint,
 };
@@ -32,9 +32,9 @@ pub struct Expectation {
 /// transitions or receipts.
 pub const SMALL_MESSAGE_BYTES: usize = 4 << 10;
 
-/// The most one receipt takes encoded: a sender id of 64 bytes and its length, a sequence
+/// The most one receipt takes encoded: the longest sender id and its length, a sequence
 /// number and an outcome as varints.
-const ACK_BYTES: usize = 1 + 64 + 9 + 5;
+const ACK_BYTES: usize = 1 + MAX_SENDER_ID_LEN + 9 + 5;
 
 impl Expectation {
     /// The largest envelope of `kind` this run can send; a larger one is dropped
