@@ -173,12 +173,21 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Certs(options) => {
             let table = garla_actors::transport::certs::run(&options)?;
-            eprintln!(
-                "wrote {}: pass its transport.toml to every process of the run with \
-                 --transport (or add it, below, to the run's config), and copy the files to \
-                 the machines it names",
-                options.out.display()
-            );
+            let out = options.out.display();
+            if !options.learner_hosts.is_empty() {
+                eprintln!(
+                    "wrote {out}: pass its transport.toml to every process of the run with \
+                     --transport (or add it, below, to the run's config), and copy the files \
+                     to the machines it names"
+                );
+            }
+            for name in &options.actors {
+                eprintln!(
+                    "wrote {out}/actors/{name}.toml and its files: copy them and ca.pem to \
+                     {name} and start its actors with --transport {out}/actors/{name}.toml; \
+                     {out}/transport.toml admits {name} from the learner's next start"
+                );
+            }
             print!("{table}");
         }
         Command::Stop {

@@ -2,8 +2,10 @@
 //! config, `tls/` endpoints): a real learner process and a real actor process over TLS with
 //! mutual authentication, logins and access control, attacked over loopback.
 //!
-//! - A process with no certificate, one with a certificate of another CA, and one with the
-//!   actor's certificate but a wrong password cannot open a session at all.
+//! - A process with no certificate, one with a certificate of another CA, one with the
+//!   actor's certificate but a wrong password, and one with a revoked machine's own
+//!   certificate and login (`garla certs --actor`, `transport.revoked`) cannot open a session
+//!   at all; the actor process plays with its machine's own identity.
 //! - A process with the actor's valid identity gets in, and tries a Stop, a Pause, weights
 //!   with a huge version, a queryable that answers late joiners with forged weights, and an
 //!   episode: only the episode reaches the replay (which judges it like any other), the
@@ -26,9 +28,18 @@ use garla_protocol::{
 
 const RUN: &str = "secure-attack-test";
 
-/// `garla certs --out dir --learner 127.0.0.1`: its `[transport]` table.
+/// `garla certs --out dir --learner 127.0.0.1 --actor lab-a --actor lab-b`: the learner's
+/// `[transport]` table.
 fn make_certs(dir: &Path) -> toml::Value {
-    let table: toml::Table = toml::from_str(&common::garla_certs(dir)).unwrap();
+    let table = common::garla_certs_with(dir, &["--actor", "lab-a", "--actor", "lab-b"]);
+    let table: toml::Table = toml::from_str(&table).unwrap();
+    table["transport"].clone()
+}
+
+/// The `[transport]` table `garla certs` wrote for the actor machine `name`.
+fn machine_table(certs: &Path, name: &str) -> toml::Value {
+    let text = std::fs::read_to_string(certs.join(format!("actors/{name}.toml"))).unwrap();
+    let table: toml::Table = toml::from_str(&text).unwrap();
     table["transport"].clone()
 }
 
@@ -55,6 +66,8 @@ async fn raw_open(
         ("transport/auth/usrpwd/password".into(), q(login.1)),
     ];
     if let Some((cert, key)) = certificate {
+        // Without it a zenoh client presents no certificate at all.
+        keys.push(("transport/link/tls/enable_mtls".into(), "true".into()));
         keys.push((
             "transport/link/tls/connect_certificate".into(),
             q(cert.to_str().unwrap()),
@@ -98,12 +111,17 @@ async fn with_tls_and_access_control_strangers_stay_out_and_an_actor_may_only_se
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let certs = dir.join("certs");
-    let transport = make_certs(&certs);
+    let mut transport = make_certs(&certs);
+    // lab-b's machine was stolen: the learner refuses it, lab-a plays on.
+    transport["revoked"] = toml::Value::from(vec!["lab-b"]);
     let other_ca = dir.join("other-ca");
     make_certs(&other_ca);
     let security: TransportSecurity = transport.clone().try_into().unwrap();
     let config = small_switch_config(dir, RUN);
     edit_config(&config, &[(&["transport"], transport)]);
+    let lab_a = dir.join("lab-a.toml");
+    std::fs::copy(&config, &lab_a).unwrap();
+    edit_config(&lab_a, &[(&["transport"], machine_table(&certs, "lab-a"))]);
 
     let endpoint = format!("tls/127.0.0.1:{}", free_port());
     let run_dir = dir.join("run");
@@ -116,7 +134,7 @@ async fn with_tls_and_access_control_strangers_stay_out_and_an_actor_may_only_se
     .await;
     // The actor is given a plain endpoint, as launch.sh gives it: TLS in the config upgrades it.
     let plain = endpoint.replace("tls/", "tcp/");
-    let (mut actor, actor_metrics) = actor_process_at(&config, &plain, "rollout-1", dir);
+    let (mut actor, actor_metrics) = actor_process_at(&lab_a, &plain, "rollout-1", dir);
     wait_scrape(
         "the actor to play with the learner's policy over TLS",
         &actor_metrics,
@@ -125,8 +143,9 @@ async fn with_tls_and_access_control_strangers_stay_out_and_an_actor_may_only_se
     )
     .await;
 
-    // Three strangers that the learner refuses before any message.
+    // Four strangers that the learner refuses before any message.
     let ca = certs.join("ca.pem");
+    let lab_b_password = std::fs::read_to_string(certs.join("actors/lab-b.password")).unwrap();
     let actor_password = std::fs::read_to_string(certs.join("actor.password")).unwrap();
     let login = ("garla-actor", actor_password.trim());
     let refused = [
@@ -154,11 +173,39 @@ async fn with_tls_and_access_control_strangers_stay_out_and_an_actor_may_only_se
             )
             .await,
         ),
+        (
+            "a revoked machine's own certificate and login",
+            raw_open(
+                &endpoint,
+                &ca,
+                Some((
+                    &certs.join("actors/lab-b.pem"),
+                    &certs.join("actors/lab-b-key.pem"),
+                )),
+                ("lab-b", lab_b_password.trim()),
+            )
+            .await,
+        ),
     ];
     for (who, result) in refused {
         assert!(result.is_err(), "{who}: the learner let it in");
         eprintln!("{who}: refused ({})", result.err().unwrap());
     }
+    // The same call with a machine that is not revoked opens: lab-b is refused for its
+    // revocation, not for how it connects.
+    let lab_a_password = std::fs::read_to_string(certs.join("actors/lab-a.password")).unwrap();
+    let admitted = raw_open(
+        &endpoint,
+        &ca,
+        Some((
+            &certs.join("actors/lab-a.pem"),
+            &certs.join("actors/lab-a-key.pem"),
+        )),
+        ("lab-a", lab_a_password.trim()),
+    )
+    .await
+    .unwrap_or_else(|e| panic!("lab-a's own identity is refused: {e}\n{}", learner.log()));
+    admitted.close().await.unwrap();
 
     // The actor identity gets in, and tries what only the learner may do.
     let insider = open_as(Role::Actor, &security, &endpoint, "insider").await;

@@ -90,13 +90,20 @@ impl Drop for Child {
 /// `garla certs --out out --learner 127.0.0.1`: the tables it prints (also its
 /// `transport.toml`), to append to a run's config.
 pub fn garla_certs(out: &std::path::Path) -> String {
-    let made = garla(&[
+    garla_certs_with(out, &[])
+}
+
+/// [`garla_certs`] with more options (`--actor NAME`, say).
+pub fn garla_certs_with(out: &std::path::Path, more: &[&str]) -> String {
+    let mut args = vec![
         "certs",
         "--out",
         out.to_str().unwrap(),
         "--learner",
         "127.0.0.1",
-    ]);
+    ];
+    args.extend_from_slice(more);
+    let made = garla(&args);
     assert!(
         made.status.success(),
         "{}",

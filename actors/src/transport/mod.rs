@@ -157,7 +157,7 @@ impl TransportConfig {
     /// zenoh's defaults), then the endpoints given, multicast scouting off (it waits about
     /// 0.5 s per session and finds peers anywhere on the LAN), the receive size limit, and the
     /// TLS, login and access-control keys of `[transport]`.
-    pub fn zenoh_config(&self, keys: &Keys) -> Result<zenoh::Config, TransportError> {
+    pub fn zenoh_config(&self, keys: &Keys) -> Result<ZenohSetup, TransportError> {
         self.check_exposure()?;
         let listen = self.security.endpoints(&self.listen)?;
         let connect = self.security.endpoints(&self.connect)?;
@@ -184,9 +184,10 @@ impl TransportConfig {
                     message: e.to_string(),
                 })?;
         }
-        self.security
+        let logins = self
+            .security
             .apply(self.role, !self.listen.is_empty(), keys, &mut config)?;
-        Ok(config)
+        Ok(ZenohSetup { config, logins })
     }
 
     /// Refuses a plain-text endpoint other machines can reach unless [`Self::insecure`]:
@@ -208,6 +209,15 @@ impl TransportConfig {
         }
         Ok(())
     }
+}
+
+/// A session's zenoh config, and what it reads when it opens (keep both until then).
+#[derive(Debug)]
+pub struct ZenohSetup {
+    /// The config to open the session with.
+    pub config: zenoh::Config,
+    /// The learner's dictionary of admitted logins, if it made a copy without revoked ones.
+    pub logins: security::AdmittedLogins,
 }
 
 /// One process's zenoh session for one run, stamping every message it sends with its sender
@@ -232,7 +242,8 @@ impl Transport {
         if !garla_protocol::is_valid_sender_id(sender) {
             return Err(TransportError::SenderId(sender.to_string()));
         }
-        let session = zenoh::open(config.zenoh_config(&keys)?)
+        let setup = config.zenoh_config(&keys)?;
+        let session = zenoh::open(setup.config)
             .await
             .map_err(|e| TransportError::Open {
                 mode: config.mode,
@@ -247,6 +258,8 @@ impl Transport {
                 tls = security.tls(),
                 logins = security.password_dictionary.is_some(),
                 access_control = !config.listen.is_empty() && security.access_control_on(),
+                admitted_actors = ?(!config.listen.is_empty()).then(|| security.admitted_actors()),
+                revoked = ?security.revoked,
                 "zenoh session secured"
             );
         }

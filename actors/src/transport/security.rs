@@ -3,9 +3,11 @@
 //! CA), user/password logins, and an access-control policy at the learner that lets each
 //! identity put, subscribe and query only what its role needs. `garla certs` makes the files.
 //!
-//! Two identities per run: the learner's (also used by `garla stop`) and the actors'. An
-//! identity's `name` is both its certificate's common name and its login user, which is how
-//! the learner's access control tells them apart.
+//! Two roles per run: the learner (also `garla stop`) and the actors. The learner has one
+//! identity; the actors share one (`garla-actor`) or each machine has its own (`garla certs
+//! --actor NAME`), and the learner admits the names of `transport.actors` but not those of
+//! `transport.revoked`. An identity's `name` is both its certificate's common name and its
+//! login user, which is how the learner's access control tells them apart.
 
 use std::path::Path;
 
@@ -133,8 +135,17 @@ pub struct TransportSecurity {
     pub zenoh_config: Option<String>,
     /// The learner's identity (`garla learner`, `garla train`, `garla stop`).
     pub learner: Identity,
-    /// The actor processes' identity (`garla actor`).
+    /// This actor process's identity (`garla actor`): the actors' shared one, or this
+    /// machine's own (`garla certs --actor NAME` writes its table).
     pub actor: Identity,
+    /// The actor identities the learner admits (each machine's `[transport.actor] name`).
+    /// Empty (the default): `actor.name` alone, the identity all actors share.
+    pub actors: Vec<String>,
+    /// Identities the learner refuses although their certificates are valid: a stolen or
+    /// retired machine's. Their logins are taken out of the dictionary the learner accepts
+    /// (so their sessions do not open) and out of the access control. Restart (resume) the
+    /// learner for a change to take effect; nothing needs re-keying.
+    pub revoked: Vec<String>,
 }
 
 /// Every message kind zenoh's access control knows (the learner identity may do all of them).
@@ -184,17 +195,7 @@ impl TransportSecurity {
         for role in [Role::Learner, Role::Actor] {
             let id = self.identity(role);
             let key = role.key();
-            let name = self.name(role);
-            let good = |c: char| c.is_ascii_alphanumeric() || "-_.@".contains(c);
-            if name.is_empty() || name.len() > 64 || !name.chars().all(good) {
-                return invalid(
-                    format!("{key}.name"),
-                    format!(
-                        "{name:?} cannot be a certificate name and login: use 1 to 64 of \
-                         ASCII letters, digits and - _ . @"
-                    ),
-                );
-            }
+            check_name(&format!("{key}.name"), self.name(role))?;
             if self.tls() {
                 for (field, value) in [("certificate", &id.certificate), ("key", &id.key)] {
                     if value.is_none() {
@@ -224,6 +225,21 @@ impl TransportSecurity {
                     .into(),
             );
         }
+        let learner = self.name(Role::Learner);
+        for (key, names) in [("actors", &self.actors), ("revoked", &self.revoked)] {
+            for name in names {
+                check_name(key, name)?;
+                if name == learner {
+                    return invalid(
+                        key.into(),
+                        format!(
+                            "{name:?} is the learner's identity, not an actor's; a leaked \
+                             learner key needs a new set (`garla certs --force`)"
+                        ),
+                    );
+                }
+            }
+        }
         if self.name(Role::Learner) == self.name(Role::Actor) && self.access_control_on() {
             return invalid(
                 "actor.name".into(),
@@ -235,6 +251,20 @@ impl TransportSecurity {
             );
         }
         Ok(())
+    }
+
+    /// The actor identities the learner admits: `actors` (or `actor.name` when it is empty)
+    /// without the revoked ones.
+    pub fn admitted_actors(&self) -> Vec<&str> {
+        let listed: Vec<&str> = if self.actors.is_empty() {
+            vec![self.name(Role::Actor)]
+        } else {
+            self.actors.iter().map(String::as_str).collect()
+        };
+        listed
+            .into_iter()
+            .filter(|name| !self.revoked.iter().any(|r| r == name))
+            .collect()
     }
 
     /// The endpoints a session uses for `given`: with TLS on, `tcp/HOST:PORT` becomes
@@ -280,15 +310,26 @@ impl TransportSecurity {
 
     /// Sets the TLS, login and access-control keys of `role` in `config`. `listens` says
     /// whether the process accepts sessions (only then does it read the password dictionary
-    /// and enforce access control).
+    /// and enforce access control). Keep what it returns until the session has opened.
     pub fn apply(
         &self,
         role: Role,
         listens: bool,
         keys: &Keys,
         config: &mut zenoh::Config,
-    ) -> Result<(), SecurityError> {
+    ) -> Result<AdmittedLogins, SecurityError> {
         let id = self.identity(role);
+        if role == Role::Actor && self.revoked.iter().any(|r| r == self.name(role)) {
+            return Err(SecurityError::Invalid {
+                key: "actor.name".into(),
+                message: format!(
+                    "{:?} is in transport.revoked: the learner refuses this identity; ask \
+                     the operator for a new one (`garla certs --out DIR --actor NAME`)",
+                    self.name(role)
+                ),
+            });
+        }
+        let mut admitted = AdmittedLogins { _filtered: None };
         let mut settings: Vec<(String, String)> = Vec::new();
         if let Some(ca) = &self.root_ca {
             let cert: &String = id.certificate.as_ref().unwrap_or(ca);
@@ -328,8 +369,15 @@ impl TransportSecurity {
             settings.push((format!("{usrpwd}/password"), json_string(password)));
             if listens {
                 let dict = self.password_dictionary.as_deref().unwrap_or_default();
-                check_readable("password_dictionary", dict)?;
-                settings.push((format!("{usrpwd}/dictionary_file"), json_string(dict)));
+                let dict = match self.without_revoked(dict)? {
+                    None => dict.to_string(),
+                    Some(filtered) => {
+                        let path = filtered.to_string_lossy().into_owned();
+                        admitted._filtered = Some(filtered);
+                        path
+                    }
+                };
+                settings.push((format!("{usrpwd}/dictionary_file"), json_string(&dict)));
             }
         }
         if listens && self.access_control_on() {
@@ -343,14 +391,43 @@ impl TransportSecurity {
                     message: e.to_string(),
                 })?;
         }
-        Ok(())
+        Ok(admitted)
+    }
+
+    /// A private copy of the password dictionary `path` without the revoked logins, or `None`
+    /// when nothing is revoked (zenoh then reads `path` itself).
+    fn without_revoked(&self, path: &str) -> Result<Option<tempfile::TempPath>, SecurityError> {
+        let text =
+            std::fs::read_to_string(path).map_err(file_error("password_dictionary", path))?;
+        if self.revoked.is_empty() {
+            return Ok(None);
+        }
+        let kept: String = text
+            .lines()
+            .filter(|line| {
+                let user = line.split_once(':').map_or(*line, |(user, _)| user);
+                !self.revoked.iter().any(|r| r == user)
+            })
+            .map(|line| format!("{line}\n"))
+            .collect();
+        let write_error = |source| SecurityError::File {
+            key: "password_dictionary".into(),
+            path: format!("{path} (its copy without the revoked logins)"),
+            source,
+        };
+        // tempfile creates it readable by its owner only.
+        let mut file = tempfile::NamedTempFile::new().map_err(write_error)?;
+        std::io::Write::write_all(&mut file, kept.as_bytes()).map_err(write_error)?;
+        Ok(Some(file.into_temp_path()))
     }
 
     /// The learner's access-control policy (zenoh's `access_control` json): everything is
     /// denied that is not allowed here. The learner identity may do anything under the run's
-    /// keys; the actor identity may put episodes and hello, subscribe to and query the
-    /// weights and subscribe to control and the episode receipts, and receive those; nothing else may declare a
-    /// queryable (serve weights) or put weights or control.
+    /// keys; each admitted actor identity ([`Self::admitted_actors`]) may put episodes and
+    /// hello, subscribe to and query the weights and subscribe to control and the episode
+    /// receipts, and receive those; nothing else may declare a queryable (serve weights) or
+    /// put weights or control. Each actor is a subject of its own, so that a certificate and
+    /// a login count only together (zenoh matches every pairing of a subject's names).
     pub fn access_policy(&self, keys: &Keys) -> String {
         let subject = |id: &str, name: &str| {
             let mut s = serde_json::json!({ "id": id });
@@ -412,31 +489,64 @@ impl TransportSecurity {
                 &[keys.all()],
             ),
         ];
+        let actors: Vec<(String, &str)> = self
+            .admitted_actors()
+            .into_iter()
+            .map(|name| (format!("actor-{name}"), name))
+            .collect();
+        let mut subjects = vec![subject("learner", self.name(Role::Learner))];
+        subjects.extend(actors.iter().map(|(id, name)| subject(id, name)));
+        let mut policies = vec![serde_json::json!(
+            { "id": "learner", "rules": ["learner-anything"], "subjects": ["learner"] }
+        )];
+        // zenoh refuses a policy without subjects: with every actor revoked, none is written.
+        if !actors.is_empty() {
+            let ids: Vec<&str> = actors.iter().map(|(id, _)| id.as_str()).collect();
+            policies.push(serde_json::json!({
+                "id": "actor",
+                "rules": [
+                    "actor-sends",
+                    "actor-listens",
+                    "actor-asks",
+                    "actor-receives",
+                    "actor-sees-routes",
+                ],
+                "subjects": ids,
+            }));
+        }
         serde_json::json!({
             "enabled": true,
             "default_permission": "deny",
             "rules": rules,
-            "subjects": [
-                subject("learner", self.name(Role::Learner)),
-                subject("actor", self.name(Role::Actor)),
-            ],
-            "policies": [
-                { "id": "learner", "rules": ["learner-anything"], "subjects": ["learner"] },
-                {
-                    "id": "actor",
-                    "rules": [
-                        "actor-sends",
-                        "actor-listens",
-                        "actor-asks",
-                        "actor-receives",
-                        "actor-sees-routes",
-                    ],
-                    "subjects": ["actor"],
-                },
-            ],
+            "subjects": subjects,
+            "policies": policies,
         })
         .to_string()
     }
+}
+
+/// What [`TransportSecurity::apply`] made for the session to read when it opens: the
+/// learner's copy of the password dictionary without the revoked logins (deleted when this
+/// is dropped).
+#[derive(Debug)]
+pub struct AdmittedLogins {
+    _filtered: Option<tempfile::TempPath>,
+}
+
+/// Refuses a `name` (at `transport.<key>`) that cannot be a certificate's common name and a
+/// login.
+pub(crate) fn check_name(key: &str, name: &str) -> Result<(), SecurityError> {
+    let good = |c: char| c.is_ascii_alphanumeric() || "-_.@".contains(c);
+    if name.is_empty() || name.len() > 64 || !name.chars().all(good) {
+        return Err(SecurityError::Invalid {
+            key: key.into(),
+            message: format!(
+                "{name:?} cannot be a certificate name and login: use 1 to 64 of ASCII \
+                 letters, digits and - _ . @"
+            ),
+        });
+    }
+    Ok(())
 }
 
 fn check_readable(key: &str, path: &str) -> Result<(), SecurityError> {
@@ -599,6 +709,115 @@ mod tests {
         config
             .insert_json5("access_control", &policy)
             .expect("zenoh parses the policy");
+    }
+
+    #[test]
+    fn a_revoked_actor_loses_its_login_and_its_place_in_the_access_control() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dict = tmp.path().join("passwords.txt");
+        std::fs::write(&dict, "garla-learner:l\ngarla-actor:a\nlab-a:x\nlab-b:y\n").unwrap();
+        let mut s = secured();
+        s.password_dictionary = Some(dict.display().to_string());
+        s.actors = vec!["garla-actor".into(), "lab-a".into(), "lab-b".into()];
+        s.revoked = vec!["lab-b".into()];
+        let password = tmp.path().join("learner.password");
+        std::fs::write(&password, "l\n").unwrap();
+        s.learner.password_file = Some(password.display().to_string());
+        s.actor.password_file = Some("actor.password".into());
+        s.validate().unwrap();
+        assert_eq!(s.admitted_actors(), ["garla-actor", "lab-a"]);
+
+        // Each admitted actor is a subject of its own; the revoked one is in none.
+        let keys = Keys::new("run-1").unwrap();
+        let policy: serde_json::Value = serde_json::from_str(&s.access_policy(&keys)).unwrap();
+        let subjects = policy["subjects"].as_array().unwrap();
+        let names: Vec<&str> = subjects[1..]
+            .iter()
+            .map(|x| x["cert_common_names"][0].as_str().unwrap())
+            .collect();
+        assert_eq!(names, ["garla-actor", "lab-a"]);
+        assert!(
+            subjects
+                .iter()
+                .all(|x| x["usernames"] == x["cert_common_names"])
+        );
+        assert_eq!(
+            policy["policies"][1]["subjects"],
+            serde_json::json!(["actor-garla-actor", "actor-lab-a"])
+        );
+
+        // The learner's zenoh reads a copy of the dictionary without lab-b's login.
+        let learner = |s: &TransportSecurity| {
+            let mut config = zenoh::Config::default();
+            let admitted = s.apply(Role::Learner, true, &keys, &mut config);
+            (config, admitted)
+        };
+        for path in ["ca.pem", "learner.pem", "learner-key.pem"] {
+            std::fs::write(tmp.path().join(path), "").unwrap();
+        }
+        s.root_ca = Some(tmp.path().join("ca.pem").display().to_string());
+        s.learner.certificate = Some(tmp.path().join("learner.pem").display().to_string());
+        s.learner.key = Some(tmp.path().join("learner-key.pem").display().to_string());
+        let (config, admitted) = learner(&s);
+        let admitted = admitted.unwrap();
+        let read: String = serde_json::from_str(
+            &config
+                .get_json("transport/auth/usrpwd/dictionary_file")
+                .unwrap(),
+        )
+        .unwrap();
+        assert_ne!(read, dict.display().to_string());
+        let copy = std::fs::read_to_string(&read).unwrap();
+        assert_eq!(copy, "garla-learner:l\ngarla-actor:a\nlab-a:x\n");
+        drop(admitted);
+        assert!(!Path::new(&read).exists(), "the copy is deleted");
+
+        // Nothing revoked: zenoh reads the dictionary itself.
+        s.revoked.clear();
+        let (config, _) = learner(&s);
+        let read = config
+            .get_json("transport/auth/usrpwd/dictionary_file")
+            .unwrap();
+        assert_eq!(
+            read,
+            serde_json::to_string(&dict.display().to_string()).unwrap()
+        );
+
+        // Every actor revoked: no actor policy at all (zenoh refuses one without subjects).
+        s.revoked = s.actors.clone();
+        let policy: serde_json::Value = serde_json::from_str(&s.access_policy(&keys)).unwrap();
+        assert_eq!(policy["policies"].as_array().unwrap().len(), 1, "{policy}");
+        let mut config = zenoh::Config::default();
+        config
+            .insert_json5("access_control", &policy.to_string())
+            .unwrap();
+    }
+
+    #[test]
+    fn revocation_names_are_checked_and_a_revoked_actor_is_told_so() {
+        let mut s = secured();
+        s.revoked = vec!["garla-learner".into()];
+        let err = s.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("transport.revoked") && err.contains("--force"),
+            "{err}"
+        );
+        let mut s = secured();
+        s.actors = vec!["lab a".into()];
+        let err = s.validate().unwrap_err().to_string();
+        assert!(err.contains("transport.actors"), "{err}");
+        let mut s = secured();
+        s.revoked = vec!["garla-actor".into()];
+        s.validate().unwrap();
+        let keys = Keys::new("run-1").unwrap();
+        let err = s
+            .apply(Role::Actor, false, &keys, &mut zenoh::Config::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("transport.revoked") && err.contains("--actor"),
+            "{err}"
+        );
     }
 
     #[test]
