@@ -367,7 +367,7 @@ fn admit(table: &str, parsed: &toml::Table, names: &[String]) -> Result<String, 
             actors.push(name.clone());
         }
     }
-    let line = format!("actors = {}", toml::Value::from(actors.clone()).to_string());
+    let line = format!("actors = {}", toml::Value::from(actors.clone()));
     let mut lines: Vec<String> = table.lines().map(str::to_string).collect();
     match lines
         .iter()
