@@ -356,8 +356,8 @@ impl Transport {
     }
 
     /// Subscribes to a kind's key; the inbox hands out only messages that decode and
-    /// validate against `expect`. At most [`queue::capacity`] messages wait for the reader;
-    /// the oldest makes room for a new one (`garla_messages_dropped_total{reason="queue_full"}`).
+    /// validate against `expect`. At most [`queue::Bound::of`] the kind waits for the reader;
+    /// the oldest messages make room for a new one (`garla_messages_dropped_total{reason="queue_full"}`).
     /// `garla_messages_received_total` counts every arrival, before the queue.
     pub async fn subscribe(
         &self,
@@ -367,7 +367,7 @@ impl Transport {
         metrics: Option<Metrics>,
     ) -> Result<Inbox, TransportError> {
         let key = self.keys.for_kind(kind).to_string();
-        let queue = queue::SampleQueue::new(queue::capacity(kind));
+        let queue = queue::SampleQueue::new(queue::Bound::of(kind));
         let guard = queue::CloseOnDrop(Arc::clone(&queue));
         let (queue_key, queue_metrics) = (key.clone(), metrics.clone());
         let subscriber = self
@@ -378,11 +378,14 @@ impl Transport {
                 if let Some(metrics) = &queue_metrics {
                     metrics.record_received(kind);
                 }
-                if queue.push(sample) {
+                let dropped = queue.push(sample);
+                if dropped > 0 {
                     if let Some(metrics) = &queue_metrics {
-                        metrics.record_drop("queue_full");
+                        for _ in 0..dropped {
+                            metrics.record_drop("queue_full");
+                        }
                     }
-                    tracing::debug!(key = %queue_key, "subscription queue full: its oldest message dropped");
+                    tracing::debug!(key = %queue_key, dropped, "subscription queue full: its oldest messages dropped");
                 }
             })
             .await
