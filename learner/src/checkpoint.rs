@@ -83,9 +83,29 @@ fn optim_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>, LearnerError> {
 }
 
 fn optim_load(optim: ModuleOptimizer, bytes: &[u8]) -> Result<ModuleOptimizer, LearnerError> {
+    let bytes = Bytes::from_bytes_vec(bytes.to_vec());
+    check_optim_record(bytes.clone())?;
     optim
-        .from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .from_bytes(bytes)
         .map_err(|e| LearnerError::Record(e.to_string()))
+}
+
+/// Refuses an optimizer record with a tensor that names no parameter: burn-optim 0.22's
+/// `ModuleOptimizer::load_record` panics on one (`expect`) instead of returning an error, so a
+/// damaged checkpoint would abort the process (found by the `checkpoint` fuzz target). Reading
+/// the container's index copies no tensor data.
+fn check_optim_record(bytes: Bytes) -> Result<(), LearnerError> {
+    let record = |e: burn_pack::Error| LearnerError::Record(format!("optimizer state: {e}"));
+    let tensors = burn_pack::Reader::from_bytes(bytes)
+        .and_then(burn_pack::Reader::into_tensors)
+        .map_err(record)?;
+    match tensors.iter().find(|t| t.param_id.is_none()) {
+        Some(t) => Err(LearnerError::Record(format!(
+            "optimizer state: tensor {:?} names no parameter",
+            t.name
+        ))),
+        None => Ok(()),
+    }
 }
 
 /// Encodes the learning state (see the module docs) as bytes.
@@ -435,5 +455,32 @@ mod tests {
             panic!("a hidden width of 2^20 was accepted");
         };
         assert!(err.to_string().contains("td3.hidden"), "{err}");
+    }
+
+    /// Found by the `checkpoint` fuzz target: an optimizer record whose tensor carries no
+    /// parameter id made burn-optim's loader panic ("Optimizer record tensors should carry a
+    /// parameter id"), aborting the process that read the checkpoint.
+    #[test]
+    fn an_optimizer_record_naming_no_parameter_is_refused() {
+        use burn::tensor::DType;
+        let moment = burn_pack::Tensor::new(
+            "7.moment_1".into(),
+            DType::F32,
+            [1],
+            None,
+            Bytes::from_bytes_vec(1.0_f32.to_le_bytes().to_vec()),
+        );
+        let pack = burn_pack::Writer::new(vec![moment])
+            .into_bytes()
+            .expect("a pack");
+        let td3 = small_td3();
+        let Err(err) = optim_load(td3.actor_optimizer, &pack) else {
+            panic!("an optimizer record naming no parameter loaded");
+        };
+        assert!(err.to_string().contains("names no parameter"), "{err}");
+        // The record of a real optimizer still loads.
+        let td3 = small_td3();
+        let bytes = optim_bytes(&td3.actor_optimizer).expect("encodes");
+        optim_load(td3.actor_optimizer, &bytes).expect("a real record loads");
     }
 }
