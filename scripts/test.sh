@@ -4,12 +4,18 @@
 # Prometheus), then runs every crate's tests and doctests (plain `cargo test`: the workspace
 # has no benches or examples, and `--all-targets` would leave the doctests out, while a
 # second `cargo test --doc` rebuilt 19 dependencies, zenoh among them, for its own
-# feature set), the cluster launcher's self-check, then the lints.
+# feature set), a short coverage-guided fuzzing run of the decoders of untrusted bytes
+# (scripts/fuzz.sh: fails on any crash), the cluster launcher's self-check, then the lints.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/test-deps.sh
 cargo test --workspace
+# The five targets of the protocol, learner and replay decoders, 20 s each. `config` and
+# `run_folder` are left to `bash scripts/fuzz.sh SECONDS all`: their instrumented build of
+# zenoh, MuJoCo's bindings and the rest of a run took 30 CPU-minutes cold, several times
+# CI's budget for this step (docs/benchmarks.md, "Coverage-guided fuzzing").
+bash scripts/fuzz.sh 20 light
 bash cluster/test-launch.sh
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
