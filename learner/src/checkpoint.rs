@@ -84,28 +84,10 @@ fn optim_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>, LearnerError> {
 
 fn optim_load(optim: ModuleOptimizer, bytes: &[u8]) -> Result<ModuleOptimizer, LearnerError> {
     let bytes = Bytes::from_bytes_vec(bytes.to_vec());
-    check_optim_record(bytes.clone())?;
+    crate::policy::check_record(bytes.clone(), "optimizer state")?;
     optim
         .from_bytes(bytes)
         .map_err(|e| LearnerError::Record(e.to_string()))
-}
-
-/// Refuses an optimizer record with a tensor that names no parameter: burn-optim 0.22's
-/// `ModuleOptimizer::load_record` panics on one (`expect`) instead of returning an error, so a
-/// damaged checkpoint would abort the process (found by the `checkpoint` fuzz target). Reading
-/// the container's index copies no tensor data.
-fn check_optim_record(bytes: Bytes) -> Result<(), LearnerError> {
-    let record = |e: burn_pack::Error| LearnerError::Record(format!("optimizer state: {e}"));
-    let tensors = burn_pack::Reader::from_bytes(bytes)
-        .and_then(burn_pack::Reader::into_tensors)
-        .map_err(record)?;
-    match tensors.iter().find(|t| t.param_id.is_none()) {
-        Some(t) => Err(LearnerError::Record(format!(
-            "optimizer state: tensor {:?} names no parameter",
-            t.name
-        ))),
-        None => Ok(()),
-    }
 }
 
 /// Encodes the learning state (see the module docs) as bytes.
@@ -478,9 +460,37 @@ mod tests {
             panic!("an optimizer record naming no parameter loaded");
         };
         assert!(err.to_string().contains("names no parameter"), "{err}");
-        // The record of a real optimizer still loads.
-        let td3 = small_td3();
+        // The record of a trained optimizer still loads.
+        let mut td3 = small_td3();
+        td3.update(&random_batch(16, 5, 2, 0)).expect("dims");
         let bytes = optim_bytes(&td3.actor_optimizer).expect("encodes");
         optim_load(td3.actor_optimizer, &bytes).expect("a real record loads");
+    }
+
+    /// Found by the `checkpoint` fuzz target, in a classifier checkpoint (and reachable from
+    /// the network through `Togc::load_weights` and `Policy::from_bytes_expecting`): a network
+    /// record whose tensor is stored as i32 made burn panic ("Expected float dtype, got I32").
+    #[test]
+    fn a_network_record_of_integers_is_refused() {
+        let togc = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+        let real = record_bytes(togc.net.clone()).expect("encodes");
+        let tensors = burn_pack::Reader::from_bytes(Bytes::from_bytes_vec(real))
+            .and_then(burn_pack::Reader::into_tensors)
+            .expect("a real record");
+        let as_integers = tensors
+            .into_iter()
+            .map(|t| {
+                let (name, _, shape, id, bytes) = t.into_parts().expect("in memory");
+                burn_pack::Tensor::new(name, burn::tensor::DType::I32, shape, id, bytes)
+            })
+            .collect();
+        let forged = burn_pack::Writer::new(as_integers)
+            .into_bytes()
+            .expect("a pack");
+        let mut loader = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+        let Err(err) = loader.load_weights(&forged) else {
+            panic!("a record of i32 tensors loaded");
+        };
+        assert!(err.to_string().contains("not f32"), "{err}");
     }
 }

@@ -66,9 +66,38 @@ pub(crate) fn record_bytes<M: Module>(module: M) -> Result<Vec<u8>, LearnerError
     Ok(bytes.to_vec())
 }
 
+/// Refuses a burn record (a module's or an optimizer's, both burnpack containers) that burn
+/// 0.22 would panic on instead of returning an error, both found by the fuzz targets: a tensor
+/// of another dtype than `f32` (`from_data`: "Expected float dtype, got I32"), and an
+/// optimizer tensor naming no parameter (`ModuleOptimizer::load_record`'s `expect`). Every
+/// tensor of garla's networks and of their Adam state is `f32` and names its parameter.
+/// Only the container's index is read (`bytes` is a copy of the record).
+pub(crate) fn check_record(bytes: Bytes, what: &str) -> Result<(), LearnerError> {
+    let tensors = burn_pack::Reader::from_bytes(bytes)
+        .and_then(burn_pack::Reader::into_tensors)
+        .map_err(|e| LearnerError::Record(format!("{what}: {e}")))?;
+    for t in &tensors {
+        if t.dtype != burn::tensor::DType::F32 {
+            return Err(LearnerError::Record(format!(
+                "{what}: tensor {:?} is {:?}, not f32",
+                t.name, t.dtype
+            )));
+        }
+        if t.param_id.is_none() {
+            return Err(LearnerError::Record(format!(
+                "{what}: tensor {:?} names no parameter",
+                t.name
+            )));
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn load_bytes<M: Module>(module: M, bytes: &[u8]) -> Result<M, LearnerError> {
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
-        .map_err(|e| LearnerError::Record(e.to_string()))?;
+    let bytes = Bytes::from_bytes_vec(bytes.to_vec());
+    check_record(bytes.clone(), "network weights")?;
+    let record =
+        ModuleRecord::from_bytes(bytes).map_err(|e| LearnerError::Record(e.to_string()))?;
     module
         .try_load_record(record)
         .map_err(|e| LearnerError::Record(e.to_string()))
