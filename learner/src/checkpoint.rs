@@ -463,8 +463,8 @@ mod tests {
         // The record of a trained optimizer still loads.
         let mut td3 = small_td3();
         td3.update(&random_batch(16, 5, 2, 0)).expect("dims");
-        let bytes = optim_bytes(&td3.actor_optimizer).expect("encodes");
-        optim_load(td3.actor_optimizer, &bytes).expect("a real record loads");
+        let bytes = optim_bytes(&td3.q_optimizer).expect("encodes");
+        optim_load(td3.q_optimizer, &bytes).expect("a real record loads");
     }
 
     /// Found by the `checkpoint` fuzz target, in a classifier checkpoint (and reachable from
@@ -492,5 +492,25 @@ mod tests {
             panic!("a record of i32 tensors loaded");
         };
         assert!(err.to_string().contains("not f32"), "{err}");
+    }
+
+    /// Found by the `checkpoint` fuzz target: an optimizer record declaring a parameter's
+    /// state of rank 18 made burn-optim panic ("Unsupported tensor rank for optimizer state").
+    #[test]
+    fn an_optimizer_state_of_an_unsupported_rank_is_refused() {
+        let mut td3 = small_td3();
+        td3.update(&random_batch(16, 5, 2, 0)).expect("dims");
+        let real = optim_bytes(&td3.q_optimizer).expect("encodes");
+        let reader = burn_pack::Reader::from_bytes(Bytes::from_bytes_vec(real)).expect("a pack");
+        let tensors = reader.into_tensors().expect("in memory");
+        let id = tensors[0].param_id.expect("a parameter's state");
+        // burn-optim reads a state's rank from `<param id>.__rank` when the record has one.
+        let forged = burn_pack::Writer::new(tensors)
+            .with_scalar(&format!("{id}.__rank"), burn_pack::Scalar::UInt(18));
+        let forged = forged.into_bytes().expect("a pack");
+        let Err(err) = optim_load(small_td3().q_optimizer, &forged) else {
+            panic!("an optimizer state of rank 18 loaded");
+        };
+        assert!(err.to_string().contains("__rank is 18"), "{err}");
     }
 }

@@ -69,14 +69,32 @@ pub(crate) fn record_bytes<M: Module>(module: M) -> Result<Vec<u8>, LearnerError
 /// Refuses a burn record (a module's or an optimizer's, both burnpack containers) that burn
 /// 0.22 would panic on instead of returning an error, both found by the fuzz targets: a tensor
 /// of another dtype than `f32` (`from_data`: "Expected float dtype, got I32"), and an
-/// optimizer tensor naming no parameter (`ModuleOptimizer::load_record`'s `expect`). Every
-/// tensor of garla's networks and of their Adam state is `f32` and names its parameter.
-/// Only the container's index is read (`bytes` is a copy of the record).
+/// optimizer tensor naming no parameter (`ModuleOptimizer::load_record`'s `expect`), and an
+/// optimizer state of a rank burn-optim has no code for (`state_unflatten`: "Unsupported
+/// tensor rank for optimizer state: 18"). Every tensor of garla's networks and of their Adam
+/// state is `f32`, names its parameter and has rank 1 to [`MAX_RECORD_RANK`]. Only the
+/// container's index is read (`bytes` is a copy of the record).
 pub(crate) fn check_record(bytes: Bytes, what: &str) -> Result<(), LearnerError> {
-    let tensors = burn_pack::Reader::from_bytes(bytes)
-        .and_then(burn_pack::Reader::into_tensors)
+    let refused = |problem: String| Err(LearnerError::Record(format!("{what}: {problem}")));
+    let reader = burn_pack::Reader::from_bytes(bytes)
+        .map_err(|e| LearnerError::Record(format!("{what}: {e}")))?;
+    for (key, value) in reader.scalars() {
+        // What burn-optim reads a parameter's state rank from (`<param id>.__rank`).
+        if key.ends_with(".__rank")
+            && let Ok(rank) = usize::try_from(*value)
+            && !(1..=MAX_RECORD_RANK).contains(&rank)
+        {
+            return refused(format!("{key} is {rank}, not 1..={MAX_RECORD_RANK}"));
+        }
+    }
+    let tensors = reader
+        .into_tensors()
         .map_err(|e| LearnerError::Record(format!("{what}: {e}")))?;
     for t in &tensors {
+        let rank = t.shape.num_dims();
+        if !(1..=MAX_RECORD_RANK).contains(&rank) {
+            return refused(format!("tensor {:?} has rank {rank}", t.name));
+        }
         if t.dtype != burn::tensor::DType::F32 {
             return Err(LearnerError::Record(format!(
                 "{what}: tensor {:?} is {:?}, not f32",
@@ -92,6 +110,9 @@ pub(crate) fn check_record(bytes: Bytes, what: &str) -> Result<(), LearnerError>
     }
     Ok(())
 }
+
+/// The largest tensor rank in garla's records: biases 1, weights 2, a critic ensemble's 3.
+const MAX_RECORD_RANK: usize = 3;
 
 pub(crate) fn load_bytes<M: Module>(module: M, bytes: &[u8]) -> Result<M, LearnerError> {
     let bytes = Bytes::from_bytes_vec(bytes.to_vec());
