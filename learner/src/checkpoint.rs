@@ -83,8 +83,10 @@ fn optim_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>, LearnerError> {
 }
 
 fn optim_load(optim: ModuleOptimizer, bytes: &[u8]) -> Result<ModuleOptimizer, LearnerError> {
+    let bytes = Bytes::from_bytes_vec(bytes.to_vec());
+    crate::policy::check_record(bytes.clone(), "optimizer state")?;
     optim
-        .from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .from_bytes(bytes)
         .map_err(|e| LearnerError::Record(e.to_string()))
 }
 
@@ -435,5 +437,80 @@ mod tests {
             panic!("a hidden width of 2^20 was accepted");
         };
         assert!(err.to_string().contains("td3.hidden"), "{err}");
+    }
+
+    /// Found by the `checkpoint` fuzz target: an optimizer record whose tensor carries no
+    /// parameter id made burn-optim's loader panic ("Optimizer record tensors should carry a
+    /// parameter id"), aborting the process that read the checkpoint.
+    #[test]
+    fn an_optimizer_record_naming_no_parameter_is_refused() {
+        use burn::tensor::DType;
+        let moment = burn_pack::Tensor::new(
+            "7.moment_1".into(),
+            DType::F32,
+            [1],
+            None,
+            Bytes::from_bytes_vec(1.0_f32.to_le_bytes().to_vec()),
+        );
+        let pack = burn_pack::Writer::new(vec![moment])
+            .into_bytes()
+            .expect("a pack");
+        let td3 = small_td3();
+        let Err(err) = optim_load(td3.actor_optimizer, &pack) else {
+            panic!("an optimizer record naming no parameter loaded");
+        };
+        assert!(err.to_string().contains("names no parameter"), "{err}");
+        // The record of a trained optimizer still loads.
+        let mut td3 = small_td3();
+        td3.update(&random_batch(16, 5, 2, 0)).expect("dims");
+        let bytes = optim_bytes(&td3.q_optimizer).expect("encodes");
+        optim_load(td3.q_optimizer, &bytes).expect("a real record loads");
+    }
+
+    /// Found by the `checkpoint` fuzz target, in a classifier checkpoint (and reachable from
+    /// the network through `Togc::load_weights` and `Policy::from_bytes_expecting`): a network
+    /// record whose tensor is stored as i32 made burn panic ("Expected float dtype, got I32").
+    #[test]
+    fn a_network_record_of_integers_is_refused() {
+        let togc = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+        let real = record_bytes(togc.net.clone()).expect("encodes");
+        let tensors = burn_pack::Reader::from_bytes(Bytes::from_bytes_vec(real))
+            .and_then(burn_pack::Reader::into_tensors)
+            .expect("a real record");
+        let as_integers = tensors
+            .into_iter()
+            .map(|t| {
+                let (name, _, shape, id, bytes) = t.into_parts().expect("in memory");
+                burn_pack::Tensor::new(name, burn::tensor::DType::I32, shape, id, bytes)
+            })
+            .collect();
+        let forged = burn_pack::Writer::new(as_integers)
+            .into_bytes()
+            .expect("a pack");
+        let mut loader = Togc::new(TogcConfig::default(), &Device::flex()).expect("valid");
+        let Err(err) = loader.load_weights(&forged) else {
+            panic!("a record of i32 tensors loaded");
+        };
+        assert!(err.to_string().contains("not f32"), "{err}");
+    }
+
+    /// Found by the `checkpoint` fuzz target: an optimizer record declaring a parameter's
+    /// state of rank 18 made burn-optim panic ("Unsupported tensor rank for optimizer state").
+    #[test]
+    fn an_optimizer_state_of_an_unsupported_rank_is_refused() {
+        let mut td3 = small_td3();
+        td3.update(&random_batch(16, 5, 2, 0)).expect("dims");
+        let real = optim_bytes(&td3.q_optimizer).expect("encodes");
+        let reader = burn_pack::Reader::from_bytes(Bytes::from_bytes_vec(real)).expect("a pack");
+        let tensors = reader.into_tensors().expect("in memory");
+        let id = tensors[0].param_id.expect("a parameter's state");
+        // burn-optim reads a state's rank from `<param id>.__rank` when the record has one.
+        let forged = burn_pack::Writer::new(tensors)
+            .with_scalar(&format!("{id}.__rank"), burn_pack::Scalar::UInt(18));
+        let forged = forged.into_bytes().expect("a pack");
+        let Err(err) = optim_load(small_td3().q_optimizer, &forged) else {
+            panic!("an optimizer state of rank 18 loaded");
+        };
+        assert!(err.to_string().contains("__rank is 18"), "{err}");
     }
 }
