@@ -4,9 +4,10 @@
 # on, then runs each for SECONDS and fails if any finds a crash (a panic, an abort, more than
 # 2 GiB of memory, or one input taking over 10 s).
 #
-#   bash scripts/fuzz.sh [SECONDS] [all | light | TARGET...]   (default: 20 s, all)
+#   bash scripts/fuzz.sh [SECONDS] [all | light | ci | TARGET...]   (default: 20 s, all)
 #
-# `light` is the targets that do not build the runtime crates (see below).
+# `light` is the targets that do not build the runtime crates (see below); `ci` the two that
+# build neither the runtime nor burn (feature `learner`), what CI runs.
 # Each target's corpus grows in fuzz/corpus/TARGET (seeded by the target's own valid
 # encodings), its log goes to fuzz/logs/TARGET.log and a crashing input to
 # fuzz/artifacts/TARGET/; replay one with `fuzz/target/<host>/release/TARGET FILE`.
@@ -20,15 +21,20 @@ shift || true
 # `run_folder` (feature `runtime`) build zenoh, MuJoCo's bindings and the rest of a run too.
 light=(envelope policy classifier checkpoint snapshot)
 all=("${light[@]}" config run_folder)
+ci=(envelope snapshot)
 case "${1:-all}" in
   all) targets=("${all[@]}") ;;
   light) targets=("${light[@]}") ;;
+  ci) targets=("${ci[@]}") ;;
   *) targets=("$@") ;;
 esac
 build_args=()
 for t in "${targets[@]}"; do
   build_args+=(--bin "$t")
-  case "$t" in config | run_folder) build_args+=(--features runtime) ;; esac
+  case "$t" in
+    config | run_folder) build_args+=(--features runtime) ;;
+    policy | classifier | checkpoint) build_args+=(--features learner) ;;
+  esac
 done
 
 # The runtime targets link crates that link MuJoCo.

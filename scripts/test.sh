@@ -11,11 +11,11 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/test-deps.sh
 cargo test --workspace
-# The five targets of the protocol, learner and replay decoders, 20 s each. `config` and
-# `run_folder` are left to `bash scripts/fuzz.sh SECONDS all`: their instrumented build of
-# zenoh, MuJoCo's bindings and the rest of a run took 30 CPU-minutes cold, several times
-# CI's budget for this step (docs/benchmarks.md, "Coverage-guided fuzzing").
-bash scripts/fuzz.sh 20 light
+# The envelope and replay-snapshot targets, 20 s each: 160 s from a cold fuzz/target (118 s
+# of build). The weights, classifier and checkpoint targets (`bash scripts/fuzz.sh 240 all`)
+# build burn instrumented, 23.5 min cold, beyond CI's budget; their findings are regression
+# tests of `cargo test` (docs/benchmarks.md, "Coverage-guided fuzzing").
+bash scripts/fuzz.sh 20 ci
 bash cluster/test-launch.sh
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings

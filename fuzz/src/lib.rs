@@ -7,6 +7,7 @@
 //! folder), so they follow every change of a format.
 
 pub mod envelope;
+#[cfg(feature = "learner")]
 pub mod learner;
 pub mod replay;
 #[cfg(feature = "runtime")]
