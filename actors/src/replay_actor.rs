@@ -91,9 +91,6 @@ pub enum ReplayMsg {
         sender: String,
         /// The envelope's sequence number (the same on every resend).
         sequence: u64,
-        /// Answered once the episode is handled: the forwarder waits for it, so episodes
-        /// wait in the subscription's bounded queue, not in this actor's unbounded mailbox.
-        handled: RpcReplyPort<()>,
     },
     /// A process's hello (heartbeat).
     Hello {
@@ -101,8 +98,6 @@ pub enum ReplayMsg {
         sender: String,
         /// Its rollout actors.
         actors: u32,
-        /// Answered once the hello is handled (as for [`ReplayMsg::Ingest`]).
-        handled: RpcReplyPort<()>,
     },
     /// The learner asks for a batch; `None` when the buffer is too small or the rate limiter
     /// says the learner is ahead.
@@ -371,16 +366,12 @@ async fn forward_episodes(
     let episodes = tokio::spawn(async move {
         while let Ok(decoded) = episodes.recv().await {
             if let Message::EpisodeReport(report) = decoded.message {
-                let report = Box::new(report);
-                let (sender, sequence) = (decoded.header.sender, decoded.header.sequence);
-                let msg = |handled| ReplayMsg::Ingest {
-                    report,
-                    sender,
-                    sequence,
-                    handled,
+                let msg = ReplayMsg::Ingest {
+                    report: Box::new(report),
+                    sender: decoded.header.sender,
+                    sequence: decoded.header.sequence,
                 };
-                // One at a time: the rest wait in the bounded queue.
-                if me.call(msg, None).await.is_err() {
+                if me.cast(msg).is_err() {
                     break;
                 }
             }
@@ -391,13 +382,11 @@ async fn forward_episodes(
             if let Message::Hello(hello) = decoded.message
                 && hello.role == Role::Rollout
             {
-                let (sender, actors) = (decoded.header.sender, hello.actors);
-                let msg = |handled| ReplayMsg::Hello {
-                    sender,
-                    actors,
-                    handled,
+                let msg = ReplayMsg::Hello {
+                    sender: decoded.header.sender,
+                    actors: hello.actors,
                 };
-                if myself.call(msg, None).await.is_err() {
+                if myself.cast(msg).is_err() {
                     break;
                 }
             }
@@ -476,7 +465,6 @@ impl Actor for ReplayActor {
                 report,
                 sender,
                 sequence,
-                handled,
             } => {
                 let was_closed = state.closed;
                 state.receive(*report, sender, sequence)?;
@@ -484,15 +472,9 @@ impl Actor for ReplayActor {
                 if !was_closed && state.learner_behind() {
                     state.set_paused(true).await;
                 }
-                // The forwarder may be gone (the run stopping): nothing then waits for this.
-                let _ = handled.send(());
             }
             ReplayMsg::SendReceipts => state.send_receipts().await,
-            ReplayMsg::Hello {
-                sender,
-                actors,
-                handled,
-            } => {
+            ReplayMsg::Hello { sender, actors } => {
                 let now = Instant::now();
                 let outcome = state.connected.hello(sender, actors, now);
                 let told_lately = state
@@ -507,7 +489,6 @@ impl Actor for ReplayActor {
                     state.set_paused(behind).await;
                 }
                 state.count_connected();
-                let _ = handled.send(());
             }
             ReplayMsg::Sample(reply) => {
                 let a = &mut state.args;

@@ -13,14 +13,15 @@ use garla_protocol::{
 };
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
+use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
 use zenoh::query::Queryable;
+use zenoh::sample::Sample;
 
 use crate::Metrics;
 
 pub mod bench;
 pub mod certs;
-pub mod queue;
 pub mod security;
 
 /// Errors of the transport. Messages say what to check.
@@ -356,9 +357,7 @@ impl Transport {
     }
 
     /// Subscribes to a kind's key; the inbox hands out only messages that decode and
-    /// validate against `expect`. At most [`queue::Bound::of`] the kind waits for the reader;
-    /// the oldest messages make room for a new one (`garla_messages_dropped_total{reason="queue_full"}`).
-    /// `garla_messages_received_total` counts every arrival, before the queue.
+    /// validate against `expect`.
     pub async fn subscribe(
         &self,
         kind: MessageKind,
@@ -367,32 +366,13 @@ impl Transport {
         metrics: Option<Metrics>,
     ) -> Result<Inbox, TransportError> {
         let key = self.keys.for_kind(kind).to_string();
-        let queue = queue::SampleQueue::new(queue::Bound::of(kind));
-        let guard = queue::CloseOnDrop(Arc::clone(&queue));
-        let (queue_key, queue_metrics) = (key.clone(), metrics.clone());
         let subscriber = self
             .session
             .declare_subscriber(&key)
-            .callback(move |sample| {
-                let queue = &guard.0;
-                if let Some(metrics) = &queue_metrics {
-                    metrics.record_received(kind);
-                }
-                let dropped = queue.push(sample);
-                if dropped > 0 {
-                    if let Some(metrics) = &queue_metrics {
-                        for _ in 0..dropped {
-                            metrics.record_drop("queue_full");
-                        }
-                    }
-                    tracing::debug!(key = %queue_key, dropped, "subscription queue full: its oldest messages dropped");
-                }
-            })
             .await
             .map_err(zenoh_error("declare_subscriber", &key))?;
         Ok(Inbox {
-            _subscriber: subscriber,
-            queue,
+            subscriber,
             key,
             kind,
             expect,
@@ -506,9 +486,7 @@ impl LatestValue {
 
 /// Valid messages of one kind, in arrival order.
 pub struct Inbox {
-    /// Declared while the inbox lives; its callback fills `queue`.
-    _subscriber: Subscriber<()>,
-    queue: Arc<queue::SampleQueue>,
+    subscriber: Subscriber<FifoChannelHandler<Sample>>,
     key: String,
     kind: MessageKind,
     expect: Expectation,
@@ -528,11 +506,14 @@ impl Inbox {
     /// The next message that decodes and validates; the others are dropped and counted.
     pub async fn recv(&self) -> Result<Decoded, TransportError> {
         loop {
-            let Some(sample) = self.queue.pop().await else {
+            let Ok(sample) = self.subscriber.recv_async().await else {
                 return Err(TransportError::Closed {
                     key: self.key.clone(),
                 });
             };
+            if let Some(metrics) = &self.metrics {
+                metrics.record_received(self.kind);
+            }
             match decode_kind(&sample.payload().to_bytes(), &self.expect, self.kind) {
                 Ok(decoded) => return Ok(decoded),
                 Err(dropped) => {
