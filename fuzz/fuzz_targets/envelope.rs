@@ -6,21 +6,12 @@ use garla_fuzz::envelope::{expectation, seeds};
 use garla_protocol::{MessageKind, decode, decode_kind, encode};
 use libfuzzer_sys::fuzz_target;
 
-const KINDS: [MessageKind; 6] = [
-    MessageKind::EpisodeReport,
-    MessageKind::PolicyWeights,
-    MessageKind::ClassifierWeights,
-    MessageKind::Control,
-    MessageKind::Hello,
-    MessageKind::EpisodeAcks,
-];
-
 fuzz_target!(init: garla_fuzz::write_seeds(seeds), |data: &[u8]| {
     let expect = expectation();
     let Ok(decoded) = decode(data, &expect) else {
         return;
     };
-    for kind in KINDS {
+    for kind in MessageKind::ALL {
         let again = decode_kind(data, &expect, kind);
         assert_eq!(again.is_ok(), kind == decoded.kind(), "decode_kind({kind}) disagrees");
     }
