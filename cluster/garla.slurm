@@ -18,7 +18,8 @@
 # to you) and starts every process with --transport GARLA_CERTS/transport.toml: TLS with
 # mutual authentication, logins and access control for zenoh, HTTPS with a login for
 # /metrics. GARLA_INSECURE=1 runs plain TCP and plain-HTTP /metrics instead (a network only
-# you use). Every garla process turns the tcp/ endpoints below into tls/ ones.
+# you use). Every garla process turns the tcp/ endpoints below into quic/ ones (QUIC over UDP,
+# TLS 1.3 inside; tls/ ones with the table's `link = "tls"`).
 #
 # EDIT: the #SBATCH lines below (nodes, CPUs, time, partition, account).
 #SBATCH --job-name=garla
@@ -39,11 +40,11 @@ set -euo pipefail
 # the number of rollout actors per actor node (each is its own MuJoCo instance: about one CPU).
 CONFIG=${GARLA_CONFIG:-configs/door.toml}
 ACTORS_PER_NODE=${GARLA_ACTORS_PER_NODE:-16}
-PORT=${GARLA_PORT:-7447}                 # zenoh TCP port of the learner
+PORT=${GARLA_PORT:-7447}                 # zenoh port of the learner (UDP for the secured QUIC link)
 METRICS_PORT=${GARLA_METRICS_PORT:-9100} # learner /metrics; each actor node uses METRICS_PORT+1
 RUN_DIR=${GARLA_RUN_DIR:-}               # empty: garla's default runs/<run id>-<timestamp>
 RESUME=${GARLA_RESUME:-}                 # a run folder to resume from (after a crash), or empty
-WAIT_S=${GARLA_WAIT:-120}                # seconds to wait for the learner's port
+WAIT_S=${GARLA_WAIT:-120}                # seconds to wait for the learner's /metrics port
 CERTS=${GARLA_CERTS:-}                   # a garla certs folder (made if missing), or empty
 INSECURE=${GARLA_INSECURE:-0}            # 1: no TLS, no logins (a trusted network only)
 
@@ -102,15 +103,17 @@ stop_run() {
 }
 trap stop_run USR1
 
-# Wait until the learner's zenoh port answers (this script runs on node 0, the learner's node).
+# Wait until the learner's /metrics port answers (this script runs on node 0, the learner's
+# node): the learner serves it once its zenoh session listens, and unlike a QUIC (UDP)
+# listener it answers a TCP probe whatever the link.
 deadline=$((SECONDS + WAIT_S))
-until timeout 3 bash -c 'exec 3<>"/dev/tcp/$0/$1"' "$learner" "$PORT" 2>/dev/null; do
+until timeout 3 bash -c 'exec 3<>"/dev/tcp/$0/$1"' "$learner" "$METRICS_PORT" 2>/dev/null; do
   if ! kill -0 "$learner_pid" 2>/dev/null; then
-    echo "garla.slurm: the learner exited before opening $learner:$PORT; see logs/learner-$SLURM_JOB_ID.log" >&2
+    echo "garla.slurm: the learner exited before serving $learner:$METRICS_PORT; see logs/learner-$SLURM_JOB_ID.log" >&2
     exit 1
   fi
   if ((SECONDS >= deadline)); then
-    echo "garla.slurm: $learner:$PORT did not answer within $WAIT_S s; see logs/learner-$SLURM_JOB_ID.log" >&2
+    echo "garla.slurm: the learner's /metrics $learner:$METRICS_PORT did not answer within $WAIT_S s; see logs/learner-$SLURM_JOB_ID.log" >&2
     kill "$learner_pid" 2>/dev/null || true
     exit 1
   fi

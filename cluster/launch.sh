@@ -14,7 +14,8 @@
 #                        and on every remote one.
 #   --repo DIR           path of the checkout on the remote machines (default: the path of
 #                        this checkout on this machine)
-#   --port P             zenoh TCP port the learner listens on (default 7447)
+#   --port P             zenoh port the learner listens on: UDP for the default secured QUIC
+#                        link, TCP with --insecure or `link = "tls"` (default 7447)
 #   --metrics-port M     the learner's /metrics port; the actor process of actor line i
 #                        (0-based, in hostfile order) uses M+1+i (default 9100)
 #   --run-dir DIR        the learner's run folder (default: garla's runs/<run id>-<timestamp>);
@@ -29,7 +30,9 @@
 #                        --transport DIR/transport.toml. Relative to the checkout root.
 #   --insecure           plain TCP and plain-HTTP /metrics, no certificates: for a network
 #                        only you use (every process is given --insecure --insecure-metrics)
-#   --wait S             seconds to wait for the learner's port to answer (default 60)
+#   --wait S             seconds to wait for the learner to answer (default 60): its /metrics
+#                        TCP port, which it opens once its zenoh session listens, whatever
+#                        the link
 #   --dry-run            print the commands, run nothing (no ssh, no port check)
 #
 # Hostfile: one line per machine process.
@@ -50,7 +53,7 @@
 # HTTPS with a login for /metrics (cluster/README.md, "On a shared network"). A config with
 # its own TLS table ([transport] root_ca) is used as it is, its files already on every
 # machine; otherwise --certs (or its default) secures the run. Every garla process turns the
-# tcp/ endpoints below into tls/ ones.
+# tcp/ endpoints below into quic/ ones (UDP; or tls/ with the table's `link = "tls"`).
 #
 # Each remote process runs as
 #   ssh HOST "cd REPO && nohup target/release/garla ... > logs/ROLE-HOST[-i].log 2>&1 &"
@@ -326,13 +329,15 @@ run_ssh "$learner_host" "$(remote_start "learner-$learner_name" "${learner_args[
   die "could not start the learner on $learner_host (ssh failed, or $repo/$bin is missing there)"
 
 if ((dry_run)); then
-  echo "# wait until $learner_addr:$port answers (at most $wait_s s)"
+  echo "# wait until the learner's /metrics at $learner_addr:$metrics_port answers (at most $wait_s s)"
 else
-  echo "$prog: waiting for the learner at $learner_addr:$port (at most $wait_s s)"
+  # The learner serves /metrics (TCP) once its zenoh session listens: a QUIC listener is UDP
+  # and answers no TCP probe, so /metrics is what says it is up, whatever the link.
+  echo "$prog: waiting for the learner's /metrics at $learner_addr:$metrics_port (at most $wait_s s)"
   deadline=$((SECONDS + wait_s))
-  until port_open "$learner_addr" "$port"; do
+  until port_open "$learner_addr" "$metrics_port"; do
     if ((SECONDS >= deadline)); then
-      die "the learner's port $learner_addr:$port did not answer within $wait_s s; see its log: ssh $learner_host tail -n 50 $(shq "$repo/logs/learner-$learner_name.log")"
+      die "the learner's /metrics port $learner_addr:$metrics_port did not answer within $wait_s s; see its log: ssh $learner_host tail -n 50 $(shq "$repo/logs/learner-$learner_name.log")"
     fi
     sleep 1
   done

@@ -102,7 +102,7 @@ checks=$((checks + 1))
 [[ $(grep -c '^tar ' <<<"$out") -eq 3 ]] || fail "dry run: expected one copy per machine (3)"
 expect_no_text "actors connect to the learner only" "--connect tcp/node3:"
 expect_no_text "nothing insecure by default" "--insecure"
-expect_line "wait step" "# wait until node1:7447 answers (at most 60 s)"
+expect_line "wait step" "# wait until the learner's /metrics at node1:9100 answers (at most 60 s)"
 expect_line "learner metrics" "#   https://node1:9100/metrics   (learner: the whole run)"
 expect_line "actor metrics" "#   https://node3:9102/metrics   (actor process 1)"
 expect_line "totals" "# 2 actor processes, 6 rollout actors, learner at tcp/node1:7447"
@@ -258,8 +258,8 @@ EOF
 echo "fake garla $*"
 case $1 in
   learner)
-    while [ $# -gt 0 ]; do [ "$1" = --listen ] && listen=$2; shift; done
-    port=${listen##*:}
+    while [ $# -gt 0 ]; do [ "$1" = --metrics ] && metrics=$2; shift; done
+    port=${metrics##*:}
     exec python3 -c 'import socket, sys, time
 s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
 time.sleep(1); s.bind(("127.0.0.1", int(sys.argv[1]))); s.listen(8); time.sleep(60)' "$port" ;;
@@ -268,19 +268,20 @@ esac
 EOF
   chmod +x "$tmp/fakessh/ssh" "$tmp/remote/target/release/garla"
   free_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  metrics_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   rc=0
   out=$(PATH="$tmp/fakessh:$PATH" bash "$launch" --hostfile "$(hostfile local $'learner localhost\nactor localhost 3\n')" \
-    --config "$config" --repo "$tmp/remote" --port "$free_port" --metrics-port 19100 --wait 20 --insecure 2>&1) || rc=$?
+    --config "$config" --repo "$tmp/remote" --port "$free_port" --metrics-port "$metrics_port" --wait 20 --insecure 2>&1) || rc=$?
   for f in "$tmp"/remote/logs/*.pid; do
     [[ -f $f ]] && started_pids+=("$(cat "$f")")
   done
   expect_ok "local start through a fake ssh"
-  expect_text "waited for the learner" "waiting for the learner at localhost:$free_port"
+  expect_text "waited for the learner" "waiting for the learner's /metrics at localhost:$metrics_port"
   checks=$((checks + 1))
   [[ ${#started_pids[@]} -eq 2 ]] || fail "local start: expected 2 pid files, got ${#started_pids[@]}"
   sleep 0.5
   checks=$((checks + 1))
-  grep -qF "fake garla actor --config configs/door.toml --connect tcp/localhost:$free_port --actors 3 --metrics 0.0.0.0:19101" \
+  grep -qF "fake garla actor --config configs/door.toml --connect tcp/localhost:$free_port --actors 3 --metrics 0.0.0.0:$((metrics_port + 1))" \
     "$tmp/remote/logs/actor-localhost-0.log" 2>/dev/null || fail "local start: actor log lacks the expected command line"
   for p in "${started_pids[@]}"; do kill "$p" 2>/dev/null || true; done
 
@@ -298,7 +299,7 @@ EOF
 #!/bin/sh
 echo "fake garla $*"
 while [ $# -gt 0 ]; do
-  case $1 in --listen) listen=$2 ;; --transport) transport=$2 ;; esac
+  case $1 in --metrics) metrics=$2 ;; --listen) listen=$2 ;; --transport) transport=$2 ;; esac
   shift
 done
 [ -f "$transport" ] || { echo "no transport file $transport"; exit 1; }
@@ -306,14 +307,15 @@ case $listen in
   "") exec sleep 60 ;;
   *) exec python3 -c 'import socket, sys, time
 s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-s.bind(("127.0.0.1", int(sys.argv[1]))); s.listen(8); time.sleep(60)' "${listen##*:}" ;;
+s.bind(("127.0.0.1", int(sys.argv[1]))); s.listen(8); time.sleep(60)' "${metrics##*:}" ;;
 esac
 EOF
   secure_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  secure_metrics=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   rm -rf "$tmp/remote/logs"
   rc=0
   out=$(PATH="$tmp/fakessh:$PATH" bash "$tmp/localrepo/cluster/launch.sh" --hostfile "$tmp/local" \
-    --config "$config" --repo "$tmp/remote" --port "$secure_port" --metrics-port 19200 --wait 20 \
+    --config "$config" --repo "$tmp/remote" --port "$secure_port" --metrics-port "$secure_metrics" --wait 20 \
     --certs certs/lab 2>&1) || rc=$?
   for f in "$tmp"/remote/logs/*.pid; do
     [[ -f $f ]] && started_pids+=("$(cat "$f")")
@@ -332,7 +334,7 @@ EOF
   grep -qF -- "--name localhost-0 --transport certs/lab/transport.toml" "$tmp/remote/logs/actor-localhost-0.log" 2>/dev/null ||
     fail "secured start: actor log lacks --transport"
 
-  # the learner never opens its port: a clear timeout error
+  # the learner never serves /metrics: a clear timeout error
   cat >"$tmp/remote/target/release/garla" <<'EOF'
 #!/bin/sh
 exit 1
@@ -340,8 +342,8 @@ EOF
   dead_port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   rc=0
   out=$(PATH="$tmp/fakessh:$PATH" bash "$launch" --hostfile "$tmp/local" --config "$config" \
-    --repo "$tmp/remote" --port "$dead_port" --wait 2 --insecure 2>&1) || rc=$?
-  expect_err "learner port timeout" "the learner's port localhost:$dead_port did not answer within 2 s"
+    --repo "$tmp/remote" --metrics-port "$dead_port" --wait 2 --insecure 2>&1) || rc=$?
+  expect_err "learner port timeout" "the learner's /metrics port localhost:$dead_port did not answer within 2 s"
 else
   echo "(python3 not found: skipping the local start through a fake ssh)"
 fi

@@ -1,6 +1,7 @@
 //! A run secured the way cluster/README.md says (`garla certs`, its `[transport]` table in the
-//! config, `tls/` endpoints): a real learner process and a real actor process over TLS with
-//! mutual authentication, logins and access control, attacked over loopback.
+//! config, plain endpoints that it upgrades to its default link, QUIC): a real learner process
+//! and a real actor process over QUIC (TLS 1.3) with mutual authentication, logins and access
+//! control, attacked over loopback.
 //!
 //! - A process with no certificate, one with a certificate of another CA, one with the
 //!   actor's certificate but a wrong password, and one with a revoked machine's own
@@ -18,8 +19,8 @@ use std::path::Path;
 use std::time::Duration;
 
 use common::{
-    actor_process_at, dropped, edit_config, forged_switch_episode, free_port, garla, learner_up,
-    small_switch_config, wait_scrape,
+    actor_process_at, dropped, edit_config, forged_switch_episode, free_udp_port, garla,
+    learner_up, small_switch_config, wait_scrape,
 };
 use garla_actors::{Role, SessionMode, Transport, TransportConfig, TransportSecurity};
 use garla_protocol::{
@@ -123,20 +124,21 @@ async fn with_tls_and_access_control_strangers_stay_out_and_an_actor_may_only_se
     std::fs::copy(&config, &lab_a).unwrap();
     edit_config(&lab_a, &[(&["transport"], machine_table(&certs, "lab-a"))]);
 
-    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    // The learner and the actor are given plain endpoints, as launch.sh gives them: TLS in
+    // the config upgrades them to its default link, QUIC, where the strangers knock.
+    let plain = format!("tcp/127.0.0.1:{}", free_udp_port());
+    let endpoint = plain.replace("tcp/", "quic/");
     let run_dir = dir.join("run");
     let (mut learner, learner_metrics) = learner_up(
         &config,
-        &endpoint,
+        &plain,
         &["--run-dir", run_dir.to_str().unwrap()],
         dir,
     )
     .await;
-    // The actor is given a plain endpoint, as launch.sh gives it: TLS in the config upgrades it.
-    let plain = endpoint.replace("tls/", "tcp/");
     let (mut actor, actor_metrics) = actor_process_at(&lab_a, &plain, "rollout-1", dir);
     wait_scrape(
-        "the actor to play with the learner's policy over TLS",
+        "the actor to play with the learner's policy over QUIC",
         &actor_metrics,
         Duration::from_secs(90),
         |m| m["garla_policy_version"] > 0.0 && m["garla_env_steps_total"] > 0.0,

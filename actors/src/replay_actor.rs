@@ -91,6 +91,9 @@ pub enum ReplayMsg {
         sender: String,
         /// The envelope's sequence number (the same on every resend).
         sequence: u64,
+        /// Answered once the episode is handled: the forwarder waits for it, so episodes
+        /// wait in the subscription's bounded queue, not in this actor's unbounded mailbox.
+        handled: RpcReplyPort<()>,
     },
     /// A process's hello (heartbeat).
     Hello {
@@ -98,6 +101,8 @@ pub enum ReplayMsg {
         sender: String,
         /// Its rollout actors.
         actors: u32,
+        /// Answered once the hello is handled (as for [`ReplayMsg::Ingest`]).
+        handled: RpcReplyPort<()>,
     },
     /// The learner asks for a batch; `None` when the buffer is too small or the rate limiter
     /// says the learner is ahead.
@@ -366,12 +371,16 @@ async fn forward_episodes(
     let episodes = tokio::spawn(async move {
         while let Ok(decoded) = episodes.recv().await {
             if let Message::EpisodeReport(report) = decoded.message {
-                let msg = ReplayMsg::Ingest {
-                    report: Box::new(report),
-                    sender: decoded.header.sender,
-                    sequence: decoded.header.sequence,
+                let report = Box::new(report);
+                let (sender, sequence) = (decoded.header.sender, decoded.header.sequence);
+                let msg = |handled| ReplayMsg::Ingest {
+                    report,
+                    sender,
+                    sequence,
+                    handled,
                 };
-                if me.cast(msg).is_err() {
+                // One at a time: the rest wait in the bounded queue.
+                if me.call(msg, None).await.is_err() {
                     break;
                 }
             }
@@ -382,11 +391,13 @@ async fn forward_episodes(
             if let Message::Hello(hello) = decoded.message
                 && hello.role == Role::Rollout
             {
-                let msg = ReplayMsg::Hello {
-                    sender: decoded.header.sender,
-                    actors: hello.actors,
+                let (sender, actors) = (decoded.header.sender, hello.actors);
+                let msg = |handled| ReplayMsg::Hello {
+                    sender,
+                    actors,
+                    handled,
                 };
-                if myself.cast(msg).is_err() {
+                if myself.call(msg, None).await.is_err() {
                     break;
                 }
             }
@@ -465,6 +476,7 @@ impl Actor for ReplayActor {
                 report,
                 sender,
                 sequence,
+                handled,
             } => {
                 let was_closed = state.closed;
                 state.receive(*report, sender, sequence)?;
@@ -472,9 +484,15 @@ impl Actor for ReplayActor {
                 if !was_closed && state.learner_behind() {
                     state.set_paused(true).await;
                 }
+                // The forwarder may be gone (the run stopping): nothing then waits for this.
+                let _ = handled.send(());
             }
             ReplayMsg::SendReceipts => state.send_receipts().await,
-            ReplayMsg::Hello { sender, actors } => {
+            ReplayMsg::Hello {
+                sender,
+                actors,
+                handled,
+            } => {
                 let now = Instant::now();
                 let outcome = state.connected.hello(sender, actors, now);
                 let told_lately = state
@@ -489,6 +507,7 @@ impl Actor for ReplayActor {
                     state.set_paused(behind).await;
                 }
                 state.count_connected();
+                let _ = handled.send(());
             }
             ReplayMsg::Sample(reply) => {
                 let a = &mut state.args;

@@ -121,6 +121,16 @@ pub fn free_port() -> u16 {
         .port()
 }
 
+/// A UDP port of loopback free at the time of the call: for a QUIC listener (the default
+/// secured link), which a free TCP port does not promise.
+pub fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .expect("bind")
+        .local_addr()
+        .expect("addr")
+        .port()
+}
+
 /// The constant labels of every garla process's metrics.
 pub const CONSTANT_LABELS: [&str; 3] = ["run", "agent", "seed"];
 

@@ -222,6 +222,8 @@ fn new_set(options: &CertsOptions) -> Result<String, CertsError> {
          [transport]\n\
          root_ca = \"{dir}/ca.pem\"\n\
          password_dictionary = \"{dir}/passwords.txt\"\n\
+         # What tcp/ endpoints become: QUIC (UDP; held in a 10-minute soak) or \"tls\" (TCP).\n\
+         link = \"quic\"\n\
          # The actor identities the learner admits (`garla certs --actor NAME` adds one).\n\
          actors = [\"garla-actor\"]\n\
          # Identities the learner refuses from its next start (a stolen machine's), e.g.\n\

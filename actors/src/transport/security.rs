@@ -96,11 +96,12 @@ pub struct Identity {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum SecureLink {
-    /// TLS over TCP (`tls/HOST:PORT`).
-    #[default]
+    /// TLS over TCP (`tls/HOST:PORT`). zenoh 1.10's TLS link drops and reopens every few
+    /// minutes under load (docs/benchmarks.md, "Link reopenings"), so it is not the default.
     Tls,
-    /// QUIC over UDP (`quic/HOST:PORT`; quinn), TLS 1.3 inside. A launcher that waits for the
-    /// learner's TCP port does not see a QUIC listener.
+    /// QUIC over UDP (`quic/HOST:PORT`; quinn), TLS 1.3 inside: the default, the secure link
+    /// that held for 10 minutes with 2 actor processes. Open the UDP port in a firewall.
+    #[default]
     Quic,
 }
 
@@ -122,7 +123,7 @@ pub struct TransportSecurity {
     /// PEM certificate of the run's CA. When set, every session is TLS (`tls/HOST:PORT`
     /// endpoints) and every process must present a certificate this CA signed.
     pub root_ca: Option<String>,
-    /// What a `tcp/HOST:PORT` endpoint becomes when TLS is on: `tls` (default) or `quic`.
+    /// What a `tcp/HOST:PORT` endpoint becomes when TLS is on: `quic` (default) or `tls`.
     pub link: SecureLink,
     /// File of `user:password` lines the learner accepts. When set, every process that
     /// connects to the learner must log in as its identity's name.
@@ -268,7 +269,7 @@ impl TransportSecurity {
     }
 
     /// The endpoints a session uses for `given`: with TLS on, `tcp/HOST:PORT` becomes
-    /// `tls/HOST:PORT` (or `quic/HOST:PORT` with `link = "quic"`; so launchers and job
+    /// `quic/HOST:PORT` (or `tls/HOST:PORT` with `link = "tls"`; so launchers and job
     /// scripts need not know), `tls/` and `quic/` are kept, and any other link is refused (a
     /// plain listener would let anyone in); with TLS off, a `tls/` or `quic/` endpoint is
     /// refused, since there is no certificate to present.
@@ -620,7 +621,7 @@ mod tests {
         ];
         assert_eq!(
             secured().endpoints(&given).unwrap(),
-            ["tls/0.0.0.0:7447", "tls/learner:7447"]
+            ["quic/0.0.0.0:7447", "tls/learner:7447"]
         );
         let err = secured()
             .endpoints(&["udp/0.0.0.0:7447".to_string()])
@@ -630,13 +631,13 @@ mod tests {
             err.contains("udp/0.0.0.0:7447") && err.contains("tls/"),
             "{err}"
         );
-        let quic = TransportSecurity {
-            link: SecureLink::Quic,
+        let tls = TransportSecurity {
+            link: SecureLink::Tls,
             ..secured()
         };
         assert_eq!(
-            quic.endpoints(&given).unwrap(),
-            ["quic/0.0.0.0:7447", "tls/learner:7447"]
+            tls.endpoints(&given).unwrap(),
+            ["tls/0.0.0.0:7447", "tls/learner:7447"]
         );
         let off = TransportSecurity::default();
         assert_eq!(off.endpoints(&given[..1]).unwrap(), ["tcp/0.0.0.0:7447"]);
@@ -863,7 +864,14 @@ mod tests {
             json("transport/link/rx/max_message_size"),
             serde_json::json!(crate::transport::ZENOH_MAX_MESSAGE_BYTES)
         );
-        assert_eq!(json("transport/link/protocols"), serde_json::json!(["tls"]));
+        assert_eq!(
+            json("transport/link/protocols"),
+            serde_json::json!(["quic", "tls"])
+        );
+        assert_eq!(
+            json("listen/endpoints"),
+            serde_json::json!(["quic/0.0.0.0:7447", "tls/0.0.0.0:7447"])
+        );
         assert_eq!(
             json("transport/link/tls/enable_mtls"),
             serde_json::json!(true)
