@@ -15,9 +15,10 @@ pub mod security;
 /// [`DropReason::LABELS`]: weights that do not load into the run's networks (`weights`), a
 /// grasp id outside the run's candidate table (`unknown_grasp`), an episode whose rewards are
 /// not the task's (`reward`), weights whose version is implausibly far ahead of the held one
-/// (`version_ahead`), a Pause that no one renewed (`pause_expired`), and a resent copy of an
-/// episode the replay had stored already (`duplicate`).
-pub const LOCAL_DROP_REASONS: [&str; 7] = [
+/// (`version_ahead`), a Pause that no one renewed (`pause_expired`), a resent copy of an
+/// episode the replay had stored already (`duplicate`), and the oldest message of a full
+/// subscription queue (`queue_full`, `transport::queue`; never an episode).
+pub const LOCAL_DROP_REASONS: [&str; 8] = [
     "weights",
     "unknown_grasp",
     "reward",
@@ -25,6 +26,7 @@ pub const LOCAL_DROP_REASONS: [&str; 7] = [
     "incarnation",
     "pause_expired",
     "duplicate",
+    "queue_full",
 ];
 
 /// Episodes the success rate is computed over (the seed's §5.4 smoothing window).

@@ -13,15 +13,14 @@ use garla_protocol::{
 };
 use serde::{Deserialize, Serialize};
 use zenoh::Wait;
-use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
 use zenoh::query::Queryable;
-use zenoh::sample::Sample;
 
 use crate::Metrics;
 
 pub mod bench;
 pub mod certs;
+pub mod queue;
 pub mod security;
 
 /// Errors of the transport. Messages say what to check.
@@ -357,7 +356,10 @@ impl Transport {
     }
 
     /// Subscribes to a kind's key; the inbox hands out only messages that decode and
-    /// validate against `expect`.
+    /// validate against `expect`. At most [`queue::Bound::of`] the kind waits for the reader:
+    /// episodes then hold zenoh's receive task (and so their senders) until there is room,
+    /// the other kinds drop their oldest (`garla_messages_dropped_total{reason="queue_full"}`).
+    /// `garla_messages_received_total` counts every arrival, before the queue.
     pub async fn subscribe(
         &self,
         kind: MessageKind,
@@ -366,13 +368,37 @@ impl Transport {
         metrics: Option<Metrics>,
     ) -> Result<Inbox, TransportError> {
         let key = self.keys.for_kind(kind).to_string();
+        let queue = queue::SampleQueue::new(queue::Bound::of(kind));
+        let guard = queue::CloseOnDrop(Arc::clone(&queue));
+        let (queue_key, queue_metrics) = (key.clone(), metrics.clone());
         let subscriber = self
             .session
             .declare_subscriber(&key)
+            .callback(move |sample| {
+                if let Some(metrics) = &queue_metrics {
+                    metrics.record_received(kind);
+                }
+                match guard.0.push(sample) {
+                    queue::Pushed::Queued { dropped: 0 } => {}
+                    queue::Pushed::Queued { dropped } => {
+                        if let Some(metrics) = &queue_metrics {
+                            for _ in 0..dropped {
+                                metrics.record_drop("queue_full");
+                            }
+                        }
+                        tracing::debug!(key = %queue_key, dropped, "subscription queue full: its oldest messages dropped");
+                    }
+                    queue::Pushed::Closed => {
+                        tracing::debug!(key = %queue_key, "a message came after its inbox was dropped");
+                    }
+                }
+            })
             .await
             .map_err(zenoh_error("declare_subscriber", &key))?;
         Ok(Inbox {
-            subscriber,
+            _reader_gone: queue::CloseOnDrop(Arc::clone(&queue)),
+            _subscriber: subscriber,
+            queue,
             key,
             kind,
             expect,
@@ -486,7 +512,11 @@ impl LatestValue {
 
 /// Valid messages of one kind, in arrival order.
 pub struct Inbox {
-    subscriber: Subscriber<FifoChannelHandler<Sample>>,
+    /// Dropped first: closes `queue`, so a callback waiting for room returns.
+    _reader_gone: queue::CloseOnDrop,
+    /// Declared while the inbox lives; its callback fills `queue`.
+    _subscriber: Subscriber<()>,
+    queue: Arc<queue::SampleQueue>,
     key: String,
     kind: MessageKind,
     expect: Expectation,
@@ -506,14 +536,11 @@ impl Inbox {
     /// The next message that decodes and validates; the others are dropped and counted.
     pub async fn recv(&self) -> Result<Decoded, TransportError> {
         loop {
-            let Ok(sample) = self.subscriber.recv_async().await else {
+            let Some(sample) = self.queue.pop().await else {
                 return Err(TransportError::Closed {
                     key: self.key.clone(),
                 });
             };
-            if let Some(metrics) = &self.metrics {
-                metrics.record_received(self.kind);
-            }
             match decode_kind(&sample.payload().to_bytes(), &self.expect, self.kind) {
                 Ok(decoded) => return Ok(decoded),
                 Err(dropped) => {
