@@ -74,7 +74,7 @@ pub(crate) fn record_bytes<M: Module>(module: M) -> Result<Vec<u8>, LearnerError
 /// tensor rank for optimizer state: 18"). Every tensor of garla's networks and of their Adam
 /// state is `f32`, names its parameter and has rank 1 to [`MAX_RECORD_RANK`]. Only the
 /// container's index is read (`bytes` is a copy of the record).
-pub(crate) fn check_record(bytes: Bytes, what: &str) -> Result<(), LearnerError> {
+pub(crate) fn check_record(bytes: Bytes, what: &str) -> Result<Vec<RecordTensor>, LearnerError> {
     let refused = |problem: String| Err(LearnerError::Record(format!("{what}: {problem}")));
     let reader = burn_pack::Reader::from_bytes(bytes)
         .map_err(|e| LearnerError::Record(format!("{what}: {e}")))?;
@@ -108,6 +108,58 @@ pub(crate) fn check_record(bytes: Bytes, what: &str) -> Result<(), LearnerError>
             )));
         }
     }
+    Ok(tensors
+        .into_iter()
+        .map(|t| RecordTensor {
+            name: t.name,
+            shape: t.shape.to_vec(),
+        })
+        .collect())
+}
+
+/// One tensor of a record, as its container's index names it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct RecordTensor {
+    /// The parameter's path in the module (`layers.0.weight`).
+    name: String,
+    /// Its dimensions.
+    shape: Vec<usize>,
+}
+
+/// Refuses weights whose tensors are not, by name and shape, those of the network `module`
+/// they are for: checked on the record's index, before burn decodes any tensor (a peer's
+/// weights for a wider network, or a checkpoint of another config, are named with what
+/// differs instead of being allocated first).
+fn check_shapes<M: Module>(module: &M, given: &[RecordTensor]) -> Result<(), LearnerError> {
+    let own = Bytes::from_bytes_vec(record_bytes(module.clone())?);
+    let expected = check_record(own, "the network's own record")?;
+    let refused =
+        |problem: String| Err(LearnerError::Record(format!("network weights: {problem}")));
+    if given.len() != expected.len() {
+        return refused(format!(
+            "{} tensors where the network has {}",
+            given.len(),
+            expected.len()
+        ));
+    }
+    for tensor in given {
+        match expected.iter().find(|e| e.name == tensor.name) {
+            None => {
+                return refused(format!(
+                    "tensor {:?} is not one of the network's",
+                    tensor.name
+                ));
+            }
+            Some(e) if e.shape != tensor.shape => {
+                return refused(format!(
+                    "tensor {:?} has shape {:?} where the network's has {:?} (weights of \
+                     another config?)",
+                    tensor.name, tensor.shape, e.shape
+                ));
+            }
+            Some(_) => {}
+        }
+    }
     Ok(())
 }
 
@@ -116,7 +168,8 @@ const MAX_RECORD_RANK: usize = 3;
 
 pub(crate) fn load_bytes<M: Module>(module: M, bytes: &[u8]) -> Result<M, LearnerError> {
     let bytes = Bytes::from_bytes_vec(bytes.to_vec());
-    check_record(bytes.clone(), "network weights")?;
+    let given = check_record(bytes.clone(), "network weights")?;
+    check_shapes(&module, &given)?;
     let record =
         ModuleRecord::from_bytes(bytes).map_err(|e| LearnerError::Record(e.to_string()))?;
     module

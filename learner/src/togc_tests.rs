@@ -395,6 +395,11 @@ fn weights_of_another_input_width_are_refused() {
         .load_weights(&plain.weights_bytes().expect("encodes"))
         .expect_err("7 inputs into 8");
     assert!(err.to_string().contains("stability_branch"), "{err}");
+    // Refused on the record's index, naming the tensor, before burn decodes it.
+    assert!(
+        err.to_string().contains("has shape") && err.to_string().contains("weight"),
+        "{err}"
+    );
     assert!(!stable.trained_once());
     let mut plain = plain;
     assert!(
