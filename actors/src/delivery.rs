@@ -286,7 +286,45 @@ struct SenderRecord {
     heard: u64,
 }
 
+/// One sender's remembered sequence numbers, as a checkpoint keeps them
+/// ([`StoredEpisodes::remembered`]).
+#[derive(Debug, Clone, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct SenderSequences {
+    /// The sender id of the envelopes.
+    pub sender: String,
+    /// The sequence numbers of its episodes the replay handled, ascending.
+    pub sequences: Vec<u64>,
+}
+
 impl StoredEpisodes {
+    /// What the replay remembers, for a checkpoint: each sender's sequence numbers, the
+    /// sender heard from least recently first (the order [`StoredEpisodes::restore`] keeps).
+    pub fn remembered(&self) -> Vec<SenderSequences> {
+        let mut senders: Vec<(&String, &SenderRecord)> = self.senders.iter().collect();
+        senders.sort_by_key(|(_, r)| r.heard);
+        senders
+            .into_iter()
+            .map(|(sender, r)| SenderSequences {
+                sender: sender.clone(),
+                sequences: r.sequences.iter().copied().collect(),
+            })
+            .collect()
+    }
+
+    /// The record a checkpoint kept ([`StoredEpisodes::remembered`]): a resumed replay then
+    /// knows what its predecessor stored up to the checkpoint, so a copy resent because its
+    /// receipt was lost in the crash is acknowledged as a duplicate, not stored twice. The
+    /// bounds hold as if the episodes had been recorded one by one.
+    pub fn restore(records: &[SenderSequences]) -> StoredEpisodes {
+        let mut stored = StoredEpisodes::default();
+        for record in records {
+            for &sequence in &record.sequences {
+                stored.record(&record.sender, sequence);
+            }
+        }
+        stored
+    }
+
     /// Whether `sender`'s episode `sequence` was stored (or refused) before. A sequence older
     /// than all [`REMEMBERED_PER_SENDER`] remembered ones counts as seen: no outbox holds an
     /// episode that long, so such a copy can only be a stale resend.
@@ -338,6 +376,34 @@ mod tests {
         assert!(stored.seen("a", 50), "older than anything remembered");
         assert!(stored.seen("a", 100 + REMEMBERED_PER_SENDER as u64 - 1));
         assert!(!stored.seen("a", 99 + 2 * REMEMBERED_PER_SENDER as u64));
+    }
+
+    #[test]
+    fn a_restored_record_recognises_what_its_predecessor_stored_and_keeps_its_bounds() {
+        let mut stored = StoredEpisodes::default();
+        for s in 0..10 {
+            stored.record("quiet", s);
+        }
+        for s in 0..(REMEMBERED_PER_SENDER as u64 + 5) {
+            stored.record("busy", 1_000 + s);
+        }
+        let kept = stored.remembered();
+        assert_eq!(kept[0].sender, "quiet", "least recently heard first");
+        assert_eq!(kept[1].sequences.len(), REMEMBERED_PER_SENDER);
+        let json = serde_json::to_string(&kept).unwrap();
+        let back: Vec<SenderSequences> = serde_json::from_str(&json).unwrap();
+        let restored = StoredEpisodes::restore(&back);
+        for s in 0..10 {
+            assert!(restored.seen("quiet", s));
+        }
+        assert!(!restored.seen("quiet", 10), "an episode it never stored");
+        assert!(restored.seen("busy", 1_000 + REMEMBERED_PER_SENDER as u64 + 4));
+        assert!(
+            restored.seen("busy", 1_000),
+            "older than anything remembered"
+        );
+        assert!(!restored.seen("busy", 5_000));
+        assert_eq!(restored.remembered(), kept);
     }
 
     #[test]

@@ -315,6 +315,7 @@ impl ReplayState {
         c.replay_transitions = self.args.buffer.len() as u64;
         c.limiter = self.args.limiter.counters();
         c.recent_successes = self.args.metrics.recent_outcomes();
+        c.stored_episodes = self.stored.remembered();
         c
     }
 
@@ -427,6 +428,8 @@ impl Actor for ReplayActor {
         args.metrics
             .replay_transitions
             .set(args.buffer.len() as i64);
+        // What the checkpoint's replay had stored (empty on a fresh run).
+        let stored = StoredEpisodes::restore(&args.counters.stored_episodes);
         Ok(ReplayState {
             args,
             paused: false,
@@ -436,7 +439,7 @@ impl Actor for ReplayActor {
             forwarders,
             policy_version: 0,
             closed: false,
-            stored: StoredEpisodes::default(),
+            stored,
             receipts: Vec::new(),
         })
     }

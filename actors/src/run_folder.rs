@@ -48,6 +48,11 @@ pub struct RunCounters {
     pub resumes: u64,
     /// Seconds the run has trained, summed over resumes.
     pub wall_seconds: f64,
+    /// The episodes the replay had stored, by sender and sequence number: a resumed replay
+    /// recognises a copy resent because its receipt was lost in a crash (empty in a
+    /// checkpoint written before 2026-12-23, which then deduplicates from scratch).
+    #[serde(default)]
+    pub stored_episodes: Vec<crate::delivery::SenderSequences>,
 }
 
 /// The files of one checkpoint.
@@ -330,9 +335,18 @@ mod tests {
             replay: vec![4; 10],
             counters: RunCounters {
                 episodes: 3,
+                stored_episodes: vec![crate::delivery::SenderSequences {
+                    sender: "lab-a-0".into(),
+                    sequences: vec![7, 9],
+                }],
                 ..RunCounters::default()
             },
         };
+        // A state.json of before the record of stored episodes still reads (an empty one).
+        let mut old = serde_json::to_value(&files.counters).unwrap();
+        old.as_object_mut().unwrap().remove("stored_episodes");
+        let old: RunCounters = serde_json::from_value(old).expect("an older state.json reads");
+        assert!(old.stored_episodes.is_empty());
         folder.write_checkpoint(&files).expect("first");
         files.counters.episodes = 4;
         folder.write_checkpoint(&files).expect("second");
