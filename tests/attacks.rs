@@ -24,6 +24,43 @@ const RUN: &str = "attack-test";
 const STEP_LIMIT: usize = 200;
 const EPISODES: i64 = 40;
 
+/// The actor's scrape once it has dropped `weights` for `reason`. Weights are put with
+/// congestion control `Drop` (a newer version always follows), so one copy sent right after a
+/// burst may never leave the sender under load: a stranger simply repeats it, and so does
+/// this, once a second for at most 30 s.
+async fn refused_by_the_actor(
+    vandal: &garla_actors::Transport,
+    weights: &Message,
+    actor_metrics: &str,
+    reason: &str,
+) -> std::collections::BTreeMap<String, f64> {
+    for copies in 1..=30 {
+        vandal.publish(weights).await.unwrap();
+        let seen = {
+            let (addr, reason) = (actor_metrics.to_string(), reason.to_string());
+            tokio::task::spawn_blocking(move || {
+                let deadline = std::time::Instant::now() + Duration::from_secs(1);
+                while std::time::Instant::now() < deadline {
+                    if let Some((m, _)) = common::scrape(&addr)
+                        && dropped(&m, &reason) >= 1.0
+                    {
+                        return Some(m);
+                    }
+                    std::thread::sleep(Duration::from_millis(100));
+                }
+                None
+            })
+            .await
+            .unwrap()
+        };
+        if let Some(m) = seen {
+            eprintln!("the actor dropped the weights for {reason} after {copies} copies");
+            return m;
+        }
+    }
+    panic!("the actor never dropped the weights for {reason} in 30 s");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_completes() {
     let tmp = tempfile::tempdir().unwrap();
@@ -162,13 +199,12 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     // The far-ahead version was refused. The Pause either lapses (its 10 s lease, tested in
     // garla-actors' feeds) or is overridden by the replay's own Resume: either way the run
     // reaches its episode target below, which a Pause that held for good would prevent.
-    let m = wait_scrape(
-        "the actor to refuse the far-ahead version",
-        &actor_metrics,
-        Duration::from_secs(30),
-        |m| dropped(m, "version_ahead") >= 1.0,
-    )
-    .await;
+    let far_ahead = Message::PolicyWeights(PolicyWeights {
+        incarnation: 0,
+        version: u64::MAX,
+        bytes: vec![7; 64],
+    });
+    let m = refused_by_the_actor(&vandal, &far_ahead, &actor_metrics, "version_ahead").await;
     assert!(m["garla_policy_version"] < 1e12, "{m:?}");
 
     // A captured broadcast republished with its incarnation raised by one (as if the learner
@@ -191,17 +227,8 @@ async fn a_strangers_takeover_messages_are_dropped_by_reason_and_the_run_complet
     let held = forged.version;
     forged.incarnation += 1;
     forged.version += 1;
-    vandal
-        .publish(&Message::PolicyWeights(forged))
-        .await
-        .unwrap();
-    let m = wait_scrape(
-        "the actor to refuse the raised incarnation",
-        &actor_metrics,
-        Duration::from_secs(30),
-        |m| dropped(m, "incarnation") >= 1.0,
-    )
-    .await;
+    let raised = Message::PolicyWeights(forged);
+    let m = refused_by_the_actor(&vandal, &raised, &actor_metrics, "incarnation").await;
     assert_eq!(m["garla_policy_incarnation"], 0.0, "{m:?}");
     wait_scrape(
         "the actor to take the real learner's next policies",

@@ -121,12 +121,27 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let log = tmp.path().join("garla.log");
         let mut p = Local::new(2).unwrap();
-        let args = [
-            "-c".to_string(),
-            "trap 'exit 7' INT; while :; do sleep 0.01; done".to_string(),
-        ];
+        // Python, not a shell trap: a shell started with SIGINT ignored (any background job of
+        // a non-interactive shell, such as `cargo test &`) may not trap it (POSIX), and this
+        // test then waited for ever. The program says when its handler is in place (in words
+        // its command line, which the log's header repeats, does not hold).
+        let program = "import signal, sys, time\n\
+                       signal.signal(signal.SIGINT, lambda *_: sys.exit(7))\n\
+                       print('handler ' + 'installed', flush=True)\n\
+                       while True: time.sleep(0.01)";
+        let args = ["-c".to_string(), format!("exec python3 -c \"{program}\"")];
         let mut process = p.start((), &launch(tmp.path(), &args, &log)).unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(200));
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+        while !std::fs::read_to_string(&log)
+            .unwrap_or_default()
+            .contains("handler installed")
+        {
+            assert!(
+                std::time::Instant::now() < deadline,
+                "python3 did not start"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
         p.interrupt(&process);
         let ended = loop {
             if let Some(ended) = p.try_wait(&mut process).unwrap() {
