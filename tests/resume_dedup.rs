@@ -12,6 +12,7 @@ use common::{
     client_transport, dropped, forged_switch_episode, free_port, garla, learner_run_digest,
     learner_up, small_switch_config, wait_scrape,
 };
+use garla_actors::transport::Numbered;
 use garla_actors::{Inbox, Transport};
 use garla_protocol::{AckOutcome, DropCounter, Expectation, Message, MessageKind};
 
@@ -39,6 +40,16 @@ async fn receipt(acks: &Inbox, sender: &str, sequence: u64) -> Option<AckOutcome
     tokio::time::timeout(Duration::from_secs(30), wait)
         .await
         .ok()
+}
+
+/// Puts `envelope` (an episode `sender` numbered) on the episodes key and returns the
+/// replay's receipt for it, as an actor process's outbox sends and resends one.
+async fn deliver(sender: &Transport, acks: &Inbox, envelope: &Numbered) -> Option<AckOutcome> {
+    sender
+        .put_bytes(MessageKind::EpisodeReport, envelope.bytes.clone())
+        .await
+        .unwrap();
+    receipt(acks, sender.sender(), envelope.sequence).await
 }
 
 /// A client of the learner on `port` that follows the replay's receipts.
@@ -83,12 +94,8 @@ async fn a_resumed_learner_answers_a_copy_its_predecessor_stored_as_a_duplicate(
     let kept = sender
         .numbered_envelope(&forged_switch_episode(STEP_LIMIT, false, digest))
         .unwrap();
-    sender
-        .put_bytes(MessageKind::EpisodeReport, kept.bytes.clone())
-        .await
-        .unwrap();
     assert_eq!(
-        receipt(&acks, "replayer", kept.sequence).await,
+        deliver(&sender, &acks, &kept).await,
         Some(AckOutcome::Stored),
         "{}",
         learner.log()
@@ -131,12 +138,8 @@ async fn a_resumed_learner_answers_a_copy_its_predecessor_stored_as_a_duplicate(
     let (mut resumed, metrics) =
         learner_up(&config, &listen, &["--resume", run_arg], &resumed_dir).await;
     let (sender, acks) = client(port, "replayer").await;
-    sender
-        .put_bytes(MessageKind::EpisodeReport, kept.bytes.clone())
-        .await
-        .unwrap();
     assert_eq!(
-        receipt(&acks, "replayer", kept.sequence).await,
+        deliver(&sender, &acks, &kept).await,
         Some(AckOutcome::Duplicate),
         "{}",
         resumed.log()
@@ -144,12 +147,8 @@ async fn a_resumed_learner_answers_a_copy_its_predecessor_stored_as_a_duplicate(
     let new = sender
         .numbered_envelope(&forged_switch_episode(STEP_LIMIT, false, digest))
         .unwrap();
-    sender
-        .put_bytes(MessageKind::EpisodeReport, new.bytes)
-        .await
-        .unwrap();
     assert_eq!(
-        receipt(&acks, "replayer", new.sequence).await,
+        deliver(&sender, &acks, &new).await,
         Some(AckOutcome::Stored),
         "{}",
         resumed.log()
