@@ -199,12 +199,11 @@ impl SampleQueue {
 
 /// How the current thread can wait for room.
 enum Waiting {
-    /// A plain thread (zenoh's own receive threads are not tokio's workers of this process):
-    /// block.
+    /// A thread outside any tokio runtime: block.
     Blocking,
-    /// A worker of a multi-thread tokio runtime (a local put, from a rollout actor of this
-    /// process): block, handing this worker's other tasks (the reader among them) to
-    /// another thread first.
+    /// A thread of a multi-thread tokio runtime (zenoh's receive tasks run on zenoh's own;
+    /// a local put runs on the rollout actor's): block, handing this worker's other tasks
+    /// (the reader may be among them) to another thread first.
     InPlace,
     /// A current-thread runtime, which also runs the reader: the sample is queued past the
     /// bound instead (tests only; garla's processes run multi-thread runtimes).
