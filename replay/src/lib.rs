@@ -17,6 +17,7 @@ mod batch;
 mod buffer;
 mod error;
 mod her;
+mod inspect;
 mod rate_limiter;
 mod snapshot;
 
@@ -24,5 +25,6 @@ pub use batch::Batch;
 pub use buffer::{ReplayBuffer, ReplayDims};
 pub use error::{ReplayError, SharedIoError};
 pub use her::{GoalStrategy, ReplayConfig};
+pub use inspect::StoredEpisode;
 pub use rate_limiter::{RateLimiterConfig, SampleToInsertRatio};
 pub use snapshot::RateLimiterCounters;
