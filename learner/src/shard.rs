@@ -20,6 +20,7 @@ pub(crate) struct ShardCtx {
     pub(crate) obs_dim: usize,
     pub(crate) action_dim: usize,
     pub(crate) gamma: f32,
+    pub(crate) target_clip: Option<[f32; 2]>,
     pub(crate) device: Device,
 }
 
@@ -37,6 +38,7 @@ impl Td3 {
             obs_dim: od,
             action_dim: ad,
             gamma: self.config.gamma,
+            target_clip: self.config.target_clip,
             device: self.device.clone(),
         }
     }

@@ -50,6 +50,12 @@ pub struct Td3Config {
     pub seed: u64,
     /// Threads one update uses (data parallel over row shards of the batch; 1 = none).
     pub threads: usize,
+    /// Clip the TD target `y` to `[low, high]` (off by default: the seed's TD3 does not).
+    /// With rewards of 0 or 1 and termination on success every true value lies in `[0, 1]`,
+    /// so `[0.0, 1.0]` keeps the critics' targets there; OpenAI baselines' HER clips its
+    /// targets the same way (`clip_return`). docs/results/critic-values.md measures it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_clip: Option<[f32; 2]>,
 }
 
 impl Default for Td3Config {
@@ -67,6 +73,7 @@ impl Default for Td3Config {
             hidden: [256, 256],
             seed: 0,
             threads: 1,
+            target_clip: None,
         }
     }
 }
@@ -120,6 +127,16 @@ impl Td3Config {
                 ),
             );
         }
+        if let Some([low, high]) = self.target_clip
+            && !(low.is_finite() && high.is_finite() && low < high)
+        {
+            return bad(
+                "td3.target_clip",
+                format!(
+                    "is [{low}, {high}]; it must be two finite numbers [low, high] with low < high"
+                ),
+            );
+        }
         if self.threads == 0 || self.threads > self.batch_size {
             return bad(
                 "td3.threads",
@@ -134,12 +151,14 @@ impl Td3Config {
 /// `y = r + γ (1 − terminated) min(qf1_target, qf2_target)`.
 ///
 /// `qf_next_target` is `[2, batch, 1]` (member 0 = `qf1_target(s', ã)`, member 1 =
-/// `qf2_target(s', ã)`); `reward`, `terminated` are `[batch, 1]`.
+/// `qf2_target(s', ã)`); `reward`, `terminated` are `[batch, 1]`. With `clip = Some([low,
+/// high])` (the `target_clip` option, not the seed's) `y` is clamped to that range.
 pub fn clipped_double_q_target(
     reward: Tensor<2>,
     terminated: Tensor<2>,
     qf_next_target: Tensor<3>,
     gamma: f32,
+    clip: Option<[f32; 2]>,
 ) -> Tensor<2> {
     let [_, batch, _] = qf_next_target.dims();
     // CRUCIAL: the *minimum* of the twin targets (clipped double-Q) against over-estimation.
@@ -147,7 +166,11 @@ pub fn clipped_double_q_target(
     // CRUCIAL: no bootstrap where the episode *terminated* (goal reached). Time-limit
     // truncation is not in this mask, so truncated transitions bootstrap from s'.
     let not_done = terminated.neg().add_scalar(1.0);
-    reward + not_done.mul(min_qf_next_target).mul_scalar(gamma)
+    let y = reward + not_done.mul(min_qf_next_target).mul_scalar(gamma);
+    match clip {
+        Some([low, high]) => y.clamp(low, high),
+        None => y,
+    }
 }
 
 /// Target policy smoothing noise: `clip(N(0, policy_noise), −noise_clip, noise_clip)`.
@@ -402,6 +425,16 @@ impl Td3 {
         }
     }
 
+    /// The target networks (`π_φ'`, `Q_θ'1`, `Q_θ'2`) as a frozen policy, for audits of the TD
+    /// target (`garla critic-audit`).
+    pub fn target_policy(&self) -> Policy {
+        Policy {
+            actor: self.actor_target.clone(),
+            qf: self.qf_target.clone(),
+            ..self.policy()
+        }
+    }
+
     /// `π(s)` for one policy input, plus `N(0, exploration_noise)` clipped to `[-1, 1]` when
     /// `explore` is set.
     pub fn act(
@@ -479,7 +512,13 @@ fn critic_shard(
         (pi(&actor_target, next_observations.clone()) + clipped_noise).clamp(-1.0, 1.0);
     let qf_next_target =
         qf_target.forward(Tensor::cat(vec![next_observations, next_state_actions], 1));
-    let next_q_value = clipped_double_q_target(rewards, terminations, qf_next_target, ctx.gamma);
+    let next_q_value = clipped_double_q_target(
+        rewards,
+        terminations,
+        qf_next_target,
+        ctx.gamma,
+        ctx.target_clip,
+    );
 
     let observations = matrix(ctx.obs, n, od, &ctx.device);
     let actions = matrix(ctx.action, n, ad, &ctx.device);

@@ -24,12 +24,69 @@ fn td3_target_by_hand() {
         TensorData::new(vec![1.0, 2.0, 3.0, 2.0, 1.0, -1.0], [2, 3, 1]),
         &Device::flex(),
     );
-    let y = to_vec(clipped_double_q_target(reward, terminated, q, 0.9));
+    let y = to_vec(clipped_double_q_target(reward, terminated, q, 0.9, None));
     // min = [1, 1, -1]; y = [0 + 0.9·1, 1 (no bootstrap), 0 + 0.9·(−1)].
     let expected = [0.9, 1.0, -0.9];
     for (got, want) in y.iter().zip(expected) {
         assert!((got - want).abs() < 1e-6, "{y:?}");
     }
+}
+
+#[test]
+fn target_clip_clamps_the_target_and_is_validated() {
+    let reward = col(&[0.0, 1.0, 0.0]);
+    let terminated = col(&[0.0, 1.0, 0.0]);
+    // min(qf1_target, qf2_target) = [−1, 5, 3]: y = [−0.9, 1, 2.7] before the clip.
+    let q = Tensor::<3>::from_data(
+        TensorData::new(vec![-1.0, 5.0, 3.0, 2.0, 6.0, 4.0], [2, 3, 1]),
+        &Device::flex(),
+    );
+    let y = to_vec(clipped_double_q_target(
+        reward,
+        terminated,
+        q,
+        0.9,
+        Some([0.0, 1.0]),
+    ));
+    assert_eq!(y, vec![0.0, 1.0, 1.0]);
+    for bounds in [[1.0, 0.0], [0.0, f32::NAN], [0.5, 0.5]] {
+        let config = Td3Config {
+            target_clip: Some(bounds),
+            ..Td3Config::default()
+        };
+        let err = config.validate().expect_err("bad bounds are refused");
+        assert!(err.to_string().contains("td3.target_clip"), "{err}");
+    }
+    // Off by default, and absent from a serialized default config (old run digests hold).
+    assert_eq!(Td3Config::default().target_clip, None);
+    let toml = toml::to_string(&Td3Config::default()).expect("serializes");
+    assert!(!toml.contains("target_clip"), "{toml}");
+}
+
+#[test]
+fn target_policy_is_the_target_networks() {
+    let mut td3 = small();
+    let states = vec![vec![0.1, -0.2, 0.3, 0.4]];
+    let fresh = td3
+        .target_policy()
+        .q_values_of_policy(&states)
+        .expect("dims");
+    assert_eq!(fresh, td3.q_values_of_policy(&states).expect("dims"));
+    let batch = random_batch(8, 4, 2, 3);
+    for _ in 0..4 {
+        td3.update(&batch).expect("update");
+    }
+    // τ = 0.005: the targets have moved far less than the online critics.
+    let online = td3.q_values_of_policy(&states).expect("dims")[0][0];
+    let target = td3
+        .target_policy()
+        .q_values_of_policy(&states)
+        .expect("dims")[0][0];
+    assert!(
+        (target - fresh[0][0]).abs() < (online - fresh[0][0]).abs(),
+        "target {target}, online {online}, start {}",
+        fresh[0][0]
+    );
 }
 
 #[test]
