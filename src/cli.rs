@@ -208,6 +208,10 @@ pub(crate) enum Command {
     /// policy's deterministic actions and R times with its training noise; writes each
     /// grasp's success rates as CSV.
     Truth(garla_studies::truth::TruthOptions),
+    /// Are a run's critics in range? At a checkpoint, its critics against the discounted
+    /// returns its newest stored episodes earned, and the parts of TD3's target on sampled
+    /// batches; writes steps_to_end.csv and audit.json.
+    CriticAudit(garla_studies::critic_audit::AuditOptions),
     /// Does flipping mass help? At each checkpoint a run kept, retrains the classifier on the
     /// dataset as it stood under each weighting variant and several seeds, and scores it
     /// against that policy's ground truth; writes study.csv, study.svg and summary.md.

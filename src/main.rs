@@ -7,7 +7,7 @@ mod commands;
 use clap::Parser;
 use garla_experiment::placement::slurm;
 use garla_run::GarlaConfig;
-use garla_studies::{atog, truth, weighting};
+use garla_studies::{atog, critic_audit, truth, weighting};
 
 use crate::cli::{AtogCommand, BenchCommand, Cli, Command, EnvCommand, ExperimentAction};
 
@@ -255,6 +255,10 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Truth(options) => {
             let report = truth::run(&options)?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::CriticAudit(options) => {
+            let report = critic_audit::run(&options)?;
             println!("{}", serde_json::to_string(&report)?);
         }
         Command::WeightingStudy(options) => {

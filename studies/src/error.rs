@@ -29,6 +29,9 @@ pub enum StudyError {
     /// A policy, a classifier or a checkpoint's networks.
     #[error(transparent)]
     Learner(#[from] garla_learner::LearnerError),
+    /// A run's replay buffer.
+    #[error(transparent)]
+    Replay(#[from] garla_replay::ReplayError),
     /// A task's environment or candidates.
     #[error(transparent)]
     Env(#[from] garla_envs::EnvError),

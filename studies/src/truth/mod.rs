@@ -72,10 +72,15 @@ pub struct TruthReport {
     pub out: String,
 }
 
-/// The checkpoint folder to read and the run config it must belong to.
-fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> Result<PathBuf> {
-    let Some(dir) = &options.checkpoint else {
-        return Ok(RunFolder::open(&options.run)?
+/// The checkpoint folder to read: `checkpoint`, which must belong to a run of `config` (the
+/// config of the run folder `run`), or by default the run's newest.
+pub(crate) fn checkpoint_dir(
+    run: &Path,
+    checkpoint: Option<&Path>,
+    config: &GarlaConfig,
+) -> Result<PathBuf> {
+    let Some(dir) = checkpoint else {
+        return Ok(RunFolder::open(run)?
             .checkpoint_dir()
             .expect("RunFolder::open found one"));
     };
@@ -101,12 +106,12 @@ fn checkpoint_dir(options: &TruthOptions, config: &GarlaConfig) -> Result<PathBu
                 dir.display(),
                 other.join("config.toml").display(),
                 theirs.env.task.name(),
-                options.run.join("config.toml").display(),
+                run.join("config.toml").display(),
                 config.env.task.name()
             );
         }
     }
-    Ok(dir.clone())
+    Ok(dir.to_path_buf())
 }
 
 /// Runs `garla truth`.
@@ -117,7 +122,7 @@ pub fn run(options: &TruthOptions) -> Result<TruthReport> {
     let config_path = options.run.join("config.toml");
     let config = GarlaConfig::load(&config_path)
         .with_context(|| format!("{} is not a garla run folder", options.run.display()))?;
-    let dir = checkpoint_dir(options, &config)?;
+    let dir = checkpoint_dir(&options.run, options.checkpoint.as_deref(), &config)?;
     let files = RunFolder::read_checkpoint_dir(&dir)?;
     let restored = restore_bytes(&files.learner, &Device::flex())
         .with_context(|| format!("cannot read {}", dir.join("learner.ckpt").display()))?;

@@ -1,0 +1,151 @@
+use garla_learner::{Device, Td3, Td3Config};
+use garla_replay::{GoalStrategy, ReplayBuffer, ReplayConfig, ReplayDims};
+use garla_types::{Episode, GoalReward, Transition};
+
+use super::*;
+
+/// A 1-D goal, met when the achieved value reaches the desired one.
+struct Reach;
+
+impl GoalReward for Reach {
+    fn compute_reward(&self, achieved: &[f32], desired: &[f32]) -> f32 {
+        if achieved[0] >= desired[0] { 1.0 } else { 0.0 }
+    }
+    fn goal_dim(&self) -> usize {
+        1
+    }
+}
+
+/// A reward that is neither 0 nor 1: relabelled rows become inconsistent.
+struct Half;
+
+impl GoalReward for Half {
+    fn compute_reward(&self, _: &[f32], _: &[f32]) -> f32 {
+        0.5
+    }
+    fn goal_dim(&self) -> usize {
+        1
+    }
+}
+
+/// An episode of `steps` steps whose achieved value climbs by 1 a step toward the goal
+/// `steps` (reached at the last step when `succeeds`, else the goal is out of reach).
+fn episode(steps: usize, succeeds: bool) -> Episode {
+    let goal = if succeeds { steps as f32 } else { 100.0 };
+    Episode {
+        transitions: (0..steps)
+            .map(|t| {
+                let last = t + 1 == steps;
+                Transition {
+                    observation: vec![t as f32 / 10.0],
+                    achieved_goal: vec![t as f32],
+                    desired_goal: vec![goal],
+                    action: vec![0.25],
+                    reward: if succeeds && last { 1.0 } else { 0.0 },
+                    next_observation: vec![(t + 1) as f32 / 10.0],
+                    next_achieved_goal: vec![(t + 1) as f32],
+                    terminated: succeeds && last,
+                    truncated: !succeeds && last,
+                    policy_version: 0,
+                }
+            })
+            .collect(),
+    }
+}
+
+fn setup() -> (Td3, ReplayBuffer) {
+    let config = Td3Config {
+        hidden: [8, 8],
+        ..Td3Config::default()
+    };
+    let td3 = Td3::new(config, 2, 1, &Device::flex()).expect("valid");
+    let dims = ReplayDims {
+        obs_dim: 1,
+        goal_dim: 1,
+        action_dim: 1,
+    };
+    let replay = ReplayConfig {
+        capacity: 64,
+        her: GoalStrategy::Final,
+        seed: 5,
+    };
+    let mut buffer = ReplayBuffer::new(replay, dims).expect("valid");
+    buffer.insert_episode(&episode(3, true)).expect("valid");
+    buffer.insert_episode(&episode(2, false)).expect("valid");
+    (td3, buffer)
+}
+
+#[test]
+fn stored_values_set_each_critic_value_beside_the_return_it_earned() {
+    let (td3, buffer) = setup();
+    let policy = td3.policy();
+    let episodes = buffer.newest_episodes(10);
+    let gamma = 0.9;
+    let (summary, rows) = stored_values(&policy, &episodes, gamma).expect("dims");
+    assert_eq!((summary.episodes, summary.successes), (2, 1));
+    assert_eq!(summary.transitions, 5);
+    assert!((summary.first_state_return - 0.81 / 2.0).abs() < 1e-12);
+    let kinds: Vec<_> = rows.iter().map(|r| (r.outcome, r.steps_to_end)).collect();
+    assert_eq!(
+        kinds,
+        [
+            ("success", 1),
+            ("success", 2),
+            ("success", 3),
+            ("failure", 1),
+            ("failure", 2)
+        ]
+    );
+    // The success's first transition is 3 steps from its end: it earned γ².
+    let q = policy
+        .q_values(&episodes[0].inputs[..1], &episodes[0].actions[..1])
+        .expect("dims");
+    let first = &rows[2];
+    assert!((first.observed_return - 0.81).abs() < 1e-12);
+    assert!((first.q_min - f64::from(q[0][0].min(q[0][1]))).abs() < 1e-6);
+    assert!(rows[3..].iter().all(|r| r.observed_return == 0.0));
+}
+
+#[test]
+fn target_parts_check_relabelled_rewards_and_the_twin_minimum() {
+    let (td3, mut buffer) = setup();
+    let sampling = TargetSampling {
+        batches: 20,
+        batch_size: 5,
+        gamma: 0.99,
+        policy_noise: 0.2,
+        noise_clip: 0.5,
+        seed: 1,
+    };
+    let (online, target) = (td3.policy(), td3.target_policy());
+    let parts = target_parts(&online, &target, &mut buffer, &Reach, sampling).expect("samples");
+    assert_eq!(parts.transitions, 100);
+    assert_eq!(parts.inconsistent_rows, 0);
+    // HER "final" rewards the relabelled copies of the failure's last step and the success's
+    // last step: some rows, not all.
+    assert!(parts.share_rewarded > 0.0 && parts.share_rewarded < 1.0);
+    assert!(parts.clipped_double_q_gap >= 0.0);
+    assert!(parts.target_min <= parts.target_mean);
+    // A reward of 0.5 on every relabelled row is caught.
+    let broken = target_parts(&online, &target, &mut buffer, &Half, sampling).expect("samples");
+    assert!(broken.inconsistent_rows > 0);
+}
+
+#[test]
+fn bad_options_are_refused_before_the_run_is_read() {
+    let options = |episodes, policy_noise| AuditOptions {
+        run: "no-such-run".into(),
+        checkpoint: None,
+        episodes,
+        batches: 1,
+        policy_noise,
+        seed: 0,
+        out: "unused".into(),
+    };
+    let message = |o: AuditOptions| run(&o).expect_err("refused").to_string();
+    assert!(message(options(0, None)).contains("--episodes"));
+    assert!(message(options(1, Some(-0.1))).contains("--policy-noise is -0.1"));
+    assert!(message(options(1, Some(f32::NAN))).contains("--policy-noise"));
+    // Valid options get as far as the missing run folder, and say so.
+    assert!(message(options(1, Some(0.0))).contains("no-such-run"));
+}

@@ -1,0 +1,159 @@
+//! `garla critic-audit`: are a run's critics in the range of the values they estimate?
+//!
+//! With rewards of 0 or 1 and termination on success every true value lies in `[0, 1]`, and
+//! a stored transition `T − t` steps from the end of a successful episode earned exactly
+//! `γ^(T−1−t)`. The audit loads a checkpoint's critics and replay buffer and measures
+//! ([`measure`]): the critics at the newest stored transitions against those returns, by
+//! steps to the end (`steps_to_end.csv`), and the parts of TD3's target on batches sampled
+//! as the learner samples them (HER relabelling included): the twin targets' minimum against
+//! their mean, the share of targets below 0, and every row whose reward and termination
+//! contradict each other. docs/results/critic-values.md is what it found.
+
+use std::path::PathBuf;
+
+use garla_actors::RunFolder;
+use garla_envs::GoalRule;
+use garla_learner::Device;
+use garla_learner::checkpoint::restore_bytes;
+use garla_replay::{ReplayBuffer, ReplayDims};
+use garla_run::GarlaConfig;
+use garla_types::GoalReward;
+use serde::Serialize;
+
+use crate::error::{Context, Result, bail};
+use crate::truth::checkpoint_dir;
+
+pub use measure::{
+    StepsToEndRow, StoredValues, TargetParts, TargetSampling, stored_values, target_parts,
+};
+
+mod measure;
+
+/// What `garla critic-audit` is asked to do (its command-line options).
+#[derive(Debug, Clone, clap::Args)]
+pub struct AuditOptions {
+    /// The run folder.
+    #[arg(long)]
+    pub run: PathBuf,
+    /// A checkpoint folder of that run (default: its newest, `RUN/checkpoint`).
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// The newest stored episodes whose transitions are compared with their returns.
+    #[arg(long, default_value_t = 200)]
+    pub episodes: usize,
+    /// Batches (of the run's batch size) sampled for the target's parts.
+    #[arg(long, default_value_t = 40)]
+    pub batches: usize,
+    /// The target smoothing noise's σ for the target's parts (default: the run's
+    /// `policy_noise`); 0 shows how much of the twins' disagreement that noise causes.
+    #[arg(long)]
+    pub policy_noise: Option<f32>,
+    /// Seed of the target smoothing noise.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// The folder to write `steps_to_end.csv` and `audit.json` to.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// What `garla critic-audit` prints (and writes as `audit.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct AuditReport {
+    /// The checkpoint audited.
+    pub checkpoint: String,
+    /// Its critic updates.
+    pub updates: u64,
+    /// Its policy version (actor updates).
+    pub policy_version: u64,
+    /// Episodes the run had stored when the checkpoint was written.
+    pub run_episodes: u64,
+    /// The target smoothing noise's σ used for the target's parts.
+    pub policy_noise: f32,
+    /// The run's `[learner.td3] target_clip` (absent: the seed's TD3).
+    pub target_clip: Option<[f32; 2]>,
+    /// The critics against the returns of the newest stored episodes.
+    pub stored: StoredValues,
+    /// The parts of TD3's target on sampled batches.
+    pub targets: TargetParts,
+    /// The folder written.
+    pub out: String,
+}
+
+/// Runs `garla critic-audit`.
+pub fn run(options: &AuditOptions) -> Result<AuditReport> {
+    if options.episodes == 0 || options.batches == 0 {
+        bail!("--episodes and --batches must both be at least 1");
+    }
+    if let Some(sigma) = options.policy_noise
+        && !(sigma.is_finite() && sigma >= 0.0)
+    {
+        bail!("--policy-noise is {sigma}; it must be a finite σ of at least 0");
+    }
+    let config_path = options.run.join("config.toml");
+    let config = GarlaConfig::load(&config_path)
+        .with_context(|| format!("{} is not a garla run folder", options.run.display()))?;
+    let dir = checkpoint_dir(&options.run, options.checkpoint.as_deref(), &config)?;
+    let files = RunFolder::read_checkpoint_dir(&dir)?;
+    let restored = restore_bytes(&files.learner, &Device::flex())
+        .with_context(|| format!("cannot read {}", dir.join("learner.ckpt").display()))?;
+    let td3 = &restored.td3;
+    let rule = GoalRule::for_config(&config.env);
+    let goal_dim = rule.goal_dim();
+    let Some(obs_dim) = td3.obs_dim().checked_sub(goal_dim) else {
+        bail!(
+            "checkpoint {} holds a policy for inputs of {}, fewer than the goal of task {} \
+             ({goal_dim}): pass a checkpoint of this run",
+            dir.display(),
+            td3.obs_dim(),
+            config.env.task.name()
+        );
+    };
+    let dims = ReplayDims {
+        obs_dim,
+        goal_dim,
+        action_dim: td3.action_dim(),
+    };
+    let mut buffer =
+        ReplayBuffer::read_snapshot_for(&mut files.replay.as_slice(), &config.learner.replay, dims)
+            .with_context(|| format!("cannot read {}", dir.join("replay.bin").display()))?;
+    let c = td3.config();
+    let episodes = buffer.newest_episodes(options.episodes);
+    let (stored, rows) = stored_values(&td3.policy(), &episodes, f64::from(c.gamma))?;
+    let sampling = TargetSampling {
+        batches: options.batches,
+        batch_size: c.batch_size.min(buffer.len()),
+        gamma: c.gamma,
+        policy_noise: options.policy_noise.unwrap_or(c.policy_noise),
+        noise_clip: c.noise_clip,
+        seed: options.seed,
+    };
+    let targets = target_parts(
+        &td3.policy(),
+        &td3.target_policy(),
+        &mut buffer,
+        &rule,
+        sampling,
+    )?;
+    std::fs::create_dir_all(&options.out)
+        .with_context(|| format!("cannot create {}", options.out.display()))?;
+    crate::write_csv(&options.out.join("steps_to_end.csv"), &rows)?;
+    let report = AuditReport {
+        checkpoint: dir.display().to_string(),
+        updates: td3.updates(),
+        policy_version: td3.policy_version(),
+        run_episodes: files.counters.episodes,
+        policy_noise: sampling.policy_noise,
+        target_clip: c.target_clip,
+        stored,
+        targets,
+        out: options.out.display().to_string(),
+    };
+    let json = options.out.join("audit.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&report)? + "\n")
+        .with_context(|| format!("cannot write {}", json.display()))?;
+    Ok(report)
+}
+
+#[cfg(test)]
+#[path = "measure_tests.rs"]
+mod tests;
