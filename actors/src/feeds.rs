@@ -136,6 +136,10 @@ fn too_far_ahead((incarnation, version): (u64, u64), current: Option<(u64, u64)>
 /// stream of forged ones must not turn into a stream of queries).
 pub const INCARNATION_ASK_EVERY: Duration = Duration::from_secs(1);
 
+/// How often a follower that holds no weights yet asks the run for them again (and how long
+/// it waits for each answer).
+pub const FIRST_WEIGHTS_ASK_EVERY: Duration = Duration::from_secs(2);
+
 /// The incarnation the run's learner announces in its own hello, if one answers in time.
 async fn announced_incarnation(
     transport: &Transport,
@@ -161,7 +165,8 @@ async fn announced_incarnation(
 }
 
 /// Follows the weights of `kind` (policy or classifier): subscribes, asks the run for the
-/// current value (so a late joiner has it before its first episode), then keeps the newest
+/// current value (so a late joiner has it before its first episode; asked again every
+/// [`FIRST_WEIGHTS_ASK_EVERY`] until some are held), then keeps the newest
 /// version whose bytes pass `check`. Weights of a later incarnation than the held ones (a
 /// resumed learner) are taken only once the learner's own hello announces that incarnation;
 /// others are dropped as `incarnation`. The task ends when the session closes.
@@ -190,7 +195,30 @@ pub async fn follow_weights(
         // The latest incarnation the learner's hello confirmed, and when it was last asked.
         let mut confirmed: Option<u64> = None;
         let mut asked: Option<tokio::time::Instant> = None;
-        while let Ok(decoded) = inbox.recv().await {
+        // Until the first weights are held, ask again: a lost first answer would otherwise
+        // leave a joiner waiting for a broadcast that, with no episodes of its own yet sent,
+        // its learner may never make (4 of 10 secured QUIC joins of tests/secure_attacks.rs
+        // on 2026-12-24 got no first answer; with this, 8 of 8 passed).
+        let mut ask_again = tokio::time::interval(FIRST_WEIGHTS_ASK_EVERY);
+        ask_again.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        ask_again.reset();
+        loop {
+            let decoded = tokio::select! {
+                received = inbox.recv() => match received {
+                    Ok(decoded) => decoded,
+                    Err(_) => break,
+                },
+                _ = ask_again.tick(), if tx.borrow().is_none() => {
+                    match transport.fetch_latest(kind, &expect, FIRST_WEIGHTS_ASK_EVERY, &drops).await {
+                        Ok(Some(decoded)) => decoded,
+                        Ok(None) => continue,
+                        Err(e) => {
+                            tracing::debug!(error = %e, ?kind, "could not ask the run for its weights");
+                            continue;
+                        }
+                    }
+                }
+            };
             let Some(v) = versioned(decoded.message) else {
                 continue;
             };
