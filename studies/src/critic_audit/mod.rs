@@ -11,17 +11,13 @@
 
 use std::path::PathBuf;
 
-use garla_actors::RunFolder;
 use garla_envs::GoalRule;
-use garla_learner::Device;
-use garla_learner::checkpoint::restore_bytes;
 use garla_replay::{ReplayBuffer, ReplayDims};
-use garla_run::GarlaConfig;
 use garla_types::GoalReward;
 use serde::Serialize;
 
 use crate::error::{Context, Result, bail};
-use crate::truth::checkpoint_dir;
+use crate::truth::{OpenedCheckpoint, open_checkpoint};
 
 pub use measure::{
     StepsToEndRow, StoredValues, TargetParts, TargetSampling, stored_values, target_parts,
@@ -89,13 +85,13 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
     {
         bail!("--policy-noise is {sigma}; it must be a finite σ of at least 0");
     }
-    let config_path = options.run.join("config.toml");
-    let config = GarlaConfig::load(&config_path)
-        .with_context(|| format!("{} is not a garla run folder", options.run.display()))?;
-    let dir = checkpoint_dir(&options.run, options.checkpoint.as_deref(), &config)?;
-    let files = RunFolder::read_checkpoint_dir(&dir)?;
-    let restored = restore_bytes(&files.learner, &Device::flex())
-        .with_context(|| format!("cannot read {}", dir.join("learner.ckpt").display()))?;
+    let OpenedCheckpoint {
+        config,
+        dir,
+        files,
+        restored,
+        ..
+    } = open_checkpoint(&options.run, options.checkpoint.as_deref())?;
     let td3 = &restored.td3;
     let rule = GoalRule::for_config(&config.env);
     let goal_dim = rule.goal_dim();

@@ -8,9 +8,10 @@ use std::time::Instant;
 
 use crate::error::{Context, Result, bail};
 use garla_actors::RunFolder;
+use garla_actors::run_folder::CheckpointFiles;
 use garla_envs::CacheUse;
 use garla_learner::Device;
-use garla_learner::checkpoint::restore_bytes;
+use garla_learner::checkpoint::{Restored, restore_bytes};
 use garla_run::GarlaConfig;
 use garla_run::setup::task_setup_with;
 use garla_support::parallel::threads_or_cores;
@@ -74,11 +75,7 @@ pub struct TruthReport {
 
 /// The checkpoint folder to read: `checkpoint`, which must belong to a run of `config` (the
 /// config of the run folder `run`), or by default the run's newest.
-pub(crate) fn checkpoint_dir(
-    run: &Path,
-    checkpoint: Option<&Path>,
-    config: &GarlaConfig,
-) -> Result<PathBuf> {
+fn checkpoint_dir(run: &Path, checkpoint: Option<&Path>, config: &GarlaConfig) -> Result<PathBuf> {
     let Some(dir) = checkpoint else {
         return Ok(RunFolder::open(run)?
             .checkpoint_dir()
@@ -114,18 +111,52 @@ pub(crate) fn checkpoint_dir(
     Ok(dir.to_path_buf())
 }
 
+/// A run's config and one of its checkpoints, read and restored: what `garla truth` and
+/// `garla critic-audit` both start from.
+pub(crate) struct OpenedCheckpoint {
+    /// The run's `config.toml`.
+    pub config_path: PathBuf,
+    /// Its contents.
+    pub config: GarlaConfig,
+    /// The checkpoint folder read (see [`checkpoint_dir`]).
+    pub dir: PathBuf,
+    /// Its files.
+    pub files: CheckpointFiles,
+    /// The learner restored from `files.learner`.
+    pub restored: Restored,
+}
+
+/// Reads the run folder `run`'s config and its checkpoint `checkpoint` (default: its newest)
+/// and restores the learner, each failure naming the file.
+pub(crate) fn open_checkpoint(run: &Path, checkpoint: Option<&Path>) -> Result<OpenedCheckpoint> {
+    let config_path = run.join("config.toml");
+    let config = GarlaConfig::load(&config_path)
+        .with_context(|| format!("{} is not a garla run folder", run.display()))?;
+    let dir = checkpoint_dir(run, checkpoint, &config)?;
+    let files = RunFolder::read_checkpoint_dir(&dir)?;
+    let restored = restore_bytes(&files.learner, &Device::flex())
+        .with_context(|| format!("cannot read {}", dir.join("learner.ckpt").display()))?;
+    Ok(OpenedCheckpoint {
+        config_path,
+        config,
+        dir,
+        files,
+        restored,
+    })
+}
+
 /// Runs `garla truth`.
 pub fn run(options: &TruthOptions) -> Result<TruthReport> {
     if options.repeats == 0 {
         bail!("--repeats is 0: give at least 1 episode per grasp and mode");
     }
-    let config_path = options.run.join("config.toml");
-    let config = GarlaConfig::load(&config_path)
-        .with_context(|| format!("{} is not a garla run folder", options.run.display()))?;
-    let dir = checkpoint_dir(&options.run, options.checkpoint.as_deref(), &config)?;
-    let files = RunFolder::read_checkpoint_dir(&dir)?;
-    let restored = restore_bytes(&files.learner, &Device::flex())
-        .with_context(|| format!("cannot read {}", dir.join("learner.ckpt").display()))?;
+    let OpenedCheckpoint {
+        config_path,
+        config,
+        dir,
+        files,
+        restored,
+    } = open_checkpoint(&options.run, options.checkpoint.as_deref())?;
     let task = task_setup_with(&config, CacheUse::MustExist)?;
     let expected = task.dims.policy_input_dim();
     if restored.td3.obs_dim() != expected || restored.td3.action_dim() != task.dims.action_dim {
