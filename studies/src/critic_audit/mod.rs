@@ -114,7 +114,8 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
             .with_context(|| format!("cannot read {}", dir.join("replay.bin").display()))?;
     let c = td3.config();
     let episodes = buffer.newest_episodes(options.episodes);
-    let (stored, rows) = stored_values(&td3.policy(), &episodes, f64::from(c.gamma))?;
+    let policy = td3.policy();
+    let (stored, rows) = stored_values(&policy, &episodes, f64::from(c.gamma))?;
     let sampling = TargetSampling {
         batches: options.batches,
         batch_size: c.batch_size.min(buffer.len()),
@@ -123,13 +124,7 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
         noise_clip: c.noise_clip,
         seed: options.seed,
     };
-    let targets = target_parts(
-        &td3.policy(),
-        &td3.target_policy(),
-        &mut buffer,
-        &rule,
-        sampling,
-    )?;
+    let targets = target_parts(&policy, &td3.target_policy(), &mut buffer, &rule, sampling)?;
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("cannot create {}", options.out.display()))?;
     crate::write_csv(&options.out.join("steps_to_end.csv"), &rows)?;
