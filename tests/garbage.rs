@@ -48,6 +48,7 @@ fn report(obs_len: usize, value: f32) -> Message {
         classifier_version: 0,
         env_steps: 1,
         run_digest: 0,
+        schedule_slot: None,
     })
 }
 

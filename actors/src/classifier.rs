@@ -10,8 +10,9 @@ use garla_learner::{Device, Policy, Togc, WeightGraspConfig, classifier_bytes, w
 use garla_protocol::{ClassifierWeights, GraspOutcome, Message, MessageKind};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
-use crate::feeds::WeightsWatch;
+use crate::feeds::{VersionedBytes, WeightsWatch};
 use crate::logs::{WeightsLog, WeightsRow};
+use crate::schedule::DeterministicSchedule;
 use crate::{GraspTable, LatestValue, Metrics, Transport};
 
 /// Everything the classifier actor is built from.
@@ -36,6 +37,10 @@ pub struct ClassifierArgs {
     pub episodes: u64,
     /// The learner process's incarnation (its run's resumes so far), sent with the weights.
     pub incarnation: u64,
+    /// The deterministic schedule, when the run uses it: outcomes then come from the learner
+    /// ([`ClassifierMsg::Scheduled`]), each trained on at once, and every count's classifier
+    /// is published to it.
+    pub schedule: Option<Arc<DeterministicSchedule>>,
 }
 
 /// What the classifier reports about itself.
@@ -64,6 +69,20 @@ pub enum ClassifierMsg {
     },
     /// Train once on the dataset as it is now.
     Train,
+    /// Under the deterministic schedule: the outcome of the episode that made the learner's
+    /// count `count`, with the policy published at that count. It is stored and trained on at
+    /// once with that policy's critics (not the newest), and the classifier of count `count`
+    /// published to the schedule, trained or not.
+    Scheduled {
+        /// The outcome.
+        outcome: GraspOutcome,
+        /// Its episode's number in the run.
+        episode: u64,
+        /// Episodes the learner has learned from, this one included.
+        count: u64,
+        /// The policy (and critics) at that count.
+        policy: Arc<VersionedBytes>,
+    },
     /// The TOGC's checkpoint bytes and its version.
     Snapshot(RpcReplyPort<Result<(Vec<u8>, u64), String>>),
     /// The dataset's size and the version.
@@ -81,9 +100,58 @@ pub struct ClassifierState {
     train_pending: bool,
     policy: Option<Policy>,
     device: Device,
+    /// The weights last published (`None` before the first training).
+    published: Option<Arc<VersionedBytes>>,
 }
 
 impl ClassifierState {
+    /// Stores a grasp outcome in the dataset; `false` (counted, logged) for a grasp that is
+    /// not a candidate of this run.
+    fn record(&mut self, outcome: GraspOutcome, episode: u64) -> Result<bool, ActorProcessingErr> {
+        self.args.episodes = self.args.episodes.max(episode);
+        let id = u64::from(outcome.grasp_id);
+        let Some(entry) = self.args.table.get(id) else {
+            tracing::warn!(
+                grasp_id = id,
+                "outcome for a grasp that is not a candidate of this run; dropped"
+            );
+            self.args.metrics.record_drop("unknown_grasp");
+            return Ok(false);
+        };
+        self.args
+            .togc
+            .record(id, entry.togc_input, outcome.s_g, outcome.label)?; // fits: checked in pre_start
+        self.args
+            .metrics
+            .grasp_dataset_size
+            .set(self.args.togc.dataset().len() as i64);
+        Ok(true)
+    }
+
+    /// One training with the held policy's critics, its `weights.csv` row, and the new
+    /// weights published.
+    async fn train_and_publish(&mut self) -> Result<(), ActorProcessingErr> {
+        let row = tokio::task::block_in_place(|| self.train())?;
+        self.args.log.append(&row)?;
+        self.args.version += 1;
+        let weights = VersionedBytes {
+            version: self.args.version,
+            incarnation: self.args.incarnation,
+            bytes: self.args.togc.weights_bytes()?,
+        };
+        let message = Message::ClassifierWeights(ClassifierWeights {
+            version: weights.version,
+            incarnation: weights.incarnation,
+            bytes: weights.bytes.clone(),
+        });
+        self.latest.publish(&self.args.transport, &message).await?;
+        self.published = Some(Arc::new(weights));
+        let m = &self.args.metrics;
+        m.classifier_trainings.inc();
+        m.grasp_weight_mean.set(f64::from(row.weight_mean));
+        Ok(())
+    }
+
     fn refresh_policy(&mut self) -> Result<(), ActorProcessingErr> {
         let newest = self.args.policy.borrow_and_update().clone();
         if let Some(w) = newest
@@ -141,14 +209,21 @@ impl Actor for ClassifierActor {
             .transport
             .serve_latest(MessageKind::ClassifierWeights)
             .await?;
+        let mut published = None;
         if args.version > 0 {
             // A resumed classifier serves its weights at once.
-            let message = Message::ClassifierWeights(ClassifierWeights {
+            let weights = VersionedBytes {
                 version: args.version,
                 incarnation: args.incarnation,
                 bytes: args.togc.weights_bytes()?,
+            };
+            let message = Message::ClassifierWeights(ClassifierWeights {
+                version: weights.version,
+                incarnation: weights.incarnation,
+                bytes: weights.bytes.clone(),
             });
             latest.publish(&args.transport, &message).await?;
+            published = Some(Arc::new(weights));
         }
         args.metrics
             .grasp_dataset_size
@@ -159,6 +234,7 @@ impl Actor for ClassifierActor {
             train_pending: false,
             policy: None,
             device: Device::flex(),
+            published,
         })
     }
 
@@ -170,26 +246,8 @@ impl Actor for ClassifierActor {
     ) -> Result<(), ActorProcessingErr> {
         match message {
             ClassifierMsg::Outcome { outcome, episode } => {
-                state.args.episodes = state.args.episodes.max(episode);
-                let id = u64::from(outcome.grasp_id);
-                let Some(entry) = state.args.table.get(id) else {
-                    tracing::warn!(
-                        grasp_id = id,
-                        "outcome for a grasp that is not a candidate of this run; dropped"
-                    );
-                    state.args.metrics.record_drop("unknown_grasp");
-                    return Ok(());
-                };
-                state
-                    .args
-                    .togc
-                    .record(id, entry.togc_input, outcome.s_g, outcome.label)?; // fits: checked in pre_start
-                state
-                    .args
-                    .metrics
-                    .grasp_dataset_size
-                    .set(state.args.togc.dataset().len() as i64);
-                if !state.train_pending && state.args.togc.ready() {
+                let recorded = state.record(outcome, episode)?;
+                if recorded && !state.train_pending && state.args.togc.ready() {
                     state.train_pending = true;
                     myself.cast(ClassifierMsg::Train)?;
                 }
@@ -210,21 +268,24 @@ impl Actor for ClassifierActor {
                     return Ok(());
                 }
                 state.refresh_policy()?;
-                let row = tokio::task::block_in_place(|| state.train())?;
-                state.args.log.append(&row)?;
-                state.args.version += 1;
-                let message = Message::ClassifierWeights(ClassifierWeights {
-                    version: state.args.version,
-                    incarnation: state.args.incarnation,
-                    bytes: state.args.togc.weights_bytes()?,
-                });
-                state
-                    .latest
-                    .publish(&state.args.transport, &message)
-                    .await?;
-                let m = &state.args.metrics;
-                m.classifier_trainings.inc();
-                m.grasp_weight_mean.set(f64::from(row.weight_mean));
+                state.train_and_publish().await?;
+            }
+            ClassifierMsg::Scheduled {
+                outcome,
+                episode,
+                count,
+                policy,
+            } => {
+                let recorded = state.record(outcome, episode)?;
+                if recorded && state.args.togc.ready() {
+                    // CRUCIAL: the critics of the policy at this count, not the newest: the
+                    // learner may already be further on.
+                    state.policy = Some(Policy::from_bytes(&policy.bytes, &state.device)?);
+                    state.train_and_publish().await?;
+                }
+                if let Some(schedule) = &state.args.schedule {
+                    schedule.publish_classifier(count, state.published.clone());
+                }
             }
             ClassifierMsg::Snapshot(reply) => {
                 let bytes = classifier_bytes(&state.args.togc)
@@ -323,6 +384,7 @@ mod tests {
                 log: CsvLog::open(&dir.join("weights.csv"), None).unwrap(),
                 episodes: 0,
                 incarnation: 0,
+                schedule: None,
             },
         )
         .await

@@ -11,9 +11,11 @@ use garla_protocol::{Message, MessageKind, PolicyWeights};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
 use crate::classifier::ClassifierMsg;
+use crate::feeds::VersionedBytes;
 use crate::logs::{LearnerLog, LearnerRow, LossWindow};
-use crate::replay_actor::ReplayMsg;
+use crate::replay_actor::{Advanced, ReplayMsg};
 use crate::run_folder::{CheckpointFiles, RunCounters, RunFolder};
+use crate::schedule::DeterministicSchedule;
 use crate::system::call_within;
 use crate::{LatestValue, Metrics, RuntimeError, Transport};
 
@@ -48,6 +50,10 @@ pub struct LearnerArgs {
     pub carried: RunCounters,
     /// When this process started training.
     pub started: std::time::Instant,
+    /// The deterministic schedule, when the run uses it: the learner then stores the
+    /// episodes itself, one at a time in slot order, makes all of each one's updates, and
+    /// publishes the policy after every episode (not every `publish_every_updates`).
+    pub schedule: Option<Arc<DeterministicSchedule>>,
 }
 
 /// What a checkpoint saved.
@@ -83,22 +89,65 @@ pub struct LearnerState {
     next_kept: u64,
     /// Losses since the last `learner.csv` row.
     losses: LossWindow,
+    /// Under the deterministic schedule: the episode stored last, whose updates are being
+    /// made; its policy and outcome go out once the limiter allows no more.
+    learning_from: Option<Advanced>,
 }
 
 impl LearnerState {
-    async fn publish_policy(&mut self) -> Result<(), RuntimeError> {
+    /// Publishes the current policy on the run's policy key; the weights sent.
+    async fn publish_policy(&mut self) -> Result<Arc<VersionedBytes>, RuntimeError> {
         let version = self.args.td3.policy_version();
         let bytes = tokio::task::block_in_place(|| self.args.td3.export_policy())?;
-        let message = Message::PolicyWeights(PolicyWeights {
+        let weights = VersionedBytes {
             version,
             incarnation: self.args.carried.resumes,
             bytes,
+        };
+        let message = Message::PolicyWeights(PolicyWeights {
+            version,
+            incarnation: weights.incarnation,
+            bytes: weights.bytes.clone(),
         });
         self.latest.publish(&self.args.transport, &message).await?;
         let m = &self.args.metrics;
         m.policy_version.set(version as i64);
         m.policy_incarnation.set(self.args.carried.resumes as i64);
-        Ok(())
+        Ok(Arc::new(weights))
+    }
+
+    /// Under the deterministic schedule, when no update is due: publishes the policy and
+    /// hands the classifier the outcome of the episode just learned from (each at the count
+    /// that episode completes), then stores the next episode if it has arrived. Whether
+    /// there is more to do at once.
+    async fn next_scheduled_episode(
+        &mut self,
+        schedule: &DeterministicSchedule,
+    ) -> Result<bool, RuntimeError> {
+        if let Some(done) = self.learning_from.take() {
+            let count = done.episode;
+            let policy = self.publish_policy().await?;
+            schedule.publish_policy(count, Arc::clone(&policy));
+            self.args
+                .classifier
+                .cast(ClassifierMsg::Scheduled {
+                    outcome: done.outcome,
+                    episode: done.episode,
+                    count,
+                    policy,
+                })
+                .map_err(RuntimeError::actor("classifier"))?;
+        }
+        let next = call_within(
+            &self.args.replay,
+            ReplayMsg::Advance,
+            "replay",
+            SNAPSHOT_TIMEOUT,
+        )
+        .await?
+        .map_err(RuntimeError::actor("replay"))?;
+        self.learning_from = next;
+        Ok(self.learning_from.is_some())
     }
 
     async fn checkpoint(&mut self) -> Result<CheckpointInfo, RuntimeError> {
@@ -237,9 +286,13 @@ impl Actor for LearnerActor {
             paused: false,
             next_kept,
             losses: LossWindow::default(),
+            learning_from: None,
         };
         // Rollout actors act only with a published policy: publish the current one at once.
-        state.publish_policy().await?;
+        let policy = state.publish_policy().await?;
+        if let Some(schedule) = &state.args.schedule {
+            schedule.publish_policy(state.args.carried.episodes, policy);
+        }
         myself.cast(LearnerMsg::Step)?;
         Ok(state)
     }
@@ -264,7 +317,13 @@ impl Actor for LearnerActor {
                 )
                 .await?;
                 let Some(batch) = batch else {
-                    myself.send_after(NO_BATCH_RETRY, || LearnerMsg::Step);
+                    if let Some(schedule) = state.args.schedule.clone()
+                        && state.next_scheduled_episode(&schedule).await?
+                    {
+                        myself.cast(LearnerMsg::Step)?;
+                    } else {
+                        myself.send_after(NO_BATCH_RETRY, || LearnerMsg::Step);
+                    }
                     return Ok(());
                 };
                 let td3 = &mut state.args.td3;
@@ -286,7 +345,8 @@ impl Actor for LearnerActor {
                     state.losses.add(losses.qf_loss, actor_loss);
                 }
                 state.log_losses_if_due()?;
-                if updates % state.args.publish_every_updates == 0 {
+                if state.args.schedule.is_none() && updates % state.args.publish_every_updates == 0
+                {
                     state.publish_policy().await?;
                 }
                 let every = state.args.checkpoint_every_updates;

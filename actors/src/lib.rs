@@ -21,6 +21,7 @@ mod grasp_table;
 pub mod learner_actor;
 pub mod replay_actor;
 pub mod rollout;
+pub mod schedule;
 pub mod supervisor;
 pub mod system;
 // A run's config table and its files.

@@ -4,13 +4,14 @@
 //! samples-per-insert rate limiter, and pauses the rollout actors when the learner falls
 //! behind (Acme's "adder" write path apart from the sampling read path).
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use garla_envs::GoalRule;
 use garla_protocol::{
     AckOutcome, Control, ControlCommand, DropCounter, EpisodeAck, EpisodeAcks, EpisodeReport,
-    Expectation, MAX_ACKS_PER_MESSAGE, Message, MessageKind, Role,
+    Expectation, GraspOutcome, MAX_ACKS_PER_MESSAGE, Message, MessageKind, Role,
 };
 use garla_replay::{Batch, ReplayBuffer, SampleToInsertRatio};
 use garla_types::GoalReward;
@@ -25,6 +26,10 @@ use crate::feeds::PAUSE_RENEW_EVERY;
 use crate::logs::{EpisodeLog, EpisodeRow};
 use crate::run_folder::RunCounters;
 use crate::{Metrics, Transport};
+
+/// Under the deterministic schedule, how far past the next episode to store an arriving one
+/// may be and still be held (a slot further on cannot come from this run's tickets).
+const MAX_SLOTS_AHEAD: u64 = 4096;
 
 /// A new actor process is told the pause state at most this often (a flood of hellos from
 /// made-up senders must not make the learner publish once per sender).
@@ -60,6 +65,20 @@ pub struct ReplayArgs {
     pub done: watch::Sender<bool>,
     /// When the run (this process) started.
     pub started: Instant,
+    /// Under the deterministic schedule, episodes are held as they arrive and stored in slot
+    /// order when the learner asks ([`ReplayMsg::Advance`]); the rollout actors are never
+    /// paused (the schedule's lag bounds them).
+    pub deterministic: bool,
+}
+
+/// An episode the deterministic schedule stored, for the learner to hand to the classifier
+/// once it has made the episode's updates.
+#[derive(Debug, Clone)]
+pub struct Advanced {
+    /// Its grasp outcome.
+    pub outcome: GraspOutcome,
+    /// Its number in the run (1-based: the episodes stored so far).
+    pub episode: u64,
 }
 
 /// One consistent cut of a run's data, for a checkpoint: the replay buffer, the counters and
@@ -120,6 +139,10 @@ pub enum ReplayMsg {
     /// Stop taking episodes (before the final checkpoint, so the checkpoint, the counters and
     /// `episodes.csv` agree).
     Close(RpcReplyPort<()>),
+    /// Under the deterministic schedule: store the next episode in slot order if it has
+    /// arrived (`None` if not yet); an error if it was refused, since the run cannot go on
+    /// without it.
+    Advance(RpcReplyPort<Result<Option<Advanced>, String>>),
 }
 
 /// The replay actor.
@@ -142,6 +165,10 @@ pub struct ReplayState {
     stored: StoredEpisodes,
     /// Receipts not yet published.
     receipts: Vec<EpisodeAck>,
+    /// Under the deterministic schedule: episodes that arrived before their turn, by slot.
+    pending: BTreeMap<u64, (EpisodeReport, String)>,
+    /// Under the deterministic schedule: the slot stored next.
+    next_slot: u64,
 }
 
 impl ReplayState {
@@ -168,9 +195,11 @@ impl ReplayState {
             // CRUCIAL: acknowledged again (the first receipt was lost) but not stored again.
             self.args.metrics.record_drop("duplicate");
             AckOutcome::Duplicate
+        } else if self.args.deterministic {
+            self.hold(report, &sender, sequence)
         } else {
             self.stored.record(&sender, sequence);
-            self.ingest(report, sender.clone())?
+            self.ingest(report, sender.clone(), true)?
         };
         self.receipts.push(EpisodeAck {
             sender,
@@ -178,6 +207,55 @@ impl ReplayState {
             outcome,
         });
         Ok(())
+    }
+
+    /// Under the deterministic schedule: keeps an episode until its slot's turn.
+    fn hold(&mut self, report: EpisodeReport, sender: &str, sequence: u64) -> AckOutcome {
+        let Some(slot) = report.schedule_slot else {
+            if self.count_drop(sender, "schedule") {
+                tracing::warn!(%sender, "episode without a schedule slot in a run of the deterministic schedule; dropped: every process of a run must use the same run.schedule");
+            }
+            return AckOutcome::Refused;
+        };
+        if slot < self.next_slot || self.pending.contains_key(&slot) {
+            self.args.metrics.record_drop("duplicate");
+            return AckOutcome::Duplicate;
+        }
+        if slot > self.next_slot + MAX_SLOTS_AHEAD {
+            if self.count_drop(sender, "schedule") {
+                tracing::warn!(%sender, slot, next = self.next_slot, "episode of a schedule slot no ticket of this run reached yet; dropped");
+            }
+            return AckOutcome::Refused;
+        }
+        self.stored.record(sender, sequence);
+        self.pending.insert(slot, (report, sender.to_string()));
+        AckOutcome::Stored
+    }
+
+    /// Under the deterministic schedule: stores the next slot's episode if it is here.
+    fn advance(&mut self) -> Result<Option<Advanced>, String> {
+        if self.closed {
+            return Ok(None);
+        }
+        let Some((report, sender)) = self.pending.remove(&self.next_slot) else {
+            return Ok(None);
+        };
+        let slot = self.next_slot;
+        let outcome = report.grasp.clone();
+        match self.ingest(report, sender, false) {
+            Ok(AckOutcome::Stored) => {
+                self.next_slot += 1;
+                Ok(Some(Advanced {
+                    outcome,
+                    episode: self.args.counters.episodes,
+                }))
+            }
+            Ok(refused) => Err(format!(
+                "episode {slot} of the deterministic schedule was not stored ({refused:?}; the \
+                 log says why): the run cannot go on without it"
+            )),
+            Err(e) => Err(e.to_string()),
+        }
     }
 
     /// Publishes the queued receipts (in batches of at most [`MAX_ACKS_PER_MESSAGE`]).
@@ -193,10 +271,13 @@ impl ReplayState {
         }
     }
 
+    /// Stores an episode: the buffer, the limiter, the counters, `episodes.csv`, and (with
+    /// `to_classifier`) its grasp outcome cast to the classifier.
     fn ingest(
         &mut self,
         report: EpisodeReport,
         sender: String,
+        to_classifier: bool,
     ) -> Result<AckOutcome, ActorProcessingErr> {
         let steps = report.episode.len() as u64;
         if let Err(problem) = check_rewards(&report.episode, &self.args.reward) {
@@ -237,10 +318,12 @@ impl ReplayState {
             staleness: self.policy_version.saturating_sub(report.policy_version),
             wall_seconds: c.wall_seconds + a.started.elapsed().as_secs_f64(),
         })?;
-        a.classifier.cast(ClassifierMsg::Outcome {
-            outcome: report.grasp,
-            episode: c.episodes,
-        })?;
+        if to_classifier {
+            a.classifier.cast(ClassifierMsg::Outcome {
+                outcome: report.grasp,
+                episode: c.episodes,
+            })?;
+        }
         if a.episodes_target > 0 && c.episodes >= a.episodes_target {
             // The run has its episodes: later ones (from actors still finishing theirs) are
             // not stored, so a run of E episodes holds exactly E.
@@ -287,9 +370,10 @@ impl ReplayState {
 
     /// The limiter refuses even one more transition: the learner is behind. (Actors already
     /// in an episode still finish it, so the ratio overshoots by at most one episode per
-    /// actor; the learner then samples it back down.)
+    /// actor; the learner then samples it back down.) Never under the deterministic
+    /// schedule, whose lag bounds the actors instead.
     fn learner_behind(&self) -> bool {
-        !self.args.limiter.can_insert(1)
+        !self.args.deterministic && !self.args.limiter.can_insert(1)
     }
 
     async fn set_paused(&mut self, paused: bool) {
@@ -430,6 +514,7 @@ impl Actor for ReplayActor {
             .set(args.buffer.len() as i64);
         // What the checkpoint's replay had stored (empty on a fresh run).
         let stored = StoredEpisodes::restore(&args.counters.stored_episodes);
+        let next_slot = args.counters.episodes;
         Ok(ReplayState {
             args,
             paused: false,
@@ -441,6 +526,8 @@ impl Actor for ReplayActor {
             closed: false,
             stored,
             receipts: Vec::new(),
+            pending: BTreeMap::new(),
+            next_slot,
         })
     }
 
@@ -537,6 +624,9 @@ impl Actor for ReplayActor {
                     state.set_paused(state.paused).await;
                 }
                 state.count_connected();
+            }
+            ReplayMsg::Advance(reply) => {
+                let _ = reply.send(state.advance());
             }
             ReplayMsg::Close(reply) => {
                 // Episodes still arriving are acknowledged as `closed`, so their senders

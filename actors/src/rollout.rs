@@ -17,6 +17,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::delivery::Outbox;
 use crate::feeds::{ControlWatch, WeightsStamp, WeightsWatch};
+use crate::schedule::{DeterministicSchedule, TicketWeights};
 use crate::supervisor::Restartable;
 use crate::{GraspTable, Metrics, RuntimeError};
 
@@ -54,6 +55,9 @@ pub struct RolloutArgs {
     /// [`garla_protocol::RunFingerprint::digest`] of the task and candidate set, sent with
     /// every episode.
     pub run_digest: u64,
+    /// The deterministic schedule, when the run uses it: episodes are then played by ticket,
+    /// with the ticket's weights and seeds instead of the newest weights and this actor's.
+    pub schedule: Option<Arc<DeterministicSchedule>>,
 }
 
 /// The rollout actor's messages.
@@ -84,6 +88,10 @@ pub struct RolloutState {
     predictions: Option<Vec<f32>>,
     episodes: u64,
     device: Device,
+    /// Under the deterministic schedule: the ticket taken and not yet sent.
+    ticket: Option<u64>,
+    /// Under the deterministic schedule: the counts of the policy and classifier held.
+    held_counts: Option<(u64, u64)>,
 }
 
 impl RolloutState {
@@ -119,17 +127,48 @@ impl RolloutState {
         Ok(())
     }
 
+    /// Loads a ticket's policy and classifier unless they are the ones held.
+    fn load_ticket_weights(&mut self, weights: &TicketWeights) -> Result<(), RuntimeError> {
+        let counts = (weights.count, weights.count);
+        if self.held_counts == Some(counts) {
+            return Ok(());
+        }
+        self.policy = Some(Policy::from_bytes(&weights.policy.bytes, &self.device)?);
+        self.policy_stamp = Some(weights.policy.stamp());
+        match &weights.classifier {
+            Some(c) => {
+                self.togc.load_weights(&c.bytes)?;
+                self.classifier_stamp = Some(c.stamp());
+            }
+            None => self.classifier_stamp = None,
+        }
+        self.predictions = None;
+        self.held_counts = Some(counts);
+        Ok(())
+    }
+
     /// One episode: choose a grasp, execute it, run the policy until success or the step
-    /// limit.
-    fn run_episode(&mut self) -> Result<EpisodeReport, RuntimeError> {
+    /// limit. With a schedule slot, its grasp choice, grasp seed and exploration noise come
+    /// from the slot's seed (the same for every agent of the run seed), else from this
+    /// actor's streams.
+    fn run_episode(&mut self, slot: Option<u64>) -> Result<EpisodeReport, RuntimeError> {
         let policy = self.policy.as_ref().expect("checked by the caller");
         let classifier_version = self.classifier_stamp.map_or(0, |held| held.version);
         if classifier_version > 0 && self.predictions.is_none() {
             self.predictions = Some(self.togc.predict_success(self.args.table.inputs())?);
         }
-        let id = self
-            .selector
-            .select(self.args.table.ids(), self.predictions.as_deref())?;
+        let mut slot_streams = None;
+        let (selector, rng) = match (slot, &self.args.schedule) {
+            (Some(slot), Some(schedule)) => {
+                let mut seeds = ChaCha8Rng::seed_from_u64(schedule.episode_seed(slot));
+                let selector = Selector::new(self.args.selector.clone(), seeds.next_u64());
+                let rng = ChaCha8Rng::seed_from_u64(seeds.next_u64());
+                let (selector, rng) = slot_streams.insert((selector, rng));
+                (selector, rng)
+            }
+            _ => (&mut self.selector, &mut self.rng),
+        };
+        let id = selector.select(self.args.table.ids(), self.predictions.as_deref())?;
         let entry = self
             .args
             .table
@@ -149,7 +188,7 @@ impl RolloutState {
                 plan
             }
         };
-        let seed = self.rng.next_u64();
+        let seed = rng.next_u64();
         let execution = grasp::execute(
             &mut self.env,
             &plan,
@@ -159,7 +198,7 @@ impl RolloutState {
         )?;
         let s_g = execution.s_g.policy_input();
         let version = policy.version();
-        let episode = play(&mut self.env, policy, execution.s_g, true, &mut self.rng)?;
+        let episode = play(&mut self.env, policy, execution.s_g, true, rng)?;
         let label = episode.succeeded();
         let steps = episode.len() as u64;
         self.episodes += 1;
@@ -177,7 +216,43 @@ impl RolloutState {
             classifier_version,
             env_steps: steps,
             run_digest: self.args.run_digest,
+            schedule_slot: slot,
         })
+    }
+
+    /// Under the deterministic schedule: plays the held (or next) ticket once its weights
+    /// are published and sends it; `false` when it must wait. A ticket whose episode was
+    /// not sent goes back to the schedule, so another actor plays it.
+    async fn scheduled_episode(
+        &mut self,
+        schedule: &DeterministicSchedule,
+        paused: bool,
+    ) -> Result<bool, RuntimeError> {
+        let Some(ticket) = self.ticket.or_else(|| schedule.take_ticket()) else {
+            // Every episode of the target is handed out: wait for the stop.
+            return Ok(false);
+        };
+        self.ticket = Some(ticket);
+        let Some(weights) = schedule.weights_for(ticket) else {
+            return Ok(false);
+        };
+        if paused || !self.args.outbox.has_room() {
+            return Ok(false);
+        }
+        let played = match self.load_ticket_weights(&weights) {
+            Ok(()) => tokio::task::block_in_place(|| self.run_episode(Some(ticket))),
+            Err(e) => Err(e),
+        };
+        self.ticket = None;
+        let sent = match played {
+            Ok(report) => self.args.outbox.send(report).await.map(|_| ()),
+            Err(e) => Err(e),
+        };
+        if let Err(e) = sent {
+            schedule.return_ticket(ticket);
+            return Err(e);
+        }
+        Ok(true)
     }
 }
 
@@ -248,6 +323,8 @@ impl Actor for RolloutActor {
             predictions: None,
             episodes: 0,
             device,
+            ticket: None,
+            held_counts: None,
         })
     }
 
@@ -261,12 +338,25 @@ impl Actor for RolloutActor {
             RolloutMsg::RunEpisode => {
                 let control = *state.args.control.borrow();
                 if control.stopped {
+                    if let (Some(schedule), Some(ticket)) =
+                        (&state.args.schedule, state.ticket.take())
+                    {
+                        schedule.return_ticket(ticket);
+                    }
                     tracing::debug!(
                         actor = state.args.index,
                         episodes = state.episodes,
                         "stopping"
                     );
                     myself.stop(Some("run stopped".into()));
+                    return Ok(());
+                }
+                if let Some(schedule) = state.args.schedule.clone() {
+                    if state.scheduled_episode(&schedule, control.paused).await? {
+                        myself.cast(RolloutMsg::RunEpisode)?;
+                    } else {
+                        myself.send_after(IDLE_RETRY, || RolloutMsg::RunEpisode);
+                    }
                     return Ok(());
                 }
                 state.refresh_weights()?;
@@ -276,7 +366,7 @@ impl Actor for RolloutActor {
                     myself.send_after(IDLE_RETRY, || RolloutMsg::RunEpisode);
                     return Ok(());
                 }
-                let report = tokio::task::block_in_place(|| state.run_episode())?;
+                let report = tokio::task::block_in_place(|| state.run_episode(None))?;
                 state.args.outbox.send(report).await?;
                 myself.cast(RolloutMsg::RunEpisode)?;
             }

@@ -42,6 +42,34 @@ pub struct RunConfig {
     pub restart_backoff_seconds: f64,
     /// Longest wait before a restart, seconds.
     pub restart_backoff_max_seconds: f64,
+    /// What decides which policy plays each episode and how many updates come between
+    /// episodes: timing (`asynchronous`, the fastest) or the seed and the episode index alone
+    /// (`deterministic`: a config and seed give the same run every time). See
+    /// [`Schedule`].
+    pub schedule: Schedule,
+    /// Under the deterministic schedule, how many episodes the acting policy trails: episode
+    /// `i` (from 0) plays the policy and classifier as they were once the learner had learned
+    /// from episodes `0 .. i − lag` (all of its updates made, its classifier trained). 0 makes
+    /// every episode wait for the one before; each step of lag lets one more rollout actor
+    /// play at the same time. The run's outcome depends on it, not on the number of actors.
+    pub deterministic_lag: u64,
+}
+
+/// How a run orders its episodes and updates (`run.schedule`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Schedule {
+    /// Actors play with the newest policy they hold, the replay stores episodes as they
+    /// arrive, the learner updates whenever the rate limiter allows: as fast as the machines
+    /// go, but two runs of one seed differ.
+    #[default]
+    Asynchronous,
+    /// Episode `i` is played with the policy and classifier after episode `i − 1 −
+    /// run.deterministic_lag`, from seeds split from the run seed by `i`; the replay stores
+    /// episodes in index order and the learner makes exactly the updates the rate limiter
+    /// allows after each one. Two runs of one config and seed on one CPU kind write the same
+    /// files (but for the clock and the sender's name).
+    Deterministic,
 }
 
 impl Default for RunConfig {
@@ -59,6 +87,8 @@ impl Default for RunConfig {
             restart_budget: 10,
             restart_backoff_seconds: 1.0,
             restart_backoff_max_seconds: 60.0,
+            schedule: Schedule::Asynchronous,
+            deterministic_lag: 2,
         }
     }
 }
@@ -102,6 +132,15 @@ impl RunConfig {
                 format!(
                     "= {} must be at least run.restart_backoff_seconds = {}",
                     self.restart_backoff_max_seconds, self.restart_backoff_seconds
+                ),
+            );
+        }
+        if self.schedule == Schedule::Deterministic && self.deterministic_lag > 64 {
+            return bad(
+                "deterministic_lag",
+                format!(
+                    "= {} episodes: at most 64 (each step of lag keeps one more policy in memory)",
+                    self.deterministic_lag
                 ),
             );
         }

@@ -25,6 +25,7 @@ use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg};
 use crate::rollout::{RolloutActor, RolloutArgs};
 use crate::run_config::actor_seed;
 use crate::run_folder::{RunCounters, RunFolder};
+use crate::schedule::DeterministicSchedule;
 use crate::supervisor::{
     Escalate, FailureWatch, RestartPolicy, Supervisor, SupervisorArgs, SupervisorMsg,
 };
@@ -58,6 +59,9 @@ pub struct LearnerSideConfig {
     pub keep_checkpoint_every_episodes: u64,
     /// A `learner.csv` row every this many updates (0: none).
     pub learner_log_every_updates: u64,
+    /// The deterministic schedule shared with the rollout half of this process (`None`:
+    /// the asynchronous schedule).
+    pub schedule: Option<Arc<DeterministicSchedule>>,
 }
 
 /// The running learner half: replay, learner and classifier actors.
@@ -146,6 +150,16 @@ pub async fn start_learner_side(
     let device = Device::flex();
     let lc = &config.learner;
     let dims = config.dims;
+    if config.resume && config.schedule.is_some() {
+        return Err(RuntimeError::InvalidConfig {
+            key: "schedule",
+            problem: "= \"deterministic\" cannot resume yet: the episodes in flight when the \
+                      run stopped and the weights they were played with are not in the \
+                      checkpoint. Start the run again, or resume it with schedule = \
+                      \"asynchronous\" (its continuation then depends on timing)"
+                .into(),
+        });
+    }
     let fingerprint = config.table.fingerprint(config.env.task.name());
     let expect = expectation(
         transport.keys().run_id(),
@@ -230,6 +244,7 @@ pub async fn start_learner_side(
             log: config.folder.weights_log(keep_episodes)?,
             episodes: counters.episodes,
             incarnation: counters.resumes,
+            schedule: config.schedule.clone(),
         },
         escalate.get_cell(),
     )
@@ -255,6 +270,7 @@ pub async fn start_learner_side(
             episodes_target: config.episodes_target,
             done: done_tx,
             started,
+            deterministic: config.schedule.is_some(),
         },
         escalate.get_cell(),
     )
@@ -282,11 +298,19 @@ pub async fn start_learner_side(
             folder: config.folder,
             carried: counters,
             started,
+            schedule: config.schedule.clone(),
         },
         escalate.get_cell(),
     )
     .await
     .map_err(RuntimeError::actor("learner"))?;
+    // Under the deterministic schedule the run is done once its last episode is learned
+    // from (its updates made, its classifier trained), not when it is stored: the final
+    // checkpoint must not depend on how far the learner got in between.
+    let done = match &config.schedule {
+        Some(schedule) => schedule.finished(),
+        None => done,
+    };
     Ok(LearnerSide {
         replay,
         learner,
@@ -396,6 +420,9 @@ pub struct RolloutSideConfig {
     pub restarts: RestartPolicy,
     /// The run's TD3 hidden widths: policy weights of another shape are refused unread.
     pub policy_hidden: [usize; 2],
+    /// The deterministic schedule shared with the learner half of this process (`None`:
+    /// the asynchronous schedule).
+    pub schedule: Option<Arc<DeterministicSchedule>>,
 }
 
 /// The running rollout half: a supervisor of the rollout actors plus the heartbeat.
@@ -463,6 +490,7 @@ pub async fn start_rollouts(
             control: config.control.clone(),
             metrics: config.local_metrics.clone(),
             run_digest,
+            schedule: config.schedule.clone(),
         })
         .collect();
     let (gave_up, failure) = watch::channel(None);

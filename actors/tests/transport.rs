@@ -71,6 +71,7 @@ fn report(env_steps: u64) -> Message {
         classifier_version: 0,
         env_steps,
         run_digest: 0,
+        schedule_slot: None,
     })
 }
 

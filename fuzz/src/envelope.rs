@@ -68,6 +68,7 @@ pub fn messages() -> Vec<Message> {
             classifier_version: 3,
             env_steps: 40,
             run_digest: fingerprint().digest(),
+            schedule_slot: None,
         }),
         Message::PolicyWeights(PolicyWeights {
             incarnation: 0,

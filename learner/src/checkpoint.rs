@@ -75,11 +75,25 @@ pub struct Restored {
     pub counters: BTreeMap<String, u64>,
 }
 
+/// The optimizer state as burnpack bytes, its tensors in name order: burn-optim lists them
+/// in the order of a hash map, which differs from process to process, so that the same state
+/// gave different bytes (and the same run different checkpoints).
 fn optim_bytes(optim: &ModuleOptimizer) -> Result<Vec<u8>, LearnerError> {
-    Ok(optim
-        .into_bytes()
-        .map_err(|e| LearnerError::Record(e.to_string()))?
-        .to_vec())
+    let record = |e: &dyn std::fmt::Display| LearnerError::Record(format!("optimizer state: {e}"));
+    let bytes = optim.into_bytes().map_err(|e| record(&e))?;
+    let reader = burn_pack::Reader::from_bytes(bytes).map_err(|e| record(&e))?;
+    let scalars = reader.scalars().clone();
+    let metadata = reader.metadata().clone();
+    let mut tensors = reader.into_tensors().map_err(|e| record(&e))?;
+    tensors.sort_by(|a, b| a.name.cmp(&b.name));
+    let mut writer = burn_pack::Writer::new(tensors);
+    for (key, value) in &scalars {
+        writer = writer.with_scalar(key, *value);
+    }
+    for (key, value) in &metadata {
+        writer = writer.with_metadata(key, value);
+    }
+    Ok(writer.into_bytes().map_err(|e| record(&e))?.to_vec())
 }
 
 fn optim_load(optim: ModuleOptimizer, bytes: &[u8]) -> Result<ModuleOptimizer, LearnerError> {

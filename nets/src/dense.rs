@@ -6,7 +6,7 @@
 //! `U(-1/√fan_in, 1/√fan_in)`, a layer's weights first and then its biases, layer by layer,
 //! so a seed fixes the network.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::Rng;
@@ -23,7 +23,23 @@ pub(crate) fn uniform<const D: usize>(
     let bound = 1.0 / (fan_in as f32).sqrt();
     let n: usize = shape.iter().product();
     let values: Vec<f32> = (0..n).map(|_| rng.random_range(-bound..bound)).collect();
-    Param::from_tensor(Tensor::from_data(TensorData::new(values, shape), device))
+    let id = value_id(&values);
+    let mut param = Param::from_tensor(Tensor::from_data(TensorData::new(values, shape), device));
+    param.id = id;
+    param
+}
+
+/// A parameter id that is a function of the parameter's initial values (their FNV-1a
+/// digest), not burn's default random one: checkpoints, whose records and optimizer states
+/// name every parameter by id, are then the same bytes for the same seed. (Drawing the id
+/// from the seeded RNG would have shifted every network's weights from what a seed gave
+/// before.)
+fn value_id(values: &[f32]) -> ParamId {
+    let mut hash = garla_support::hash::Fnv1a::new();
+    for v in values {
+        hash.write(&v.to_bits().to_le_bytes());
+    }
+    ParamId::from(hash.finish())
 }
 
 /// `x · w + b`, for one layer (`D = 2`) or a stack of them (`D = 3`, batched).

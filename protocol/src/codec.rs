@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 pub const MAGIC: [u8; 4] = *b"GRLA";
 
 /// Version of the message layout; bump it on any change to [`Header`] or [`Message`].
-pub const SCHEMA_VERSION: u16 = 5;
+pub const SCHEMA_VERSION: u16 = 6;
 
 /// Length of the fixed prefix: magic, schema version, kind tag.
 pub const PREFIX_LEN: usize = MAGIC.len() + 2 + 1;

@@ -55,6 +55,10 @@ pub struct EpisodeReport {
     /// [`RunFingerprint::digest`] of the config the actor played with: the replay refuses an
     /// episode of another task or candidate set.
     pub run_digest: u64,
+    /// Under the deterministic schedule, the episode's index in the run (from 0), which
+    /// fixes its seeds, the policy that played it and where the replay stores it; `None`
+    /// under the asynchronous schedule.
+    pub schedule_slot: Option<u64>,
 }
 
 /// What processes of one run must agree on beyond the run id and the sizes: the task and

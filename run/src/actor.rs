@@ -48,6 +48,14 @@ async fn run_async(options: ActorOptions) -> Result<()> {
         security: config.transport.clone(),
         insecure: options.insecure,
     };
+    if config.run.schedule == garla_actors::run_config::Schedule::Deterministic {
+        return Err(RunError::Invalid(
+            "run.schedule = \"deterministic\" runs only in `garla train` so far: a `garla \
+             actor` process cannot take episode tickets from its learner yet. Set schedule = \
+             \"asynchronous\" in the run's config (the learner's too)"
+                .into(),
+        ));
+    }
     let metrics = options.metrics.as_deref();
     check_exposure(&transport, metrics, options.insecure_metrics, config)?;
     let task = tokio::task::block_in_place(|| task_setup(config))?;

@@ -148,6 +148,7 @@ pub fn rollout_config(
         local_metrics,
         restarts: config.run.restart_policy(),
         policy_hidden: config.learner.td3.hidden,
+        schedule: None,
     }
 }
 

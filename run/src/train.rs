@@ -7,7 +7,9 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use garla_actors::run_config::Schedule;
 use garla_actors::run_folder::RunCounters;
+use garla_actors::schedule::DeterministicSchedule;
 use garla_actors::system::{LearnerSideConfig, expectation, start_learner_side};
 use garla_actors::{RunFolder, TransportConfig};
 use garla_protocol::{Control, ControlCommand, Message};
@@ -186,6 +188,30 @@ fn progress_bar(enabled: bool, target: u64, done: u64) -> ProgressBar {
     bar
 }
 
+/// The run's deterministic schedule, if its config asks for one; refused for a learner
+/// whose rollout actors are other processes, which it cannot hand tickets and weights to yet.
+fn deterministic_schedule(
+    config: &GarlaConfig,
+    embedded: bool,
+) -> Result<Option<Arc<DeterministicSchedule>>> {
+    let run = &config.run;
+    match run.schedule {
+        Schedule::Asynchronous => Ok(None),
+        Schedule::Deterministic if !embedded => Err(RunError::Invalid(
+            "run.schedule = \"deterministic\" runs only in `garla train`, whose rollout actors \
+             share its process: `garla learner` cannot hand episode tickets and the weights \
+             of each ticket to `garla actor` processes yet. Use `garla train --actors N`, or \
+             schedule = \"asynchronous\" for a cluster"
+                .into(),
+        )),
+        Schedule::Deterministic => Ok(Some(DeterministicSchedule::new(
+            run.seed,
+            run.deterministic_lag,
+            run.episodes,
+        ))),
+    }
+}
+
 /// Runs the learner half (and the embedded rollout actors) until the episode target, a stop
 /// message or Ctrl-C; writes the final checkpoint and `summary.json`.
 pub fn run(options: TrainOptions) -> Result<Summary> {
@@ -201,6 +227,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         options.insecure_metrics,
         &config,
     )?;
+    let schedule = deterministic_schedule(&config, options.embedded_actors.is_some())?;
     let folder = match (&options.resume, &options.run_dir) {
         (Some(dir), _) => RunFolder::open(dir)?,
         (None, Some(dir)) => RunFolder::create(dir, &config.to_toml()?)?,
@@ -255,6 +282,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
             checkpoint_every_updates: config.run.checkpoint_every_updates,
             keep_checkpoint_every_episodes: config.run.keep_checkpoint_every_episodes,
             learner_log_every_updates: config.run.learner_log_every_updates,
+            schedule: schedule.clone(),
         },
     )
     .await?;
@@ -283,7 +311,8 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         Some(actors) => {
             let seed =
                 garla_actors::run_config::actor_seed(config.run.seed, 1_000 * resumed_from.resumes);
-            let rollouts = rollout_config(&config, &task, actors, seed, control.clone(), None);
+            let mut rollouts = rollout_config(&config, &task, actors, seed, control.clone(), None);
+            rollouts.schedule = schedule.clone();
             Some(io.start_rollouts(rollouts).await?)
         }
         None => None,

@@ -570,5 +570,6 @@ pub fn forged_switch_episode(
         classifier_version: 0,
         env_steps: steps as u64,
         run_digest,
+        schedule_slot: None,
     })
 }

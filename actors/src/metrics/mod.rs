@@ -17,8 +17,10 @@ pub mod security;
 /// not the task's (`reward`), weights whose version is implausibly far ahead of the held one
 /// (`version_ahead`), a Pause that no one renewed (`pause_expired`), a resent copy of an
 /// episode the replay had stored already (`duplicate`), and the oldest message of a full
-/// subscription queue (`queue_full`, `transport::queue`; never an episode).
-pub const LOCAL_DROP_REASONS: [&str; 8] = [
+/// subscription queue (`queue_full`, `transport::queue`; never an episode), and an episode
+/// that does not fit the run's deterministic schedule (`schedule`: no slot, or a slot no
+/// ticket reached).
+pub const LOCAL_DROP_REASONS: [&str; 9] = [
     "weights",
     "unknown_grasp",
     "reward",
@@ -27,6 +29,7 @@ pub const LOCAL_DROP_REASONS: [&str; 8] = [
     "pause_expired",
     "duplicate",
     "queue_full",
+    "schedule",
 ];
 
 /// Episodes the success rate is computed over (the seed's §5.4 smoothing window).

@@ -73,6 +73,7 @@ fn episode() -> Message {
         classifier_version: 0,
         env_steps: STEPS as u64,
         run_digest: 0,
+        schedule_slot: None,
     })
 }
 

@@ -65,6 +65,7 @@ pub fn report(steps: usize) -> EpisodeReport {
         classifier_version: 3,
         env_steps: 4200,
         run_digest: fingerprint().digest(),
+        schedule_slot: None,
     }
 }
 

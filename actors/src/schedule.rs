@@ -1,0 +1,218 @@
+//! The deterministic schedule (`run.schedule = "deterministic"`) of a run whose roles share
+//! one process (`garla train`): the episode tickets the rollout actors take, and the policy
+//! and classifier each ticket must be played with.
+//!
+//! Episode `i` (from 0) is played with the weights *at count* `k(i) = i − lag` (0 below
+//! that): the policy once the learner has stored episodes `0 .. k` and made every update the
+//! rate limiter allows after them, and the classifier once it has learned from their grasp
+//! outcomes with that policy's critics. Its seeds are split from the run seed by `i`. So an
+//! episode's content is a function of the seed and its index, whichever actor plays it and
+//! whenever: the replay stores episodes in index order ([`crate::replay_actor`]), and the
+//! learner alternates "store the next episode, make its updates, publish the weights at the
+//! new count" ([`crate::learner_actor`]).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::{Arc, Mutex, MutexGuard};
+
+use tokio::sync::watch;
+
+use crate::feeds::VersionedBytes;
+use crate::run_config::actor_seed;
+
+/// The weights an episode is played with.
+#[derive(Debug, Clone)]
+pub struct TicketWeights {
+    /// The count they were published at (episodes learned from).
+    pub count: u64,
+    /// The policy (with its critics).
+    pub policy: Arc<VersionedBytes>,
+    /// The classifier, `None` while it has never been trained.
+    pub classifier: Option<Arc<VersionedBytes>>,
+}
+
+/// The shared state of one run's deterministic schedule.
+#[derive(Debug)]
+pub struct DeterministicSchedule {
+    seed: u64,
+    lag: u64,
+    /// Tickets at or above this are never handed out (0: no limit).
+    episodes_target: u64,
+    inner: Mutex<Inner>,
+    /// Set once the classifier has learned from the last episode of the target.
+    finished: watch::Sender<bool>,
+}
+
+#[derive(Debug, Default)]
+struct Inner {
+    next_ticket: u64,
+    /// Tickets whose actor failed before sending the episode: handed out again first.
+    returned: BTreeSet<u64>,
+    policies: BTreeMap<u64, Arc<VersionedBytes>>,
+    classifiers: BTreeMap<u64, Option<Arc<VersionedBytes>>>,
+}
+
+impl DeterministicSchedule {
+    /// A fresh run's schedule: tickets from 0, no weights yet (the learner publishes count
+    /// 0's policy as it starts; the classifier's count 0 is "untrained").
+    pub fn new(seed: u64, lag: u64, episodes_target: u64) -> Arc<Self> {
+        let mut inner = Inner::default();
+        inner.classifiers.insert(0, None);
+        Arc::new(Self {
+            seed,
+            lag,
+            episodes_target,
+            inner: Mutex::new(inner),
+            finished: watch::channel(false).0,
+        })
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Inner> {
+        // A panic elsewhere cannot leave these maps half-written: each method changes them
+        // in one statement.
+        self.inner
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
+    /// The count of the weights episode `ticket` is played with.
+    pub fn count_for(&self, ticket: u64) -> u64 {
+        ticket.saturating_sub(self.lag)
+    }
+
+    /// The seed of episode `ticket`'s grasp choice, grasp execution and exploration noise:
+    /// the same for every agent of an experiment that shares the run seed.
+    pub fn episode_seed(&self, ticket: u64) -> u64 {
+        actor_seed(self.seed ^ 0xE915_0DE5, ticket)
+    }
+
+    /// The next episode to play (a returned one first); `None` once the target's episodes
+    /// are all handed out.
+    pub fn take_ticket(&self) -> Option<u64> {
+        let mut inner = self.lock();
+        if let Some(ticket) = inner.returned.pop_first() {
+            return Some(ticket);
+        }
+        let ticket = inner.next_ticket;
+        if self.episodes_target > 0 && ticket >= self.episodes_target {
+            return None;
+        }
+        inner.next_ticket += 1;
+        Some(ticket)
+    }
+
+    /// Gives back a ticket whose episode was not sent (its actor failed): another actor
+    /// plays it, with the same seeds and weights, so the run is as if nothing had failed.
+    pub fn return_ticket(&self, ticket: u64) {
+        self.lock().returned.insert(ticket);
+    }
+
+    /// The weights of episode `ticket`, once both are published.
+    pub fn weights_for(&self, ticket: u64) -> Option<TicketWeights> {
+        let count = self.count_for(ticket);
+        let inner = self.lock();
+        let policy = inner.policies.get(&count)?.clone();
+        let classifier = inner.classifiers.get(&count)?.clone();
+        Some(TicketWeights {
+            count,
+            policy,
+            classifier,
+        })
+    }
+
+    /// The learner's policy after it learned from `count` episodes. Policies no ticket can
+    /// need any more (below `count − lag`: every episode not yet stored is at `count` or
+    /// above) are dropped.
+    pub fn publish_policy(&self, count: u64, policy: Arc<VersionedBytes>) {
+        let keep_from = count.saturating_sub(self.lag);
+        let mut inner = self.lock();
+        inner.policies.insert(count, policy);
+        inner.policies = inner.policies.split_off(&keep_from);
+    }
+
+    /// The classifier after it learned from `count` episodes' outcomes (`None`: still
+    /// untrained). The count that completes the episode target ends the run.
+    pub fn publish_classifier(&self, count: u64, classifier: Option<Arc<VersionedBytes>>) {
+        let keep_from = count.saturating_sub(self.lag);
+        {
+            let mut inner = self.lock();
+            inner.classifiers.insert(count, classifier);
+            inner.classifiers = inner.classifiers.split_off(&keep_from);
+        }
+        if self.episodes_target > 0 && count >= self.episodes_target {
+            self.finished.send_replace(true);
+        }
+    }
+
+    /// Becomes true once the run's last episode has been learned from by the learner and
+    /// the classifier: the run's files are then complete, whatever the timing.
+    pub fn finished(&self) -> watch::Receiver<bool> {
+        self.finished.subscribe()
+    }
+
+    /// How many weights are held (policies, classifiers), for tests of the pruning.
+    pub fn held(&self) -> (usize, usize) {
+        let inner = self.lock();
+        (inner.policies.len(), inner.classifiers.len())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn weights(version: u64) -> Arc<VersionedBytes> {
+        Arc::new(VersionedBytes {
+            version,
+            incarnation: 0,
+            bytes: vec![version as u8],
+        })
+    }
+
+    #[test]
+    fn tickets_wait_for_the_weights_of_their_count_and_returned_ones_come_first() {
+        let s = DeterministicSchedule::new(7, 2, 5);
+        let tickets: Vec<u64> = (0..3).map(|_| s.take_ticket().unwrap()).collect();
+        assert_eq!(tickets, [0, 1, 2]);
+        assert!(s.weights_for(0).is_none(), "no policy published yet");
+        s.publish_policy(0, weights(0));
+        for t in 0..=2 {
+            let w = s.weights_for(t).expect("count 0 serves tickets 0..=2");
+            assert_eq!((w.count, w.policy.version), (0, 0));
+            assert!(w.classifier.is_none());
+        }
+        assert!(s.weights_for(3).is_none(), "ticket 3 needs count 1");
+        s.publish_policy(1, weights(5));
+        assert!(s.weights_for(3).is_none(), "and the classifier of count 1");
+        s.publish_classifier(1, Some(weights(1)));
+        assert_eq!(s.weights_for(3).unwrap().policy.version, 5);
+        s.return_ticket(1);
+        assert_eq!(s.take_ticket(), Some(1), "a returned ticket first");
+        assert_eq!(s.take_ticket(), Some(3));
+        assert_eq!(s.take_ticket(), Some(4));
+        assert_eq!(s.take_ticket(), None, "the target is 5 episodes");
+    }
+
+    #[test]
+    fn old_weights_are_dropped_and_the_last_count_finishes_the_run() {
+        let s = DeterministicSchedule::new(0, 1, 3);
+        let finished = s.finished();
+        for count in 0..=3 {
+            s.publish_policy(count, weights(count));
+            s.publish_classifier(count, Some(weights(count)));
+            assert_eq!(*finished.borrow(), count == 3, "count {count}");
+        }
+        assert_eq!(s.held(), (2, 2), "counts 2 and 3 (lag 1)");
+        assert!(s.weights_for(3).is_some(), "ticket 3 plays count 2");
+        assert!(s.weights_for(1).is_none(), "count 0 is gone");
+    }
+
+    #[test]
+    fn episode_seeds_depend_on_the_run_seed_and_the_ticket_only() {
+        let a = DeterministicSchedule::new(11, 2, 0);
+        let b = DeterministicSchedule::new(11, 0, 9);
+        let c = DeterministicSchedule::new(12, 2, 0);
+        assert_eq!(a.episode_seed(4), b.episode_seed(4));
+        assert_ne!(a.episode_seed(4), a.episode_seed(5));
+        assert_ne!(a.episode_seed(4), c.episode_seed(4));
+    }
+}
