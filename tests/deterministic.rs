@@ -1,0 +1,215 @@
+//! The deterministic schedule (`run.schedule = "deterministic"`): two `garla train` runs of
+//! one config and seed write the same files, with one or two rollout actors; another seed
+//! does not; agents of one seed share their episodes until their grasp selectors differ; and
+//! what the schedule cannot reproduce yet is refused with the reason.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{edit_config, garla, json_report, small_switch_config};
+use toml::Value;
+
+/// The two columns of `episodes.csv` that say where and when (the sending process's name,
+/// which holds its pid, and the clock), and `learner.csv`'s clock: the only fields a
+/// deterministic run leaves to its machine.
+const WHERE_AND_WHEN: [&str; 2] = ["sender", "wall_seconds"];
+
+/// A small switch config in the deterministic schedule, on the eased switch (§4.4.1's 0.75
+/// rad) so that some episodes succeed and the classifier trains within the run.
+fn deterministic_config(dir: &Path, episodes: i64) -> PathBuf {
+    let config = small_switch_config(dir, "deterministic-test");
+    edit_config(
+        &config,
+        &[
+            (&["env", "switch_angle"], Value::Float(0.75)),
+            (&["run", "schedule"], Value::String("deterministic".into())),
+            (&["run", "episodes"], Value::Integer(episodes)),
+            (&["run", "learner_log_every_updates"], Value::Integer(20)),
+        ],
+    );
+    config
+}
+
+/// `garla train` of `config` into `dir/name` with `actors` embedded actors; its summary.
+fn train(config: &Path, dir: &Path, name: &str, actors: usize) -> (PathBuf, serde_json::Value) {
+    let run = dir.join(name);
+    let actors = actors.to_string();
+    let summary = json_report(&garla(&[
+        "train",
+        "--config",
+        config.to_str().unwrap(),
+        "--actors",
+        &actors,
+        "--run-dir",
+        run.to_str().unwrap(),
+        "--json",
+    ]));
+    (run, summary)
+}
+
+/// A CSV log of a run folder without the [`WHERE_AND_WHEN`] columns.
+fn deterministic_columns(run: &Path, file: &str) -> String {
+    let text = std::fs::read_to_string(run.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !WHERE_AND_WHEN.contains(&header[i]))
+        .collect();
+    let pick = |line: &str| {
+        let fields: Vec<&str> = line.split(',').collect();
+        keep.iter().map(|&i| fields[i]).collect::<Vec<_>>().join(",")
+    };
+    std::iter::once(pick(&header.join(",")))
+        .chain(lines.map(pick))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn bytes(path: PathBuf) -> Vec<u8> {
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The rows of `episodes.csv` as (grasp id, success, steps, classifier version).
+fn episode_rows(run: &Path) -> Vec<(String, String, String, u64)> {
+    std::fs::read_to_string(run.join("episodes.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[2].to_string(),
+                f[3].to_string(),
+                f[4].to_string(),
+                f[6].parse().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn one_config_and_seed_give_the_same_run_with_one_or_two_actors_and_another_seed_does_not() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = deterministic_config(tmp.path(), 60);
+    let (a, first) = train(&config, tmp.path(), "a", 2);
+    let (b, _) = train(&config, tmp.path(), "b", 2);
+    let (c, _) = train(&config, tmp.path(), "c", 1);
+    assert_eq!(first["episodes"], 60, "{first}");
+    let trainings = first["classifier_trainings"].as_u64().unwrap();
+    assert!(
+        trainings > 0 && first["updates"].as_u64().unwrap() > 0,
+        "the run must exercise the learner and the classifier: {first}"
+    );
+    for other in [&b, &c] {
+        for file in ["episodes.csv", "learner.csv"] {
+            assert_eq!(
+                deterministic_columns(&a, file),
+                deterministic_columns(other, file),
+                "{file} of {} and {}",
+                a.display(),
+                other.display()
+            );
+        }
+        for file in ["weights.csv", "checkpoint/learner.ckpt"] {
+            assert!(
+                bytes(a.join(file)) == bytes(other.join(file)),
+                "{file} of {} and {} differ",
+                a.display(),
+                other.display()
+            );
+        }
+        for file in ["checkpoint/classifier.ckpt", "checkpoint/replay.bin"] {
+            assert!(bytes(a.join(file)) == bytes(other.join(file)), "{file}");
+        }
+    }
+    let weights = std::fs::read_to_string(a.join("weights.csv")).unwrap();
+    assert_eq!(weights.lines().count() as u64, trainings + 1, "{weights}");
+
+    // Another seed: another run (so the comparisons above could fail).
+    edit_config(&config, &[(&["run", "seed"], Value::Integer(1))]);
+    let (d, _) = train(&config, tmp.path(), "d", 2);
+    assert_ne!(
+        deterministic_columns(&a, "episodes.csv"),
+        deterministic_columns(&d, "episodes.csv"),
+        "run.seed 1 played the episodes of run.seed 0"
+    );
+}
+
+/// garla's selector chooses uniformly until its classifier is first trained, as the random
+/// agent always does; with the deterministic schedule both draw from the same per-episode
+/// seeds, so their runs are the same episode for episode until garla's first episode whose
+/// grasp its classifier chose.
+#[test]
+fn agents_of_one_seed_play_the_same_episodes_until_their_selectors_differ() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = deterministic_config(tmp.path(), 40);
+    let (garla_run, _) = train(&config, tmp.path(), "garla", 2);
+    edit_config(
+        &config,
+        &[(
+            &["learner", "selector", "kind"],
+            Value::String("random".into()),
+        )],
+    );
+    let (random_run, _) = train(&config, tmp.path(), "random", 2);
+    let ours = episode_rows(&garla_run);
+    let theirs = episode_rows(&random_run);
+    let first_chosen = ours
+        .iter()
+        .position(|row| row.3 > 0)
+        .expect("garla's classifier chose a grasp within 40 episodes");
+    assert!(first_chosen >= 3, "too few shared episodes to test: {ours:?}");
+    let strip = |rows: &[(String, String, String, u64)]| -> Vec<(String, String, String)> {
+        rows.iter()
+            .map(|(g, s, n, _)| (g.clone(), s.clone(), n.clone()))
+            .collect()
+    };
+    assert_eq!(
+        strip(&ours[..first_chosen]),
+        strip(&theirs[..first_chosen]),
+        "the first {first_chosen} episodes"
+    );
+    assert_ne!(
+        strip(&ours),
+        strip(&theirs),
+        "the classifier's choices changed nothing"
+    );
+}
+
+#[test]
+fn what_the_deterministic_schedule_cannot_reproduce_is_refused_with_the_reason() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = deterministic_config(tmp.path(), 6);
+    let (run, _) = train(&config, tmp.path(), "run", 1);
+    let resumed = garla(&["train", "--resume", run.to_str().unwrap(), "--json"]);
+    assert!(!resumed.status.success());
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(
+        stderr.contains("run.schedule") && stderr.contains("cannot resume"),
+        "{stderr}"
+    );
+
+    let port = common::free_port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let learner = garla(&[
+        "learner",
+        "--config",
+        config.to_str().unwrap(),
+        "--listen",
+        &listen,
+    ]);
+    assert!(!learner.status.success());
+    let stderr = String::from_utf8_lossy(&learner.stderr);
+    assert!(stderr.contains("only in `garla train`"), "{stderr}");
+    let actor = garla(&[
+        "actor",
+        "--config",
+        config.to_str().unwrap(),
+        "--connect",
+        &listen,
+    ]);
+    assert!(!actor.status.success());
+    let stderr = String::from_utf8_lossy(&actor.stderr);
+    assert!(stderr.contains("only in `garla train`"), "{stderr}");
+}
