@@ -1,13 +1,14 @@
 //! The deterministic schedule (`run.schedule = "deterministic"`): two `garla train` runs of
-//! one config and seed write the same files, with one or two rollout actors; another seed
-//! does not; agents of one seed share their episodes until their grasp selectors differ; and
-//! what the schedule cannot reproduce yet is refused with the reason.
+//! one config and seed write the same files, with one or two rollout actors, and so does a
+//! run killed after a checkpoint and resumed; another seed does not; agents of one seed share
+//! their episodes until their grasp selectors differ; and what the schedule cannot reproduce
+//! is refused with the reason.
 
 mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{edit_config, garla, json_report, small_switch_config};
+use common::{Child, edit_config, garla, json_report, small_switch_config, wait_for};
 use toml::Value;
 
 /// The two columns of `episodes.csv` that say where and when (the sending process's name,
@@ -58,7 +59,10 @@ fn deterministic_columns(run: &Path, file: &str) -> String {
         .collect();
     let pick = |line: &str| {
         let fields: Vec<&str> = line.split(',').collect();
-        keep.iter().map(|&i| fields[i]).collect::<Vec<_>>().join(",")
+        keep.iter()
+            .map(|&i| fields[i])
+            .collect::<Vec<_>>()
+            .join(",")
     };
     std::iter::once(pick(&header.join(",")))
         .chain(lines.map(pick))
@@ -88,6 +92,46 @@ fn episode_rows(run: &Path) -> Vec<(String, String, String, u64)> {
         .collect()
 }
 
+/// A run of `config` into `dir/name`, killed (`kill -9`) once it holds a checkpoint and 25
+/// episodes, then resumed to its end.
+fn killed_and_resumed(config: &Path, dir: &Path, name: &str) -> PathBuf {
+    let run = dir.join(name);
+    let mut child = Child::spawn(
+        &[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--actors",
+            "2",
+            "--run-dir",
+            run.to_str().unwrap(),
+        ],
+        dir.join(format!("{name}.log")),
+    );
+    wait_for(
+        "25 episodes and a checkpoint",
+        std::time::Duration::from_secs(300),
+        || {
+            let rows = std::fs::read_to_string(run.join("episodes.csv")).ok()?;
+            (rows.lines().count() > 25 && run.join("checkpoint/state.json").exists()).then_some(())
+        },
+    );
+    child.kill();
+    assert!(
+        !run.join("summary.json").exists(),
+        "the run ended before it was killed: {}",
+        child.log()
+    );
+    let resumed = json_report(&garla(&[
+        "train",
+        "--resume",
+        run.to_str().unwrap(),
+        "--json",
+    ]));
+    assert_eq!(resumed["resumes"], 1, "{resumed}");
+    run
+}
+
 #[test]
 fn one_config_and_seed_give_the_same_run_with_one_or_two_actors_and_another_seed_does_not() {
     let tmp = tempfile::tempdir().unwrap();
@@ -95,13 +139,14 @@ fn one_config_and_seed_give_the_same_run_with_one_or_two_actors_and_another_seed
     let (a, first) = train(&config, tmp.path(), "a", 2);
     let (b, _) = train(&config, tmp.path(), "b", 2);
     let (c, _) = train(&config, tmp.path(), "c", 1);
+    let e = killed_and_resumed(&config, tmp.path(), "e");
     assert_eq!(first["episodes"], 60, "{first}");
     let trainings = first["classifier_trainings"].as_u64().unwrap();
     assert!(
         trainings > 0 && first["updates"].as_u64().unwrap() > 0,
         "the run must exercise the learner and the classifier: {first}"
     );
-    for other in [&b, &c] {
+    for other in [&b, &c, &e] {
         for file in ["episodes.csv", "learner.csv"] {
             assert_eq!(
                 deterministic_columns(&a, file),
@@ -159,7 +204,10 @@ fn agents_of_one_seed_play_the_same_episodes_until_their_selectors_differ() {
         .iter()
         .position(|row| row.3 > 0)
         .expect("garla's classifier chose a grasp within 40 episodes");
-    assert!(first_chosen >= 3, "too few shared episodes to test: {ours:?}");
+    assert!(
+        first_chosen >= 3,
+        "too few shared episodes to test: {ours:?}"
+    );
     let strip = |rows: &[(String, String, String, u64)]| -> Vec<(String, String, String)> {
         rows.iter()
             .map(|(g, s, n, _)| (g.clone(), s.clone(), n.clone()))
@@ -182,11 +230,18 @@ fn what_the_deterministic_schedule_cannot_reproduce_is_refused_with_the_reason()
     let tmp = tempfile::tempdir().unwrap();
     let config = deterministic_config(tmp.path(), 6);
     let (run, _) = train(&config, tmp.path(), "run", 1);
+    // A resume whose schedule is not the one the checkpoint was written under.
+    let folder_config = run.join("config.toml");
+    edit_config(
+        &folder_config,
+        &[(&["run", "schedule"], Value::String("asynchronous".into()))],
+    );
     let resumed = garla(&["train", "--resume", run.to_str().unwrap(), "--json"]);
     assert!(!resumed.status.success());
     let stderr = String::from_utf8_lossy(&resumed.stderr);
     assert!(
-        stderr.contains("run.schedule") && stderr.contains("cannot resume"),
+        stderr.contains("run.schedule")
+            && stderr.contains("written under the deterministic schedule"),
         "{stderr}"
     );
 

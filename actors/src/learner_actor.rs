@@ -15,7 +15,7 @@ use crate::feeds::VersionedBytes;
 use crate::logs::{LearnerLog, LearnerRow, LossWindow};
 use crate::replay_actor::{Advanced, ReplayMsg};
 use crate::run_folder::{CheckpointFiles, RunCounters, RunFolder};
-use crate::schedule::DeterministicSchedule;
+use crate::schedule::{DeterministicSchedule, ScheduleCheckpoint};
 use crate::system::call_within;
 use crate::{LatestValue, Metrics, RuntimeError, Transport};
 
@@ -54,6 +54,9 @@ pub struct LearnerArgs {
     /// episodes itself, one at a time in slot order, makes all of each one's updates, and
     /// publishes the policy after every episode (not every `publish_every_updates`).
     pub schedule: Option<Arc<DeterministicSchedule>>,
+    /// Under the deterministic schedule, what a resumed run's checkpoint kept of it (the
+    /// schedule's weights are restored already).
+    pub resumed_schedule: Option<ScheduleCheckpoint>,
 }
 
 /// What a checkpoint saved.
@@ -166,11 +169,27 @@ impl LearnerState {
         let learner = tokio::task::block_in_place(|| {
             checkpoint_bytes(td3, None, &std::collections::BTreeMap::new())
         })?;
+        // Read after the cut: the classifier has answered it, so it has published every
+        // count the learner handed it (the learner does not move while this handler runs).
+        let schedule = match &self.args.schedule {
+            Some(schedule) => {
+                let (policies, classifiers) = schedule.held_weights();
+                ScheduleCheckpoint {
+                    policies,
+                    classifiers,
+                    learning_from: self.learning_from.clone(),
+                    losses: self.losses,
+                }
+                .to_bytes()
+            }
+            None => Vec::new(),
+        };
         let files = CheckpointFiles {
             learner,
             classifier: cut.classifier,
             replay: cut.replay,
             counters: counters.clone(),
+            schedule,
         };
         let bytes = files.learner.len() + files.classifier.len() + files.replay.len();
         tokio::task::block_in_place(|| self.args.folder.write_checkpoint(&files))?;
@@ -233,6 +252,7 @@ impl LearnerState {
             classifier,
             replay: Vec::new(),
             counters,
+            schedule: Vec::new(),
         };
         let dir = tokio::task::block_in_place(|| self.args.folder.keep_checkpoint(&files))?;
         tracing::info!(episodes, dir = %dir.display(), "checkpoint kept");
@@ -280,17 +300,23 @@ impl Actor for LearnerActor {
             args.carried.episodes,
             args.keep_checkpoint_every_episodes.max(1),
         );
+        let mut args = args;
+        let resumed = args.resumed_schedule.take();
         let mut state = LearnerState {
+            losses: resumed.as_ref().map(|r| r.losses).unwrap_or_default(),
+            learning_from: resumed.as_ref().and_then(|r| r.learning_from.clone()),
             args,
             latest,
             paused: false,
             next_kept,
-            losses: LossWindow::default(),
-            learning_from: None,
         };
         // Rollout actors act only with a published policy: publish the current one at once.
         let policy = state.publish_policy().await?;
-        if let Some(schedule) = &state.args.schedule {
+        if let Some(schedule) = &state.args.schedule
+            && resumed.is_none()
+        {
+            // A fresh run's count 0 (a resumed one's counts came back with its checkpoint:
+            // the current policy may be part-way through an episode's updates).
             schedule.publish_policy(state.args.carried.episodes, policy);
         }
         myself.cast(LearnerMsg::Step)?;

@@ -131,7 +131,7 @@ impl CsvRow for LearnerRow {
 }
 
 /// Sums the losses of the updates since the last `learner.csv` row.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct LossWindow {
     critic_sum: f64,
     critic_count: u64,

@@ -73,7 +73,7 @@ pub struct ReplayArgs {
 
 /// An episode the deterministic schedule stored, for the learner to hand to the classifier
 /// once it has made the episode's updates.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Advanced {
     /// Its grasp outcome.
     pub outcome: GraspOutcome,

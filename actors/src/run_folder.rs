@@ -66,6 +66,9 @@ pub struct CheckpointFiles {
     pub replay: Vec<u8>,
     /// The run's counters.
     pub counters: RunCounters,
+    /// Under the deterministic schedule, its state ([`crate::schedule::ScheduleCheckpoint`]
+    /// bytes, `schedule.bin`); empty under the asynchronous one.
+    pub schedule: Vec<u8>,
 }
 
 /// A run folder on disk.
@@ -92,6 +95,10 @@ fn read_files(dir: &Path, with_replay: bool) -> Result<CheckpointFiles, RuntimeE
             _ => Vec::new(),
         },
         counters,
+        schedule: match dir.join("schedule.bin") {
+            path if path.exists() => read(&path)?,
+            _ => Vec::new(),
+        },
     })
 }
 
@@ -113,6 +120,9 @@ fn write_files(dir: &Path, files: &CheckpointFiles, with_replay: bool) -> Result
     ];
     if with_replay {
         parts.push(("replay.bin", &files.replay[..]));
+        if !files.schedule.is_empty() {
+            parts.push(("schedule.bin", &files.schedule[..]));
+        }
     }
     parts.push(("state.json", &state[..]));
     for (name, bytes) in parts {
@@ -341,6 +351,7 @@ mod tests {
                 }],
                 ..RunCounters::default()
             },
+            schedule: Vec::new(),
         };
         // A state.json of before the record of stored episodes still reads (an empty one).
         let mut old = serde_json::to_value(&files.counters).unwrap();

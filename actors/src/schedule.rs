@@ -14,10 +14,87 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex, MutexGuard};
 
+use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
 
+use crate::RuntimeError;
 use crate::feeds::VersionedBytes;
+use crate::logs::LossWindow;
+use crate::replay_actor::Advanced;
 use crate::run_config::actor_seed;
+
+/// Weights the schedule holds, as a checkpoint keeps them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeldWeights {
+    /// The count they were published at.
+    pub count: u64,
+    /// Their version.
+    pub version: u64,
+    /// The incarnation of the learner that made them.
+    pub incarnation: u64,
+    /// The serialized network.
+    pub bytes: Vec<u8>,
+}
+
+impl HeldWeights {
+    fn of(count: u64, weights: &VersionedBytes) -> Self {
+        Self {
+            count,
+            version: weights.version,
+            incarnation: weights.incarnation,
+            bytes: weights.bytes.clone(),
+        }
+    }
+
+    fn into_weights(self) -> Arc<VersionedBytes> {
+        Arc::new(VersionedBytes {
+            version: self.version,
+            incarnation: self.incarnation,
+            bytes: self.bytes,
+        })
+    }
+}
+
+/// What a deterministic run's checkpoint keeps beyond the asynchronous one
+/// (`checkpoint/schedule.bin`): the weights the next tickets are played with, the episode
+/// whose updates were under way, and the losses since the last `learner.csv` row, so that
+/// the resumed run continues exactly as the uninterrupted one would have.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScheduleCheckpoint {
+    /// The policies held, by count.
+    pub policies: Vec<HeldWeights>,
+    /// The classifiers held, by count (`None`: still untrained at that count).
+    pub classifiers: Vec<(u64, Option<HeldWeights>)>,
+    /// The episode stored last whose updates were not all made yet.
+    pub learning_from: Option<Advanced>,
+    /// The loss sums since the last `learner.csv` row.
+    pub losses: LossWindow,
+}
+
+impl ScheduleCheckpoint {
+    /// The file's bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        bincode::serde::encode_to_vec(self, bincode::config::standard())
+            .expect("plain data encodes")
+    }
+
+    /// Reads the file's bytes; `path` names it in the error.
+    pub fn from_bytes(bytes: &[u8], path: &str) -> Result<Self, RuntimeError> {
+        let (state, used) =
+            bincode::serde::decode_from_slice::<Self, _>(bytes, bincode::config::standard())
+                .map_err(|e| RuntimeError::BadRunFolder {
+                    path: path.into(),
+                    problem: format!("is not a deterministic schedule's state: {e}"),
+                })?;
+        if used != bytes.len() {
+            return Err(RuntimeError::BadRunFolder {
+                path: path.into(),
+                problem: format!("has {} bytes after its state", bytes.len() - used),
+            });
+        }
+        Ok(state)
+    }
+}
 
 /// The weights an episode is played with.
 #[derive(Debug, Clone)]
@@ -147,6 +224,40 @@ impl DeterministicSchedule {
     /// the classifier: the run's files are then complete, whatever the timing.
     pub fn finished(&self) -> watch::Receiver<bool> {
         self.finished.subscribe()
+    }
+
+    /// The weights held, for a checkpoint.
+    pub fn held_weights(&self) -> (Vec<HeldWeights>, Vec<(u64, Option<HeldWeights>)>) {
+        let inner = self.lock();
+        let policies = inner
+            .policies
+            .iter()
+            .map(|(&count, w)| HeldWeights::of(count, w))
+            .collect();
+        let classifiers = inner
+            .classifiers
+            .iter()
+            .map(|(&count, w)| (count, w.as_deref().map(|w| HeldWeights::of(count, w))))
+            .collect();
+        (policies, classifiers)
+    }
+
+    /// A resumed run's schedule: tickets from `next_ticket` (the episodes its checkpoint
+    /// stored) and the weights the checkpoint held.
+    pub fn restore(&self, next_ticket: u64, state: &ScheduleCheckpoint) {
+        let mut inner = self.lock();
+        inner.next_ticket = next_ticket;
+        inner.returned.clear();
+        inner.policies = state
+            .policies
+            .iter()
+            .map(|w| (w.count, w.clone().into_weights()))
+            .collect();
+        inner.classifiers = state
+            .classifiers
+            .iter()
+            .map(|(count, w)| (*count, w.clone().map(HeldWeights::into_weights)))
+            .collect();
     }
 
     /// How many weights are held (policies, classifiers), for tests of the pruning.

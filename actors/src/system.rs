@@ -25,7 +25,7 @@ use crate::replay_actor::{ReplayActor, ReplayArgs, ReplayMsg};
 use crate::rollout::{RolloutActor, RolloutArgs};
 use crate::run_config::actor_seed;
 use crate::run_folder::{RunCounters, RunFolder};
-use crate::schedule::DeterministicSchedule;
+use crate::schedule::{DeterministicSchedule, ScheduleCheckpoint};
 use crate::supervisor::{
     Escalate, FailureWatch, RestartPolicy, Supervisor, SupervisorArgs, SupervisorMsg,
 };
@@ -140,6 +140,41 @@ fn check_weights_len(found: usize, expected: usize) -> Result<(), String> {
     Ok(())
 }
 
+/// A resumed run's schedule state: under the deterministic schedule, its checkpoint's
+/// `schedule.bin`, whose weights go back into the schedule (its tickets then continue from
+/// the checkpoint's episodes); a checkpoint of the other schedule is refused.
+fn resume_schedule(
+    config: &LearnerSideConfig,
+    files: &crate::run_folder::CheckpointFiles,
+) -> Result<Option<ScheduleCheckpoint>, RuntimeError> {
+    let written_deterministic = !files.schedule.is_empty();
+    let Some(schedule) = &config.schedule else {
+        if written_deterministic {
+            return Err(RuntimeError::InvalidConfig {
+                key: "schedule",
+                problem: "= \"asynchronous\" cannot resume this run: its checkpoint was \
+                          written under the deterministic schedule. Resume it with \
+                          schedule = \"deterministic\" (as its config.toml says)"
+                    .into(),
+            });
+        }
+        return Ok(None);
+    };
+    if !written_deterministic {
+        return Err(RuntimeError::InvalidConfig {
+            key: "schedule",
+            problem: "= \"deterministic\" cannot resume this run: its checkpoint was written \
+                      under the asynchronous schedule, whose continuation depends on timing. \
+                      Resume it with schedule = \"asynchronous\" (as its config.toml says)"
+                .into(),
+        });
+    }
+    let path = config.folder.dir().join("checkpoint").join("schedule.bin");
+    let state = ScheduleCheckpoint::from_bytes(&files.schedule, &path.display().to_string())?;
+    schedule.restore(files.counters.episodes, &state);
+    Ok(Some(state))
+}
+
 /// Starts the classifier, replay and learner actors (fresh, or from the folder's checkpoint).
 pub async fn start_learner_side(
     transport: Arc<Transport>,
@@ -150,16 +185,6 @@ pub async fn start_learner_side(
     let device = Device::flex();
     let lc = &config.learner;
     let dims = config.dims;
-    if config.resume && config.schedule.is_some() {
-        return Err(RuntimeError::InvalidConfig {
-            key: "schedule",
-            problem: "= \"deterministic\" cannot resume yet: the episodes in flight when the \
-                      run stopped and the weights they were played with are not in the \
-                      checkpoint. Start the run again, or resume it with schedule = \
-                      \"asynchronous\" (its continuation then depends on timing)"
-                .into(),
-        });
-    }
     let fingerprint = config.table.fingerprint(config.env.task.name());
     let expect = expectation(
         transport.keys().run_id(),
@@ -167,9 +192,11 @@ pub async fn start_learner_side(
         config.env.max_episode_steps,
     )
     .with_fingerprint(fingerprint.clone());
+    let mut resumed_schedule = None;
     let (td3, togc, buffer, limiter, counters) = if config.resume {
         let (files, buffer) =
             tokio::task::block_in_place(|| config.folder.resume_checkpoint(&lc.replay, dims))?;
+        resumed_schedule = resume_schedule(&config, &files)?;
         let restored = restore_bytes(&files.learner, &device)?;
         let togc =
             restore_classifier_bytes(&files.classifier, &device, "checkpoint/classifier.ckpt")?;
@@ -216,6 +243,13 @@ pub async fn start_learner_side(
     let resumed_from = counters.clone();
     // On resume, the logs are cut back to the checkpoint's counters.
     let keep_episodes = config.resume.then_some(counters.episodes);
+    // A deterministic checkpoint taken while an episode's updates were under way holds the
+    // classifier before that episode's outcome: a row of its training written after the
+    // checkpoint goes too (it is written again).
+    let learning = resumed_schedule
+        .as_ref()
+        .is_some_and(|s| s.learning_from.is_some());
+    let weights_kept = keep_episodes.map(|kept| kept - u64::from(learning));
     let started = Instant::now();
     let (failure_tx, failure) = watch::channel(None);
     let (escalate, _) = Actor::spawn(None, Escalate, failure_tx)
@@ -241,7 +275,7 @@ pub async fn start_learner_side(
             policy: policy_watch,
             transport: Arc::clone(&transport),
             metrics: metrics.clone(),
-            log: config.folder.weights_log(keep_episodes)?,
+            log: config.folder.weights_log(weights_kept)?,
             episodes: counters.episodes,
             incarnation: counters.resumes,
             schedule: config.schedule.clone(),
@@ -299,6 +333,7 @@ pub async fn start_learner_side(
             carried: counters,
             started,
             schedule: config.schedule.clone(),
+            resumed_schedule,
         },
         escalate.get_cell(),
     )
