@@ -31,16 +31,16 @@ fn every_message_kind_round_trips() {
 
 #[test]
 fn door_episode_of_200_steps_encodes_to_about_66_kb() {
-    // Measured: 66,791 bytes for 200 steps (observation 34, goal 2, action 6), i.e. 333
+    // Measured: 66,792 bytes for 200 steps (observation 34, goal 2, action 6), i.e. 333
     // bytes per transition (each f32 is 4 raw bytes and each vector has a 1-byte length:
     // 2×137 + 3×9 + 25 for the vectors, 4 for the reward, 2 for the flags, 1 for the
     // varint policy version) plus 145 for the grasp's 36-value s_g and 37 for the envelope
-    // (7-byte prefix, 21-byte header here) and the report's scalars, and 9 for the run
-    // digest (a varint of a full 64-bit value). A 1 Gbit/s link carries
-    // ~1,900 such episodes per second.
+    // (7-byte prefix, 21-byte header here) and the report's scalars, 9 for the run digest
+    // (a varint of a full 64-bit value) and 1 for the absent schedule slot. A 1 Gbit/s
+    // link carries ~1,900 such episodes per second.
     let bytes = encode_report(report(200));
     println!("200-step door episode report: {} bytes", bytes.len());
-    assert_eq!(bytes.len(), 66_791);
+    assert_eq!(bytes.len(), 66_792);
     assert!(decode(&bytes, &expectation()).is_ok());
 }
 
