@@ -95,7 +95,7 @@ fn mean(sum: f64, n: usize) -> f64 {
 }
 
 /// Discounted return of step `t` of `episode`: `γ^(T−1−t)` for a success, else 0.
-fn observed_return(episode: &StoredEpisode, t: usize, gamma: f64) -> f64 {
+pub(crate) fn observed_return(episode: &StoredEpisode, t: usize, gamma: f64) -> f64 {
     if episode.succeeded {
         gamma.powi((episode.len() - 1 - t) as i32)
     } else {

@@ -141,6 +141,7 @@ fn bad_options_are_refused_before_the_run_is_read() {
         policy_noise,
         seed: 0,
         out: "unused".into(),
+        export_pool: None,
     };
     let message = |o: AuditOptions| run(&o).expect_err("refused").to_string();
     assert!(message(options(0, None)).contains("--episodes"));
@@ -148,4 +149,49 @@ fn bad_options_are_refused_before_the_run_is_read() {
     assert!(message(options(1, Some(f32::NAN))).contains("--policy-noise"));
     // Valid options get as far as the missing run folder, and say so.
     assert!(message(options(1, Some(0.0))).contains("no-such-run"));
+}
+
+#[test]
+fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
+    let (td3, mut buffer) = setup();
+    let policy = td3.policy();
+    let episodes = buffer.newest_episodes(10);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let request = export::ExportRequest {
+        out: dir.path(),
+        pool_rows: 12,
+        batch_size: 5,
+        gamma: 0.9,
+    };
+    let info =
+        export::write_export(request, &mut buffer, &Reach, &episodes, &policy).expect("writes");
+    assert_eq!((info.obs_width, info.action_width), (2, 1));
+    assert_eq!((info.pool_rows, info.eval_rows), (12, 5));
+    let floats = |name: &str| -> Vec<f32> {
+        std::fs::read(dir.path().join(name))
+            .expect("written")
+            .chunks(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
+    };
+    let pool = floats("pool.f32");
+    assert_eq!(pool.len(), 12 * (2 * 2 + 1 + 2));
+    for row in pool.chunks(7) {
+        let (reward, terminated) = (row[3], row[6]);
+        assert_eq!(terminated == 1.0, reward == 1.0, "{row:?}");
+    }
+    let eval = floats("eval.f32");
+    assert_eq!(eval.len(), 5 * (2 + 1 + 4));
+    // The success's first transition: 3 steps from its end, earned γ² = 0.81, and garla's
+    // critics there.
+    let q = policy
+        .q_values(&episodes[0].inputs[..1], &episodes[0].actions[..1])
+        .expect("dims");
+    assert_eq!(
+        &eval[..3],
+        &[episodes[0].inputs[0][0], episodes[0].inputs[0][1], 0.25]
+    );
+    assert_eq!(eval[3], 3.0);
+    assert!((eval[4] - 0.81).abs() < 1e-6);
+    assert_eq!(&eval[5..7], &q[0][..2]);
 }

@@ -23,6 +23,7 @@ pub use measure::{
     StepsToEndRow, StoredValues, TargetParts, TargetSampling, stored_values, target_parts,
 };
 
+mod export;
 mod measure;
 
 /// What `garla critic-audit` is asked to do (its command-line options).
@@ -50,6 +51,11 @@ pub struct AuditOptions {
     /// The folder to write `steps_to_end.csv` and `audit.json` to.
     #[arg(long)]
     pub out: PathBuf,
+    /// Also write N transitions sampled as the learner samples them (`pool.f32`) and the
+    /// newest episodes' transitions with garla's critics (`eval.f32`), for a TD3 written
+    /// independently of garla's (docs/results/critic-values/torch_crosscheck.py).
+    #[arg(long, value_name = "N")]
+    pub export_pool: Option<usize>,
 }
 
 /// What `garla critic-audit` prints (and writes as `audit.json`).
@@ -128,6 +134,15 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
     std::fs::create_dir_all(&options.out)
         .with_context(|| format!("cannot create {}", options.out.display()))?;
     crate::write_csv(&options.out.join("steps_to_end.csv"), &rows)?;
+    if let Some(pool_rows) = options.export_pool {
+        let request = export::ExportRequest {
+            out: &options.out,
+            pool_rows,
+            batch_size: sampling.batch_size,
+            gamma: f64::from(c.gamma),
+        };
+        export::write_export(request, &mut buffer, &rule, &episodes, &policy)?;
+    }
     let report = AuditReport {
         checkpoint: dir.display().to_string(),
         updates: td3.updates(),

@@ -1,0 +1,107 @@
+//! `garla critic-audit --export-pool N`: the audit's data as plain little-endian f32 files, for
+//! a TD3 written independently of garla's (docs/results/critic-values/torch_crosscheck.py) to
+//! train on the same transitions and be evaluated on the same states.
+//!
+//! - `pool.f32`: N transitions sampled as the learner samples them (HER relabelling
+//!   included), one record each: `s ++ g` (obs width), `a`, `r`, `s' ++ g`, `terminated`.
+//! - `eval.f32`: every transition of the newest stored episodes with its own goal, one record
+//!   each: `s ++ g`, `a`, steps to the end, the return it earned, garla's `Q1`, `Q2`.
+//! - `export.json`: the widths and counts to read them with.
+
+use std::path::Path;
+
+use garla_learner::Policy;
+use garla_replay::{ReplayBuffer, StoredEpisode};
+use garla_types::GoalReward;
+use serde::Serialize;
+
+use super::measure::observed_return;
+use crate::error::{Context, Result};
+
+/// What `export.json` says of the two files.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExportInfo {
+    /// Width of a policy input `s ++ g`.
+    pub obs_width: usize,
+    /// Width of an action.
+    pub action_width: usize,
+    /// Records in `pool.f32` (each `2 · obs_width + action_width + 2` floats).
+    pub pool_rows: usize,
+    /// Records in `eval.f32` (each `obs_width + action_width + 4` floats).
+    pub eval_rows: usize,
+    /// The discount the returns were computed with.
+    pub gamma: f64,
+}
+
+/// Where and how much to export.
+#[derive(Debug, Clone, Copy)]
+pub struct ExportRequest<'a> {
+    /// The folder.
+    pub out: &'a Path,
+    /// Transitions to sample into `pool.f32`.
+    pub pool_rows: usize,
+    /// Rows per sampled batch (the run's batch size).
+    pub batch_size: usize,
+    /// The discount of the returns.
+    pub gamma: f64,
+}
+
+/// Writes `pool.f32`, `eval.f32` and `export.json` into `request.out`.
+pub fn write_export(
+    request: ExportRequest<'_>,
+    buffer: &mut ReplayBuffer,
+    reward_fn: &dyn GoalReward,
+    episodes: &[StoredEpisode],
+    policy: &Policy,
+) -> Result<ExportInfo> {
+    let ExportRequest {
+        out,
+        pool_rows,
+        batch_size,
+        gamma,
+    } = request;
+    let mut pool = Vec::new();
+    let (mut widths, mut written) = ((0, 0), 0);
+    while written < pool_rows {
+        let batch = buffer.sample(batch_size.min(pool_rows - written), reward_fn)?;
+        let (od, ad) = (batch.obs_width, batch.action_width);
+        widths = (od, ad);
+        for i in 0..batch.size {
+            pool.extend_from_slice(&batch.obs[i * od..(i + 1) * od]);
+            pool.extend_from_slice(&batch.action[i * ad..(i + 1) * ad]);
+            pool.push(batch.reward[i]);
+            pool.extend_from_slice(&batch.next_obs[i * od..(i + 1) * od]);
+            pool.push(batch.terminated[i]);
+        }
+        written += batch.size;
+    }
+    let mut eval = Vec::new();
+    let mut eval_rows = 0;
+    for episode in episodes {
+        let pairs = policy.q_values(&episode.inputs, &episode.actions)?;
+        for (t, pair) in pairs.iter().enumerate() {
+            eval.extend_from_slice(&episode.inputs[t]);
+            eval.extend_from_slice(&episode.actions[t]);
+            eval.push((episode.len() - t) as f32);
+            eval.push(observed_return(episode, t, gamma) as f32);
+            eval.extend_from_slice(&pair[..2]);
+            eval_rows += 1;
+        }
+    }
+    let info = ExportInfo {
+        obs_width: widths.0,
+        action_width: widths.1,
+        pool_rows: written,
+        eval_rows,
+        gamma,
+    };
+    for (name, floats) in [("pool.f32", &pool), ("eval.f32", &eval)] {
+        let path = out.join(name);
+        let bytes: Vec<u8> = floats.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let path = out.join("export.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&info)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(info)
+}
