@@ -3,8 +3,12 @@
 td3_continuous_action.py update and initialisation) trained on the transitions of a garla
 run's replay buffer, its critics then set beside garla's on the same states.
 
-    garla critic-audit --run RUN --export-pool 200000 --out DIR
+    garla critic-audit --run RUN --export-pool 200000 [--offline-updates N] --out DIR
     python3 torch_crosscheck.py DIR RUN/config.toml [--updates N] [--seed S] [--threads T]
+
+With --offline-updates, garla's own TD3 is also trained offline on the same pool (from the
+run's seed) and its critics on the same states are reported beside the PyTorch ones
+("garla_offline"): the same regime for both implementations.
 
 `DIR/pool.f32` holds transitions sampled as garla's learner samples them (HER relabelling
 included): the PyTorch TD3 draws its batches uniformly from that pool, as many updates as the
@@ -150,6 +154,11 @@ def main():
         | {"twin_gap_in_target": audit["targets"]["clipped_double_q_gap"]},
         "pytorch": summary(p1, p2, steps, returns) | {"twin_gap_in_target": float(np.mean(gaps))},
     }
+    offline = export / "eval-offline.f32"
+    if offline.exists():
+        # garla's TD3 trained the same way (`garla critic-audit --offline-updates N`).
+        q = np.fromfile(offline, dtype="<f4").reshape(info["eval_rows"], 2)
+        report["garla_offline"] = summary(q[:, 0], q[:, 1], steps, returns)
     print(json.dumps(report, indent=2))
 
 

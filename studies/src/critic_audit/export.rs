@@ -10,9 +10,11 @@
 
 use std::path::Path;
 
-use garla_learner::Policy;
-use garla_replay::{ReplayBuffer, StoredEpisode};
+use garla_learner::{Device, Policy, Td3, Td3Config};
+use garla_replay::{Batch, ReplayBuffer, StoredEpisode};
 use garla_types::GoalReward;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::measure::observed_return;
@@ -104,4 +106,63 @@ pub fn write_export(
     std::fs::write(&path, serde_json::to_string_pretty(&info)? + "\n")
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(info)
+}
+
+/// Trains a fresh TD3 of `config` (garla's own, from its seed) on `updates` batches drawn
+/// uniformly from `out/pool.f32`, as the PyTorch cross-check trains its own, and writes its
+/// `Q1`, `Q2` on the states of `out/eval.f32` as `out/eval-offline.f32` (two floats a row):
+/// the same offline regime for both implementations, so that a difference between them is
+/// the code's and not the regime's.
+pub fn train_offline(
+    out: &Path,
+    config: &Td3Config,
+    info: &ExportInfo,
+    updates: u64,
+) -> Result<()> {
+    let (od, ad) = (info.obs_width, info.action_width);
+    let read = |name: &str| -> Result<Vec<f32>> {
+        let path = out.join(name);
+        let bytes =
+            std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect())
+    };
+    let pool = read("pool.f32")?;
+    let width = 2 * od + ad + 2;
+    let rows = pool.len() / width;
+    let mut td3 = Td3::new(config.clone(), od, ad, &Device::flex())?;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x0FF1_1AE);
+    let mut batch = Batch::with_capacity(config.batch_size, od, ad);
+    for _ in 0..updates {
+        batch.clear();
+        for _ in 0..config.batch_size {
+            let r = &pool[rng.random_range(0..rows) * width..][..width];
+            batch.obs.extend_from_slice(&r[..od]);
+            batch.action.extend_from_slice(&r[od..od + ad]);
+            batch.reward.push(r[od + ad]);
+            batch
+                .next_obs
+                .extend_from_slice(&r[od + ad + 1..2 * od + ad + 1]);
+            batch.terminated.push(r[width - 1]);
+            batch.size += 1;
+        }
+        td3.update(&batch)?;
+    }
+    let eval = read("eval.f32")?;
+    let eval_width = od + ad + 4;
+    let states: Vec<Vec<f32>> = eval.chunks(eval_width).map(|r| r[..od].to_vec()).collect();
+    let actions: Vec<Vec<f32>> = eval
+        .chunks(eval_width)
+        .map(|r| r[od..od + ad].to_vec())
+        .collect();
+    let q = td3.policy().q_values(&states, &actions)?;
+    let bytes: Vec<u8> = q
+        .iter()
+        .flat_map(|p| p[..2].iter().flat_map(|v| v.to_le_bytes()))
+        .collect();
+    let path = out.join("eval-offline.f32");
+    std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
 }

@@ -56,6 +56,11 @@ pub struct AuditOptions {
     /// independently of garla's (docs/results/critic-values/torch_crosscheck.py).
     #[arg(long, value_name = "N")]
     pub export_pool: Option<usize>,
+    /// With --export-pool: also train a fresh TD3 of the run's config for N updates on
+    /// batches drawn uniformly from that pool, as the cross-check trains its PyTorch TD3, and
+    /// write its critics on the eval states (`eval-offline.f32`).
+    #[arg(long, value_name = "N", requires = "export_pool")]
+    pub offline_updates: Option<u64>,
 }
 
 /// What `garla critic-audit` prints (and writes as `audit.json`).
@@ -141,7 +146,10 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
             batch_size: sampling.batch_size,
             gamma: f64::from(c.gamma),
         };
-        export::write_export(request, &mut buffer, &rule, &episodes, &policy)?;
+        let info = export::write_export(request, &mut buffer, &rule, &episodes, &policy)?;
+        if let Some(updates) = options.offline_updates {
+            export::train_offline(&options.out, c, &info, updates)?;
+        }
     }
     let report = AuditReport {
         checkpoint: dir.display().to_string(),
