@@ -133,7 +133,7 @@ pub fn train_offline(
     let width = 2 * od + ad + 2;
     let rows = pool.len() / width;
     let mut td3 = Td3::new(config.clone(), od, ad, &Device::flex())?;
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x0FF1_1AE);
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x00FF_11AE);
     let mut batch = Batch::with_capacity(config.batch_size, od, ad);
     for _ in 0..updates {
         batch.clear();

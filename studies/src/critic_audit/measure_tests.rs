@@ -195,4 +195,20 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
     assert_eq!(eval[3], 3.0);
     assert!((eval[4] - 0.81).abs() < 1e-6);
     assert_eq!(&eval[5..7], &q[0][..2]);
+
+    // garla's own TD3 trained offline on that pool: its critics on the same five states.
+    let config = Td3Config {
+        hidden: [8, 8],
+        batch_size: 4,
+        ..Td3Config::default()
+    };
+    export::train_offline(dir.path(), &config, &info, 6).expect("trains");
+    let offline = floats("eval-offline.f32");
+    assert_eq!(offline.len(), 5 * 2);
+    assert!(offline.iter().all(|v| v.is_finite()));
+    assert_ne!(
+        &offline[..2],
+        &eval[5..7],
+        "a fresh TD3 after 6 updates is not the run's"
+    );
 }
