@@ -143,6 +143,7 @@ fn bad_options_are_refused_before_the_run_is_read() {
         out: "unused".into(),
         export_pool: None,
         offline_updates: None,
+        offline_seed: None,
     };
     let message = |o: AuditOptions| run(&o).expect_err("refused").to_string();
     assert!(message(options(0, None)).contains("--episodes"));

@@ -61,6 +61,10 @@ pub struct AuditOptions {
     /// write its critics on the eval states (`eval-offline.f32`).
     #[arg(long, value_name = "N", requires = "export_pool")]
     pub offline_updates: Option<u64>,
+    /// The seed of that offline TD3's networks and sampling (default: the run's
+    /// `[learner.td3] seed`).
+    #[arg(long, requires = "offline_updates")]
+    pub offline_seed: Option<u64>,
 }
 
 /// What `garla critic-audit` prints (and writes as `audit.json`).
@@ -148,7 +152,9 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
         };
         let info = export::write_export(request, &mut buffer, &rule, &episodes, &policy)?;
         if let Some(updates) = options.offline_updates {
-            export::train_offline(&options.out, c, &info, updates)?;
+            let mut config = c.clone();
+            config.seed = options.offline_seed.unwrap_or(c.seed);
+            export::train_offline(&options.out, &config, &info, updates)?;
         }
     }
     let report = AuditReport {
