@@ -163,9 +163,11 @@ fn resume_schedule(
     if !written_deterministic {
         return Err(RuntimeError::InvalidConfig {
             key: "schedule",
-            problem: "= \"deterministic\" cannot resume this run: its checkpoint was written \
-                      under the asynchronous schedule, whose continuation depends on timing. \
-                      Resume it with schedule = \"asynchronous\" (as its config.toml says)"
+            problem: "= \"deterministic\" cannot resume this run: its checkpoint holds no \
+                      schedule.bin, so it was written under the asynchronous schedule (whose \
+                      continuation depends on timing) or by a garla older than the \
+                      deterministic resume. Resume it with schedule = \"asynchronous\", or \
+                      start the run again"
                 .into(),
         });
     }
