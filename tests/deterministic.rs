@@ -8,7 +8,9 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use common::{Child, edit_config, garla, json_report, small_switch_config, wait_for};
+use common::{
+    Child, edit_config, failure_message, garla, json_report, small_switch_config, wait_for,
+};
 use toml::Value;
 
 /// The two columns of `episodes.csv` that say where and when (the sending process's name,
@@ -236,9 +238,12 @@ fn what_the_deterministic_schedule_cannot_reproduce_is_refused_with_the_reason()
         &folder_config,
         &[(&["run", "schedule"], Value::String("asynchronous".into()))],
     );
-    let resumed = garla(&["train", "--resume", run.to_str().unwrap(), "--json"]);
-    assert!(!resumed.status.success());
-    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    let stderr = failure_message(&garla(&[
+        "train",
+        "--resume",
+        run.to_str().unwrap(),
+        "--json",
+    ]));
     assert!(
         stderr.contains("run.schedule")
             && stderr.contains("written under the deterministic schedule"),
@@ -247,24 +252,17 @@ fn what_the_deterministic_schedule_cannot_reproduce_is_refused_with_the_reason()
 
     let port = common::free_port();
     let listen = format!("tcp/127.0.0.1:{port}");
-    let learner = garla(&[
-        "learner",
-        "--config",
-        config.to_str().unwrap(),
-        "--listen",
-        &listen,
-    ]);
-    assert!(!learner.status.success());
-    let stderr = String::from_utf8_lossy(&learner.stderr);
-    assert!(stderr.contains("only in `garla train`"), "{stderr}");
-    let actor = garla(&[
-        "actor",
-        "--config",
-        config.to_str().unwrap(),
-        "--connect",
-        &listen,
-    ]);
-    assert!(!actor.status.success());
-    let stderr = String::from_utf8_lossy(&actor.stderr);
-    assert!(stderr.contains("only in `garla train`"), "{stderr}");
+    for (command, endpoint) in [("learner", "--listen"), ("actor", "--connect")] {
+        let stderr = failure_message(&garla(&[
+            command,
+            "--config",
+            config.to_str().unwrap(),
+            endpoint,
+            &listen,
+        ]));
+        assert!(
+            stderr.contains("only in `garla train`"),
+            "{command}: {stderr}"
+        );
+    }
 }

@@ -167,11 +167,15 @@ pub struct ReplayState {
     receipts: Vec<EpisodeAck>,
     /// Under the deterministic schedule: episodes that arrived before their turn, by slot.
     pending: BTreeMap<u64, (EpisodeReport, String)>,
-    /// Under the deterministic schedule: the slot stored next.
-    next_slot: u64,
 }
 
 impl ReplayState {
+    /// Under the deterministic schedule, the slot stored next: slots are stored in order
+    /// from 0, one per stored episode.
+    fn next_slot(&self) -> u64 {
+        self.args.counters.episodes
+    }
+
     /// Counts a dropped episode; whether it is the first drop of `reason` from `sender`, to be
     /// logged (at most 1,024 pairs are remembered, so forged sender names cannot grow it).
     fn count_drop(&mut self, sender: &str, reason: &'static str) -> bool {
@@ -217,13 +221,14 @@ impl ReplayState {
             }
             return AckOutcome::Refused;
         };
-        if slot < self.next_slot || self.pending.contains_key(&slot) {
+        let next = self.next_slot();
+        if slot < next || self.pending.contains_key(&slot) {
             self.args.metrics.record_drop("duplicate");
             return AckOutcome::Duplicate;
         }
-        if slot > self.next_slot + MAX_SLOTS_AHEAD {
+        if slot > next + MAX_SLOTS_AHEAD {
             if self.count_drop(sender, "schedule") {
-                tracing::warn!(%sender, slot, next = self.next_slot, "episode of a schedule slot no ticket of this run reached yet; dropped");
+                tracing::warn!(%sender, slot, next, "episode of a schedule slot no ticket of this run reached yet; dropped");
             }
             return AckOutcome::Refused;
         }
@@ -237,19 +242,16 @@ impl ReplayState {
         if self.closed {
             return Ok(None);
         }
-        let Some((report, sender)) = self.pending.remove(&self.next_slot) else {
+        let slot = self.next_slot();
+        let Some((report, sender)) = self.pending.remove(&slot) else {
             return Ok(None);
         };
-        let slot = self.next_slot;
         let outcome = report.grasp.clone();
         match self.ingest(report, sender, false) {
-            Ok(AckOutcome::Stored) => {
-                self.next_slot += 1;
-                Ok(Some(Advanced {
-                    outcome,
-                    episode: self.args.counters.episodes,
-                }))
-            }
+            Ok(AckOutcome::Stored) => Ok(Some(Advanced {
+                outcome,
+                episode: self.args.counters.episodes,
+            })),
             Ok(refused) => Err(format!(
                 "episode {slot} of the deterministic schedule was not stored ({refused:?}; the \
                  log says why): the run cannot go on without it"
@@ -514,7 +516,6 @@ impl Actor for ReplayActor {
             .set(args.buffer.len() as i64);
         // What the checkpoint's replay had stored (empty on a fresh run).
         let stored = StoredEpisodes::restore(&args.counters.stored_episodes);
-        let next_slot = args.counters.episodes;
         Ok(ReplayState {
             args,
             paused: false,
@@ -527,7 +528,6 @@ impl Actor for ReplayActor {
             stored,
             receipts: Vec::new(),
             pending: BTreeMap::new(),
-            next_slot,
         })
     }
 

@@ -90,8 +90,8 @@ pub struct RolloutState {
     device: Device,
     /// Under the deterministic schedule: the ticket taken and not yet sent.
     ticket: Option<u64>,
-    /// Under the deterministic schedule: the counts of the policy and classifier held.
-    held_counts: Option<(u64, u64)>,
+    /// Under the deterministic schedule: the count whose policy and classifier are held.
+    held_count: Option<u64>,
 }
 
 impl RolloutState {
@@ -129,8 +129,7 @@ impl RolloutState {
 
     /// Loads a ticket's policy and classifier unless they are the ones held.
     fn load_ticket_weights(&mut self, weights: &TicketWeights) -> Result<(), RuntimeError> {
-        let counts = (weights.count, weights.count);
-        if self.held_counts == Some(counts) {
+        if self.held_count == Some(weights.count) {
             return Ok(());
         }
         self.policy = Some(Policy::from_bytes(&weights.policy.bytes, &self.device)?);
@@ -143,7 +142,7 @@ impl RolloutState {
             None => self.classifier_stamp = None,
         }
         self.predictions = None;
-        self.held_counts = Some(counts);
+        self.held_count = Some(weights.count);
         Ok(())
     }
 
@@ -324,7 +323,7 @@ impl Actor for RolloutActor {
             episodes: 0,
             device,
             ticket: None,
-            held_counts: None,
+            held_count: None,
         })
     }
 
