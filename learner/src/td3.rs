@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::LearnerError;
 use crate::policy::Policy;
 use crate::shard::{ShardCtx, run_shards, shard_rows};
-use garla_nets::{EnsembleMlp3, Mlp3, matrix, to_vec};
+use garla_nets::{EnsembleMlp3, Mlp3, NamedTensor, matrix, to_vec};
 
 /// TD3 hyper-parameters (TOML table `[td3]`); defaults are the seed's door values (§5.4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -342,11 +342,33 @@ impl Td3 {
     /// same update up to floating-point summation order).
     pub fn update(&mut self, batch: &Batch) -> Result<(), LearnerError> {
         self.check_batch(batch)?;
-        let b = batch.size;
-        let ad = self.action_dim;
         let c = &self.config;
         // Host-side noise for the whole batch, so that the result does not depend on sharding.
-        let noise = clipped_noise(b * ad, c.policy_noise, c.noise_clip, &mut self.rng);
+        let noise = clipped_noise(
+            batch.size * self.action_dim,
+            c.policy_noise,
+            c.noise_clip,
+            &mut self.rng,
+        );
+        self.update_with_noise(batch, &noise)
+    }
+
+    /// [`Td3::update`] with the target smoothing noise given (`batch.size × action_dim`
+    /// values, row-major, already clipped) instead of drawn from the learner's own stream:
+    /// an implementation outside garla fed the same batches and noise must then compute the
+    /// same update (docs/results/critic-values/torch_lockstep.py).
+    pub fn update_with_noise(&mut self, batch: &Batch, noise: &[f32]) -> Result<(), LearnerError> {
+        self.check_batch(batch)?;
+        let b = batch.size;
+        let ad = self.action_dim;
+        if noise.len() != b * ad {
+            return Err(LearnerError::Dimension {
+                what: "target smoothing noise",
+                expected: b * ad,
+                got: noise.len(),
+                hint: "pass batch.size × action_dim noise values",
+            });
+        }
         let shards = shard_rows(b, self.config.threads);
 
         // ---- Critic update: both critics regress on the same clipped double-Q target y. ----
@@ -397,6 +419,17 @@ impl Td3 {
             self.actor_target = self.actor_target.clone().soft_update_from(&self.actor, tau);
         }
         Ok(())
+    }
+
+    /// Every parameter of the actor, the critics and their targets, copied to the host in a
+    /// fixed order (`actor.*`, `actor_target.*`, `qf.*`, `qf_target.*`; `qf` member 0 is
+    /// `qf1`): for starting another implementation from the same weights and comparing.
+    pub fn named_parameters(&self) -> Vec<NamedTensor> {
+        let mut all = self.actor.named_tensors("actor");
+        all.extend(self.actor_target.named_tensors("actor_target"));
+        all.extend(self.qf.named_tensors("qf"));
+        all.extend(self.qf_target.named_tensors("qf_target"));
+        all
     }
 
     /// Losses of the last update, copied to the host (one device read; call it sparingly).

@@ -293,3 +293,32 @@ fn a_forged_policy_header_is_refused_before_any_tensor_is_built() {
     let err = Policy::from_bytes(&forged, &Device::flex()).unwrap_err();
     assert!(err.to_string().contains("exploration noise"), "{err}");
 }
+
+#[test]
+fn update_with_the_learners_own_noise_is_update() {
+    let batch = random_batch(8, 4, 2, 11);
+    let (mut drawn, mut given) = (small(), small());
+    // The noise `update` draws first from a learner of this seed.
+    let mut rng = ChaCha8Rng::seed_from_u64(drawn.config.seed ^ 0x7d3_5eed);
+    let c = drawn.config.clone();
+    let noise = clipped_noise(8 * 2, c.policy_noise, c.noise_clip, &mut rng);
+    for _ in 0..2 {
+        drawn.update(&batch).expect("dims");
+    }
+    given.update_with_noise(&batch, &noise).expect("dims");
+    let second = clipped_noise(8 * 2, c.policy_noise, c.noise_clip, &mut rng);
+    given.update_with_noise(&batch, &second).expect("dims");
+    assert_eq!(drawn.named_parameters(), given.named_parameters());
+    let names: Vec<_> = given
+        .named_parameters()
+        .into_iter()
+        .map(|t| t.name)
+        .collect();
+    assert_eq!(names.len(), 24);
+    assert_eq!(names[0], "actor.w1");
+    assert_eq!(names[18], "qf_target.w1");
+    let err = given
+        .update_with_noise(&batch, &noise[..15])
+        .expect_err("too little noise is refused");
+    assert!(err.to_string().contains("target smoothing noise"), "{err}");
+}

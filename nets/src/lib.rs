@@ -20,4 +20,4 @@ pub mod scores;
 
 pub use dense::{Dense, ReluMlp, matrix, to_vec};
 pub use loss::weighted_cross_entropy;
-pub use mlp3::{EnsembleMlp3, Mlp3, ThreeLayers};
+pub use mlp3::{EnsembleMlp3, Mlp3, NamedTensor, ThreeLayers};

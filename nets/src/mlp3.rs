@@ -13,7 +13,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 
-use crate::dense::{affine, uniform};
+use crate::dense::{affine, to_vec, uniform};
 
 /// `input → hidden1 → ReLU → hidden2 → ReLU → output` (no output activation): one network
 /// with `D = 2` ([`Mlp3`]), several stacked with `D = 3` ([`EnsembleMlp3`]).
@@ -25,6 +25,17 @@ pub struct ThreeLayers<const D: usize> {
     b2: Param<Tensor<D>>,
     w3: Param<Tensor<D>>,
     b3: Param<Tensor<D>>,
+}
+
+/// One parameter tensor copied to the host with its name and shape ([`ThreeLayers::named_tensors`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NamedTensor {
+    /// `{network}.{field}`, e.g. `qf.w1`.
+    pub name: String,
+    /// Its dimensions.
+    pub shape: Vec<usize>,
+    /// Its values, row-major.
+    pub values: Vec<f32>,
 }
 
 /// One three-layer MLP.
@@ -67,6 +78,31 @@ impl<const D: usize> ThreeLayers<D> {
         let x = relu(affine(x, &self.w1, &self.b1));
         let x = relu(affine(x, &self.w2, &self.b2));
         affine(x, &self.w3, &self.b3)
+    }
+
+    /// The six parameter tensors in record order (`w1`, `b1`, …, `b3`), each named
+    /// `{prefix}.{field}`, with its shape and row-major values: what an implementation
+    /// outside garla needs to start from the same weights (`x · w + b`, so `w` is
+    /// `[in, out]`, behind the members of an ensemble).
+    pub fn named_tensors(&self, prefix: &str) -> Vec<NamedTensor> {
+        [
+            ("w1", &self.w1),
+            ("b1", &self.b1),
+            ("w2", &self.w2),
+            ("b2", &self.b2),
+            ("w3", &self.w3),
+            ("b3", &self.b3),
+        ]
+        .into_iter()
+        .map(|(field, param)| {
+            let value = param.val();
+            NamedTensor {
+                name: format!("{prefix}.{field}"),
+                shape: value.dims().to_vec(),
+                values: to_vec(value),
+            }
+        })
+        .collect()
     }
 
     /// Polyak update of `self` (a target network) towards `online`.
@@ -155,7 +191,7 @@ mod tests {
     use rand::SeedableRng;
 
     use super::*;
-    use crate::{matrix, to_vec};
+    use crate::matrix;
 
     fn filled(shape: [usize; 2], v: f32, device: &Device) -> Param<Tensor<2>> {
         Param::from_tensor(Tensor::full(shape, v, device))
@@ -191,6 +227,22 @@ mod tests {
         for ((u, t), o) in to_vec(updated.b3.val()).iter().zip(&t).zip(&o) {
             assert!((u - 0.5 * (o + t)).abs() < 1e-7);
         }
+    }
+
+    #[test]
+    fn named_tensors_are_the_parameters_in_record_order() {
+        let device = Device::flex();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let qf = EnsembleMlp3::new(2, 3, [4, 5], 1, &mut rng, &device);
+        let named = qf.named_tensors("qf");
+        let names: Vec<&str> = named.iter().map(|t| t.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["qf.w1", "qf.b1", "qf.w2", "qf.b2", "qf.w3", "qf.b3"]
+        );
+        assert_eq!(named[0].shape, [2, 3, 4]);
+        assert_eq!(named[3].shape, [2, 1, 5]);
+        assert_eq!(named[2].values, to_vec(qf.w2.val()));
     }
 
     #[test]

@@ -17,6 +17,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
+use super::lockstep::{LockstepRecorder, write_le};
 use super::measure::observed_return;
 use crate::error::{Context, Result};
 
@@ -98,9 +99,7 @@ pub fn write_export(
         gamma,
     };
     for (name, floats) in [("pool.f32", &pool), ("eval.f32", &eval)] {
-        let path = out.join(name);
-        let bytes: Vec<u8> = floats.iter().flat_map(|v| v.to_le_bytes()).collect();
-        std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
+        write_le(&out.join(name), floats)?;
     }
     let path = out.join("export.json");
     std::fs::write(&path, serde_json::to_string_pretty(&info)? + "\n")
@@ -112,33 +111,39 @@ pub fn write_export(
 /// uniformly from `out/pool.f32`, as the PyTorch cross-check trains its own, and writes its
 /// `Q1`, `Q2` on the states of `out/eval.f32` as `out/eval-offline.f32` (two floats a row):
 /// the same offline regime for both implementations, so that a difference between them is
-/// the code's and not the regime's.
+/// the code's and not the regime's. With `lockstep`, every batch, smoothing noise (drawn by
+/// the recorder, not the learner), loss and a few parameter snapshots are written to
+/// `out/lockstep/` ([`super::lockstep`]), for another implementation to replay.
 pub fn train_offline(
     out: &Path,
     config: &Td3Config,
     info: &ExportInfo,
     updates: u64,
+    lockstep: bool,
 ) -> Result<()> {
     let (od, ad) = (info.obs_width, info.action_width);
-    let read = |name: &str| -> Result<Vec<f32>> {
-        let path = out.join(name);
-        let bytes =
-            std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        Ok(bytes
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect())
-    };
-    let pool = read("pool.f32")?;
+    let pool = read_le(&out.join("pool.f32"))?;
     let width = 2 * od + ad + 2;
     let rows = pool.len() / width;
     let mut td3 = Td3::new(config.clone(), od, ad, &Device::flex())?;
+    let mut recorder = match lockstep {
+        true => {
+            let mut recorder = LockstepRecorder::create(out, updates, config.seed)?;
+            recorder.snapshot(&td3)?;
+            Some(recorder)
+        }
+        false => None,
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x00FF_11AE);
     let mut batch = Batch::with_capacity(config.batch_size, od, ad);
+    let mut picked = Vec::with_capacity(config.batch_size);
     for _ in 0..updates {
         batch.clear();
+        picked.clear();
         for _ in 0..config.batch_size {
-            let r = &pool[rng.random_range(0..rows) * width..][..width];
+            let row = rng.random_range(0..rows);
+            picked.push(row as u32);
+            let r = &pool[row * width..][..width];
             batch.obs.extend_from_slice(&r[..od]);
             batch.action.extend_from_slice(&r[od..od + ad]);
             batch.reward.push(r[od + ad]);
@@ -148,9 +153,15 @@ pub fn train_offline(
             batch.terminated.push(r[width - 1]);
             batch.size += 1;
         }
-        td3.update(&batch)?;
+        match recorder.as_mut() {
+            Some(recorder) => recorder.update(&mut td3, &batch, &picked)?,
+            None => td3.update(&batch)?,
+        }
     }
-    let eval = read("eval.f32")?;
+    if let Some(recorder) = recorder {
+        recorder.finish(&td3)?;
+    }
+    let eval = read_le(&out.join("eval.f32"))?;
     let eval_width = od + ad + 4;
     let states: Vec<Vec<f32>> = eval.chunks(eval_width).map(|r| r[..od].to_vec()).collect();
     let actions: Vec<Vec<f32>> = eval
@@ -158,11 +169,15 @@ pub fn train_offline(
         .map(|r| r[od..od + ad].to_vec())
         .collect();
     let q = td3.policy().q_values(&states, &actions)?;
-    let bytes: Vec<u8> = q
-        .iter()
-        .flat_map(|p| p[..2].iter().flat_map(|v| v.to_le_bytes()))
-        .collect();
-    let path = out.join("eval-offline.f32");
-    std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    let q: Vec<f32> = q.iter().flat_map(|p| p[..2].to_vec()).collect();
+    write_le(&out.join("eval-offline.f32"), &q)
+}
+
+/// Reads a file of little-endian f32.
+fn read_le(path: &Path) -> Result<Vec<f32>> {
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(bytes
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
 }

@@ -144,6 +144,7 @@ fn bad_options_are_refused_before_the_run_is_read() {
         export_pool: None,
         offline_updates: None,
         offline_seed: None,
+        lockstep: false,
     };
     let message = |o: AuditOptions| run(&o).expect_err("refused").to_string();
     assert!(message(options(0, None)).contains("--episodes"));
@@ -203,7 +204,7 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
         batch_size: 4,
         ..Td3Config::default()
     };
-    export::train_offline(dir.path(), &config, &info, 6).expect("trains");
+    export::train_offline(dir.path(), &config, &info, 6, false).expect("trains");
     let offline = floats("eval-offline.f32");
     assert_eq!(offline.len(), 5 * 2);
     assert!(offline.iter().all(|v| v.is_finite()));
@@ -212,4 +213,64 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
         &eval[5..7],
         "a fresh TD3 after 6 updates is not the run's"
     );
+
+    // With --lockstep the same training writes every draw: a fresh TD3 fed the recorded
+    // batches and noise from the recorded initial weights ends on the recorded weights.
+    export::train_offline(dir.path(), &config, &info, 6, true).expect("trains");
+    let trace = |name: &str| floats(&format!("lockstep/{name}"));
+    let indices: Vec<usize> = std::fs::read(dir.path().join("lockstep/indices.u32"))
+        .expect("written")
+        .chunks(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+        .collect();
+    let (noise, losses) = (trace("noise.f32"), trace("losses.f32"));
+    assert_eq!(
+        (indices.len(), noise.len(), losses.len()),
+        (6 * 4, 6 * 4, 6 * 2)
+    );
+    assert!(indices.iter().all(|&i| i < 12));
+    for (update, pair) in losses.chunks(2).enumerate() {
+        assert!(pair[0].is_finite());
+        // policy_delay 2: the actor moves on updates 2, 4 and 6 only.
+        assert_eq!(
+            pair[1].is_nan(),
+            update % 2 == 0,
+            "update {}: {pair:?}",
+            update + 1
+        );
+    }
+    let params = |k: u64| trace(&format!("params-{k}.f32"));
+    let mut replay = Td3::new(config.clone(), 2, 1, &Device::flex()).expect("valid");
+    assert_eq!(td3_flat(&replay), params(0));
+    for (update, rows) in indices.chunks(4).enumerate() {
+        let mut batch = garla_replay::Batch::with_capacity(4, 2, 1);
+        for &row in rows {
+            let r = &pool[row * 7..][..7];
+            batch.obs.extend_from_slice(&r[..2]);
+            batch.action.push(r[2]);
+            batch.reward.push(r[3]);
+            batch.next_obs.extend_from_slice(&r[4..6]);
+            batch.terminated.push(r[6]);
+            batch.size += 1;
+        }
+        replay
+            .update_with_noise(&batch, &noise[update * 4..(update + 1) * 4])
+            .expect("dims");
+    }
+    assert_eq!(td3_flat(&replay), params(6));
+    assert_ne!(params(6), params(0));
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("lockstep/params.json")).expect("written"),
+    )
+    .expect("json");
+    assert_eq!(json["snapshots"], serde_json::json!([0, 1, 2, 3, 6]));
+    assert_eq!(json["tensors"][18]["name"], "qf_target.w1");
+}
+
+/// Every parameter of `td3`, in [`Td3::named_parameters`] order.
+fn td3_flat(td3: &Td3) -> Vec<f32> {
+    td3.named_parameters()
+        .into_iter()
+        .flat_map(|t| t.values)
+        .collect()
 }

@@ -24,6 +24,7 @@ pub use measure::{
 };
 
 mod export;
+mod lockstep;
 mod measure;
 
 /// What `garla critic-audit` is asked to do (its command-line options).
@@ -65,6 +66,11 @@ pub struct AuditOptions {
     /// `[learner.td3] seed`).
     #[arg(long, requires = "offline_updates")]
     pub offline_seed: Option<u64>,
+    /// With --offline-updates: write that training's every batch, smoothing noise, loss and
+    /// parameter snapshots to `OUT/lockstep/`, for another implementation to replay from the
+    /// same weights (docs/results/critic-values/torch_lockstep.py).
+    #[arg(long, requires = "offline_updates")]
+    pub lockstep: bool,
 }
 
 /// What `garla critic-audit` prints (and writes as `audit.json`).
@@ -154,7 +160,7 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
         if let Some(updates) = options.offline_updates {
             let mut config = c.clone();
             config.seed = options.offline_seed.unwrap_or(c.seed);
-            export::train_offline(&options.out, &config, &info, updates)?;
+            export::train_offline(&options.out, &config, &info, updates, options.lockstep)?;
         }
     }
     let report = AuditReport {
