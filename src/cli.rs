@@ -433,6 +433,10 @@ pub(crate) enum BenchCommand {
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+        /// Do not time the PyTorch reference (by default it runs when `python3`, or
+        /// `GARLA_PYTHON`, can import torch).
+        #[arg(long)]
+        no_reference: bool,
     },
     /// Episode throughput and policy-broadcast latency between two processes over zenoh on
     /// loopback (this process and a peer it starts).

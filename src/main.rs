@@ -271,9 +271,10 @@ fn main() -> anyhow::Result<()> {
                     batch,
                     seconds,
                     json,
+                    no_reference,
                 },
         } => {
-            commands::bench_learner::run(batch, seconds, json)?;
+            commands::bench_learner::run(batch, seconds, json, !no_reference)?;
         }
         Command::Bench {
             command: BenchCommand::Transport { seconds, json },

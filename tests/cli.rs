@@ -37,6 +37,36 @@ fn bench_env_prints_the_documented_figures() {
 }
 
 #[test]
+fn bench_learner_names_the_missing_pytorch_reference_and_how_to_get_it() {
+    // A machine without torch (here: an interpreter that does not exist) still gets garla's
+    // figure, and the reference's absence says what to install.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_garla"))
+        .args(["bench", "learner", "--seconds", "0.3", "--json"])
+        .env("GARLA_PYTHON", "/nonexistent/python3")
+        .output()
+        .expect("garla runs");
+    let report = json_report(&out);
+    assert!(report["updates_per_s"].as_f64().unwrap() > 0.0, "{report}");
+    let reference = &report["reference"];
+    assert_eq!(reference["status"], "unavailable", "{report}");
+    assert!(reference["updates_per_s"].is_null());
+    let note = reference["note"].as_str().unwrap();
+    assert!(
+        note.contains("/nonexistent/python3") && note.contains("pip install torch"),
+        "{note}"
+    );
+    let out = garla(&[
+        "bench",
+        "learner",
+        "--seconds",
+        "0.3",
+        "--json",
+        "--no-reference",
+    ]);
+    assert_eq!(json_report(&out)["reference"]["status"], "skipped");
+}
+
+#[test]
 fn a_bad_config_fails_with_the_key_named_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.toml");

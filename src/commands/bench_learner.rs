@@ -1,9 +1,23 @@
 //! `garla bench learner`: full TD3 updates per second at the seed's network sizes for the
-//! door task's policy input.
+//! door task's policy input, beside PyTorch's on the same threads when torch is installed
+//! ([`torch_reference`](super::torch_reference)).
 
 use garla_envs::{ACTION_DIM, EnvConfig, ManipulationEnv, TaskKind};
 use garla_learner::{BenchReport, bench_updates};
 use garla_types::{GoalEnv, GoalReward};
+use serde::Serialize;
+
+use super::torch_reference::{self, Reference, ReferenceStatus};
+
+/// What `garla bench learner --json` prints: garla's figures and the reference's.
+#[derive(Debug, Clone, Serialize)]
+pub struct LearnerBench {
+    /// garla's TD3 update.
+    #[serde(flatten)]
+    pub garla: BenchReport,
+    /// PyTorch's, measured right after on the same threads (or why not).
+    pub reference: Reference,
+}
 
 /// The door policy's input size: observation plus desired goal, read off the real env.
 pub fn door_policy_input() -> anyhow::Result<usize> {
@@ -11,15 +25,45 @@ pub fn door_policy_input() -> anyhow::Result<usize> {
     Ok(env.obs_dim() + env.goal_dim())
 }
 
-/// Runs the benchmark and prints its report.
-pub fn run(batch: usize, seconds: f64, json: bool) -> anyhow::Result<BenchReport> {
+/// Runs the benchmark (and the PyTorch reference unless `with_reference` is off) and prints
+/// the report.
+pub fn run(
+    batch: usize,
+    seconds: f64,
+    json: bool,
+    with_reference: bool,
+) -> anyhow::Result<LearnerBench> {
     if batch == 0 || !(seconds > 0.0 && seconds.is_finite()) {
         anyhow::bail!("--batch must be at least 1 and --seconds a positive number of seconds");
     }
-    let report = bench_updates(batch, seconds, door_policy_input()?, ACTION_DIM);
-    if json {
-        println!("{}", serde_json::to_string(&report)?);
+    let obs_dim = door_policy_input()?;
+    let garla = bench_updates(batch, seconds, obs_dim, ACTION_DIM);
+    // PyTorch gets the cores garla's update may use (flex's matmuls use all of them).
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let reference = if with_reference {
+        torch_reference::measure(
+            batch,
+            seconds,
+            obs_dim,
+            ACTION_DIM,
+            threads,
+            garla.updates_per_s,
+        )
     } else {
+        Reference {
+            status: ReferenceStatus::Skipped,
+            updates_per_s: None,
+            ratio: None,
+            torch: None,
+            threads,
+            note: "--no-reference".into(),
+        }
+    };
+    let bench = LearnerBench { garla, reference };
+    if json {
+        println!("{}", serde_json::to_string(&bench)?);
+    } else {
+        let report = &bench.garla;
         println!(
             "bench learner: {:.1} TD3 updates/s (batch {}, input {}, hidden {:?}, backend {}, {} update threads)",
             report.updates_per_s,
@@ -29,6 +73,7 @@ pub fn run(batch: usize, seconds: f64, json: bool) -> anyhow::Result<BenchReport
             report.backend,
             report.update_threads
         );
+        println!("{}", torch_reference::describe(&bench.reference));
     }
-    Ok(report)
+    Ok(bench)
 }

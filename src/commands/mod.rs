@@ -6,3 +6,4 @@ pub mod bench_learner;
 pub mod bench_transport;
 pub mod env_check;
 pub mod grasps;
+pub mod torch_reference;
