@@ -13,7 +13,9 @@ updates twice: in float32, as garla computes, and in float64, as a reference who
 difference from float32 is rounding. It prints one JSON object:
 
 - for each snapshot, the largest difference of any parameter between garla and PyTorch
-  float32, and between PyTorch float32 and float64 (rounding alone);
+  float32, and between PyTorch float32 and float64 (rounding alone); with --permute-rows
+  also a third replay, float32 with every batch's rows in another order (the same sums,
+  added in another order: how far rounding order alone takes one PyTorch from another);
 - the losses' largest relative difference over windows of updates;
 - the three trainings' critics on the eval states (`DIR/eval.f32`): the share of min(Q1, Q2)
   below 0 and the largest difference.
@@ -164,6 +166,8 @@ def main():
     ap.add_argument("export")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--updates", type=int, help="replay only the first N updates")
+    ap.add_argument("--permute-rows", action="store_true",
+                    help="also replay in float32 with each batch's rows permuted")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     export = Path(args.export)
@@ -180,6 +184,9 @@ def main():
     initial = load(lock / "params-0.f32")
     replays = {"float32": Replay(tensors, initial, od, ad, td3, torch.float32),
                "float64": Replay(tensors, initial, od, ad, td3, torch.float64)}
+    if args.permute_rows:
+        replays["float32_permuted"] = Replay(tensors, initial, od, ad, td3, torch.float32)
+        permutation = torch.from_numpy(np.random.default_rng(0).permutation(b))
     start = replays["float32"].garla_layout(tensors)
     assert np.array_equal(start.astype(np.float32), initial), "garla's weights did not load"
 
@@ -189,7 +196,8 @@ def main():
         parts = (rows[:, :od], rows[:, od:od + ad], rows[:, od + ad], rows[:, od + ad + 1:2 * od + ad + 1],
                  rows[:, -1], noise[step - 1])
         for name, replay in replays.items():
-            torch_losses[name].append(replay.update(step, *(p.to(replay.dtype) for p in parts)))
+            mine = [p[permutation] for p in parts] if name == "float32_permuted" else parts
+            torch_losses[name].append(replay.update(step, *(p.to(replay.dtype) for p in mine)))
         if step in meta["snapshots"]:
             garla = load(lock / f"params-{step}.f32").astype(np.float64)
             p32 = replays["float32"].garla_layout(tensors)
@@ -200,7 +208,9 @@ def main():
                 "max_abs_torch32_vs_torch64": float(np.abs(p32 - p64).max()),
                 "max_abs_garla_vs_torch64": float(np.abs(garla - p64).max()),
                 "max_abs_moved_from_start": float(np.abs(p64 - start).max()),
-            })
+            } | ({"max_abs_torch32_permuted_vs_torch64":
+                  float(np.abs(replays["float32_permuted"].garla_layout(tensors) - p64).max())}
+                 if args.permute_rows else {}))
     ours = losses[:updates]
     t32, t64 = np.array(torch_losses["float32"]), np.array(torch_losses["float64"])
     edges = [0, 1, 10, 100, 1000] + list(range(2000, updates + 1000, 1000))

@@ -111,7 +111,7 @@ pub fn write_export(
 /// uniformly from `out/pool.f32`, as the PyTorch cross-check trains its own, and writes its
 /// `Q1`, `Q2` on the states of `out/eval.f32` as `out/eval-offline.f32` (two floats a row):
 /// the same offline regime for both implementations, so that a difference between them is
-/// the code's and not the regime's. With `lockstep`, every batch, smoothing noise (drawn by
+/// the code's and not the regime's. With `lockstep = Some(dense)`, every batch, smoothing noise (drawn by
 /// the recorder, not the learner), loss and a few parameter snapshots are written to
 /// `out/lockstep/` ([`super::lockstep`]), for another implementation to replay.
 pub fn train_offline(
@@ -119,7 +119,7 @@ pub fn train_offline(
     config: &Td3Config,
     info: &ExportInfo,
     updates: u64,
-    lockstep: bool,
+    lockstep: Option<u64>,
 ) -> Result<()> {
     let (od, ad) = (info.obs_width, info.action_width);
     let pool = read_le(&out.join("pool.f32"))?;
@@ -127,12 +127,12 @@ pub fn train_offline(
     let rows = pool.len() / width;
     let mut td3 = Td3::new(config.clone(), od, ad, &Device::flex())?;
     let mut recorder = match lockstep {
-        true => {
-            let mut recorder = LockstepRecorder::create(out, updates, config.seed)?;
+        Some(dense) => {
+            let mut recorder = LockstepRecorder::create(out, updates, config.seed, dense)?;
             recorder.snapshot(&td3)?;
             Some(recorder)
         }
-        false => None,
+        None => None,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x00FF_11AE);
     let mut batch = Batch::with_capacity(config.batch_size, od, ad);

@@ -56,12 +56,14 @@ pub struct LockstepRecorder {
     noise: Vec<f32>,
     losses: Vec<f32>,
     snapshots: Vec<u64>,
+    dense: u64,
 }
 
 impl LockstepRecorder {
     /// A recorder writing into `out/lockstep/` for a training of `updates` updates; its noise
-    /// comes from its own stream of `seed`.
-    pub fn create(out: &Path, updates: u64, seed: u64) -> Result<Self> {
+    /// comes from its own stream of `seed`; it writes the parameters after each of the first
+    /// `dense` updates and then sparsely ([`Self::is_snapshot`]).
+    pub fn create(out: &Path, updates: u64, seed: u64, dense: u64) -> Result<Self> {
         let dir = out.join("lockstep");
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
@@ -73,13 +75,14 @@ impl LockstepRecorder {
             noise: Vec::new(),
             losses: Vec::new(),
             snapshots: Vec::new(),
+            dense,
         })
     }
 
-    /// Whether the parameters are written after `update` updates: the first few, every
-    /// power of ten, every thousandth and the last.
+    /// Whether the parameters are written after `update` updates: every one of the first
+    /// `dense` (at least 3), every power of ten, every thousandth and the last.
     pub fn is_snapshot(&self, update: u64) -> bool {
-        update <= 3
+        update <= self.dense.max(3)
             || update == 10
             || update == 100
             || update.is_multiple_of(1000)

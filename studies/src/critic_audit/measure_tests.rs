@@ -145,6 +145,7 @@ fn bad_options_are_refused_before_the_run_is_read() {
         offline_updates: None,
         offline_seed: None,
         lockstep: false,
+        lockstep_dense: 3,
     };
     let message = |o: AuditOptions| run(&o).expect_err("refused").to_string();
     assert!(message(options(0, None)).contains("--episodes"));
@@ -204,7 +205,7 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
         batch_size: 4,
         ..Td3Config::default()
     };
-    export::train_offline(dir.path(), &config, &info, 6, false).expect("trains");
+    export::train_offline(dir.path(), &config, &info, 6, None).expect("trains");
     let offline = floats("eval-offline.f32");
     assert_eq!(offline.len(), 5 * 2);
     assert!(offline.iter().all(|v| v.is_finite()));
@@ -216,7 +217,7 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
 
     // With --lockstep the same training writes every draw: a fresh TD3 fed the recorded
     // batches and noise from the recorded initial weights ends on the recorded weights.
-    export::train_offline(dir.path(), &config, &info, 6, true).expect("trains");
+    export::train_offline(dir.path(), &config, &info, 6, Some(4)).expect("trains");
     let trace = |name: &str| floats(&format!("lockstep/{name}"));
     let indices: Vec<usize> = std::fs::read(dir.path().join("lockstep/indices.u32"))
         .expect("written")
@@ -263,7 +264,7 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
         &std::fs::read_to_string(dir.path().join("lockstep/params.json")).expect("written"),
     )
     .expect("json");
-    assert_eq!(json["snapshots"], serde_json::json!([0, 1, 2, 3, 6]));
+    assert_eq!(json["snapshots"], serde_json::json!([0, 1, 2, 3, 4, 6]));
     assert_eq!(json["tensors"][18]["name"], "qf_target.w1");
 }
 

@@ -71,6 +71,11 @@ pub struct AuditOptions {
     /// same weights (docs/results/critic-values/torch_lockstep.py).
     #[arg(long, requires = "offline_updates")]
     pub lockstep: bool,
+    /// With --lockstep: write the parameters after every one of the first N updates (they
+    /// are 1.8 MB each at 256-256; later ones are written every 1,000), to find the update
+    /// where the implementations part (docs/results/critic-values/lockstep_divergence.py).
+    #[arg(long, value_name = "N", default_value_t = 3, requires = "lockstep")]
+    pub lockstep_dense: u64,
 }
 
 /// What `garla critic-audit` prints (and writes as `audit.json`).
@@ -160,7 +165,13 @@ pub fn run(options: &AuditOptions) -> Result<AuditReport> {
         if let Some(updates) = options.offline_updates {
             let mut config = c.clone();
             config.seed = options.offline_seed.unwrap_or(c.seed);
-            export::train_offline(&options.out, &config, &info, updates, options.lockstep)?;
+            export::train_offline(
+                &options.out,
+                &config,
+                &info,
+                updates,
+                options.lockstep.then_some(options.lockstep_dense),
+            )?;
         }
     }
     let report = AuditReport {
