@@ -150,3 +150,89 @@ fn train_writes_a_run_folder_and_resume_continues_it() {
         "{stderr}"
     );
 }
+
+/// The steps of each stored episode, in storing order (`episodes.csv`'s `steps` column).
+fn csv_steps(dir: &std::path::Path) -> Vec<u64> {
+    std::fs::read_to_string(dir.join("episodes.csv"))
+        .expect("episodes.csv")
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(4).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// Issue 30, item 2: a run keeps the ratio of sampled to inserted transitions that
+/// `samples_per_insert` sets, within the limiter's stated slack. The limiter keeps
+/// `diff = inserts · spi − samples` within `error_buffer` of `spi · min_size_to_sample`; the
+/// learner never runs ahead of that band, and behind it only by the episodes the actors were
+/// already playing (one each). Under the deterministic schedule the learner makes every update
+/// the limiter allows after each episode, so it ends each episode's updates one batch short of
+/// the band's top. Checked at every `learner.csv` row (`updates`, `episode` = episodes stored),
+/// with the inserts read off `episodes.csv` (one episode either way for the moment the
+/// learner read the count). Margins seen here: 384 samples at the top, 320 under the
+/// deterministic bottom.
+#[test]
+fn a_run_keeps_the_samples_per_insert_ratio() {
+    let (spi, min_size, error_buffer, batch) = (16.0, 400.0, 1024.0, 64.0);
+    for schedule in ["asynchronous", "deterministic"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let config = small_switch_config(tmp.path(), "ratio");
+        edit_config(
+            &config,
+            &[
+                (
+                    &["run", "learner_log_every_updates"],
+                    toml::Value::Integer(10),
+                ),
+                (&["run", "schedule"], toml::Value::String(schedule.into())),
+            ],
+        );
+        let run = tmp.path().join("run");
+        let report = json_report(&garla(&[
+            "train",
+            "--config",
+            config.to_str().unwrap(),
+            "--episodes",
+            "30",
+            "--actors",
+            "2",
+            "--run-dir",
+            run.to_str().unwrap(),
+            "--json",
+        ]));
+        let steps = csv_steps(&run);
+        assert_eq!(steps.len(), 30, "{report}");
+        let longest = *steps.iter().max().unwrap() as f64;
+        let inserted =
+            |episodes: usize| steps[..episodes.min(steps.len())].iter().sum::<u64>() as f64;
+        let text = std::fs::read_to_string(run.join("learner.csv")).unwrap();
+        let mut checked = 0;
+        for line in text.lines().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let (updates, episode): (f64, usize) = (f[0].parse().unwrap(), f[1].parse().unwrap());
+            let samples = updates * batch;
+            let (fewest, most) = (inserted(episode.saturating_sub(1)), inserted(episode + 1));
+            // Never ahead of the band: at most `error_buffer` past the target.
+            assert!(
+                samples <= most * spi - spi * min_size + error_buffer,
+                "{schedule}: {line}: {samples} samples after at most {most} inserts"
+            );
+            let behind = match schedule {
+                // Behind by at most the band and one episode per actor.
+                "asynchronous" => error_buffer + 2.0 * longest * spi,
+                // Every allowed update made after the previous episode: within one batch
+                // of the band's top.
+                _ => batch - error_buffer,
+            };
+            assert!(
+                samples >= fewest * spi - spi * min_size - behind,
+                "{schedule}: {line}: {samples} samples after at least {fewest} inserts"
+            );
+            checked += 1;
+        }
+        assert!(
+            checked >= 20,
+            "{schedule}: only {checked} learner.csv rows: {report}"
+        );
+    }
+}
