@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use tracing::info;
 
+use crate::flops::{gemm_gflops, td3_update_flops};
 use crate::{Td3, Td3Config};
 
 /// Result of [`bench_updates`].
@@ -35,6 +36,16 @@ pub struct BenchReport {
     pub threads: String,
     /// Data-parallel shards of one update (`Td3Config::threads`; `GARLA_LEARNER_THREADS`).
     pub update_threads: usize,
+    /// Matmul FLOPs of one update ([`td3_update_flops`]).
+    pub flops_per_update: f64,
+    /// The update's matmul GFLOP/s at the measured rate.
+    pub gflops_per_s: f64,
+    /// burn's GEMM on the same device and threads at the update's largest layer,
+    /// `[batch, hidden[0]] · [hidden[0], hidden[1]]`, in GFLOP/s (the best of five rounds).
+    pub gemm_gflops_per_s: f64,
+    /// `gflops_per_s ÷ gemm_gflops_per_s`: how close the update comes to its own largest
+    /// matmul run alone.
+    pub share_of_gemm: f64,
 }
 
 /// The burn device named by `GARLA_BURN_BACKEND`: `flex` (the default), or `ndarray` when
@@ -84,6 +95,7 @@ pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usi
         ..Td3Config::default()
     };
     let hidden = config.hidden;
+    let policy_delay = config.policy_delay;
     let mut td3 = Td3::new(config, obs_dim, action_dim, &device).expect("default config is valid");
     let batches: Vec<Batch> = (0..8)
         .map(|i| random_batch(batch, obs_dim, action_dim, i))
@@ -101,8 +113,18 @@ pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usi
     // Make sure the work is done (flex is eager; a read also syncs lazy backends).
     let _ = td3.last_losses();
     let elapsed = start.elapsed().as_secs_f64();
+    let updates_per_s = updates as f64 / elapsed;
+    let flops_per_update = td3_update_flops(batch, obs_dim, action_dim, hidden, policy_delay);
+    let gflops_per_s = updates_per_s * flops_per_update / 1e9;
+    let gemm_gflops_per_s = gemm_gflops(
+        batch,
+        hidden[0],
+        hidden[1],
+        (seconds / 4.0).min(1.0),
+        &device,
+    );
     let report = BenchReport {
-        updates_per_s: updates as f64 / elapsed,
+        updates_per_s,
         updates,
         seconds: elapsed,
         obs_dim,
@@ -112,6 +134,10 @@ pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usi
         backend,
         threads: std::env::var("RAYON_NUM_THREADS").unwrap_or_else(|_| "all".into()),
         update_threads: threads,
+        flops_per_update,
+        gflops_per_s,
+        gemm_gflops_per_s,
+        share_of_gemm: gflops_per_s / gemm_gflops_per_s,
     };
     info!(updates_per_s = report.updates_per_s, "learner bench");
     report

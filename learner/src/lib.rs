@@ -11,6 +11,8 @@
 pub mod bench;
 mod codec;
 mod error;
+#[cfg(feature = "bench")]
+pub mod flops;
 mod policy;
 mod shard;
 pub mod td3;

@@ -73,6 +73,18 @@ pub fn run(
             report.backend,
             report.update_threads
         );
+        println!(
+            "  {:.3} GFLOP of matmuls an update: {:.1} GFLOP/s, {:.0} % of burn's GEMM at \
+             [{}, {}]·[{}, {}] alone ({:.1} GFLOP/s)",
+            report.flops_per_update / 1e9,
+            report.gflops_per_s,
+            100.0 * report.share_of_gemm,
+            report.batch,
+            report.hidden[0],
+            report.hidden[0],
+            report.hidden[1],
+            report.gemm_gflops_per_s
+        );
         println!("{}", torch_reference::describe(&bench.reference));
     }
     Ok(bench)
