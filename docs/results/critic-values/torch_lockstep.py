@@ -161,11 +161,34 @@ class Replay:
             return torch.min(self.qf1(s, a), self.qf2(s, a)).view(-1).double().numpy()
 
 
+def initialisation(tensors, initial, od, ad, td3):
+    """Per online tensor: the largest |value| and the standard deviation of garla's initial
+    weights and of a PyTorch default initialisation (torch.manual_seed(0)) of the same nets."""
+    torch.manual_seed(0)
+    fresh = Replay(tensors, initial, od, ad, td3, torch.float32)
+    hidden = td3["hidden"]
+    actor, q1, q2 = Actor(od, ad, hidden), QNetwork(od, ad, hidden), QNetwork(od, ad, hidden)
+    for net, source in ((fresh.actor, actor), (fresh.actor_target, actor), (fresh.qf1, q1),
+                        (fresh.qf2, q2), (fresh.qf1_target, q1), (fresh.qf2_target, q2)):
+        net.load_state_dict(source.state_dict())
+    theirs = fresh.garla_layout(tensors)
+    out = {}
+    for t in tensors:
+        if "target" in t["name"]:
+            continue
+        sl = slice(t["offset"], t["offset"] + int(np.prod(t["shape"])))
+        out[t["name"]] = {"garla_max_abs": float(np.abs(initial[sl]).max()), "garla_std": float(initial[sl].std()),
+                          "pytorch_max_abs": float(np.abs(theirs[sl]).max()), "pytorch_std": float(theirs[sl].std())}
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("export")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--updates", type=int, help="replay only the first N updates")
+    ap.add_argument("--init-only", action="store_true",
+                    help="only compare garla's initial weights with a PyTorch default initialisation")
     ap.add_argument("--permute-rows", action="store_true",
                     help="also replay in float32 with each batch's rows permuted")
     args = ap.parse_args()
@@ -189,6 +212,9 @@ def main():
         permutation = torch.from_numpy(np.random.default_rng(0).permutation(b))
     start = replays["float32"].garla_layout(tensors)
     assert np.array_equal(start.astype(np.float32), initial), "garla's weights did not load"
+    if args.init_only:
+        print(json.dumps(initialisation(tensors, initial, od, ad, td3), indent=1))
+        return
 
     snapshots, loss_windows, torch_losses = [], [], {k: [] for k in replays}
     for step in range(1, updates + 1):
