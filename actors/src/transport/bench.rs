@@ -29,6 +29,10 @@ const GOAL: usize = 2;
 const ACTION: usize = 6;
 const STEPS: usize = 200;
 const BROADCASTS: usize = 60;
+/// How long a broadcast waits for its acknowledgement before it is sent again.
+const RESEND_AFTER: Duration = Duration::from_secs(2);
+/// How long a broadcast may go unacknowledged, over every resend, before the bench fails.
+const ACK_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// The peer process, killed if the bench ends early with an error (an orphaned peer would
 /// keep the caller's stderr open, so a caller waiting for it would wait for ever).
@@ -199,13 +203,23 @@ pub async fn measure(
     let weight_bytes = transport.envelope(&weights_message(1))?.len();
     for version in 1..=BROADCASTS as u64 {
         let t = Instant::now();
-        transport.publish(&weights_message(version)).await?;
-        let acked = tokio::time::timeout(Duration::from_secs(10), hello_of(&acks, version)).await;
-        acked.map_err(|_| {
-            failed(format!(
-                "no acknowledgement of weights v{version} within 10 s"
-            ))
-        })??;
+        let mut sends = 0;
+        // A broadcast lost behind the episode flood is sent again, as the learner's next
+        // publication replaces a lost one in a run; the latency counts from the first send.
+        loop {
+            transport.publish(&weights_message(version)).await?;
+            sends += 1;
+            match tokio::time::timeout(RESEND_AFTER, hello_of(&acks, version)).await {
+                Ok(acked) => break acked?,
+                Err(_) if t.elapsed() < ACK_TIMEOUT => continue,
+                Err(_) => {
+                    return Err(failed(format!(
+                        "no acknowledgement of weights v{version} within {} s ({sends} sends)",
+                        ACK_TIMEOUT.as_secs()
+                    )));
+                }
+            }
+        }
         times.push(t.elapsed().as_secs_f64() * 1e3);
     }
     transport.publish(&control(ControlCommand::Stop)).await?;
