@@ -341,7 +341,6 @@ impl Td3 {
     /// computed on two threads and summed before the single Adam step (data parallelism: the
     /// same update up to floating-point summation order).
     pub fn update(&mut self, batch: &Batch) -> Result<(), LearnerError> {
-        self.check_batch(batch)?;
         let c = &self.config;
         // Host-side noise for the whole batch, so that the result does not depend on sharding.
         let noise = clipped_noise(

@@ -50,14 +50,12 @@ pub fn run(
             garla.updates_per_s,
         )
     } else {
-        Reference {
-            status: ReferenceStatus::Skipped,
-            updates_per_s: None,
-            ratio: None,
-            torch: None,
+        Reference::without_figure(
+            ReferenceStatus::Skipped,
+            None,
             threads,
-            note: "--no-reference".into(),
-        }
+            "--no-reference".into(),
+        )
     };
     let bench = LearnerBench { garla, reference };
     if json {

@@ -47,6 +47,25 @@ pub struct Reference {
     pub note: String,
 }
 
+impl Reference {
+    /// A reference with no figure: skipped, unavailable or failed, and why.
+    pub fn without_figure(
+        status: ReferenceStatus,
+        torch: Option<String>,
+        threads: usize,
+        note: String,
+    ) -> Self {
+        Self {
+            status,
+            updates_per_s: None,
+            ratio: None,
+            torch,
+            threads,
+            note,
+        }
+    }
+}
+
 /// Times the reference for `seconds` at `batch` and a policy input of `obs_dim`, on `threads`
 /// threads, and sets its figure beside garla's `garla_updates_per_s`.
 pub fn measure(
@@ -58,16 +77,16 @@ pub fn measure(
     garla_updates_per_s: f64,
 ) -> Reference {
     let python = python();
-    let unavailable = |why: String| Reference {
-        status: ReferenceStatus::Unavailable,
-        updates_per_s: None,
-        ratio: None,
-        torch: None,
-        threads,
-        note: format!(
-            "{why}; to get PyTorch's figure beside garla's: `{python} -m pip install torch` \
-             (or set GARLA_PYTHON to an interpreter that has it), then rerun"
-        ),
+    let unavailable = |why: String| {
+        Reference::without_figure(
+            ReferenceStatus::Unavailable,
+            None,
+            threads,
+            format!(
+                "{why}; to get PyTorch's figure beside garla's: `{python} -m pip install torch` \
+                 (or set GARLA_PYTHON to an interpreter that has it), then rerun"
+            ),
+        )
     };
     let version = match Command::new(&python)
         .args(["-c", "import torch; print(torch.__version__)"])
@@ -87,13 +106,13 @@ pub fn measure(
         format!("--obs-dim={obs_dim}"),
         format!("--action-dim={action_dim}"),
     ];
-    let failed = |note: String| Reference {
-        status: ReferenceStatus::Failed,
-        updates_per_s: None,
-        ratio: None,
-        torch: Some(version.clone()),
-        threads,
-        note,
+    let failed = |note: String| {
+        Reference::without_figure(
+            ReferenceStatus::Failed,
+            Some(version.clone()),
+            threads,
+            note,
+        )
     };
     let output = Command::new(&python)
         .args(&args)

@@ -35,27 +35,20 @@ def main():
     ap.add_argument("export")
     ap.add_argument("--threshold", type=float, default=1e-7)
     args = ap.parse_args()
-    export = Path(args.export)
-    lock = export / "lockstep"
-    info = json.loads((export / "export.json").read_text())
-    meta = json.loads((lock / "params.json").read_text())
+    trace = L.Trace(args.export)
+    meta = trace.meta
     td3, tensors = meta["td3"], meta["tensors"]
-    od, ad, b = info["obs_width"], info["action_width"], td3["batch_size"]
-    pool = torch.from_numpy(L.load(export / "pool.f32").reshape(info["pool_rows"], 2 * od + ad + 2))
-    indices = torch.from_numpy(L.load(lock / "indices.u32", "<u4").astype(np.int64).reshape(-1, b))
-    noise = torch.from_numpy(L.load(lock / "noise.f32").reshape(-1, b, ad))
-    r64 = L.Replay(tensors, L.load(lock / "params-0.f32"), od, ad, td3, torch.float64)
+    od, ad = trace.od, trace.ad
+    r64 = L.Replay(tensors, trace.params(0), od, ad, td3, torch.float64)
     # garla's layout: (tensor, member) per network; the critics' tensors hold both members.
     nets = {"actor": [(t, None) for t in tensors if t["name"].startswith("actor.")],
             "qf1": [(t, 0) for t in tensors if t["name"].startswith("qf.")],
             "qf2": [(t, 1) for t in tensors if t["name"].startswith("qf.")]}
     first = {}
     rows_out = []
-    previous = (0, L.load(lock / "params-0.f32").astype(np.float64), r64.garla_layout(tensors))
+    previous = (0, trace.params(0).astype(np.float64), r64.garla_layout(tensors))
     for step in range(1, max(meta["snapshots"]) + 1):
-        rows = pool[indices[step - 1]]
-        parts = [p.double() for p in (rows[:, :od], rows[:, od:od + ad], rows[:, od + ad],
-                                      rows[:, od + ad + 1:2 * od + ad + 1], rows[:, -1], noise[step - 1])]
+        parts = [p.double() for p in trace.batch(step)]
         x = torch.cat([parts[0], parts[1]], 1)
         with torch.no_grad():
             pre = {}
@@ -67,7 +60,7 @@ def main():
         r64.update(step, *parts)
         if step not in meta["snapshots"]:
             continue
-        garla = L.load(lock / f"params-{step}.f32").astype(np.float64)
+        garla = trace.params(step).astype(np.float64)
         ours = r64.garla_layout(tensors)
         consecutive = previous[0] == step - 1
         row = {"update": step}

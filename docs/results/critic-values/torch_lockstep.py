@@ -28,35 +28,43 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn as nn
 import torch.nn.functional as F
 
 
-class QNetwork(nn.Module):
-    def __init__(self, obs_dim, action_dim, hidden):
-        super().__init__()
-        self.fc1 = nn.Linear(obs_dim + action_dim, hidden[0])
-        self.fc2 = nn.Linear(hidden[0], hidden[1])
-        self.fc3 = nn.Linear(hidden[1], 1)
-
-    def forward(self, x, a):
-        x = torch.cat([x, a], 1)
-        return self.fc3(F.relu(self.fc2(F.relu(self.fc1(x)))))
-
-
-class Actor(nn.Module):
-    def __init__(self, obs_dim, action_dim, hidden):
-        super().__init__()
-        self.fc1 = nn.Linear(obs_dim, hidden[0])
-        self.fc2 = nn.Linear(hidden[0], hidden[1])
-        self.fc_mu = nn.Linear(hidden[1], action_dim)
-
-    def forward(self, x):
-        return torch.tanh(self.fc_mu(F.relu(self.fc2(F.relu(self.fc1(x))))))
+# CleanRL's networks, as the cross-check trains them.
+from torch_crosscheck import Actor, QNetwork  # noqa: E402
 
 
 def load(path, dtype="<f4"):
     return np.fromfile(path, dtype=dtype)
+
+
+class Trace:
+    """What garla wrote into DIR and DIR/lockstep/: the pool, every update's rows and noise,
+    the losses and the parameter snapshots."""
+
+    def __init__(self, export):
+        self.export = Path(export)
+        self.lock = self.export / "lockstep"
+        self.info = json.loads((self.export / "export.json").read_text())
+        self.meta = json.loads((self.lock / "params.json").read_text())
+        self.od, self.ad = self.info["obs_width"], self.info["action_width"]
+        self.b = self.meta["td3"]["batch_size"]
+        od, ad, b = self.od, self.ad, self.b
+        self.pool = torch.from_numpy(load(self.export / "pool.f32").reshape(self.info["pool_rows"], 2 * od + ad + 2))
+        self.indices = torch.from_numpy(load(self.lock / "indices.u32", "<u4").astype(np.int64).reshape(-1, b))
+        self.noise = torch.from_numpy(load(self.lock / "noise.f32").reshape(-1, b, ad))
+
+    def params(self, update):
+        """garla's parameters after `update` updates (0: the initialisation)."""
+        return load(self.lock / f"params-{update}.f32")
+
+    def batch(self, step):
+        """Update `step`'s (obs, action, reward, next obs, terminated, smoothing noise)."""
+        od, ad = self.od, self.ad
+        rows = self.pool[self.indices[step - 1]]
+        return (rows[:, :od], rows[:, od:od + ad], rows[:, od + ad], rows[:, od + ad + 1:2 * od + ad + 1],
+                rows[:, -1], self.noise[step - 1])
 
 
 class Replay:
@@ -193,18 +201,13 @@ def main():
                     help="also replay in float32 with each batch's rows permuted")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    export = Path(args.export)
-    lock = export / "lockstep"
-    info = json.loads((export / "export.json").read_text())
-    meta = json.loads((lock / "params.json").read_text())
+    trace = Trace(args.export)
+    export, lock, info, meta = trace.export, trace.lock, trace.info, trace.meta
     td3, tensors = meta["td3"], meta["tensors"]
-    od, ad, b = info["obs_width"], info["action_width"], td3["batch_size"]
-    pool = torch.from_numpy(load(export / "pool.f32").reshape(info["pool_rows"], 2 * od + ad + 2))
-    indices = torch.from_numpy(load(lock / "indices.u32", "<u4").astype(np.int64).reshape(-1, b))
-    noise = torch.from_numpy(load(lock / "noise.f32").reshape(-1, b, ad))
+    od, ad, b = trace.od, trace.ad, trace.b
     losses = load(lock / "losses.f32").reshape(-1, 2)
     updates = min(args.updates or meta["updates"], meta["updates"])
-    initial = load(lock / "params-0.f32")
+    initial = trace.params(0)
     replays = {"float32": Replay(tensors, initial, od, ad, td3, torch.float32),
                "float64": Replay(tensors, initial, od, ad, td3, torch.float64)}
     if args.permute_rows:
@@ -218,14 +221,12 @@ def main():
 
     snapshots, loss_windows, torch_losses = [], [], {k: [] for k in replays}
     for step in range(1, updates + 1):
-        rows = pool[indices[step - 1]]
-        parts = (rows[:, :od], rows[:, od:od + ad], rows[:, od + ad], rows[:, od + ad + 1:2 * od + ad + 1],
-                 rows[:, -1], noise[step - 1])
+        parts = trace.batch(step)
         for name, replay in replays.items():
             mine = [p[permutation] for p in parts] if name == "float32_permuted" else parts
             torch_losses[name].append(replay.update(step, *(p.to(replay.dtype) for p in mine)))
         if step in meta["snapshots"]:
-            garla = load(lock / f"params-{step}.f32").astype(np.float64)
+            garla = trace.params(step).astype(np.float64)
             p32 = replays["float32"].garla_layout(tensors)
             p64 = replays["float64"].garla_layout(tensors)
             snapshots.append({

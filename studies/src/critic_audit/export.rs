@@ -111,9 +111,10 @@ pub fn write_export(
 /// uniformly from `out/pool.f32`, as the PyTorch cross-check trains its own, and writes its
 /// `Q1`, `Q2` on the states of `out/eval.f32` as `out/eval-offline.f32` (two floats a row):
 /// the same offline regime for both implementations, so that a difference between them is
-/// the code's and not the regime's. With `lockstep = Some(dense)`, every batch, smoothing noise (drawn by
-/// the recorder, not the learner), loss and a few parameter snapshots are written to
-/// `out/lockstep/` ([`super::lockstep`]), for another implementation to replay.
+/// the code's and not the regime's. With `lockstep = Some(dense)`, every batch, smoothing
+/// noise (drawn by the recorder, not the learner), loss and the parameter snapshots of
+/// [`LockstepRecorder::is_snapshot`] are written to `out/lockstep/` ([`super::lockstep`]), for
+/// another implementation to replay.
 pub fn train_offline(
     out: &Path,
     config: &Td3Config,
@@ -126,14 +127,9 @@ pub fn train_offline(
     let width = 2 * od + ad + 2;
     let rows = pool.len() / width;
     let mut td3 = Td3::new(config.clone(), od, ad, &Device::flex())?;
-    let mut recorder = match lockstep {
-        Some(dense) => {
-            let mut recorder = LockstepRecorder::create(out, updates, config.seed, dense)?;
-            recorder.snapshot(&td3)?;
-            Some(recorder)
-        }
-        None => None,
-    };
+    let mut recorder = lockstep
+        .map(|dense| LockstepRecorder::create(out, &td3, updates, dense))
+        .transpose()?;
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x00FF_11AE);
     let mut batch = Batch::with_capacity(config.batch_size, od, ad);
     let mut picked = Vec::with_capacity(config.batch_size);
@@ -143,15 +139,7 @@ pub fn train_offline(
         for _ in 0..config.batch_size {
             let row = rng.random_range(0..rows);
             picked.push(row as u32);
-            let r = &pool[row * width..][..width];
-            batch.obs.extend_from_slice(&r[..od]);
-            batch.action.extend_from_slice(&r[od..od + ad]);
-            batch.reward.push(r[od + ad]);
-            batch
-                .next_obs
-                .extend_from_slice(&r[od + ad + 1..2 * od + ad + 1]);
-            batch.terminated.push(r[width - 1]);
-            batch.size += 1;
+            push_pool_row(&mut batch, &pool[row * width..][..width]);
         }
         match recorder.as_mut() {
             Some(recorder) => recorder.update(&mut td3, &batch, &picked)?,
@@ -171,6 +159,20 @@ pub fn train_offline(
     let q = td3.policy().q_values(&states, &actions)?;
     let q: Vec<f32> = q.iter().flat_map(|p| p[..2].to_vec()).collect();
     write_le(&out.join("eval-offline.f32"), &q)
+}
+
+/// Appends one `pool.f32` record (`s ++ g`, `a`, `r`, `s' ++ g`, `terminated`) to `batch`,
+/// whose widths say where each part ends.
+pub(super) fn push_pool_row(batch: &mut Batch, record: &[f32]) {
+    let (od, ad) = (batch.obs_width, batch.action_width);
+    batch.obs.extend_from_slice(&record[..od]);
+    batch.action.extend_from_slice(&record[od..od + ad]);
+    batch.reward.push(record[od + ad]);
+    batch
+        .next_obs
+        .extend_from_slice(&record[od + ad + 1..2 * od + ad + 1]);
+    batch.terminated.push(record[2 * od + ad + 1]);
+    batch.size += 1;
 }
 
 /// Reads a file of little-endian f32.

@@ -60,23 +60,26 @@ pub struct LockstepRecorder {
 }
 
 impl LockstepRecorder {
-    /// A recorder writing into `out/lockstep/` for a training of `updates` updates; its noise
-    /// comes from its own stream of `seed`; it writes the parameters after each of the first
-    /// `dense` updates and then sparsely ([`Self::is_snapshot`]).
-    pub fn create(out: &Path, updates: u64, seed: u64, dense: u64) -> Result<Self> {
+    /// A recorder writing into `out/lockstep/` for a training of `updates` updates of `td3`,
+    /// whose initial parameters it writes at once; its noise comes from its own stream of the
+    /// learner's seed; it writes the parameters after each of the first `dense` updates and
+    /// then sparsely ([`Self::is_snapshot`]).
+    pub fn create(out: &Path, td3: &Td3, updates: u64, dense: u64) -> Result<Self> {
         let dir = out.join("lockstep");
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
-        Ok(Self {
+        let mut recorder = Self {
             dir,
             updates,
-            noise_rng: ChaCha8Rng::seed_from_u64(seed ^ 0x010C_57E9),
+            noise_rng: ChaCha8Rng::seed_from_u64(td3.config().seed ^ 0x010C_57E9),
             indices: Vec::new(),
             noise: Vec::new(),
             losses: Vec::new(),
             snapshots: Vec::new(),
             dense,
-        })
+        };
+        recorder.snapshot(td3)?;
+        Ok(recorder)
     }
 
     /// Whether the parameters are written after `update` updates: every one of the first

@@ -246,13 +246,7 @@ fn the_export_holds_records_of_the_stated_widths_with_garlas_critics() {
     for (update, rows) in indices.chunks(4).enumerate() {
         let mut batch = garla_replay::Batch::with_capacity(4, 2, 1);
         for &row in rows {
-            let r = &pool[row * 7..][..7];
-            batch.obs.extend_from_slice(&r[..2]);
-            batch.action.push(r[2]);
-            batch.reward.push(r[3]);
-            batch.next_obs.extend_from_slice(&r[4..6]);
-            batch.terminated.push(r[6]);
-            batch.size += 1;
+            export::push_pool_row(&mut batch, &pool[row * 7..][..7]);
         }
         replay
             .update_with_noise(&batch, &noise[update * 4..(update + 1) * 4])
