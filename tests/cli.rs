@@ -47,6 +47,10 @@ fn bench_learner_names_the_missing_pytorch_reference_and_how_to_get_it() {
         .expect("garla runs");
     let report = json_report(&out);
     assert!(report["updates_per_s"].as_f64().unwrap() > 0.0, "{report}");
+    for native in ["native_one_thread_updates_per_s", "native_updates_per_s"] {
+        assert!(report[native].as_f64().unwrap() > 0.0, "{report}");
+    }
+    assert!(report["native_ratio"].is_null(), "{report}");
     let reference = &report["reference"];
     assert_eq!(reference["status"], "unavailable", "{report}");
     assert!(reference["updates_per_s"].is_null());

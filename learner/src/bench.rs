@@ -10,7 +10,7 @@ use serde::Serialize;
 use tracing::info;
 
 use crate::flops::{gemm_gflops, td3_update_flops};
-use crate::{Td3, Td3Config};
+use crate::{NativeTd3, Td3, Td3Config};
 
 /// Result of [`bench_updates`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -46,6 +46,27 @@ pub struct BenchReport {
     /// `gflops_per_s ÷ gemm_gflops_per_s`: how close the update comes to its own largest
     /// matmul run alone.
     pub share_of_gemm: f64,
+    /// The same update by [`NativeTd3`] (gemm called directly) on one thread, updates/s.
+    pub native_one_thread_updates_per_s: f64,
+    /// [`NativeTd3`] on `native_threads` row shards, updates/s.
+    pub native_updates_per_s: f64,
+    /// Row shards (threads) of `native_updates_per_s`: the machine's cores.
+    pub native_threads: usize,
+}
+
+/// Times `update` over `batches` (in turn) for about `seconds` after four warm-up calls;
+/// an even number of calls, so that actor updates are amortised. Returns updates/s.
+fn time_updates(batches: &[Batch], seconds: f64, mut update: impl FnMut(&Batch)) -> (u64, f64) {
+    for b in batches.iter().take(4) {
+        update(b);
+    }
+    let start = Instant::now();
+    let mut updates = 0u64;
+    while start.elapsed().as_secs_f64() < seconds || !updates.is_multiple_of(2) {
+        update(&batches[updates as usize % batches.len()]);
+        updates += 1;
+    }
+    (updates, start.elapsed().as_secs_f64())
 }
 
 /// The burn device named by `GARLA_BURN_BACKEND`: `flex` (the default), or `ndarray` when
@@ -96,23 +117,32 @@ pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usi
     };
     let hidden = config.hidden;
     let policy_delay = config.policy_delay;
-    let mut td3 = Td3::new(config, obs_dim, action_dim, &device).expect("default config is valid");
+    let td3_of = |threads| {
+        let config = Td3Config {
+            threads,
+            ..config.clone()
+        };
+        Td3::new(config, obs_dim, action_dim, &device).expect("default config is valid")
+    };
     let batches: Vec<Batch> = (0..8)
         .map(|i| random_batch(batch, obs_dim, action_dim, i))
         .collect();
-    for b in batches.iter().take(4) {
+    let mut td3 = td3_of(threads);
+    let (updates, elapsed) = time_updates(&batches, seconds, |b| {
         td3.update(b).expect("batch matches the learner");
-    }
-    let start = Instant::now();
-    let mut updates = 0u64;
-    while start.elapsed().as_secs_f64() < seconds || !updates.is_multiple_of(2) {
-        td3.update(&batches[updates as usize % batches.len()])
-            .expect("batch matches the learner");
-        updates += 1;
-    }
+    });
     // Make sure the work is done (flex is eager; a read also syncs lazy backends).
     let _ = td3.last_losses();
-    let elapsed = start.elapsed().as_secs_f64();
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let native_rate = |threads| {
+        let mut native = NativeTd3::from_fresh(&td3_of(threads)).expect("a fresh learner");
+        let (updates, elapsed) = time_updates(&batches, seconds, |b| {
+            native.update(b).expect("batch matches the learner");
+        });
+        updates as f64 / elapsed
+    };
+    let native_one_thread_updates_per_s = native_rate(1);
+    let native_updates_per_s = native_rate(cores);
     let updates_per_s = updates as f64 / elapsed;
     let flops_per_update = td3_update_flops(batch, obs_dim, action_dim, hidden, policy_delay);
     let gflops_per_s = updates_per_s * flops_per_update / 1e9;
@@ -138,6 +168,9 @@ pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usi
         gflops_per_s,
         gemm_gflops_per_s,
         share_of_gemm: gflops_per_s / gemm_gflops_per_s,
+        native_one_thread_updates_per_s,
+        native_updates_per_s,
+        native_threads: cores,
     };
     info!(updates_per_s = report.updates_per_s, "learner bench");
     report

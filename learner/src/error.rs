@@ -47,6 +47,15 @@ pub enum LearnerError {
         /// Minimum of each.
         min: usize,
     },
+    /// [`crate::NativeTd3::from_fresh`] was given a learner that had already been updated.
+    #[error(
+        "a native TD3 can only start from a learner that has not been updated; this one has \
+         made {updates} updates, and its Adam moments are not copied: build it from a fresh Td3"
+    )]
+    NotFresh {
+        /// Updates the learner had made.
+        updates: u64,
+    },
     /// The grasp selector has no candidate to choose from.
     #[error("grasp selector: {0}")]
     Selector(String),

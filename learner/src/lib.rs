@@ -3,7 +3,8 @@
 //! and the learner throughput benchmark.
 //!
 //! Everything trains with burn's autodiff on a CPU device (`burn::tensor::Device::flex()` by
-//! default; see docs/benchmarks for why).
+//! default; see docs/benchmarks for why). [`NativeTd3`] is the same TD3 update written by
+//! hand on gemm, tested equal to burn's and measured beside it (`garla bench learner`).
 
 #![warn(missing_docs)]
 
@@ -13,6 +14,7 @@ mod codec;
 mod error;
 #[cfg(feature = "bench")]
 pub mod flops;
+pub mod native;
 mod policy;
 mod shard;
 pub mod td3;
@@ -21,6 +23,7 @@ pub mod td3;
 pub use bench::{BenchReport, bench_updates};
 pub use burn::tensor::Device;
 pub use error::LearnerError;
+pub use native::NativeTd3;
 pub use policy::{MAX_LAYER_WIDTH, Policy, PolicyShape};
 pub use td3::{Losses, Td3, Td3Config};
 pub mod togc;

@@ -173,6 +173,40 @@ pub fn clipped_double_q_target(
     }
 }
 
+/// What the smoothing-noise stream's seed is XORed with (`seed ^ NOISE_STREAM`).
+pub(crate) const NOISE_STREAM: u64 = 0x7d3_5eed;
+
+/// A batch's row widths and the smoothing noise's length, against the learner's sizes.
+pub(crate) fn check_batch_shape(
+    batch: &Batch,
+    obs_dim: usize,
+    action_dim: usize,
+    noise: &[f32],
+) -> Result<(), LearnerError> {
+    for (what, expected, got) in [
+        ("batch.obs row", obs_dim, batch.obs_width),
+        ("batch.action row", action_dim, batch.action_width),
+    ] {
+        if got != expected {
+            return Err(LearnerError::Dimension {
+                what,
+                expected,
+                got,
+                hint: "build the replay buffer with the same dimensions as the learner",
+            });
+        }
+    }
+    if noise.len() != batch.size * action_dim {
+        return Err(LearnerError::Dimension {
+            what: "target smoothing noise",
+            expected: batch.size * action_dim,
+            got: noise.len(),
+            hint: "pass batch.size × action_dim noise values",
+        });
+    }
+    Ok(())
+}
+
 /// Target policy smoothing noise: `clip(N(0, policy_noise), −noise_clip, noise_clip)`.
 pub fn clipped_noise(
     n: usize,
@@ -263,7 +297,7 @@ impl Td3 {
         let qf_target = qf.valid();
         let adam = AdamConfig::new().with_epsilon(1e-8);
         Ok(Self {
-            rng: ChaCha8Rng::seed_from_u64(config.seed ^ 0x7d3_5eed),
+            rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_STREAM),
             config,
             obs_dim,
             action_dim,
@@ -306,23 +340,6 @@ impl Td3 {
         self.actor_updates
     }
 
-    fn check_batch(&self, batch: &Batch) -> Result<(), LearnerError> {
-        for (what, expected, got) in [
-            ("batch.obs row", self.obs_dim, batch.obs_width),
-            ("batch.action row", self.action_dim, batch.action_width),
-        ] {
-            if got != expected {
-                return Err(LearnerError::Dimension {
-                    what,
-                    expected,
-                    got,
-                    hint: "build the replay buffer with the same dimensions as the learner",
-                });
-            }
-        }
-        Ok(())
-    }
-
     /// The module a shard differentiates: itself for one shard; with several, a fork, whose
     /// parameters are fresh autodiff leaves (same ids) so that each shard builds its own
     /// autodiff graph (burn locks a graph during backward; shared leaves would share it).
@@ -357,17 +374,9 @@ impl Td3 {
     /// an implementation outside garla fed the same batches and noise must then compute the
     /// same update (docs/results/critic-values/torch_lockstep.py).
     pub fn update_with_noise(&mut self, batch: &Batch, noise: &[f32]) -> Result<(), LearnerError> {
-        self.check_batch(batch)?;
+        check_batch_shape(batch, self.obs_dim, self.action_dim, noise)?;
         let b = batch.size;
         let ad = self.action_dim;
-        if noise.len() != b * ad {
-            return Err(LearnerError::Dimension {
-                what: "target smoothing noise",
-                expected: b * ad,
-                got: noise.len(),
-                hint: "pass batch.size × action_dim noise values",
-            });
-        }
         let shards = shard_rows(b, self.config.threads);
 
         // ---- Critic update: both critics regress on the same clipped double-Q target y. ----
@@ -580,6 +589,41 @@ fn actor_shard(
         .neg();
     let grads = GradientsParams::from_grads(actor_loss.backward(), &actor);
     (grads, actor_loss.inner(), ctx.device)
+}
+
+/// burn's gradients of one update's critic loss (w.r.t. `qf`) and actor loss (w.r.t. the
+/// actor) on the whole batch, as named host tensors in [`Td3::named_parameters`]' names: the
+/// reference that `native_tests.rs` compares the native TD3's gradients with.
+#[cfg(test)]
+pub(crate) fn burn_gradients(td3: &Td3, batch: &Batch, noise: &[f32]) -> Vec<NamedTensor> {
+    fn read<const D: usize>(
+        grads: &GradientsParams,
+        net: &garla_nets::ThreeLayers<D>,
+        prefix: &str,
+    ) -> Vec<NamedTensor> {
+        net.param_ids()
+            .into_iter()
+            .map(|(field, id)| {
+                let g = grads.get::<D>(id).expect("every parameter has a gradient");
+                NamedTensor {
+                    name: format!("{prefix}.{field}"),
+                    shape: g.dims().to_vec(),
+                    values: to_vec(g),
+                }
+            })
+            .collect()
+    }
+    let ctx = || td3.shard_ctx(batch, 0, batch.size);
+    let nets = (
+        td3.actor_target.clone(),
+        td3.qf_target.clone(),
+        td3.qf.clone(),
+    );
+    let (critic, _, _) = critic_shard(ctx(), noise.to_vec(), nets);
+    let (actor, _, _) = actor_shard(ctx(), (td3.actor.clone(), td3.qf.clone().no_grad()));
+    let mut all = read(&actor, &td3.actor, "actor");
+    all.extend(read(&critic, &td3.qf, "qf"));
+    all
 }
 
 #[cfg(test)]

@@ -299,7 +299,7 @@ fn update_with_the_learners_own_noise_is_update() {
     let batch = random_batch(8, 4, 2, 11);
     let (mut drawn, mut given) = (small(), small());
     // The noise `update` draws first from a learner of this seed.
-    let mut rng = ChaCha8Rng::seed_from_u64(drawn.config.seed ^ 0x7d3_5eed);
+    let mut rng = ChaCha8Rng::seed_from_u64(drawn.config.seed ^ NOISE_STREAM);
     let c = drawn.config.clone();
     let noise = clipped_noise(8 * 2, c.policy_noise, c.noise_clip, &mut rng);
     for _ in 0..2 {

@@ -8,7 +8,7 @@
 //! weights before biases. The field names `w1`, `b1`, …, `b3` are the record's paths: the
 //! checkpoints and weight broadcasts already written are read by them.
 
-use burn::module::{Module, Param};
+use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
@@ -103,6 +103,19 @@ impl<const D: usize> ThreeLayers<D> {
             }
         })
         .collect()
+    }
+
+    /// The parameters' ids in [`Self::named_tensors`]'s order and names (`w1`, `b1`, …): to
+    /// read a parameter's gradient from burn's `GradientsParams`.
+    pub fn param_ids(&self) -> [(&'static str, ParamId); 6] {
+        [
+            ("w1", self.w1.id),
+            ("b1", self.b1.id),
+            ("w2", self.w2.id),
+            ("b2", self.b2.id),
+            ("w3", self.w3.id),
+            ("b3", self.b3.id),
+        ]
     }
 
     /// Polyak update of `self` (a target network) towards `online`.

@@ -15,8 +15,11 @@ pub struct LearnerBench {
     /// garla's TD3 update.
     #[serde(flatten)]
     pub garla: BenchReport,
-    /// PyTorch's, measured right after on the same threads (or why not).
+    /// PyTorch's, measured right after on the same threads (or why not); its `ratio` is
+    /// burn's update (the one training runs use) over PyTorch's.
     pub reference: Reference,
+    /// The native update on all cores over PyTorch's (when PyTorch was measured).
+    pub native_ratio: Option<f64>,
 }
 
 /// The door policy's input size: observation plus desired goal, read off the real env.
@@ -57,7 +60,14 @@ pub fn run(
             "--no-reference".into(),
         )
     };
-    let bench = LearnerBench { garla, reference };
+    let native_ratio = reference
+        .updates_per_s
+        .map(|torch| garla.native_updates_per_s / torch);
+    let bench = LearnerBench {
+        garla,
+        reference,
+        native_ratio,
+    };
     if json {
         println!("{}", serde_json::to_string(&bench)?);
     } else {
@@ -82,6 +92,17 @@ pub fn run(
             report.hidden[0],
             report.hidden[1],
             report.gemm_gflops_per_s
+        );
+        println!(
+            "  native update (gemm directly, not yet used by training): {:.1} updates/s on 1 \
+             thread, {:.1} on {} ({:.2}x){}",
+            report.native_one_thread_updates_per_s,
+            report.native_updates_per_s,
+            report.native_threads,
+            report.native_updates_per_s / report.native_one_thread_updates_per_s,
+            bench
+                .native_ratio
+                .map_or(String::new(), |r| format!(", {r:.2}x PyTorch"))
         );
         println!("{}", torch_reference::describe(&bench.reference));
     }
