@@ -62,9 +62,9 @@ fn native_gradients(native: &NativeTd3, batch: &Batch, noise: &[f32]) -> Vec<Nam
     }
     let as_mlp = |g: &Grads, like: &Mlp| {
         let mut m = like.clone();
-        for i in 0..3 {
-            m.layers[i].w.clone_from(&g.w[i]);
-            m.layers[i].b.clone_from(&g.b[i]);
+        for ((layer, w), b) in m.layers.iter_mut().zip(&g.w).zip(&g.b) {
+            layer.w.clone_from(w);
+            layer.b.clone_from(b);
         }
         m
     };

@@ -9,7 +9,6 @@ use gemm::Parallelism;
 /// `c = (accumulate ? c : 0) + op(a) · op(b)` on row-major buffers: `op(a)` is `m × k`
 /// (stored `k × m` when `a_transposed`), `op(b)` is `k × n` (stored `n × k` when
 /// `b_transposed`), `c` is `m × n`.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn matmul(
     (m, n, k): (usize, usize, usize),
     c: &mut [f32],
@@ -98,9 +97,13 @@ pub(crate) struct Grads {
 impl Grads {
     /// Adds `other` element by element (summing the shards of one batch).
     pub(crate) fn add(&mut self, other: &Grads) {
-        for i in 0..3 {
-            add_into(&mut self.w[i], &other.w[i]);
-            add_into(&mut self.b[i], &other.b[i]);
+        for (mine, theirs) in self
+            .w
+            .iter_mut()
+            .chain(&mut self.b)
+            .zip(other.w.iter().chain(&other.b))
+        {
+            add_into(mine, theirs);
         }
     }
 }
