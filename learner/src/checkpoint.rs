@@ -122,12 +122,19 @@ pub fn checkpoint_bytes(
     };
     let mut w = Writer::new(MAGIC);
     w.bytes(&serde_json::to_vec(&meta).map_err(|e| LearnerError::Record(e.to_string()))?);
-    w.bytes(&record_bytes(td3.actor.clone())?);
-    w.bytes(&record_bytes(td3.actor_target.clone())?);
-    w.bytes(&record_bytes(td3.qf.clone())?);
-    w.bytes(&record_bytes(td3.qf_target.clone())?);
-    w.bytes(&optim_bytes(&td3.actor_optimizer)?);
-    w.bytes(&optim_bytes(&td3.q_optimizer)?);
+    // With a native engine the burn networks carry its weights and its Adam states are
+    // written as burn-optim's records, so a checkpoint reads back with either engine.
+    let nets = td3.burn_nets();
+    w.bytes(&record_bytes(nets.actor)?);
+    w.bytes(&record_bytes(nets.actor_target)?);
+    w.bytes(&record_bytes(nets.qf)?);
+    w.bytes(&record_bytes(nets.qf_target)?);
+    let (actor_state, q_state) = match &td3.native {
+        Some(native) => native.optimizer_records(td3)?,
+        None => (None, None),
+    };
+    w.bytes(&actor_state.map_or_else(|| optim_bytes(&td3.actor_optimizer), Ok)?);
+    w.bytes(&q_state.map_or_else(|| optim_bytes(&td3.q_optimizer), Ok)?);
     if let Some(t) = togc {
         w.bytes(&record_bytes(t.net.clone())?);
         w.bytes(&optim_bytes(&t.optimizer)?);
@@ -165,10 +172,14 @@ fn restore(bytes: &[u8], device: &Device) -> Result<Restored, String> {
     td3.actor_target = load_bytes(td3.actor_target, r.bytes()?).map_err(e)?;
     td3.qf = load_bytes(td3.qf, r.bytes()?).map_err(e)?;
     td3.qf_target = load_bytes(td3.qf_target, r.bytes()?).map_err(e)?;
-    td3.actor_optimizer = optim_load(td3.actor_optimizer, r.bytes()?).map_err(e)?;
-    td3.q_optimizer = optim_load(td3.q_optimizer, r.bytes()?).map_err(e)?;
+    let (actor_state, q_state) = (r.bytes()?, r.bytes()?);
+    td3.actor_optimizer = optim_load(td3.actor_optimizer, actor_state).map_err(e)?;
+    td3.q_optimizer = optim_load(td3.q_optimizer, q_state).map_err(e)?;
     td3.updates = meta.updates;
     td3.actor_updates = meta.actor_updates;
+    if td3.native.is_some() {
+        td3.native = Some(crate::NativeTd3::restore(&td3, actor_state, q_state).map_err(e)?);
+    }
     td3.rng = meta.td3_rng.restore()?;
     let togc = match meta.togc {
         None => None,

@@ -25,7 +25,7 @@ pub use burn::tensor::Device;
 pub use error::LearnerError;
 pub use native::NativeTd3;
 pub use policy::{MAX_LAYER_WIDTH, Policy, PolicyShape};
-pub use td3::{Losses, Td3, Td3Config};
+pub use td3::{Engine, Losses, Td3, Td3Config};
 pub mod togc;
 pub mod weight_grasp;
 pub use togc::{

@@ -4,7 +4,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::bench::random_batch;
-use crate::td3::burn_gradients;
+use crate::td3::{Engine, burn_gradients};
 
 /// A config whose steps are large enough to see (lr 1e-3, τ = 0.5) on networks whose
 /// widths differ from each other and from gemm's tile sizes.
@@ -149,4 +149,98 @@ fn a_native_td3_refuses_an_updated_learner_and_a_misshapen_batch() {
     td3.update(&random_batch(37, 13, 4, 1)).unwrap();
     let err = NativeTd3::from_fresh(&td3).unwrap_err();
     assert!(err.to_string().contains("made 1 updates"), "{err}");
+}
+
+fn engine(engine: Engine, threads: usize) -> Td3Config {
+    Td3Config {
+        engine,
+        ..config(threads)
+    }
+}
+
+#[test]
+fn a_td3_with_the_native_engine_updates_like_burn_and_acts_with_its_own_weights() {
+    let device = Device::flex();
+    let mut burn = Td3::new(engine(Engine::Burn, 1), 13, 4, &device).unwrap();
+    let mut native = Td3::new(engine(Engine::Native, 2), 13, 4, &device).unwrap();
+    for k in 0..5 {
+        let batch = random_batch(37, 13, 4, 200 + k);
+        burn.update(&batch).unwrap();
+        native.update(&batch).unwrap();
+    }
+    assert_eq!((native.updates(), native.policy_version()), (5, 2));
+    let (worst, name) =
+        worst_relative_difference(&native.named_parameters(), &burn.named_parameters());
+    assert!(worst <= 1e-5, "{name} differs by {worst:e}");
+    // The policy a native learner exports is its own (not the burn fields' first weights).
+    let states: Vec<Vec<f32>> = (0..6).map(|i| vec![0.1 * i as f32; 13]).collect();
+    let q = |td3: &Td3| td3.q_values_of_policy(&states).unwrap();
+    let (ours, theirs) = (q(&native), q(&burn));
+    let fresh = q(&Td3::new(engine(Engine::Burn, 1), 13, 4, &device).unwrap());
+    for ((a, b), f) in ours
+        .iter()
+        .flatten()
+        .zip(theirs.iter().flatten())
+        .zip(fresh.iter().flatten())
+    {
+        assert!(
+            (a - b).abs() <= 1e-5 * b.abs().max(1.0),
+            "{ours:?} vs {theirs:?}"
+        );
+        assert!(
+            (a - f).abs() > 1e-4,
+            "the exported critics did not move: {ours:?}"
+        );
+    }
+    assert!(native.last_losses().unwrap().qf_loss.is_finite());
+}
+
+#[test]
+fn a_native_checkpoint_resumes_bit_for_bit_and_its_adam_state_loads_into_burn() {
+    let device = Device::flex();
+    let mut td3 = Td3::new(engine(Engine::Native, 2), 13, 4, &device).unwrap();
+    let batches: Vec<Batch> = (0..9).map(|k| random_batch(37, 13, 4, 300 + k)).collect();
+    // Five updates: the critics stepped five times, the actor twice.
+    for batch in &batches[..5] {
+        td3.update(batch).unwrap();
+    }
+    let bytes = crate::checkpoint::checkpoint_bytes(&td3, None, &Default::default()).unwrap();
+    // (restoring loads the native Adam records into burn's optimizers too, which refuse a
+    // record that names no parameter of theirs)
+    let mut resumed = crate::checkpoint::restore_bytes(&bytes, &device)
+        .unwrap()
+        .td3;
+    assert!(resumed.native.is_some());
+    assert_eq!(resumed.named_parameters(), td3.named_parameters());
+    for batch in &batches[5..] {
+        td3.update(batch).unwrap();
+        resumed.update(batch).unwrap();
+    }
+    assert_eq!(resumed.named_parameters(), td3.named_parameters());
+    assert_eq!(resumed.last_losses(), td3.last_losses());
+    // A checkpoint written before any update restores as well.
+    let fresh = Td3::new(engine(Engine::Native, 1), 13, 4, &device).unwrap();
+    let bytes = crate::checkpoint::checkpoint_bytes(&fresh, None, &Default::default()).unwrap();
+    let restored = crate::checkpoint::restore_bytes(&bytes, &device)
+        .unwrap()
+        .td3;
+    assert_eq!(restored.named_parameters(), fresh.named_parameters());
+}
+
+#[test]
+fn the_engine_is_a_toml_setting_and_burn_stays_the_default() {
+    let c: Td3Config = toml::from_str("engine = \"native\"").unwrap();
+    assert_eq!(c.engine, Engine::Native);
+    assert_eq!(Td3Config::default().engine, Engine::Burn);
+    // The default is not written, so configs and checkpoints written before it read the same.
+    assert!(
+        !toml::to_string(&Td3Config::default())
+            .unwrap()
+            .contains("engine")
+    );
+    let err = toml::from_str::<Td3Config>("engine = \"torch\"").unwrap_err();
+    assert!(
+        err.to_string().contains("burn") && err.to_string().contains("native"),
+        "{err}"
+    );
 }

@@ -18,6 +18,7 @@ use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::LearnerError;
+use crate::native::NativeTd3;
 use crate::policy::Policy;
 use crate::shard::{ShardCtx, run_shards, shard_rows};
 use garla_nets::{EnsembleMlp3, Mlp3, NamedTensor, matrix, to_vec};
@@ -56,6 +57,29 @@ pub struct Td3Config {
     /// targets the same way (`clip_return`). docs/results/critic-values.md measures it.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_clip: Option<[f32; 2]>,
+    /// Which implementation computes the update: `"burn"` (the default: burn's autodiff) or
+    /// `"native"` ([`crate::NativeTd3`]: the same maths on gemm directly, about twice as fast
+    /// on two cores; docs/benchmarks-learner.md). Floats differ between the two at the 1e-7
+    /// level, so a run's numbers depend on it.
+    #[serde(skip_serializing_if = "Engine::is_burn")]
+    pub engine: Engine,
+}
+
+/// The implementation of [`Td3::update`] (`[learner.td3] engine`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Engine {
+    /// burn's autodiff on the flex backend.
+    #[default]
+    Burn,
+    /// [`crate::NativeTd3`], on `threads` row shards.
+    Native,
+}
+
+impl Engine {
+    fn is_burn(&self) -> bool {
+        *self == Engine::Burn
+    }
 }
 
 impl Default for Td3Config {
@@ -74,6 +98,7 @@ impl Default for Td3Config {
             seed: 0,
             threads: 1,
             target_clip: None,
+            engine: Engine::Burn,
         }
     }
 }
@@ -238,6 +263,14 @@ pub struct Losses {
     pub actor_loss: f32,
 }
 
+/// The actor, the critics and their targets as burn modules ([`Td3::burn_nets`]).
+pub(crate) struct BurnNets {
+    pub(crate) actor: Mlp3,
+    pub(crate) actor_target: Mlp3,
+    pub(crate) qf: EnsembleMlp3,
+    pub(crate) qf_target: EnsembleMlp3,
+}
+
 /// The TD3 learner: online and target networks, their Adam optimizers and counters.
 pub struct Td3 {
     pub(crate) config: Td3Config,
@@ -257,6 +290,9 @@ pub struct Td3 {
     pub(crate) actor_updates: u64,
     last_qf_loss: Option<Tensor<1>>,
     last_actor_loss: Option<Tensor<1>>,
+    /// With `engine = "native"`: the learner that makes the updates; the burn fields above
+    /// then hold the starting weights and only lend their parameter ids to [`Td3::burn_nets`].
+    pub(crate) native: Option<NativeTd3>,
 }
 
 impl std::fmt::Debug for Td3 {
@@ -296,7 +332,7 @@ impl Td3 {
         let actor_target = actor.valid();
         let qf_target = qf.valid();
         let adam = AdamConfig::new().with_epsilon(1e-8);
-        Ok(Self {
+        let mut td3 = Self {
             rng: ChaCha8Rng::seed_from_u64(config.seed ^ NOISE_STREAM),
             config,
             obs_dim,
@@ -312,7 +348,12 @@ impl Td3 {
             actor_updates: 0,
             last_qf_loss: None,
             last_actor_loss: None,
-        })
+            native: None,
+        };
+        if td3.config.engine == Engine::Native {
+            td3.native = Some(NativeTd3::from_fresh(&td3)?);
+        }
+        Ok(td3)
     }
 
     /// The configuration.
@@ -375,6 +416,11 @@ impl Td3 {
     /// same update (docs/results/critic-values/torch_lockstep.py).
     pub fn update_with_noise(&mut self, batch: &Batch, noise: &[f32]) -> Result<(), LearnerError> {
         check_batch_shape(batch, self.obs_dim, self.action_dim, noise)?;
+        if let Some(native) = &mut self.native {
+            native.update_with_noise(batch, noise)?;
+            (self.updates, self.actor_updates) = (native.updates(), native.actor_updates());
+            return Ok(());
+        }
         let b = batch.size;
         let ad = self.action_dim;
         let shards = shard_rows(b, self.config.threads);
@@ -433,6 +479,14 @@ impl Td3 {
     /// fixed order (`actor.*`, `actor_target.*`, `qf.*`, `qf_target.*`; `qf` member 0 is
     /// `qf1`): for starting another implementation from the same weights and comparing.
     pub fn named_parameters(&self) -> Vec<NamedTensor> {
+        match &self.native {
+            Some(native) => native.named_parameters(),
+            None => self.burn_named_parameters(),
+        }
+    }
+
+    /// [`Td3::named_parameters`] of the burn fields.
+    pub(crate) fn burn_named_parameters(&self) -> Vec<NamedTensor> {
         let mut all = self.actor.named_tensors("actor");
         all.extend(self.actor_target.named_tensors("actor_target"));
         all.extend(self.qf.named_tensors("qf"));
@@ -442,6 +496,9 @@ impl Td3 {
 
     /// Losses of the last update, copied to the host (one device read; call it sparingly).
     pub fn last_losses(&self) -> Option<Losses> {
+        if let Some(native) = &self.native {
+            return native.last_losses();
+        }
         let qf_loss = to_vec(self.last_qf_loss.clone()?)[0];
         let actor_loss = self
             .last_actor_loss
@@ -455,9 +512,10 @@ impl Td3 {
 
     /// A frozen copy of the current actor (and critics), for acting and for WeightGrasp.
     pub fn policy(&self) -> Policy {
+        let nets = self.burn_nets();
         Policy {
-            actor: self.actor.valid(),
-            qf: self.qf.valid(),
+            actor: nets.actor.valid(),
+            qf: nets.qf.valid(),
             obs_dim: self.obs_dim,
             action_dim: self.action_dim,
             hidden: self.config.hidden,
@@ -469,11 +527,35 @@ impl Td3 {
     /// The target networks (`π_φ'`, `Q_θ'1`, `Q_θ'2`) as a frozen policy, for audits of the TD
     /// target (`garla critic-audit`).
     pub fn target_policy(&self) -> Policy {
+        let nets = self.burn_nets();
         Policy {
-            actor: self.actor_target.clone(),
-            qf: self.qf_target.clone(),
+            actor: nets.actor_target,
+            qf: nets.qf_target,
             ..self.policy()
         }
+    }
+
+    /// The four networks as burn modules holding the current weights: the fields, or with a
+    /// native engine the fields' parameters (same ids) carrying the native weights.
+    pub(crate) fn burn_nets(&self) -> BurnNets {
+        let mut nets = BurnNets {
+            actor: self.actor.clone(),
+            actor_target: self.actor_target.clone(),
+            qf: self.qf.clone(),
+            qf_target: self.qf_target.clone(),
+        };
+        if let Some(native) = &self.native {
+            let values = native.named_parameters();
+            const FIT: &str = "native weights fit the networks they were copied from";
+            nets.actor = nets.actor.with_values(&values, "actor").expect(FIT);
+            nets.actor_target = nets
+                .actor_target
+                .with_values(&values, "actor_target")
+                .expect(FIT);
+            nets.qf = nets.qf.with_values(&values, "qf").expect(FIT);
+            nets.qf_target = nets.qf_target.with_values(&values, "qf_target").expect(FIT);
+        }
+        nets
     }
 
     /// `π(s)` for one policy input, plus `N(0, exploration_noise)` clipped to `[-1, 1]` when

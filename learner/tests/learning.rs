@@ -2,7 +2,7 @@
 
 mod point_mass;
 
-use garla_learner::{Device, Td3, Td3Config};
+use garla_learner::{Device, Engine, Td3, Td3Config};
 use garla_replay::{GoalStrategy, ReplayBuffer, ReplayConfig, ReplayDims};
 use garla_types::{Episode, GoalEnv, Transition};
 use rand::{Rng, SeedableRng};
@@ -53,7 +53,7 @@ enum Mode {
 
 /// Trains for `EPISODES` episodes (one update per environment step) and returns the greedy
 /// success rate over 100 evaluation episodes with unseen seeds.
-fn train(her: GoalStrategy) -> f64 {
+fn train(her: GoalStrategy, engine: Engine) -> f64 {
     let mut env = PointMass::new(MAX_STEPS);
     let config = Td3Config {
         actor_lr: 1e-3,
@@ -63,6 +63,7 @@ fn train(her: GoalStrategy) -> f64 {
         hidden: [64, 64],
         exploration_noise: 0.2,
         seed: 3,
+        engine,
         ..Td3Config::default()
     };
     let batch_size = config.batch_size;
@@ -108,9 +109,16 @@ fn train(her: GoalStrategy) -> f64 {
 
 #[test]
 fn td3_with_her_learns_point_mass_reaching_and_without_her_does_not() {
-    let with_her = train(GoalStrategy::Future { k: 4 });
-    let without_her = train(GoalStrategy::None);
+    let with_her = train(GoalStrategy::Future { k: 4 }, Engine::Burn);
+    let without_her = train(GoalStrategy::None, Engine::Burn);
     println!("success: with HER {with_her:.2}, without HER {without_her:.2}");
     assert!(with_her >= 0.9, "TD3 + HER success {with_her}");
     assert!(without_her <= 0.5, "TD3 without HER success {without_her}");
+}
+
+#[test]
+fn td3_with_her_learns_point_mass_reaching_on_the_native_engine_too() {
+    let with_her = train(GoalStrategy::Future { k: 4 }, Engine::Native);
+    println!("success: native engine with HER {with_her:.2}");
+    assert!(with_her >= 0.9, "native TD3 + HER success {with_her}");
 }

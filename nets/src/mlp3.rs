@@ -10,7 +10,7 @@
 
 use burn::module::{Module, Param, ParamId};
 use burn::tensor::activation::relu;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Device, Tensor, TensorData};
 use rand_chacha::ChaCha8Rng;
 
 use crate::dense::{affine, to_vec, uniform};
@@ -116,6 +116,42 @@ impl<const D: usize> ThreeLayers<D> {
             ("w3", self.w3.id),
             ("b3", self.b3.id),
         ]
+    }
+
+    /// This module with each parameter's values replaced by the tensor named
+    /// `{prefix}.{field}` in `tensors` (the layout of [`Self::named_tensors`]), keeping every
+    /// parameter's id (which optimizer records are keyed by) and whether it takes gradients.
+    pub fn with_values(self, tensors: &[NamedTensor], prefix: &str) -> Result<Self, String> {
+        let replace = |param: Param<Tensor<D>>, field: &str| -> Result<Param<Tensor<D>>, String> {
+            let name = format!("{prefix}.{field}");
+            let t = tensors
+                .iter()
+                .find(|t| t.name == name)
+                .ok_or_else(|| format!("no tensor named {name}"))?;
+            let dims = param.val().dims().to_vec();
+            if t.shape != dims || t.values.len() != dims.iter().product::<usize>() {
+                return Err(format!(
+                    "{name} has shape {:?}, the network {dims:?}",
+                    t.shape
+                ));
+            }
+            Ok(param.map(|old| {
+                let new = Tensor::from_data(TensorData::new(t.values.clone(), dims), &old.device());
+                if old.is_require_grad() {
+                    new.require_grad()
+                } else {
+                    new
+                }
+            }))
+        };
+        Ok(Self {
+            w1: replace(self.w1, "w1")?,
+            b1: replace(self.b1, "b1")?,
+            w2: replace(self.w2, "w2")?,
+            b2: replace(self.b2, "b2")?,
+            w3: replace(self.w3, "w3")?,
+            b3: replace(self.b3, "b3")?,
+        })
     }
 
     /// Polyak update of `self` (a target network) towards `online`.

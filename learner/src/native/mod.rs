@@ -66,7 +66,12 @@ impl NativeTd3 {
                 updates: td3.updates(),
             });
         }
-        let tensors = td3.named_parameters();
+        Ok(Self::from_fresh_weights(td3))
+    }
+
+    /// `td3`'s burn weights, config and noise stream, fresh Adam states and counters.
+    fn from_fresh_weights(td3: &Td3) -> Self {
+        let tensors = td3.burn_named_parameters();
         let find = |name: String| -> &NamedTensor {
             tensors
                 .iter()
@@ -96,7 +101,7 @@ impl NativeTd3 {
         let actor = mlp("actor", None, true);
         let qf = [mlp("qf", Some(0), false), mlp("qf", Some(1), false)];
         let config = td3.config().clone();
-        Ok(Self {
+        Self {
             actor_target: mlp("actor_target", None, true),
             qf_target: [
                 mlp("qf_target", Some(0), false),
@@ -113,12 +118,78 @@ impl NativeTd3 {
             updates: 0,
             actor_updates: 0,
             last_losses: None,
-        })
+        }
+    }
+
+    /// `td3`'s networks and counters (as restored from a checkpoint into its burn fields),
+    /// with the Adam states of burn-optim's records `actor_record` and `q_record` (written
+    /// by [`NativeTd3::optimizer_records`], or by burn's optimizers).
+    pub(crate) fn restore(
+        td3: &Td3,
+        actor_record: &[u8],
+        q_record: &[u8],
+    ) -> Result<Self, LearnerError> {
+        let mut native = Self::from_fresh_weights(td3);
+        let actor_ids = td3.actor.param_ids();
+        let q_ids = td3.qf.param_ids();
+        if td3.actor_updates > 0 {
+            native.actor_optimizer =
+                adam::from_burn_record(actor_record, &actor_ids, 0, &native.actor)?;
+        }
+        if td3.updates > 0 {
+            native.q_optimizer = [
+                adam::from_burn_record(q_record, &q_ids, 0, &native.qf[0])?,
+                adam::from_burn_record(q_record, &q_ids, 1, &native.qf[1])?,
+            ];
+        }
+        native.updates = td3.updates;
+        native.actor_updates = td3.actor_updates;
+        Ok(native)
+    }
+
+    /// The Adam states as burn-optim records of `td3`'s actor and critic parameters (their
+    /// ids), for a checkpoint that [`NativeTd3::restore`] or burn's optimizers read back;
+    /// `None` for a network not stepped yet (burn's empty record is the same state).
+    pub(crate) fn optimizer_records(
+        &self,
+        td3: &Td3,
+    ) -> Result<(Option<Vec<u8>>, Option<Vec<u8>>), LearnerError> {
+        let shapes =
+            |tensors: Vec<NamedTensor>| tensors.into_iter().map(|t| t.shape).collect::<Vec<_>>();
+        let named = self.named_parameters();
+        let of = |prefix: &str| {
+            shapes(
+                named
+                    .iter()
+                    .filter(|t| t.name.split('.').next() == Some(prefix))
+                    .cloned()
+                    .collect(),
+            )
+        };
+        let actor = (self.actor_optimizer.time() > 0)
+            .then(|| {
+                adam::burn_record(
+                    &[&self.actor_optimizer],
+                    &td3.actor.param_ids(),
+                    &of("actor"),
+                )
+            })
+            .transpose()?;
+        let [q1, q2] = &self.q_optimizer;
+        let q = (q1.time() > 0)
+            .then(|| adam::burn_record(&[q1, q2], &td3.qf.param_ids(), &of("qf")))
+            .transpose()?;
+        Ok((actor, q))
     }
 
     /// Critic updates done so far.
     pub fn updates(&self) -> u64 {
         self.updates
+    }
+
+    /// Actor (and target) updates done so far: the policy version.
+    pub fn actor_updates(&self) -> u64 {
+        self.actor_updates
     }
 
     /// Losses of the last update.
