@@ -129,12 +129,23 @@ pub fn checkpoint_bytes(
     w.bytes(&record_bytes(nets.actor_target)?);
     w.bytes(&record_bytes(nets.qf)?);
     w.bytes(&record_bytes(nets.qf_target)?);
-    let (actor_state, q_state) = match &td3.native {
+    let records = match &td3.native {
         Some(native) => native.optimizer_records(td3)?,
-        None => (None, None),
+        None => crate::native::OptimizerRecords {
+            actor: None,
+            qf: None,
+        },
     };
-    w.bytes(&actor_state.map_or_else(|| optim_bytes(&td3.actor_optimizer), Ok)?);
-    w.bytes(&q_state.map_or_else(|| optim_bytes(&td3.q_optimizer), Ok)?);
+    w.bytes(
+        &records
+            .actor
+            .map_or_else(|| optim_bytes(&td3.actor_optimizer), Ok)?,
+    );
+    w.bytes(
+        &records
+            .qf
+            .map_or_else(|| optim_bytes(&td3.q_optimizer), Ok)?,
+    );
     if let Some(t) = togc {
         w.bytes(&record_bytes(t.net.clone())?);
         w.bytes(&optim_bytes(&t.optimizer)?);

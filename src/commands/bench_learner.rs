@@ -94,7 +94,7 @@ pub fn run(
             report.gemm_gflops_per_s
         );
         println!(
-            "  native update (gemm directly, not yet used by training): {:.1} updates/s on 1 \
+            "  native update ([learner.td3] engine = \"native\"): {:.1} updates/s on 1 \
              thread, {:.1} on {} ({:.2}x){}",
             report.native_one_thread_updates_per_s,
             report.native_updates_per_s,

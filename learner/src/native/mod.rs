@@ -10,7 +10,8 @@
 //! It starts from a fresh [`crate::Td3`]'s weights and smoothing-noise stream
 //! ([`NativeTd3::from_fresh`]), and `native_tests.rs` checks that its gradients equal burn's
 //! within 1e-5 and its updates (Adam steps, Polyak targets) equal [`crate::Td3`]'s.
-//! It is measured by `garla bench learner --engine native`; training runs still use burn's.
+//! `garla bench learner` measures it beside burn's; a run uses it with `[learner.td3]
+//! engine = "native"` (and `threads = 2` for two shards), through [`crate::Td3`].
 
 mod adam;
 mod mlp;
@@ -43,6 +44,15 @@ pub struct NativeTd3 {
     updates: u64,
     actor_updates: u64,
     last_losses: Option<Losses>,
+}
+
+/// burn-optim records (burnpack bytes) of a native learner's Adam states, `None` for a network
+/// not stepped yet ([`NativeTd3::optimizer_records`]).
+pub(crate) struct OptimizerRecords {
+    /// The actor's.
+    pub(crate) actor: Option<Vec<u8>>,
+    /// The twin critics' (one record, the members stacked).
+    pub(crate) qf: Option<Vec<u8>>,
 }
 
 /// One shard's critic gradients (`qf1`, `qf2`) and its share of the critic loss.
@@ -150,10 +160,7 @@ impl NativeTd3 {
     /// The Adam states as burn-optim records of `td3`'s actor and critic parameters (their
     /// ids), for a checkpoint that [`NativeTd3::restore`] or burn's optimizers read back;
     /// `None` for a network not stepped yet (burn's empty record is the same state).
-    pub(crate) fn optimizer_records(
-        &self,
-        td3: &Td3,
-    ) -> Result<(Option<Vec<u8>>, Option<Vec<u8>>), LearnerError> {
+    pub(crate) fn optimizer_records(&self, td3: &Td3) -> Result<OptimizerRecords, LearnerError> {
         let shapes =
             |tensors: Vec<NamedTensor>| tensors.into_iter().map(|t| t.shape).collect::<Vec<_>>();
         let named = self.named_parameters();
@@ -179,7 +186,7 @@ impl NativeTd3 {
         let q = (q1.time() > 0)
             .then(|| adam::burn_record(&[q1, q2], &td3.qf.param_ids(), &of("qf")))
             .transpose()?;
-        Ok((actor, q))
+        Ok(OptimizerRecords { actor, qf: q })
     }
 
     /// Critic updates done so far.
