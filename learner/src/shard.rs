@@ -6,7 +6,7 @@ use burn::optim::{GradientsParams, MultiGradientsParams};
 use burn::tensor::{Device, Tensor};
 use garla_replay::Batch;
 
-use crate::Td3;
+use crate::{LearnerError, Td3};
 
 /// The rows of one shard of a batch, on the host, with what the shard's loss needs.
 pub(crate) struct ShardCtx {
@@ -75,4 +75,35 @@ where
     }
     let loss = losses.into_iter().reduce(|acc, l| acc + l);
     (grads, loss.expect("at least one shard"))
+}
+
+/// A batch's row widths and the smoothing noise's length, against the learner's sizes.
+pub(crate) fn check_batch_shape(
+    batch: &Batch,
+    obs_dim: usize,
+    action_dim: usize,
+    noise: &[f32],
+) -> Result<(), LearnerError> {
+    for (what, expected, got) in [
+        ("batch.obs row", obs_dim, batch.obs_width),
+        ("batch.action row", action_dim, batch.action_width),
+    ] {
+        if got != expected {
+            return Err(LearnerError::Dimension {
+                what,
+                expected,
+                got,
+                hint: "build the replay buffer with the same dimensions as the learner",
+            });
+        }
+    }
+    if noise.len() != batch.size * action_dim {
+        return Err(LearnerError::Dimension {
+            what: "target smoothing noise",
+            expected: batch.size * action_dim,
+            got: noise.len(),
+            hint: "pass batch.size × action_dim noise values",
+        });
+    }
+    Ok(())
 }

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::LearnerError;
 use crate::native::NativeTd3;
 use crate::policy::Policy;
-use crate::shard::{ShardCtx, run_shards, shard_rows};
+use crate::shard::{ShardCtx, check_batch_shape, run_shards, shard_rows};
 use garla_nets::{EnsembleMlp3, Mlp3, NamedTensor, matrix, to_vec};
 
 /// TD3 hyper-parameters (TOML table `[td3]`); defaults are the seed's door values (§5.4).
@@ -200,37 +200,6 @@ pub fn clipped_double_q_target(
 
 /// What the smoothing-noise stream's seed is XORed with (`seed ^ NOISE_STREAM`).
 pub(crate) const NOISE_STREAM: u64 = 0x7d3_5eed;
-
-/// A batch's row widths and the smoothing noise's length, against the learner's sizes.
-pub(crate) fn check_batch_shape(
-    batch: &Batch,
-    obs_dim: usize,
-    action_dim: usize,
-    noise: &[f32],
-) -> Result<(), LearnerError> {
-    for (what, expected, got) in [
-        ("batch.obs row", obs_dim, batch.obs_width),
-        ("batch.action row", action_dim, batch.action_width),
-    ] {
-        if got != expected {
-            return Err(LearnerError::Dimension {
-                what,
-                expected,
-                got,
-                hint: "build the replay buffer with the same dimensions as the learner",
-            });
-        }
-    }
-    if noise.len() != batch.size * action_dim {
-        return Err(LearnerError::Dimension {
-            what: "target smoothing noise",
-            expected: batch.size * action_dim,
-            got: noise.len(),
-            hint: "pass batch.size × action_dim noise values",
-        });
-    }
-    Ok(())
-}
 
 /// Target policy smoothing noise: `clip(N(0, policy_noise), −noise_clip, noise_clip)`.
 pub fn clipped_noise(

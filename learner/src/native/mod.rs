@@ -219,7 +219,7 @@ impl NativeTd3 {
     /// [`Td3::update_with_noise`]: a critic update, and every `policy_delay` critic updates an
     /// actor update and the Polyak target updates, on `config.threads` row shards.
     pub fn update_with_noise(&mut self, batch: &Batch, noise: &[f32]) -> Result<(), LearnerError> {
-        crate::td3::check_batch_shape(batch, self.obs_dim, self.action_dim, noise)?;
+        crate::shard::check_batch_shape(batch, self.obs_dim, self.action_dim, noise)?;
         let shards = crate::shard::shard_rows(batch.size, self.config.threads);
 
         // ---- Critic update: both critics regress on the same clipped double-Q target y. ----
