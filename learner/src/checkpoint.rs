@@ -124,11 +124,12 @@ pub fn checkpoint_bytes(
     w.bytes(&serde_json::to_vec(&meta).map_err(|e| LearnerError::Record(e.to_string()))?);
     // With a native engine the burn networks carry its weights and its Adam states are
     // written as burn-optim's records, so a checkpoint reads back with either engine.
-    let nets = td3.burn_nets();
-    w.bytes(&record_bytes(nets.actor)?);
-    w.bytes(&record_bytes(nets.actor_target)?);
-    w.bytes(&record_bytes(nets.qf)?);
-    w.bytes(&record_bytes(nets.qf_target)?);
+    w.bytes(&record_bytes(td3.burn_module(&td3.actor, "actor"))?);
+    w.bytes(&record_bytes(
+        td3.burn_module(&td3.actor_target, "actor_target"),
+    )?);
+    w.bytes(&record_bytes(td3.burn_module(&td3.qf, "qf"))?);
+    w.bytes(&record_bytes(td3.burn_module(&td3.qf_target, "qf_target"))?);
     let records = match &td3.native {
         Some(native) => native.optimizer_records(td3)?,
         None => crate::native::OptimizerRecords {

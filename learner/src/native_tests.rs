@@ -4,7 +4,7 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::bench::random_batch;
-use crate::td3::{Engine, burn_gradients};
+use crate::td3::{Engine, burn_gradients, clipped_noise};
 
 /// A config whose steps are large enough to see (lr 1e-3, τ = 0.5) on networks whose
 /// widths differ from each other and from gemm's tile sizes.

@@ -201,6 +201,12 @@ pub fn clipped_double_q_target(
 /// What the smoothing-noise stream's seed is XORed with (`seed ^ NOISE_STREAM`).
 pub(crate) const NOISE_STREAM: u64 = 0x7d3_5eed;
 
+/// `n` values of [`clipped_noise`] with `config`'s `policy_noise` and `noise_clip`: one
+/// update's draw, the same for [`Td3`] and [`crate::NativeTd3`].
+pub(crate) fn smoothing_noise(config: &Td3Config, n: usize, rng: &mut ChaCha8Rng) -> Vec<f32> {
+    clipped_noise(n, config.policy_noise, config.noise_clip, rng)
+}
+
 /// Target policy smoothing noise: `clip(N(0, policy_noise), −noise_clip, noise_clip)`.
 pub fn clipped_noise(
     n: usize,
@@ -232,14 +238,6 @@ pub struct Losses {
     pub actor_loss: f32,
 }
 
-/// The actor, the critics and their targets as burn modules ([`Td3::burn_nets`]).
-pub(crate) struct BurnNets {
-    pub(crate) actor: Mlp3,
-    pub(crate) actor_target: Mlp3,
-    pub(crate) qf: EnsembleMlp3,
-    pub(crate) qf_target: EnsembleMlp3,
-}
-
 /// The TD3 learner: online and target networks, their Adam optimizers and counters.
 pub struct Td3 {
     pub(crate) config: Td3Config,
@@ -260,7 +258,7 @@ pub struct Td3 {
     last_qf_loss: Option<Tensor<1>>,
     last_actor_loss: Option<Tensor<1>>,
     /// With `engine = "native"`: the learner that makes the updates; the burn fields above
-    /// then hold the starting weights and only lend their parameter ids to [`Td3::burn_nets`].
+    /// then hold the starting weights and only lend their parameter ids to [`Td3::burn_module`].
     pub(crate) native: Option<NativeTd3>,
 }
 
@@ -368,14 +366,8 @@ impl Td3 {
     /// computed on two threads and summed before the single Adam step (data parallelism: the
     /// same update up to floating-point summation order).
     pub fn update(&mut self, batch: &Batch) -> Result<(), LearnerError> {
-        let c = &self.config;
         // Host-side noise for the whole batch, so that the result does not depend on sharding.
-        let noise = clipped_noise(
-            batch.size * self.action_dim,
-            c.policy_noise,
-            c.noise_clip,
-            &mut self.rng,
-        );
+        let noise = smoothing_noise(&self.config, batch.size * self.action_dim, &mut self.rng);
         self.update_with_noise(batch, &noise)
     }
 
@@ -481,10 +473,9 @@ impl Td3 {
 
     /// A frozen copy of the current actor (and critics), for acting and for WeightGrasp.
     pub fn policy(&self) -> Policy {
-        let nets = self.burn_nets();
         Policy {
-            actor: nets.actor.valid(),
-            qf: nets.qf.valid(),
+            actor: self.burn_module(&self.actor, "actor").valid(),
+            qf: self.burn_module(&self.qf, "qf").valid(),
             obs_dim: self.obs_dim,
             action_dim: self.action_dim,
             hidden: self.config.hidden,
@@ -496,35 +487,28 @@ impl Td3 {
     /// The target networks (`π_φ'`, `Q_θ'1`, `Q_θ'2`) as a frozen policy, for audits of the TD
     /// target (`garla critic-audit`).
     pub fn target_policy(&self) -> Policy {
-        let nets = self.burn_nets();
         Policy {
-            actor: nets.actor_target,
-            qf: nets.qf_target,
+            actor: self.burn_module(&self.actor_target, "actor_target"),
+            qf: self.burn_module(&self.qf_target, "qf_target"),
             ..self.policy()
         }
     }
 
-    /// The four networks as burn modules holding the current weights: the fields, or with a
-    /// native engine the fields' parameters (same ids) carrying the native weights.
-    pub(crate) fn burn_nets(&self) -> BurnNets {
-        let mut nets = BurnNets {
-            actor: self.actor.clone(),
-            actor_target: self.actor_target.clone(),
-            qf: self.qf.clone(),
-            qf_target: self.qf_target.clone(),
-        };
-        if let Some(native) = &self.native {
-            let values = native.named_parameters();
-            const FIT: &str = "native weights fit the networks they were copied from";
-            nets.actor = nets.actor.with_values(&values, "actor").expect(FIT);
-            nets.actor_target = nets
-                .actor_target
-                .with_values(&values, "actor_target")
-                .expect(FIT);
-            nets.qf = nets.qf.with_values(&values, "qf").expect(FIT);
-            nets.qf_target = nets.qf_target.with_values(&values, "qf_target").expect(FIT);
+    /// `module` (one of the four networks, named `prefix` as in [`Td3::named_parameters`])
+    /// as a burn module holding the current weights: itself, or with a native engine its
+    /// parameters (same ids) carrying the native weights.
+    pub(crate) fn burn_module<const D: usize>(
+        &self,
+        module: &garla_nets::ThreeLayers<D>,
+        prefix: &str,
+    ) -> garla_nets::ThreeLayers<D> {
+        match &self.native {
+            None => module.clone(),
+            Some(native) => module
+                .clone()
+                .with_values(&native.network_parameters(prefix), prefix)
+                .expect("native weights fit the networks they were copied from"),
         }
-        nets
     }
 
     /// `π(s)` for one policy input, plus `N(0, exploration_noise)` clipped to `[-1, 1]` when

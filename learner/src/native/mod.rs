@@ -22,7 +22,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::LearnerError;
-use crate::td3::{Losses, Td3, Td3Config, clipped_noise};
+use crate::td3::{Losses, Td3, Td3Config, smoothing_noise};
 use adam::Adam;
 use mlp::{Dense, Grads, Mlp, Trace};
 
@@ -161,17 +161,11 @@ impl NativeTd3 {
     /// ids), for a checkpoint that [`NativeTd3::restore`] or burn's optimizers read back;
     /// `None` for a network not stepped yet (burn's empty record is the same state).
     pub(crate) fn optimizer_records(&self, td3: &Td3) -> Result<OptimizerRecords, LearnerError> {
-        let shapes =
-            |tensors: Vec<NamedTensor>| tensors.into_iter().map(|t| t.shape).collect::<Vec<_>>();
-        let named = self.named_parameters();
-        let of = |prefix: &str| {
-            shapes(
-                named
-                    .iter()
-                    .filter(|t| t.name.split('.').next() == Some(prefix))
-                    .cloned()
-                    .collect(),
-            )
+        let of = |prefix: &str| -> Vec<Vec<usize>> {
+            self.network_parameters(prefix)
+                .into_iter()
+                .map(|t| t.shape)
+                .collect()
         };
         let actor = (self.actor_optimizer.time() > 0)
             .then(|| {
@@ -206,13 +200,7 @@ impl NativeTd3 {
 
     /// [`Td3::update`]: the smoothing noise drawn from the same stream, in the same order.
     pub fn update(&mut self, batch: &Batch) -> Result<(), LearnerError> {
-        let c = &self.config;
-        let noise = clipped_noise(
-            batch.size * self.action_dim,
-            c.policy_noise,
-            c.noise_clip,
-            &mut self.rng,
-        );
+        let noise = smoothing_noise(&self.config, batch.size * self.action_dim, &mut self.rng);
         self.update_with_noise(batch, &noise)
     }
 
@@ -265,14 +253,22 @@ impl NativeTd3 {
 
     /// Every parameter in [`Td3::named_parameters`]'s names, shapes and order.
     pub fn named_parameters(&self) -> Vec<NamedTensor> {
-        let mut all = named(&[&self.actor], "actor");
-        all.extend(named(&[&self.actor_target], "actor_target"));
-        all.extend(named(&[&self.qf[0], &self.qf[1]], "qf"));
-        all.extend(named(
-            &[&self.qf_target[0], &self.qf_target[1]],
-            "qf_target",
-        ));
-        all
+        ["actor", "actor_target", "qf", "qf_target"]
+            .into_iter()
+            .flat_map(|prefix| self.network_parameters(prefix))
+            .collect()
+    }
+
+    /// The tensors of one network, `actor`, `actor_target`, `qf` or `qf_target`, in
+    /// [`Td3::named_parameters`]' names and layout.
+    pub(crate) fn network_parameters(&self, prefix: &str) -> Vec<NamedTensor> {
+        match prefix {
+            "actor" => named(&[&self.actor], prefix),
+            "actor_target" => named(&[&self.actor_target], prefix),
+            "qf" => named(&[&self.qf[0], &self.qf[1]], prefix),
+            "qf_target" => named(&[&self.qf_target[0], &self.qf_target[1]], prefix),
+            other => panic!("TD3 has no network named {other}"),
+        }
     }
 
     /// `[obs | action]` rows of the critics' input for rows `start..end` of `obs`.
