@@ -65,6 +65,10 @@ pub(crate) enum Command {
         /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
+        /// Time every role's work (TD3 updates, batches, env steps, the classifier…) and
+        /// write the sums to the run folder's profile.csv and stderr (docs/benchmarks.md).
+        #[arg(long)]
+        profile: bool,
     },
     /// The learner process of a cluster run: replay, learner and classifier; its zenoh
     /// session is a router that actor processes connect to.
@@ -454,6 +458,31 @@ pub(crate) enum BenchCommand {
         /// The benchmark's router endpoint.
         #[arg(long)]
         connect: String,
+    },
+    /// A training run's TD3 updates/s beside `bench learner`'s for the same update, in turn,
+    /// with their ratio (each run a child `garla train --profile`: role profiles with it).
+    Run {
+        /// The config of the measured runs (e.g. configs/switch.toml).
+        #[arg(long)]
+        config: PathBuf,
+        /// Episodes per run.
+        #[arg(long, default_value_t = 30)]
+        episodes: u64,
+        /// Embedded rollout actors (default: the config's run.actors).
+        #[arg(long)]
+        actors: Option<usize>,
+        /// Run and bench pairs.
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Seconds of each bench learner measurement.
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Folder of the runs (each repeat's run-N, cleared first).
+        #[arg(long)]
+        out: PathBuf,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Env control steps/s against raw physics steps/s of the same model.
     Env {

@@ -47,17 +47,29 @@ fn bound_allocator(mmap_threshold: bool) {
     }
 }
 
+/// Logs to stderr at `RUST_LOG`'s level (info by default); with a role clock, the role
+/// spans also go to it, whatever that level.
+fn init_logs(profile: Option<&std::sync::Arc<garla_run::profile::RoleClock>>) {
+    use tracing_subscriber::prelude::*;
+    let filter =
+        tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into());
+    let logs = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_filter(filter);
+    tracing_subscriber::registry()
+        .with(logs)
+        .with(profile.map(|clock| clock.layer()))
+        .init();
+}
+
 fn main() -> anyhow::Result<()> {
     // Parsing starts no thread, so the allocator is still set before any does.
     let cli = Cli::parse();
     bound_allocator(!matches!(cli.command, Command::Atog { .. }));
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    let profile = matches!(cli.command, Command::Train { profile: true, .. })
+        .then(garla_run::profile::RoleClock::new);
+    init_logs(profile.as_ref());
     match cli.command {
         Command::Train {
             run,
@@ -66,11 +78,19 @@ fn main() -> anyhow::Result<()> {
             insecure_metrics,
             no_progress,
             json,
+            profile: _,
         } => {
             let mut options = run.options(Default::default(), None, metrics, !no_progress)?;
             options.embedded_actors = Some(actors.unwrap_or(options.config.run.actors));
             options.insecure_metrics = insecure_metrics;
-            print_summary(&garla_run::train::run(options)?, json)?;
+            let summary = garla_run::train::run(options)?;
+            if let Some(clock) = &profile {
+                let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                let report = clock.report(summary.wall_seconds, cores);
+                report.write_csv(&std::path::Path::new(&summary.run_dir).join("profile.csv"))?;
+                eprint!("{}", report.table());
+            }
+            print_summary(&summary, json)?;
         }
         Command::Learner {
             run,
@@ -275,6 +295,28 @@ fn main() -> anyhow::Result<()> {
                 },
         } => {
             commands::bench_learner::run(batch, seconds, json, !no_reference)?;
+        }
+        Command::Bench {
+            command:
+                BenchCommand::Run {
+                    config,
+                    episodes,
+                    actors,
+                    repeats,
+                    seconds,
+                    out,
+                    json,
+                },
+        } => {
+            commands::bench_run::run(&commands::bench_run::BenchRunOptions {
+                config,
+                episodes,
+                actors,
+                repeats,
+                seconds,
+                out,
+                json,
+            })?;
         }
         Command::Bench {
             command: BenchCommand::Transport { seconds, json },

@@ -71,6 +71,63 @@ fn bench_learner_names_the_missing_pytorch_reference_and_how_to_get_it() {
 }
 
 #[test]
+fn bench_run_sets_a_profiled_run_beside_the_bench_of_its_update() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = garla(&[
+        "bench",
+        "run",
+        "--config",
+        &shipped_config("switch"),
+        "--episodes",
+        "12",
+        "--actors",
+        "1",
+        "--repeats",
+        "1",
+        "--seconds",
+        "0.5",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--json",
+    ]);
+    let report = json_report(&out);
+    let pair = &report["pairs"][0];
+    let run = pair["run_updates_per_s"].as_f64().unwrap();
+    let bench = pair["bench_updates_per_s"].as_f64().unwrap();
+    assert!(run > 0.0 && bench > 0.0, "{report}");
+    assert!((pair["ratio"].as_f64().unwrap() - run / bench).abs() < 1e-9);
+    assert_eq!(report["engine"], "burn", "the shipped config's engine");
+    // The run's role profile: every update and env step timed, and the learner's roles
+    // (it does one thing at a time) filling about its wall time.
+    let profile = std::fs::read_to_string(dir.path().join("run-0/profile.csv")).unwrap();
+    let mut rows = csv::Reader::from_reader(profile.as_bytes());
+    let mut spans = std::collections::BTreeMap::new();
+    let mut learner_share = 0.0;
+    for row in rows.records() {
+        let row = row.unwrap();
+        spans.insert(row[1].to_string(), row[2].parse::<u64>().unwrap());
+        if &row[0] == "learner" {
+            learner_share += row[4].parse::<f64>().unwrap();
+        }
+    }
+    let updates = pair["updates"].as_u64().unwrap();
+    assert!(
+        spans["td3_update"] >= updates,
+        "{spans:?} for {updates} updates"
+    );
+    // The stored episodes' steps, and at most one more episode that the stop cut off.
+    let steps = pair["env_steps"].as_u64().unwrap();
+    assert!(
+        (steps..=steps + 200).contains(&spans["env_step"]),
+        "{spans:?} for {steps} stored steps"
+    );
+    assert!(
+        (0.8..1.02).contains(&learner_share),
+        "learner roles {learner_share} of the wall time"
+    );
+}
+
+#[test]
 fn a_bad_config_fails_with_the_key_named_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("bad.toml");

@@ -168,7 +168,8 @@ impl ClassifierState {
         let (states, labels) = self.args.togc.states_and_labels();
         let (weights, critic, policy_version) = match &self.policy {
             Some(policy) => {
-                let w = weigh_grasps(policy, &states, &labels, &self.args.weighting)?;
+                let w = crate::role_span!("weightgrasp")
+                    .in_scope(|| weigh_grasps(policy, &states, &labels, &self.args.weighting))?;
                 let critic = (w.threshold, w.critic_agreement);
                 (w.weights, Some(critic), policy.version())
             }
@@ -176,7 +177,8 @@ impl ClassifierState {
             None => (vec![1.0; labels.len()], None, 0),
         };
         let epochs = self.args.togc.config().epochs;
-        let loss = self.args.togc.train_epochs(epochs, &weights)?;
+        let loss = crate::role_span!("classifier_train")
+            .in_scope(|| self.args.togc.train_epochs(epochs, &weights))?;
         let n = weights.len().max(1) as f32;
         Ok(WeightsRow {
             episode: self.args.episodes,

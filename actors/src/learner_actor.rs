@@ -11,6 +11,7 @@ use garla_protocol::{Message, MessageKind, PolicyWeights};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
 use crate::classifier::ClassifierMsg;
+use crate::exporter::PolicyExporter;
 use crate::feeds::VersionedBytes;
 use crate::logs::{LearnerLog, LearnerRow, LossWindow};
 use crate::replay_actor::{Advanced, ReplayMsg};
@@ -86,7 +87,11 @@ pub struct LearnerActor;
 /// The learner actor's state.
 pub struct LearnerState {
     args: LearnerArgs,
-    latest: LatestValue,
+    latest: Arc<LatestValue>,
+    /// Asynchronous schedule: publishes the policy off the learner's thread.
+    exporter: Option<PolicyExporter>,
+    /// Asynchronous schedule: the batch asked for while the last update ran.
+    prefetched: Option<ractor::concurrency::OneshotReceiver<Option<garla_replay::Batch>>>,
     paused: bool,
     /// Stored episodes at which the next kept checkpoint is due.
     next_kept: u64,
@@ -95,11 +100,59 @@ pub struct LearnerState {
     /// Under the deterministic schedule: the episode stored last, whose updates are being
     /// made; its policy and outcome go out once the limiter allows no more.
     learning_from: Option<Advanced>,
+    /// Open while the learner waits for the rate limiter to allow its next batch.
+    idle: Option<tracing::Span>,
 }
 
 impl LearnerState {
+    /// The next batch: the one asked for during the last update, or asked for now; `None`
+    /// when the rate limiter allows none yet.
+    async fn next_batch(&mut self) -> Result<Option<garla_replay::Batch>, RuntimeError> {
+        let _span = crate::role_span!("batch_wait");
+        match self.prefetched.take() {
+            Some(reply) => match tokio::time::timeout(SNAPSHOT_TIMEOUT, reply).await {
+                Ok(Ok(batch)) => Ok(batch),
+                Ok(Err(_)) => Err(RuntimeError::actor("replay")("stopped before answering")),
+                Err(_) => Err(RuntimeError::actor("replay")(format!(
+                    "did not answer within {} s",
+                    SNAPSHOT_TIMEOUT.as_secs()
+                ))),
+            },
+            None => {
+                call_within(
+                    &self.args.replay,
+                    ReplayMsg::Sample,
+                    "replay",
+                    SNAPSHOT_TIMEOUT,
+                )
+                .await
+            }
+        }
+    }
+
+    /// Asynchronous schedule: asks the replay for the batch after this one, so that it is
+    /// sampled while this update runs (waiting for it took 5 % of a learner-bound run).
+    /// Not before a checkpoint's update: the checkpoint then holds no batch sampled ahead.
+    /// The deterministic schedule asks only when it needs one, so that a batch is drawn at
+    /// the same point of the replay's history whatever the timing.
+    fn prefetch_next_batch(&mut self) -> Result<(), RuntimeError> {
+        let every = self.args.checkpoint_every_updates;
+        let next = self.args.td3.updates() + 1;
+        if self.args.schedule.is_some() || (every > 0 && next.is_multiple_of(every)) {
+            return Ok(());
+        }
+        let (tx, rx) = ractor::concurrency::oneshot();
+        self.args
+            .replay
+            .cast(ReplayMsg::Sample(tx.into()))
+            .map_err(RuntimeError::actor("replay"))?;
+        self.prefetched = Some(rx);
+        Ok(())
+    }
+
     /// Publishes the current policy on the run's policy key; the weights sent.
     async fn publish_policy(&mut self) -> Result<Arc<VersionedBytes>, RuntimeError> {
+        let _span = crate::role_span!("policy_export");
         let version = self.args.td3.policy_version();
         let bytes = tokio::task::block_in_place(|| self.args.td3.export_policy())?;
         let weights = VersionedBytes {
@@ -154,6 +207,7 @@ impl LearnerState {
     }
 
     async fn checkpoint(&mut self) -> Result<CheckpointInfo, RuntimeError> {
+        let _span = crate::role_span!("checkpoint");
         // One cut of replay, counters and classifier; the learner itself does not move while
         // this handler runs.
         let cut = snapshot_of(&self.args.replay, ReplayMsg::Snapshot, "replay").await?;
@@ -233,6 +287,7 @@ impl LearnerState {
         if every == 0 || episodes < self.next_kept {
             return Ok(());
         }
+        let _span = crate::role_span!("checkpoint");
         let (classifier, classifier_version) =
             snapshot_of(&self.args.classifier, ClassifierMsg::Snapshot, "classifier").await?;
         let td3 = &self.args.td3;
@@ -292,10 +347,19 @@ impl Actor for LearnerActor {
         myself: ActorRef<Self::Msg>,
         args: LearnerArgs,
     ) -> Result<Self::State, ActorProcessingErr> {
-        let latest = args
-            .transport
-            .serve_latest(MessageKind::PolicyWeights)
-            .await?;
+        let latest = Arc::new(
+            args.transport
+                .serve_latest(MessageKind::PolicyWeights)
+                .await?,
+        );
+        let exporter = args.schedule.is_none().then(|| {
+            PolicyExporter::start(
+                latest.clone(),
+                args.transport.clone(),
+                args.metrics.clone(),
+                args.carried.resumes,
+            )
+        });
         let next_kept = next_multiple(
             args.carried.episodes,
             args.keep_checkpoint_every_episodes.max(1),
@@ -307,8 +371,11 @@ impl Actor for LearnerActor {
             learning_from: resumed.as_ref().and_then(|r| r.learning_from.clone()),
             args,
             latest,
+            exporter,
+            prefetched: None,
             paused: false,
             next_kept,
+            idle: None,
         };
         // Rollout actors act only with a published policy: publish the current one at once.
         let policy = state.publish_policy().await?;
@@ -331,18 +398,13 @@ impl Actor for LearnerActor {
     ) -> Result<(), ActorProcessingErr> {
         match message {
             LearnerMsg::Step => {
+                state.idle = None;
                 if state.paused {
                     return Ok(());
                 }
                 state.keep_checkpoint_if_due().await?;
-                let batch = call_within(
-                    &state.args.replay,
-                    ReplayMsg::Sample,
-                    "replay",
-                    SNAPSHOT_TIMEOUT,
-                )
-                .await?;
-                let Some(batch) = batch else {
+                let Some(batch) = state.next_batch().await? else {
+                    state.idle = Some(crate::role_span!("rate_limit_idle"));
                     if let Some(schedule) = state.args.schedule.clone()
                         && state.next_scheduled_episode(&schedule).await?
                     {
@@ -352,8 +414,10 @@ impl Actor for LearnerActor {
                     }
                     return Ok(());
                 };
+                state.prefetch_next_batch()?;
                 let td3 = &mut state.args.td3;
-                tokio::task::block_in_place(|| td3.update(&batch))?;
+                crate::role_span!("td3_update")
+                    .in_scope(|| tokio::task::block_in_place(|| td3.update(&batch)))?;
                 let m = &state.args.metrics;
                 m.learner_updates.inc();
                 let updates = td3.updates();
@@ -371,9 +435,10 @@ impl Actor for LearnerActor {
                     state.losses.add(losses.qf_loss, actor_loss);
                 }
                 state.log_losses_if_due()?;
-                if state.args.schedule.is_none() && updates % state.args.publish_every_updates == 0
+                if let Some(exporter) = &state.exporter
+                    && updates % state.args.publish_every_updates == 0
                 {
-                    state.publish_policy().await?;
+                    exporter.offer(state.args.td3.policy_snapshot())?;
                 }
                 let every = state.args.checkpoint_every_updates;
                 if every > 0 && updates % every == 0 {

@@ -16,10 +16,12 @@
 pub mod classifier;
 pub mod connected;
 pub mod delivery;
+mod exporter;
 pub mod feeds;
 mod grasp_table;
 pub mod learner_actor;
 pub mod replay_actor;
+pub mod roles;
 pub mod rollout;
 pub mod schedule;
 pub mod supervisor;

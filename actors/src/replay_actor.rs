@@ -569,7 +569,8 @@ impl Actor for ReplayActor {
                 handled,
             } => {
                 let was_closed = state.closed;
-                state.receive(*report, sender, sequence)?;
+                crate::role_span!("store_episode")
+                    .in_scope(|| state.receive(*report, sender, sequence))?;
                 // Republished while the learner stays behind, so late joiners hear it too.
                 if !was_closed && state.learner_behind() {
                     state.set_paused(true).await;
@@ -603,6 +604,7 @@ impl Actor for ReplayActor {
                 let a = &mut state.args;
                 let n = a.batch_size as u64;
                 let batch = if a.buffer.len() >= a.batch_size && a.limiter.can_sample(n) {
+                    let _span = crate::role_span!("sample_batch");
                     let batch = a.buffer.sample(a.batch_size, &a.reward)?;
                     a.limiter.record_sample(n);
                     Some(batch)

@@ -92,6 +92,8 @@ pub struct RolloutState {
     ticket: Option<u64>,
     /// Under the deterministic schedule: the count whose policy and classifier are held.
     held_count: Option<u64>,
+    /// Open while the actor waits (paused, no room in its outbox, no weights yet).
+    idle: Option<tracing::Span>,
 }
 
 impl RolloutState {
@@ -103,7 +105,8 @@ impl RolloutState {
             // its learner would ignore the resumed one until it passed the old version.
             && self.policy_stamp.is_none_or(|held| w.stamp() > held)
         {
-            let policy = Policy::from_bytes(&w.bytes, &self.device)?;
+            let policy = crate::role_span!("policy_load")
+                .in_scope(|| Policy::from_bytes(&w.bytes, &self.device))?;
             tracing::debug!(
                 actor = self.args.index,
                 version = policy.version(),
@@ -132,7 +135,9 @@ impl RolloutState {
         if self.held_count == Some(weights.count) {
             return Ok(());
         }
-        self.policy = Some(Policy::from_bytes(&weights.policy.bytes, &self.device)?);
+        let policy = crate::role_span!("policy_load")
+            .in_scope(|| Policy::from_bytes(&weights.policy.bytes, &self.device))?;
+        self.policy = Some(policy);
         self.policy_stamp = Some(weights.policy.stamp());
         match &weights.classifier {
             Some(c) => {
@@ -154,6 +159,7 @@ impl RolloutState {
         let policy = self.policy.as_ref().expect("checked by the caller");
         let classifier_version = self.classifier_stamp.map_or(0, |held| held.version);
         if classifier_version > 0 && self.predictions.is_none() {
+            let _span = crate::role_span!("classifier_predict");
             self.predictions = Some(self.togc.predict_success(self.args.table.inputs())?);
         }
         let mut slot_streams = None;
@@ -173,6 +179,7 @@ impl RolloutState {
             .table
             .get(id)
             .expect("the selector picks among the table's ids");
+        let grasping = crate::role_span!("grasp_execute");
         let plan = match self.plans.get(&id) {
             Some(plan) => *plan,
             None => {
@@ -195,6 +202,7 @@ impl RolloutState {
             seed,
             &self.args.controller,
         )?;
+        drop(grasping);
         let s_g = execution.s_g.policy_input();
         let version = policy.version();
         let episode = play(&mut self.env, policy, execution.s_g, true, rng)?;
@@ -244,7 +252,10 @@ impl RolloutState {
         };
         self.ticket = None;
         let sent = match played {
-            Ok(report) => self.args.outbox.send(report).await.map(|_| ()),
+            Ok(report) => {
+                let _span = crate::role_span!("episode_send");
+                self.args.outbox.send(report).await.map(|_| ())
+            }
             Err(e) => Err(e),
         };
         if let Err(e) = sent {
@@ -269,8 +280,9 @@ pub fn play(
     let mut obs = s_g;
     let mut transitions = Vec::with_capacity(env.max_episode_steps());
     loop {
-        let action = policy.act(&obs.policy_input(), explore, rng)?;
-        let step = env.step(&action)?;
+        let action = crate::role_span!("policy_act")
+            .in_scope(|| policy.act(&obs.policy_input(), explore, rng))?;
+        let step = crate::role_span!("env_step").in_scope(|| env.step(&action))?;
         let done = step.terminated || step.truncated;
         transitions.push(Transition {
             observation: obs.observation,
@@ -324,6 +336,7 @@ impl Actor for RolloutActor {
             device,
             ticket: None,
             held_count: None,
+            idle: None,
         })
     }
 
@@ -352,20 +365,33 @@ impl Actor for RolloutActor {
                 }
                 if let Some(schedule) = state.args.schedule.clone() {
                     if state.scheduled_episode(&schedule, control.paused).await? {
+                        state.idle = None;
                         myself.cast(RolloutMsg::RunEpisode)?;
                     } else {
+                        state
+                            .idle
+                            .get_or_insert_with(|| crate::role_span!("actor_idle"));
                         myself.send_after(IDLE_RETRY, || RolloutMsg::RunEpisode);
                     }
                     return Ok(());
                 }
-                state.refresh_weights()?;
+                // Weights are loaded only when an episode can start (a load takes
+                // milliseconds: done on every idle retry it took a fifth of a core).
+                if !control.paused && state.args.outbox.has_room() {
+                    state.refresh_weights()?;
+                }
                 if control.paused || state.policy.is_none() || !state.args.outbox.has_room() {
                     // No policy yet (waiting for the learner), the learner is behind, or
                     // the replay has not acknowledged this process's last episodes.
+                    state
+                        .idle
+                        .get_or_insert_with(|| crate::role_span!("actor_idle"));
                     myself.send_after(IDLE_RETRY, || RolloutMsg::RunEpisode);
                     return Ok(());
                 }
+                state.idle = None;
                 let report = tokio::task::block_in_place(|| state.run_episode(None))?;
+                let _span = crate::role_span!("episode_send");
                 state.args.outbox.send(report).await?;
                 myself.cast(RolloutMsg::RunEpisode)?;
             }

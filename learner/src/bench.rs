@@ -175,3 +175,29 @@ pub fn bench_updates(batch: usize, seconds: f64, obs_dim: usize, action_dim: usi
     info!(updates_per_s = report.updates_per_s, "learner bench");
     report
 }
+
+/// Times full TD3 updates of `config` (its engine, threads and batch) for policy inputs of
+/// `obs_dim` for about `seconds`: the updates/s `garla bench run` sets beside a run's.
+pub fn bench_config_updates(
+    config: &Td3Config,
+    obs_dim: usize,
+    action_dim: usize,
+    seconds: f64,
+) -> Result<f64, crate::LearnerError> {
+    let device = Device::flex();
+    let mut td3 = Td3::new(config.clone(), obs_dim, action_dim, &device)?;
+    let batches: Vec<Batch> = (0..8)
+        .map(|i| random_batch(config.batch_size, obs_dim, action_dim, i))
+        .collect();
+    let mut failure = None;
+    let (updates, elapsed) = time_updates(&batches, seconds, |b| {
+        if let Err(e) = td3.update(b) {
+            failure.get_or_insert(e);
+        }
+    });
+    let _ = td3.last_losses();
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(updates as f64 / elapsed),
+    }
+}

@@ -13,6 +13,7 @@ pub mod bench;
 mod codec;
 mod error;
 #[cfg(feature = "bench")]
+mod export;
 pub mod flops;
 pub mod native;
 mod policy;
@@ -20,9 +21,10 @@ mod shard;
 pub mod td3;
 
 #[cfg(feature = "bench")]
-pub use bench::{BenchReport, bench_updates};
+pub use bench::{BenchReport, bench_config_updates, bench_updates};
 pub use burn::tensor::Device;
 pub use error::LearnerError;
+pub use export::PolicySnapshot;
 pub use native::NativeTd3;
 pub use policy::{MAX_LAYER_WIDTH, Policy, PolicyShape};
 pub use td3::{Engine, Losses, Td3, Td3Config};

@@ -539,16 +539,7 @@ impl Td3 {
     /// The actor's and critics' weights as bytes, for the rollout actors and the classifier
     /// ([`Policy::from_bytes`] reads them).
     pub fn export_policy(&self) -> Result<Vec<u8>, LearnerError> {
-        let policy = self.policy();
-        // CRUCIAL: a NaN in the actor or the critics would spread to every rollout actor and
-        // to the classifier's verdicts; refuse to export it.
-        if !policy.parameters_finite() {
-            return Err(LearnerError::Diverged {
-                update: self.updates,
-                what: "a policy or critic parameter is NaN or infinite".into(),
-            });
-        }
-        policy.to_bytes()
+        self.policy_snapshot().export()
     }
 
     /// Errs if the last update's losses are not finite (called after each update by the

@@ -11,6 +11,7 @@
 pub mod actor;
 mod config;
 mod error;
+pub mod profile;
 pub mod setup;
 pub mod train;
 

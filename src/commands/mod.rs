@@ -3,6 +3,7 @@
 
 pub mod bench_env;
 pub mod bench_learner;
+pub mod bench_run;
 pub mod bench_transport;
 pub mod env_check;
 pub mod grasps;
