@@ -12,8 +12,8 @@
 pub mod bench;
 mod codec;
 mod error;
-#[cfg(feature = "bench")]
 mod export;
+#[cfg(feature = "bench")]
 pub mod flops;
 pub mod native;
 mod policy;
