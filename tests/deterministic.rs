@@ -2,7 +2,8 @@
 //! one config and seed write the same files, with one or two rollout actors, and so does a
 //! run killed after a checkpoint and resumed; another seed does not; agents of one seed share
 //! their episodes until their grasp selectors differ; and what the schedule cannot reproduce
-//! is refused with the reason.
+//! is refused with the reason; a learner and two actor processes over zenoh write the files of
+//! two embedded actors.
 
 mod common;
 
@@ -249,20 +250,72 @@ fn what_the_deterministic_schedule_cannot_reproduce_is_refused_with_the_reason()
             && stderr.contains("written under the deterministic schedule"),
         "{stderr}"
     );
+}
 
+/// `garla learner` and two `garla actor` processes over zenoh (the actors take their tickets
+/// and weights from the learner's schedule) write the files of `garla train --actors 2`.
+#[test]
+fn two_actor_processes_over_zenoh_play_the_run_of_two_embedded_actors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let config = deterministic_config(tmp.path(), 30);
+    let (embedded, summary) = train(&config, tmp.path(), "embedded", 2);
+    assert_eq!(summary["episodes"], 30, "{summary}");
     let port = common::free_port();
-    let listen = format!("tcp/127.0.0.1:{port}");
-    for (command, endpoint) in [("learner", "--listen"), ("actor", "--connect")] {
-        let stderr = failure_message(&garla(&[
-            command,
-            "--config",
-            config.to_str().unwrap(),
-            endpoint,
-            &listen,
-        ]));
+    let cluster = tmp.path().join("cluster");
+    let metrics = format!("127.0.0.1:{}", common::free_port());
+    let mut learner = common::learner_process(
+        &config,
+        port,
+        &metrics,
+        &["--run-dir", cluster.to_str().unwrap()],
+        &tmp.path().join("learner.log"),
+    );
+    // An actor process needs its learner up (its session connects to the learner's).
+    wait_for(
+        "the learner's metrics endpoint",
+        std::time::Duration::from_secs(120),
+        || cluster.join("metrics-endpoint").exists().then_some(()),
+    );
+    let mut actors: Vec<Child> = ["actor-a", "actor-b"]
+        .into_iter()
+        .map(|name| common::actor_process(&config, port, name, tmp.path()).0)
+        .collect();
+    let ended = learner.wait_exit(std::time::Duration::from_secs(600));
+    assert!(
+        ended.is_some_and(|s| s.success()),
+        "the learner did not end at its target: {}",
+        learner.log()
+    );
+    for actor in &mut actors {
+        let ended = actor.wait_exit(std::time::Duration::from_secs(60));
         assert!(
-            stderr.contains("only in `garla train`"),
-            "{command}: {stderr}"
+            ended.is_some(),
+            "an actor outlived the run: {}",
+            actor.log()
+        );
+    }
+    for file in ["episodes.csv", "learner.csv"] {
+        assert_eq!(
+            deterministic_columns(&embedded, file),
+            deterministic_columns(&cluster, file),
+            "{file}"
+        );
+    }
+    for file in [
+        "weights.csv",
+        "checkpoint/learner.ckpt",
+        "checkpoint/replay.bin",
+    ] {
+        assert!(
+            bytes(embedded.join(file)) == bytes(cluster.join(file)),
+            "{file} differs"
+        );
+    }
+    let episodes = std::fs::read_to_string(cluster.join("episodes.csv")).unwrap();
+    for name in ["actor-a", "actor-b"] {
+        assert!(
+            episodes.lines().any(|l| l.contains(name)),
+            "{name} played no episode: {episodes}"
         );
     }
 }

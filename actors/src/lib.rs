@@ -26,6 +26,7 @@ pub mod rollout;
 pub mod schedule;
 pub mod supervisor;
 pub mod system;
+pub mod tickets;
 // A run's config table and its files.
 pub mod logs;
 pub mod run_config;

@@ -17,8 +17,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::delivery::Outbox;
 use crate::feeds::{ControlWatch, WeightsStamp, WeightsWatch};
-use crate::schedule::{DeterministicSchedule, TicketWeights};
+use crate::schedule::TicketWeights;
 use crate::supervisor::Restartable;
+use crate::tickets::{NextTicket, TicketSource};
 use crate::{GraspTable, Metrics, RuntimeError};
 
 /// How long an idle rollout actor (no policy yet, or paused) waits before looking again.
@@ -57,7 +58,7 @@ pub struct RolloutArgs {
     pub run_digest: u64,
     /// The deterministic schedule, when the run uses it: episodes are then played by ticket,
     /// with the ticket's weights and seeds instead of the newest weights and this actor's.
-    pub schedule: Option<Arc<DeterministicSchedule>>,
+    pub schedule: Option<TicketSource>,
 }
 
 /// The rollout actor's messages.
@@ -232,21 +233,24 @@ impl RolloutState {
     /// not sent goes back to the schedule, so another actor plays it.
     async fn scheduled_episode(
         &mut self,
-        schedule: &DeterministicSchedule,
+        schedule: &TicketSource,
         paused: bool,
     ) -> Result<bool, RuntimeError> {
-        let Some(ticket) = self.ticket.or_else(|| schedule.take_ticket()) else {
-            // Every episode of the target is handed out: wait for the stop.
-            return Ok(false);
-        };
-        self.ticket = Some(ticket);
-        let Some(weights) = schedule.weights_for(ticket) else {
-            return Ok(false);
-        };
         if paused || !self.args.outbox.has_room() {
             return Ok(false);
         }
-        let played = match self.load_ticket_weights(&weights) {
+        let (ticket, weights) = match schedule.next(self.ticket, self.held_count).await? {
+            NextTicket::Play { ticket, weights } => (ticket, weights),
+            NextTicket::Wait { ticket } => {
+                self.ticket = ticket;
+                return Ok(false);
+            }
+            // Every episode of the target is handed out: wait for the stop.
+            NextTicket::Done => return Ok(false),
+        };
+        self.ticket = Some(ticket);
+        let loaded = weights.map_or(Ok(()), |w| self.load_ticket_weights(&w));
+        let played = match loaded {
             Ok(()) => tokio::task::block_in_place(|| self.run_episode(Some(ticket))),
             Err(e) => Err(e),
         };

@@ -13,6 +13,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
 use tokio::sync::watch;
@@ -126,6 +127,11 @@ struct Inner {
     returned: BTreeSet<u64>,
     policies: BTreeMap<u64, Arc<VersionedBytes>>,
     classifiers: BTreeMap<u64, Option<Arc<VersionedBytes>>>,
+    /// Episodes the learner has stored (the highest policy count published).
+    stored: u64,
+    /// Tickets handed to actor processes over zenoh and not stored yet: who asked last, and
+    /// when.
+    granted: BTreeMap<u64, (String, Instant)>,
 }
 
 impl DeterministicSchedule {
@@ -177,6 +183,41 @@ impl DeterministicSchedule {
         Some(ticket)
     }
 
+    /// The ticket of an actor process (`sender`, over zenoh): the one it says it holds
+    /// (`held`) if that was handed out and is not stored yet; else one whose holder has not
+    /// asked for `reissue_after` (it may have died; its episode is the same whoever plays it,
+    /// and the replay keeps one copy); else the next. `None` once the target's episodes are
+    /// all handed out.
+    pub fn grant(
+        &self,
+        sender: &str,
+        held: Option<u64>,
+        now: Instant,
+        reissue_after: Duration,
+    ) -> Option<u64> {
+        let mut inner = self.lock();
+        let ticket = held
+            .filter(|&t| t >= inner.stored && t < inner.next_ticket)
+            .or_else(|| {
+                inner
+                    .granted
+                    .iter()
+                    .find(|(_, (_, at))| now.saturating_duration_since(*at) >= reissue_after)
+                    .map(|(&t, _)| t)
+            });
+        let ticket = match ticket {
+            Some(t) => t,
+            None => {
+                drop(inner);
+                let t = self.take_ticket()?;
+                inner = self.lock();
+                t
+            }
+        };
+        inner.granted.insert(ticket, (sender.to_string(), now));
+        Some(ticket)
+    }
+
     /// Gives back a ticket whose episode was not sent (its actor failed): another actor
     /// plays it, with the same seeds and weights, so the run is as if nothing had failed.
     pub fn return_ticket(&self, ticket: u64) {
@@ -204,6 +245,8 @@ impl DeterministicSchedule {
         let mut inner = self.lock();
         inner.policies.insert(count, policy);
         inner.policies = inner.policies.split_off(&keep_from);
+        inner.stored = inner.stored.max(count);
+        inner.granted = inner.granted.split_off(&count);
     }
 
     /// The classifier after it learned from `count` episodes' outcomes (`None`: still
@@ -247,7 +290,9 @@ impl DeterministicSchedule {
     pub fn restore(&self, next_ticket: u64, state: &ScheduleCheckpoint) {
         let mut inner = self.lock();
         inner.next_ticket = next_ticket;
+        inner.stored = next_ticket;
         inner.returned.clear();
+        inner.granted.clear();
         inner.policies = state
             .policies
             .iter()
@@ -315,6 +360,44 @@ mod tests {
         assert_eq!(s.held(), (2, 2), "counts 2 and 3 (lag 1)");
         assert!(s.weights_for(3).is_some(), "ticket 3 plays count 2");
         assert!(s.weights_for(1).is_none(), "count 0 is gone");
+    }
+
+    #[test]
+    fn actor_processes_keep_their_tickets_and_a_silent_ones_go_to_another() {
+        let s = DeterministicSchedule::new(0, 1, 10);
+        let (t0, minute) = (Instant::now(), Duration::from_secs(60));
+        assert_eq!(s.grant("a", None, t0, minute), Some(0));
+        assert_eq!(s.grant("b", None, t0, minute), Some(1));
+        assert_eq!(
+            s.grant("a", Some(0), t0, minute),
+            Some(0),
+            "a keeps its ticket"
+        );
+        assert_eq!(
+            s.grant("c", Some(7), t0, minute),
+            Some(2),
+            "a ticket never handed out is not taken on the asker's word"
+        );
+        let later = t0 + minute;
+        assert_eq!(s.grant("b", Some(1), later, minute), Some(1));
+        assert_eq!(
+            s.grant("d", None, later, minute),
+            Some(0),
+            "a's ticket, silent for a minute, goes to d"
+        );
+        s.publish_policy(1, weights(1));
+        assert_eq!(
+            s.grant("a", Some(0), later, minute),
+            Some(2),
+            "ticket 0 is stored: a gets c's, silent for a minute"
+        );
+        assert_eq!(s.grant("c", None, later, minute), Some(3));
+        let much_later = later + minute;
+        assert_eq!(
+            s.grant("e", None, much_later, minute),
+            Some(1),
+            "b went silent"
+        );
     }
 
     #[test]

@@ -457,9 +457,10 @@ pub struct RolloutSideConfig {
     pub restarts: RestartPolicy,
     /// The run's TD3 hidden widths: policy weights of another shape are refused unread.
     pub policy_hidden: [usize; 2],
-    /// The deterministic schedule shared with the learner half of this process (`None`:
-    /// the asynchronous schedule).
-    pub schedule: Option<Arc<DeterministicSchedule>>,
+    /// Where the rollout actors take their tickets under the deterministic schedule: the
+    /// learner half's in this process, or the learner's over zenoh (`None`: the asynchronous
+    /// schedule).
+    pub schedule: Option<crate::tickets::TicketSource>,
 }
 
 /// The running rollout half: a supervisor of the rollout actors plus the heartbeat.

@@ -3,7 +3,7 @@
 use garla_protocol::{
     AckOutcome, ClassifierWeights, Control, ControlCommand, Episode, EpisodeAck, EpisodeAcks,
     EpisodeReport, Expectation, GraspOutcome, Header, Hello, Message, PolicyWeights, Role,
-    RunFingerprint, Transition, encode,
+    RunFingerprint, ScheduleTicket, ScheduledWeights, Transition, encode,
 };
 
 /// The run every envelope is decoded for.
@@ -105,6 +105,18 @@ pub fn messages() -> Vec<Message> {
                     outcome: AckOutcome::Closed,
                 },
             ],
+        }),
+        Message::ScheduleTicket(ScheduleTicket {
+            ticket: Some(12),
+            count: 10,
+            weights: Some(ScheduledWeights {
+                policy: PolicyWeights {
+                    incarnation: 0,
+                    version: 4,
+                    bytes: vec![3; 12],
+                },
+                classifier: None,
+            }),
         }),
     ]
 }

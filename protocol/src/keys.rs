@@ -91,6 +91,7 @@ pub struct Keys {
     control: String,
     hello: String,
     acks: String,
+    schedule: String,
     all: String,
 }
 
@@ -107,6 +108,7 @@ impl Keys {
             control: key("control"),
             hello: key("hello"),
             acks: key("acks"),
+            schedule: key("schedule"),
             all: key("**"),
         })
     }
@@ -146,6 +148,12 @@ impl Keys {
         &self.acks
     }
 
+    /// `garla/<run>/schedule`: queried by actor processes for [`crate::ScheduleTicket`]s
+    /// (deterministic schedule), answered by the learner.
+    pub fn schedule(&self) -> &str {
+        &self.schedule
+    }
+
     /// `garla/<run>/**`: every key of the run (for a test or a monitor subscribing to all).
     pub fn all(&self) -> &str {
         &self.all
@@ -160,6 +168,7 @@ impl Keys {
             MessageKind::Control => self.control(),
             MessageKind::Hello => self.hello(),
             MessageKind::EpisodeAcks => self.acks(),
+            MessageKind::ScheduleTicket => self.schedule(),
         }
     }
 

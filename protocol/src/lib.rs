@@ -60,7 +60,7 @@ pub use keys::{
 pub use message::{
     AckOutcome, ClassifierWeights, Control, ControlCommand, EpisodeAck, EpisodeAcks, EpisodeReport,
     GraspOutcome, Hello, MAX_ACKS_PER_MESSAGE, Message, MessageKind, PolicyWeights, Role,
-    RunFingerprint,
+    RunFingerprint, ScheduleTicket, ScheduledWeights,
 };
 pub use validate::{Expectation, MAX_ABS_VALUE, SMALL_MESSAGE_BYTES, validate};
 

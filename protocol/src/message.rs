@@ -23,6 +23,9 @@ pub enum Message {
     /// The replay's receipts for episodes (replay → rollout actors), so that an actor resends
     /// what a dropped link lost and forgets what arrived.
     EpisodeAcks(EpisodeAcks),
+    /// Under the deterministic schedule, the learner's answer to an actor process asking for
+    /// an episode to play: the episode's index and the weights it must be played with.
+    ScheduleTicket(ScheduleTicket),
 }
 
 impl Message {
@@ -35,6 +38,7 @@ impl Message {
             Message::Control(_) => MessageKind::Control,
             Message::Hello(_) => MessageKind::Hello,
             Message::EpisodeAcks(_) => MessageKind::EpisodeAcks,
+            Message::ScheduleTicket(_) => MessageKind::ScheduleTicket,
         }
     }
 }
@@ -192,6 +196,32 @@ pub struct EpisodeAcks {
     pub acks: Vec<EpisodeAck>,
 }
 
+/// The learner's answer to an actor process's query on `garla/<run>/schedule` (deterministic
+/// schedule): which episode to play and, once published, the policy and classifier of the
+/// count that episode is played with. The query's parameters are `sender` (the asker's id),
+/// `ticket` (the episode it holds and waits to play, if any) and `held` (the count whose
+/// weights it holds: they are then left out).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScheduleTicket {
+    /// The episode to play (its schedule slot); `None` once every episode of the run's target
+    /// is handed out.
+    pub ticket: Option<u64>,
+    /// The count (episodes learned from) whose weights play it.
+    pub count: u64,
+    /// Those weights; `None` while they are not published yet (ask again) or when the asker
+    /// holds them (`held` = `count`).
+    pub weights: Option<ScheduledWeights>,
+}
+
+/// The weights of one count of the deterministic schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScheduledWeights {
+    /// The policy (with its critics) after the learner learned from `count` episodes.
+    pub policy: PolicyWeights,
+    /// The classifier after it learned from them; `None` while it has never been trained.
+    pub classifier: Option<ClassifierWeights>,
+}
+
 /// Most receipts in one [`EpisodeAcks`] (a receiver refuses a bigger batch).
 pub const MAX_ACKS_PER_MESSAGE: usize = 4096;
 
@@ -270,17 +300,20 @@ pub enum MessageKind {
     Hello = 6,
     /// [`Message::EpisodeAcks`].
     EpisodeAcks = 7,
+    /// [`Message::ScheduleTicket`].
+    ScheduleTicket = 8,
 }
 
 impl MessageKind {
     /// Every kind, in tag order.
-    pub const ALL: [MessageKind; 6] = [
+    pub const ALL: [MessageKind; 7] = [
         MessageKind::EpisodeReport,
         MessageKind::PolicyWeights,
         MessageKind::ClassifierWeights,
         MessageKind::Control,
         MessageKind::Hello,
         MessageKind::EpisodeAcks,
+        MessageKind::ScheduleTicket,
     ];
 
     /// The wire tag.
@@ -302,6 +335,7 @@ impl MessageKind {
             MessageKind::Control => "control",
             MessageKind::Hello => "hello",
             MessageKind::EpisodeAcks => "episode_acks",
+            MessageKind::ScheduleTicket => "schedule_ticket",
         }
     }
 }
@@ -322,6 +356,6 @@ mod tests {
             assert_eq!(MessageKind::from_tag(kind.tag()), Some(kind));
         }
         assert_eq!(MessageKind::from_tag(0), None);
-        assert_eq!(MessageKind::from_tag(8), None);
+        assert_eq!(MessageKind::from_tag(9), None);
     }
 }

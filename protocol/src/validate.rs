@@ -52,7 +52,9 @@ impl Expectation {
                 .saturating_mul(self.max_transition_bytes())
                 .saturating_add(4 * (self.obs_dim + self.goal_dim) + 9)
                 .saturating_add(SMALL_MESSAGE_BYTES),
-            MessageKind::PolicyWeights | MessageKind::ClassifierWeights => MAX_MESSAGE_BYTES,
+            MessageKind::PolicyWeights
+            | MessageKind::ClassifierWeights
+            | MessageKind::ScheduleTicket => MAX_MESSAGE_BYTES,
         };
         limit.min(MAX_MESSAGE_BYTES)
     }
@@ -109,6 +111,15 @@ pub fn validate(message: &Message, expect: &Expectation) -> Result<(), DropReaso
             .map_or(Ok(()), |detail| Err(DropReason::Fingerprint { detail })),
         Message::Control(_) => Ok(()),
         Message::EpisodeAcks(batch) => validate_acks(batch),
+        Message::ScheduleTicket(t) => match &t.weights {
+            None => Ok(()),
+            Some(w) => {
+                non_empty("scheduled policy weights", &w.policy.bytes)?;
+                w.classifier.as_ref().map_or(Ok(()), |c| {
+                    non_empty("scheduled classifier weights", &c.bytes)
+                })
+            }
+        },
     }
 }
 

@@ -48,14 +48,6 @@ async fn run_async(options: ActorOptions) -> Result<()> {
         security: config.transport.clone(),
         insecure: options.insecure,
     };
-    if config.run.schedule == garla_actors::run_config::Schedule::Deterministic {
-        return Err(RunError::Invalid(
-            "run.schedule = \"deterministic\" runs only in `garla train` so far: a `garla \
-             actor` process cannot take episode tickets from its learner yet. Set schedule = \
-             \"asynchronous\" in the run's config (the learner's too)"
-                .into(),
-        ));
-    }
     let metrics = options.metrics.as_deref();
     check_exposure(&transport, metrics, options.insecure_metrics, config)?;
     let task = tokio::task::block_in_place(|| task_setup(config))?;
@@ -67,18 +59,29 @@ async fn run_async(options: ActorOptions) -> Result<()> {
     let mut io = open_io(&transport, &config.run.id, &sender, &labels).await?;
     let expect = expectation(&config.run.id, task.dims, config.env.max_episode_steps);
     check_learner_fingerprint(&io.transport, &expect, &task, config).await?;
-    let (control, control_tx, _task) = io.follow_control(expect).await?;
+    let (control, control_tx, _task) = io.follow_control(expect.clone()).await?;
     let local_metrics = Some(io.metrics.clone());
-    let rollouts = io
-        .start_rollouts(rollout_config(
-            config,
-            &task,
-            options.actors,
-            seed,
-            control.clone(),
-            local_metrics,
+    let mut rollout = rollout_config(
+        config,
+        &task,
+        options.actors,
+        seed,
+        control.clone(),
+        local_metrics,
+    );
+    // Under the deterministic schedule the episodes to play, and their weights, come from
+    // the learner's schedule ("tickets").
+    rollout.schedule = crate::train::deterministic_schedule(config).map(|plan| {
+        garla_actors::tickets::TicketSource::Remote(std::sync::Arc::new(
+            garla_actors::tickets::RemoteTickets::new(
+                io.transport.clone(),
+                plan,
+                expect.clone(),
+                io.drops.clone(),
+            ),
         ))
-        .await?;
+    });
+    let rollouts = io.start_rollouts(rollout).await?;
     io.serve_metrics(
         options.metrics.as_deref(),
         options.insecure_metrics,

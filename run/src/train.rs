@@ -188,27 +188,18 @@ fn progress_bar(enabled: bool, target: u64, done: u64) -> ProgressBar {
     bar
 }
 
-/// The run's deterministic schedule, if its config asks for one; refused for a learner
-/// whose rollout actors are other processes, which it cannot hand tickets and weights to yet.
-fn deterministic_schedule(
-    config: &GarlaConfig,
-    embedded: bool,
-) -> Result<Option<Arc<DeterministicSchedule>>> {
+/// The run's deterministic schedule, if its config asks for one: its embedded rollout
+/// actors take tickets from it directly, `garla actor` processes over zenoh
+/// ([`garla_actors::tickets`]).
+pub fn deterministic_schedule(config: &GarlaConfig) -> Option<Arc<DeterministicSchedule>> {
     let run = &config.run;
     match run.schedule {
-        Schedule::Asynchronous => Ok(None),
-        Schedule::Deterministic if !embedded => Err(RunError::Invalid(
-            "run.schedule = \"deterministic\" runs only in `garla train`, whose rollout actors \
-             share its process: `garla learner` cannot hand episode tickets and the weights \
-             of each ticket to `garla actor` processes yet. Use `garla train --actors N`, or \
-             schedule = \"asynchronous\" for a cluster"
-                .into(),
-        )),
-        Schedule::Deterministic => Ok(Some(DeterministicSchedule::new(
+        Schedule::Asynchronous => None,
+        Schedule::Deterministic => Some(DeterministicSchedule::new(
             run.seed,
             run.deterministic_lag,
             run.episodes,
-        ))),
+        )),
     }
 }
 
@@ -227,7 +218,7 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         options.insecure_metrics,
         &config,
     )?;
-    let schedule = deterministic_schedule(&config, options.embedded_actors.is_some())?;
+    let schedule = deterministic_schedule(&config);
     let folder = match (&options.resume, &options.run_dir) {
         (Some(dir), _) => RunFolder::open(dir)?,
         (None, Some(dir)) => RunFolder::create(dir, &config.to_toml()?)?,
@@ -287,6 +278,13 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
     )
     .await?;
     let resumed_from: RunCounters = side.resumed_from.clone();
+    // Tickets for actor processes, from the schedule as the checkpoint restored it.
+    let _tickets = match &schedule {
+        Some(schedule) => {
+            Some(garla_actors::tickets::serve_tickets(&io.transport, Arc::clone(schedule)).await?)
+        }
+        None => None,
+    };
     // A live run folder names its /metrics endpoint, for `garla experiment`'s Prometheus
     // targets file; removed when the process ends.
     let endpoint_file = folder.dir().join(METRICS_ENDPOINT_FILE);
@@ -312,7 +310,9 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
             let seed =
                 garla_actors::run_config::actor_seed(config.run.seed, 1_000 * resumed_from.resumes);
             let mut rollouts = rollout_config(&config, &task, actors, seed, control.clone(), None);
-            rollouts.schedule = schedule.clone();
+            rollouts.schedule = schedule
+                .clone()
+                .map(garla_actors::tickets::TicketSource::Local);
             Some(io.start_rollouts(rollouts).await?)
         }
         None => None,

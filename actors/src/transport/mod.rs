@@ -226,7 +226,7 @@ pub struct Transport {
     session: zenoh::Session,
     keys: Keys,
     sender: String,
-    sequence: AtomicU64,
+    sequence: Arc<AtomicU64>,
     config: TransportConfig,
 }
 
@@ -266,7 +266,7 @@ impl Transport {
             session,
             keys,
             sender: sender.to_string(),
-            sequence: AtomicU64::new(first_sequence()),
+            sequence: Arc::new(AtomicU64::new(first_sequence())),
             config: config.clone(),
         })
     }
@@ -319,6 +319,23 @@ impl Transport {
             sequence,
             bytes: encode(&header, message)?,
         })
+    }
+
+    /// What [`Transport::envelope`] does, as a value a zenoh callback can own.
+    fn envelope_maker(
+        &self,
+    ) -> impl Fn(&Message) -> Result<Vec<u8>, TransportError> + Send + Sync + 'static {
+        let sequence = Arc::clone(&self.sequence);
+        let run_id = self.keys.run_id().to_string();
+        let sender = self.sender.clone();
+        move |message| {
+            let header = Header::new(
+                &run_id,
+                sender.clone(),
+                sequence.fetch_add(1, Ordering::Relaxed),
+            );
+            Ok(encode(&header, message)?)
+        }
     }
 
     /// This process's sender id.
@@ -432,6 +449,68 @@ impl Transport {
             latest,
             _queryable: queryable,
         })
+    }
+
+    /// Answers every query on `kind`'s key with `answer(parameters)` (the query's selector
+    /// parameters, `a=1;b=2`) while the returned queryable lives; `None` answers nothing. The
+    /// answer is built on zenoh's thread: keep it short.
+    pub async fn serve_queries(
+        &self,
+        kind: MessageKind,
+        answer: impl Fn(&zenoh::query::Parameters<'_>) -> Option<Message> + Send + Sync + 'static,
+    ) -> Result<Queryable<()>, TransportError> {
+        let key = self.keys.for_kind(kind).to_string();
+        let envelope = self.envelope_maker();
+        let reply_key = key.clone();
+        self.session
+            .declare_queryable(&key)
+            .callback(move |query| {
+                let Some(message) = answer(query.parameters()) else {
+                    return;
+                };
+                let bytes = match envelope(&message) {
+                    Ok(bytes) => bytes,
+                    Err(e) => {
+                        tracing::warn!(key = %reply_key, error = %e, "could not encode an answer");
+                        return;
+                    }
+                };
+                if let Err(e) = query.reply(&reply_key, bytes).wait() {
+                    tracing::warn!(key = %reply_key, error = %e, "could not answer a query");
+                }
+            })
+            .await
+            .map_err(zenoh_error("declare_queryable", &key))
+    }
+
+    /// Asks `kind`'s key with selector `parameters` (see [`Transport::serve_queries`]); the
+    /// first valid answer, `None` when none comes within `timeout`.
+    pub async fn ask(
+        &self,
+        kind: MessageKind,
+        parameters: &str,
+        expect: &Expectation,
+        timeout: Duration,
+        drops: &DropCounter,
+    ) -> Result<Option<Decoded>, TransportError> {
+        let key = self.keys.for_kind(kind);
+        let selector = format!("{key}?{parameters}");
+        let replies = self
+            .session
+            .get(&selector)
+            .timeout(timeout)
+            .await
+            .map_err(zenoh_error("get", key))?;
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(sample) = reply.result() else { continue };
+            match decode_kind(&sample.payload().to_bytes(), expect, kind) {
+                Ok(decoded) => return Ok(Some(decoded)),
+                Err(dropped) => {
+                    drops.record_dropped(&dropped);
+                }
+            }
+        }
+        Ok(None)
     }
 
     /// Asks the run for the latest message of `kind` (see [`Transport::serve_latest`]); `None`

@@ -52,7 +52,8 @@ impl Bound {
             | MessageKind::ClassifierWeights
             | MessageKind::Control
             | MessageKind::Hello
-            | MessageKind::EpisodeAcks => WhenFull::DropOldest,
+            | MessageKind::EpisodeAcks
+            | MessageKind::ScheduleTicket => WhenFull::DropOldest,
         };
         Bound {
             samples: 256,

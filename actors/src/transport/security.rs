@@ -451,14 +451,16 @@ impl TransportSecurity {
         };
         let [policy, classifier] = [keys.policy_weights(), keys.classifier_weights()];
         let from_learner = [policy, classifier, keys.control(), keys.acks()];
-        // The weights, and the learner's hello (its task and candidate set).
-        let asked = [policy, classifier, keys.hello()];
+        // The weights, the learner's hello (its task and candidate set), and the
+        // deterministic schedule's tickets.
+        let asked = [policy, classifier, keys.hello(), keys.schedule()];
         let answered = [
             policy,
             classifier,
             keys.control(),
             keys.acks(),
             keys.hello(),
+            keys.schedule(),
         ];
         let rules = [
             rule(
