@@ -257,10 +257,16 @@ async fn mutated_messages_into_a_live_run_are_each_received_and_counted_and_cras
             before: before_actor,
         },
     ];
+    // Every published kind: a ScheduleTicket travels only as the reply to a query (nothing
+    // subscribes to its key), so a put of one reaches nobody to count it.
+    let published: Vec<MessageKind> = MessageKind::ALL
+        .into_iter()
+        .filter(|&k| k != MessageKind::ScheduleTicket)
+        .collect();
     let started = Instant::now();
     let mut i = 0u64;
     while sent.values().sum::<u64>() < total {
-        let kind = MessageKind::ALL[(i % MessageKind::ALL.len() as u64) as usize];
+        let kind = published[(i % published.len() as u64) as usize];
         i += 1;
         let bytes = if i.is_multiple_of(20) {
             let n = mutator.below(512);
