@@ -261,14 +261,22 @@ mod tests {
                 .unwrap_or_else(|e| panic!("{name}: {e}"));
             if name.starts_with("paper") {
                 // The seed's hyper-parameters: nothing overridden but what a run keeps on
-                // disk; and, but for the probe of the seed's regime, the seed's scale.
+                // disk and how its update is computed (the engine and its threads, which
+                // change floats at 1e-7, not the algorithm); and, but for the probes of the
+                // seed's regime, the seed's scale.
                 for (table, keys) in &file.overrides {
                     let keys = keys.as_table().expect("a table");
-                    assert!(
-                        table == "run"
-                            && keys.keys().all(|k| k == "keep_checkpoint_every_episodes"),
-                        "{name} overrides {table}: {keys:?}"
-                    );
+                    let allowed = match table.as_str() {
+                        "run" => keys.keys().all(|k| k == "keep_checkpoint_every_episodes"),
+                        "learner" => keys.iter().all(|(k, v)| {
+                            k == "td3"
+                                && v.as_table().is_some_and(|t| {
+                                    t.keys().all(|k| k == "engine" || k == "threads")
+                                })
+                        }),
+                        _ => false,
+                    };
+                    assert!(allowed, "{name} overrides {table}: {keys:?}");
                 }
                 if !name.starts_with("paper-probe") {
                     assert_eq!(
