@@ -483,8 +483,8 @@ impl Transport {
             .map_err(zenoh_error("declare_queryable", &key))
     }
 
-    /// Asks `kind`'s key with selector `parameters` (see [`Transport::serve_queries`]); the
-    /// first valid answer, `None` when none comes within `timeout`.
+    /// Asks `kind`'s key with selector `parameters` (see [`Transport::serve_queries`]; empty:
+    /// none); the first valid answer, `None` when none comes within `timeout`.
     pub async fn ask(
         &self,
         kind: MessageKind,
@@ -494,7 +494,10 @@ impl Transport {
         drops: &DropCounter,
     ) -> Result<Option<Decoded>, TransportError> {
         let key = self.keys.for_kind(kind);
-        let selector = format!("{key}?{parameters}");
+        let selector = match parameters {
+            "" => key.to_string(),
+            _ => format!("{key}?{parameters}"),
+        };
         let replies = self
             .session
             .get(&selector)
@@ -522,23 +525,7 @@ impl Transport {
         timeout: Duration,
         drops: &DropCounter,
     ) -> Result<Option<Decoded>, TransportError> {
-        let key = self.keys.for_kind(kind);
-        let replies = self
-            .session
-            .get(key)
-            .timeout(timeout)
-            .await
-            .map_err(zenoh_error("get", key))?;
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(sample) = reply.result() else { continue };
-            match decode_kind(&sample.payload().to_bytes(), expect, kind) {
-                Ok(decoded) => return Ok(Some(decoded)),
-                Err(dropped) => {
-                    drops.record_dropped(&dropped);
-                }
-            }
-        }
-        Ok(None)
+        self.ask(kind, "", expect, timeout, drops).await
     }
 }
 
