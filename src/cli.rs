@@ -461,29 +461,7 @@ pub(crate) enum BenchCommand {
     },
     /// A training run's TD3 updates/s beside `bench learner`'s for the same update, in turn,
     /// with their ratio (each run a child `garla train --profile`: role profiles with it).
-    Run {
-        /// The config of the measured runs (e.g. configs/switch.toml).
-        #[arg(long)]
-        config: PathBuf,
-        /// Episodes per run.
-        #[arg(long, default_value_t = 30)]
-        episodes: u64,
-        /// Embedded rollout actors (default: the config's run.actors).
-        #[arg(long)]
-        actors: Option<usize>,
-        /// Run and bench pairs.
-        #[arg(long, default_value_t = 3)]
-        repeats: usize,
-        /// Seconds of each bench learner measurement.
-        #[arg(long, default_value_t = 10.0)]
-        seconds: f64,
-        /// Folder of the runs (each repeat's run-N, cleared first).
-        #[arg(long)]
-        out: PathBuf,
-        /// Print one JSON object.
-        #[arg(long)]
-        json: bool,
-    },
+    Run(crate::commands::bench_run::BenchRunOptions),
     /// Env control steps/s against raw physics steps/s of the same model.
     Env {
         #[command(flatten)]

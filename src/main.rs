@@ -297,26 +297,9 @@ fn main() -> anyhow::Result<()> {
             commands::bench_learner::run(batch, seconds, json, !no_reference)?;
         }
         Command::Bench {
-            command:
-                BenchCommand::Run {
-                    config,
-                    episodes,
-                    actors,
-                    repeats,
-                    seconds,
-                    out,
-                    json,
-                },
+            command: BenchCommand::Run(options),
         } => {
-            commands::bench_run::run(&commands::bench_run::BenchRunOptions {
-                config,
-                episodes,
-                actors,
-                repeats,
-                seconds,
-                out,
-                json,
-            })?;
+            commands::bench_run::run(&options)?;
         }
         Command::Bench {
             command: BenchCommand::Transport { seconds, json },

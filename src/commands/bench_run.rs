@@ -18,21 +18,28 @@ use serde::Serialize;
 const LOG_EVERY_UPDATES: u64 = 100;
 
 /// Options of `garla bench run`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct BenchRunOptions {
-    /// The config of the measured runs.
+    /// The config of the measured runs (e.g. configs/switch.toml).
+    #[arg(long)]
     pub config: PathBuf,
     /// Episodes per run.
+    #[arg(long, default_value_t = 30)]
     pub episodes: u64,
-    /// Embedded rollout actors (default: the config's).
+    /// Embedded rollout actors (default: the config's run.actors).
+    #[arg(long)]
     pub actors: Option<usize>,
-    /// Run + bench pairs.
+    /// Run and bench pairs.
+    #[arg(long, default_value_t = 3)]
     pub repeats: usize,
-    /// Seconds of each `bench learner` measurement.
+    /// Seconds of each bench learner measurement.
+    #[arg(long, default_value_t = 10.0)]
     pub seconds: f64,
-    /// Where the run folders go.
+    /// Folder of the runs (each repeat's run-N, cleared first).
+    #[arg(long)]
     pub out: PathBuf,
     /// Print one JSON object.
+    #[arg(long)]
     pub json: bool,
 }
 
