@@ -139,11 +139,7 @@ impl ClassifierState {
             incarnation: self.args.incarnation,
             bytes: self.args.togc.weights_bytes()?,
         };
-        let message = Message::ClassifierWeights(ClassifierWeights {
-            version: weights.version,
-            incarnation: weights.incarnation,
-            bytes: weights.bytes.clone(),
-        });
+        let message = Message::ClassifierWeights(weights.classifier_weights());
         self.latest.publish(&self.args.transport, &message).await?;
         self.published = Some(Arc::new(weights));
         let m = &self.args.metrics;

@@ -6,7 +6,10 @@
 use std::sync::Arc;
 use std::time::Duration;
 
-use garla_protocol::{ControlCommand, DropCounter, Expectation, Message, MessageKind};
+use garla_protocol::{
+    ClassifierWeights, ControlCommand, DropCounter, Expectation, Message, MessageKind,
+    PolicyWeights,
+};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
@@ -33,7 +36,45 @@ pub struct WeightsStamp {
     pub version: u64,
 }
 
+impl From<PolicyWeights> for VersionedBytes {
+    fn from(w: PolicyWeights) -> Self {
+        Self {
+            version: w.version,
+            incarnation: w.incarnation,
+            bytes: w.bytes,
+        }
+    }
+}
+
+impl From<ClassifierWeights> for VersionedBytes {
+    fn from(w: ClassifierWeights) -> Self {
+        Self {
+            version: w.version,
+            incarnation: w.incarnation,
+            bytes: w.bytes,
+        }
+    }
+}
+
 impl VersionedBytes {
+    /// As the message body that carries policy weights.
+    pub fn policy_weights(&self) -> PolicyWeights {
+        PolicyWeights {
+            version: self.version,
+            incarnation: self.incarnation,
+            bytes: self.bytes.clone(),
+        }
+    }
+
+    /// As the message body that carries classifier weights.
+    pub fn classifier_weights(&self) -> ClassifierWeights {
+        ClassifierWeights {
+            version: self.version,
+            incarnation: self.incarnation,
+            bytes: self.bytes.clone(),
+        }
+    }
+
     /// Its place in the order of newness.
     pub fn stamp(&self) -> WeightsStamp {
         WeightsStamp {
@@ -74,16 +115,8 @@ pub type WeightsCheck = Arc<dyn Fn(&[u8]) -> Result<(), String> + Send + Sync>;
 
 fn versioned(message: Message) -> Option<VersionedBytes> {
     match message {
-        Message::PolicyWeights(w) => Some(VersionedBytes {
-            version: w.version,
-            incarnation: w.incarnation,
-            bytes: w.bytes,
-        }),
-        Message::ClassifierWeights(w) => Some(VersionedBytes {
-            version: w.version,
-            incarnation: w.incarnation,
-            bytes: w.bytes,
-        }),
+        Message::PolicyWeights(w) => Some(w.into()),
+        Message::ClassifierWeights(w) => Some(w.into()),
         _ => None,
     }
 }

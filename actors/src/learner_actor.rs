@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use garla_learner::Td3;
 use garla_learner::checkpoint::checkpoint_bytes;
-use garla_protocol::{Message, MessageKind, PolicyWeights};
+use garla_protocol::{Message, MessageKind};
 use ractor::{Actor, ActorProcessingErr, ActorRef, RpcReplyPort};
 
 use crate::classifier::ClassifierMsg;
@@ -17,7 +17,7 @@ use crate::logs::{LearnerLog, LearnerRow, LossWindow};
 use crate::replay_actor::{Advanced, ReplayMsg};
 use crate::run_folder::{CheckpointFiles, RunCounters, RunFolder};
 use crate::schedule::{DeterministicSchedule, ScheduleCheckpoint};
-use crate::system::call_within;
+use crate::system::{ask_actor, call_within, reply_within};
 use crate::{LatestValue, Metrics, RuntimeError, Transport};
 
 /// How long the learner waits before asking again when the replay has no batch for it.
@@ -109,25 +109,11 @@ impl LearnerState {
     /// when the rate limiter allows none yet.
     async fn next_batch(&mut self) -> Result<Option<garla_replay::Batch>, RuntimeError> {
         let _span = crate::role_span!("batch_wait");
-        match self.prefetched.take() {
-            Some(reply) => match tokio::time::timeout(SNAPSHOT_TIMEOUT, reply).await {
-                Ok(Ok(batch)) => Ok(batch),
-                Ok(Err(_)) => Err(RuntimeError::actor("replay")("stopped before answering")),
-                Err(_) => Err(RuntimeError::actor("replay")(format!(
-                    "did not answer within {} s",
-                    SNAPSHOT_TIMEOUT.as_secs()
-                ))),
-            },
-            None => {
-                call_within(
-                    &self.args.replay,
-                    ReplayMsg::Sample,
-                    "replay",
-                    SNAPSHOT_TIMEOUT,
-                )
-                .await
-            }
-        }
+        let reply = match self.prefetched.take() {
+            Some(reply) => reply,
+            None => ask_actor(&self.args.replay, ReplayMsg::Sample, "replay")?,
+        };
+        reply_within(reply, "replay", SNAPSHOT_TIMEOUT).await
     }
 
     /// Asynchronous schedule: asks the replay for the batch after this one, so that it is
@@ -141,12 +127,7 @@ impl LearnerState {
         if self.args.schedule.is_some() || (every > 0 && next.is_multiple_of(every)) {
             return Ok(());
         }
-        let (tx, rx) = ractor::concurrency::oneshot();
-        self.args
-            .replay
-            .cast(ReplayMsg::Sample(tx.into()))
-            .map_err(RuntimeError::actor("replay"))?;
-        self.prefetched = Some(rx);
+        self.prefetched = Some(ask_actor(&self.args.replay, ReplayMsg::Sample, "replay")?);
         Ok(())
     }
 
@@ -160,11 +141,7 @@ impl LearnerState {
             incarnation: self.args.carried.resumes,
             bytes,
         };
-        let message = Message::PolicyWeights(PolicyWeights {
-            version,
-            incarnation: weights.incarnation,
-            bytes: weights.bytes.clone(),
-        });
+        let message = Message::PolicyWeights(weights.policy_weights());
         self.latest.publish(&self.args.transport, &message).await?;
         let m = &self.args.metrics;
         m.policy_version.set(version as i64);

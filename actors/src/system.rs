@@ -414,19 +414,39 @@ where
     M: ractor::Message,
     T: Send + 'static,
 {
-    match actor
-        .call(build, Some(timeout))
-        .await
-        .map_err(RuntimeError::actor(name))?
-    {
-        ractor::rpc::CallResult::Success(v) => Ok(v),
-        ractor::rpc::CallResult::Timeout => Err(RuntimeError::actor(name)(format!(
+    reply_within(ask_actor(actor, build, name)?, name, timeout).await
+}
+
+/// Asks actor `name` without waiting: the receiver of its answer (for [`reply_within`]).
+pub(crate) fn ask_actor<M, T>(
+    actor: &ActorRef<M>,
+    build: impl FnOnce(ractor::RpcReplyPort<T>) -> M,
+    name: &'static str,
+) -> Result<ractor::concurrency::OneshotReceiver<T>, RuntimeError>
+where
+    M: ractor::Message,
+{
+    let (tx, rx) = ractor::concurrency::oneshot();
+    actor
+        .cast(build(tx.into()))
+        .map_err(RuntimeError::actor(name))?;
+    Ok(rx)
+}
+
+/// Waits up to `timeout` for actor `name`'s answer on `reply`; a stopped actor or a timeout
+/// is an error that names it.
+pub(crate) async fn reply_within<T>(
+    reply: ractor::concurrency::OneshotReceiver<T>,
+    name: &'static str,
+    timeout: Duration,
+) -> Result<T, RuntimeError> {
+    match tokio::time::timeout(timeout, reply).await {
+        Ok(Ok(v)) => Ok(v),
+        Ok(Err(_)) => Err(RuntimeError::actor(name)("stopped before answering")),
+        Err(_) => Err(RuntimeError::actor(name)(format!(
             "did not answer within {} s",
             timeout.as_secs()
         ))),
-        ractor::rpc::CallResult::SenderError => {
-            Err(RuntimeError::actor(name)("stopped before answering"))
-        }
     }
 }
 

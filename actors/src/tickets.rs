@@ -9,11 +9,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use garla_protocol::{
-    ClassifierWeights, DropCounter, Expectation, Message, MessageKind, PolicyWeights,
-    ScheduleTicket, ScheduledWeights,
+    DropCounter, Expectation, Message, MessageKind, ScheduleTicket, ScheduledWeights,
 };
 
-use crate::feeds::VersionedBytes;
 use crate::schedule::{DeterministicSchedule, TicketWeights};
 use crate::{RuntimeError, Transport, TransportError};
 
@@ -172,18 +170,8 @@ impl RemoteTickets {
                 ticket,
                 weights: Some(TicketWeights {
                     count: answer.count,
-                    policy: Arc::new(VersionedBytes {
-                        version: w.policy.version,
-                        incarnation: w.policy.incarnation,
-                        bytes: w.policy.bytes,
-                    }),
-                    classifier: w.classifier.map(|c| {
-                        Arc::new(VersionedBytes {
-                            version: c.version,
-                            incarnation: c.incarnation,
-                            bytes: c.bytes,
-                        })
-                    }),
+                    policy: Arc::new(w.policy.into()),
+                    classifier: w.classifier.map(|c| Arc::new(c.into())),
                 }),
             },
             None if held_count == Some(answer.count) => NextTicket::Play {
@@ -221,16 +209,8 @@ pub async fn serve_tickets(
                 .then(|| schedule.weights_for(ticket))
                 .flatten()
                 .map(|w| ScheduledWeights {
-                    policy: PolicyWeights {
-                        version: w.policy.version,
-                        incarnation: w.policy.incarnation,
-                        bytes: w.policy.bytes.clone(),
-                    },
-                    classifier: w.classifier.map(|c| ClassifierWeights {
-                        version: c.version,
-                        incarnation: c.incarnation,
-                        bytes: c.bytes.clone(),
-                    }),
+                    policy: w.policy.policy_weights(),
+                    classifier: w.classifier.map(|c| c.classifier_weights()),
                 });
             Some(Message::ScheduleTicket(ScheduleTicket {
                 ticket: Some(ticket),
