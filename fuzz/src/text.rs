@@ -37,6 +37,7 @@ pub fn state_seeds() -> Vec<Vec<u8>> {
         recent_successes: vec![true, false, true],
         resumes: 1,
         wall_seconds: 1234.5,
+        ..RunCounters::default()
     };
     [RunCounters::default(), trained]
         .iter()
