@@ -3,9 +3,12 @@
 # taken from the PyPI wheel `mujoco==3.17.0` (MuJoCo's own download site is not reachable
 # from the lab machines). It lands in `.mujoco/lib/` (git-ignored); `.cargo/config.toml`
 # points mujoco-rs at it and embeds an rpath, so binaries run without LD_LIBRARY_PATH.
-# Idempotent: a second run with the library in place does nothing.
+# First the system libraries of headless rendering (scripts/render-deps.sh). Idempotent: a
+# second run with everything in place does nothing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+
+bash scripts/render-deps.sh
 
 MUJOCO_VERSION=3.17.0
 lib_dir=.mujoco/lib

@@ -212,6 +212,10 @@ pub(crate) enum Command {
     /// policy's deterministic actions and R times with its training noise; writes each
     /// grasp's success rates as CSV.
     Truth(garla_studies::truth::TruthOptions),
+    /// Draws one episode of a run's policy at a checkpoint, headless, as a GIF (and PNG
+    /// frames): from a grasp id, the classifier's best grasp, or the best or worst grasp by
+    /// the policy's ground truth; prints the episode and the video's path as JSON.
+    Render(garla_studies::render::RenderOptions),
     /// Are a run's critics in range? At a checkpoint, its critics against the discounted
     /// returns its newest stored episodes earned, and the parts of TD3's target on sampled
     /// batches; writes steps_to_end.csv and audit.json.

@@ -277,6 +277,10 @@ fn main() -> anyhow::Result<()> {
             let report = truth::run(&options)?;
             println!("{}", serde_json::to_string(&report)?);
         }
+        Command::Render(options) => {
+            let report = garla_studies::render::run(&options)?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
         Command::CriticAudit(options) => {
             let report = critic_audit::run(&options)?;
             println!("{}", serde_json::to_string(&report)?);

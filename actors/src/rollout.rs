@@ -280,6 +280,19 @@ pub fn play(
     explore: bool,
     rng: &mut ChaCha8Rng,
 ) -> Result<Episode, RuntimeError> {
+    play_observed(env, policy, s_g, explore, rng, |_, _| {})
+}
+
+/// [`play`], calling `after_step` with the environment and the transition after every step
+/// (`garla render` draws a frame there); the episode is the same as [`play`]'s.
+pub fn play_observed(
+    env: &mut ManipulationEnv,
+    policy: &Policy,
+    s_g: GoalObs,
+    explore: bool,
+    rng: &mut ChaCha8Rng,
+    mut after_step: impl FnMut(&ManipulationEnv, &Transition),
+) -> Result<Episode, RuntimeError> {
     let version = policy.version();
     let mut obs = s_g;
     let mut transitions = Vec::with_capacity(env.max_episode_steps());
@@ -300,6 +313,7 @@ pub fn play(
             truncated: step.truncated,
             policy_version: version,
         });
+        after_step(env, transitions.last().expect("just pushed"));
         obs = step.obs;
         if done {
             return Ok(Episode { transitions });

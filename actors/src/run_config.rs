@@ -53,6 +53,11 @@ pub struct RunConfig {
     /// every episode wait for the one before; each step of lag lets one more rollout actor
     /// play at the same time. The run's outcome depends on it, not on the number of actors.
     pub deterministic_lag: u64,
+    /// When the run ends, draw one successful and one failed episode of the final policy
+    /// (when both are found) into `episode-success.gif` and `episode-failure.gif` in the run
+    /// folder (`garla_run::render::final_videos`; needs the EGL packages of
+    /// `scripts/setup.sh`). Off by default: it adds seconds to a run's end.
+    pub final_videos: bool,
 }
 
 /// How a run orders its episodes and updates (`run.schedule`).
@@ -89,6 +94,7 @@ impl Default for RunConfig {
             restart_backoff_max_seconds: 60.0,
             schedule: Schedule::Asynchronous,
             deterministic_lag: 2,
+            final_videos: false,
         }
     }
 }

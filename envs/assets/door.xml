@@ -14,8 +14,15 @@
     </default>
   </default>
 
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+  </visual>
+
   <worldbody>
     <light pos="0.3 0 2.5" dir="0 0 -1"/>
+    <!-- Cameras for `garla render` (no effect on the physics): the task, and the grasp up close. -->
+    <camera name="task" pos="-0.45 -0.95 1.05" xyaxes="0.629 -0.777 0.000 0.329 0.266 0.906" fovy="45"/>
+    <camera name="grasp" pos="0.15 -0.55 0.7" xyaxes="0.794 -0.608 0.000 0.191 0.249 0.949" fovy="40"/>
     <geom name="floor" type="plane" size="2 2 0.05" contype="0" conaffinity="0" rgba="0.85 0.85 0.85 1"/>
     <geom name="frame_post" type="box" size="0.03 0.03 0.45" pos="0.70 -0.44 0.45" contype="0" conaffinity="0" rgba="0.3 0.3 0.3 1"/>
     <body name="door" pos="0.70 -0.40 0.45" childclass="object">

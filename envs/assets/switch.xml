@@ -12,8 +12,16 @@
     </default>
   </default>
 
+  <visual>
+    <global offwidth="1280" offheight="960"/>
+  </visual>
+
   <worldbody>
     <light pos="0.3 0 2.5" dir="0 0 -1"/>
+    <!-- Cameras for `garla render` (no effect on the physics): the task, and the grasp up close. -->
+    <camera name="task" pos="-0.45 -0.55 1.05" xyaxes="0.482 -0.876 0.000 0.444 0.244 0.862" fovy="45"/>
+    <camera name="grasp" pos="0.2 -0.35 0.62" xyaxes="0.640 -0.768 0.000 0.330 0.275 0.903" fovy="40"/>
+    <camera name="front" pos="0.2 -1.2 0.6" xyaxes="0.960 -0.280 0.000 0.044 0.152 0.987" fovy="45"/>
     <geom name="floor" type="plane" size="2 2 0.05" contype="0" conaffinity="0" rgba="0.85 0.85 0.85 1"/>
     <geom name="panel" type="box" size="0.02 0.3 0.3" pos="0.74 0 0.48" class="object"/>
     <body name="lever" pos="0.62 0 0.48" childclass="object">

@@ -116,6 +116,11 @@ impl ManipulationEnv {
         &self.model
     }
 
+    /// The MuJoCo model, shared (a renderer of this environment's states holds it).
+    pub fn shared_model(&self) -> Arc<MjModel> {
+        Arc::clone(&self.model)
+    }
+
     /// The MuJoCo data (read-only: change the state through the environment's methods).
     pub fn data(&self) -> &MjData<Arc<MjModel>> {
         &self.data

@@ -69,7 +69,6 @@ fn draw_error<E: std::fmt::Debug>(e: E) -> PlotError {
     PlotError::Draw(format!("{e:?}"))
 }
 
-/// Writes an RGB buffer of `width` × `height` as a PNG file (its folder created).
 /// Draws a chart's grid, axis names and whole-number tick labels in the crate's style (the
 /// learning curves' and the panels').
 fn draw_grid(
@@ -101,7 +100,9 @@ fn draw_grid(
         .map_err(draw_error)
 }
 
-fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), PlotError> {
+/// Writes an RGB buffer of `width` × `height` as a PNG file (its folder created): every
+/// picture of this crate, and `garla-render`'s frames.
+pub fn write_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result<(), PlotError> {
     let fail = |message: String| PlotError::Write {
         path: path.to_path_buf(),
         message,

@@ -367,6 +367,8 @@ mod tests {
         expected.learner.togc.min_per_class = 5;
         expected.run.id = "switch-eased".into();
         expected.run.episodes = 2000;
+        // Not an easing: the main job ends with videos of its final policy.
+        expected.run.final_videos = true;
         assert_eq!(eased, expected);
     }
 

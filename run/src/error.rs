@@ -22,6 +22,9 @@ pub enum RunError {
     /// The run's learning curve could not be drawn.
     #[error(transparent)]
     Plot(#[from] garla_plots::PlotError),
+    /// A picture or video could not be rendered.
+    #[error(transparent)]
+    Render(#[from] garla_render::RenderError),
     /// The config could not be written as TOML.
     #[error("cannot write the config as TOML: {0}")]
     Toml(#[from] toml::ser::Error),

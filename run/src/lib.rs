@@ -12,6 +12,7 @@ pub mod actor;
 mod config;
 mod error;
 pub mod profile;
+pub mod render;
 pub mod setup;
 pub mod train;
 

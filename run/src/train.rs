@@ -140,6 +140,11 @@ pub struct Summary {
     /// The run's learning curve (success over the last 200 episodes against episodes), drawn
     /// from its `episodes.csv` at the end; `None` when it could not be drawn (logged).
     pub curves_png: Option<String>,
+    /// With `run.final_videos`: the GIFs of a successful and a failed episode of the final
+    /// policy (either may be missing when the search found none), next to `curves.png`.
+    pub videos: Vec<String>,
+    /// Why `run.final_videos` drew nothing, when it failed (the run's files are unharmed).
+    pub videos_error: Option<String>,
 }
 
 /// Draws the run folder's `curves.png` from its `episodes.csv`: success over the last 200
@@ -450,6 +455,20 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
             None
         }
     };
+    let (videos, videos_error) = if config.run.final_videos {
+        let drawn = tokio::task::block_in_place(|| {
+            crate::render::final_videos(&config, folder.dir(), task.table.clone())
+        });
+        match drawn {
+            Ok(found) => (found.paths(), None),
+            Err(e) => {
+                tracing::warn!("run.final_videos drew nothing: {e:#}");
+                (Vec::new(), Some(format!("{e:#}")))
+            }
+        }
+    } else {
+        (Vec::new(), None)
+    };
     let c = &info.counters;
     let wall = started.elapsed().as_secs_f64();
     let summary = Summary {
@@ -472,6 +491,8 @@ async fn run_async(options: TrainOptions) -> Result<Summary> {
         resumes: c.resumes,
         checkpoint_bytes: info.bytes,
         curves_png,
+        videos,
+        videos_error,
     };
     folder.write_summary(&summary)?;
     drop(io);

@@ -41,6 +41,9 @@ pub enum StudyError {
     /// A picture could not be drawn.
     #[error(transparent)]
     Plot(#[from] garla_plots::PlotError),
+    /// A frame or video could not be rendered.
+    #[error(transparent)]
+    Render(#[from] garla_render::RenderError),
     /// A report's text could not be formatted.
     #[error("cannot format the report: {0}")]
     Fmt(#[from] std::fmt::Error),

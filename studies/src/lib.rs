@@ -2,8 +2,8 @@
 //! not part of one. The ground truth of one policy ([`truth`], `garla truth`), the study of
 //! WeightGrasp's weights against that truth ([`weighting`], `garla weighting-study`), a run's
 //! critics against the returns its stored episodes earned ([`critic_audit`], `garla
-//! critic-audit`) and
-//! chapter 4's drivers ([`atog`]: the stability dataset and its branch's pre-training, the
+//! critic-audit`), episodes of a run's policy drawn as videos ([`render`], `garla render`)
+//! and chapter 4's drivers ([`atog`]: the stability dataset and its branch's pre-training, the
 //! task domains' labels, the §4.5 comparison: `garla atog …`).
 
 #![warn(missing_docs)]
@@ -11,6 +11,7 @@
 pub mod atog;
 pub mod critic_audit;
 mod error;
+pub mod render;
 pub mod truth;
 pub mod weighting;
 

@@ -13,7 +13,7 @@ use garla_envs::CacheUse;
 use garla_learner::Device;
 use garla_learner::checkpoint::{Restored, restore_bytes};
 use garla_run::GarlaConfig;
-use garla_run::setup::task_setup_with;
+use garla_run::setup::{TaskSetup, task_setup_with};
 use garla_support::parallel::threads_or_cores;
 use serde::Serialize;
 
@@ -145,19 +145,15 @@ pub(crate) fn open_checkpoint(run: &Path, checkpoint: Option<&Path>) -> Result<O
     })
 }
 
-/// Runs `garla truth`.
-pub fn run(options: &TruthOptions) -> Result<TruthReport> {
-    if options.repeats == 0 {
-        bail!("--repeats is 0: give at least 1 episode per grasp and mode");
-    }
-    let OpenedCheckpoint {
-        config_path,
-        config,
-        dir,
-        files,
-        restored,
-    } = open_checkpoint(&options.run, options.checkpoint.as_deref())?;
-    let task = task_setup_with(&config, CacheUse::MustExist)?;
+/// Fails unless the checkpoint's policy (restored from `dir`) takes the inputs and makes the
+/// actions of `task`, the task of the run's config `config` (read from `config_path`).
+pub(crate) fn check_policy_fits(
+    restored: &Restored,
+    task: &TaskSetup,
+    dir: &Path,
+    config_path: &Path,
+    config: &GarlaConfig,
+) -> Result<()> {
     let expected = task.dims.policy_input_dim();
     if restored.td3.obs_dim() != expected || restored.td3.action_dim() != task.dims.action_dim {
         bail!(
@@ -171,6 +167,23 @@ pub fn run(options: &TruthOptions) -> Result<TruthReport> {
             task.dims.action_dim
         );
     }
+    Ok(())
+}
+
+/// Runs `garla truth`.
+pub fn run(options: &TruthOptions) -> Result<TruthReport> {
+    if options.repeats == 0 {
+        bail!("--repeats is 0: give at least 1 episode per grasp and mode");
+    }
+    let OpenedCheckpoint {
+        config_path,
+        config,
+        dir,
+        files,
+        restored,
+    } = open_checkpoint(&options.run, options.checkpoint.as_deref())?;
+    let task = task_setup_with(&config, CacheUse::MustExist)?;
+    check_policy_fits(&restored, &task, &dir, &config_path, &config)?;
     let started = Instant::now();
     let rows = measure_truth(
         &truth_config(&config, options.repeats, options.threads, options.seed),
