@@ -216,6 +216,10 @@ pub(crate) enum Command {
     /// frames): from a grasp id, the classifier's best grasp, or the best or worst grasp by
     /// the policy's ground truth; prints the episode and the video's path as JSON.
     Render(garla_studies::render::RenderOptions),
+    /// Draws a run's grasp candidates in the task's scene as small grippers coloured by the
+    /// classifier's predicted success at a checkpoint (or by a ground truth), the best-rated
+    /// in blue; writes a PNG and prints the top grasps as JSON.
+    RenderGrasps(garla_studies::render::grasps::GraspsPictureOptions),
     /// Are a run's critics in range? At a checkpoint, its critics against the discounted
     /// returns its newest stored episodes earned, and the parts of TD3's target on sampled
     /// batches; writes steps_to_end.csv and audit.json.

@@ -281,6 +281,10 @@ fn main() -> anyhow::Result<()> {
             let report = garla_studies::render::run(&options)?;
             println!("{}", serde_json::to_string(&report)?);
         }
+        Command::RenderGrasps(options) => {
+            let report = garla_studies::render::grasps::run(&options)?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
         Command::CriticAudit(options) => {
             let report = critic_audit::run(&options)?;
             println!("{}", serde_json::to_string(&report)?);

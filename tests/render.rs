@@ -105,6 +105,25 @@ fn a_run_ends_with_its_videos_and_render_draws_one_frame_per_step() {
     ));
     assert_eq!(again["rendered"]["episode"], rendered["episode"], "{again}");
 
+    // Every candidate as a glyph in the scene.
+    let picture = tmp.path().join("grasps.png");
+    let grasps = json_report(&garla(&[
+        "render-grasps",
+        "--run",
+        run.to_str().unwrap(),
+        "--max-glyphs",
+        "0",
+        "--out",
+        picture.to_str().unwrap(),
+    ]));
+    assert!(grasps["grasps"].as_u64().unwrap() > 100, "{grasps}");
+    assert_eq!(grasps["glyphs"], grasps["grasps"], "{grasps}");
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(&picture).unwrap(),
+    ));
+    let info = decoder.read_info().unwrap();
+    assert_eq!((info.info().width, info.info().height), (640, 480));
+
     // Bad input: each a clear error naming what was wrong.
     let unknown = failure_message(&render(&run, &["--grasp", "987654"]));
     assert!(unknown.contains("grasp 987654 is not among"), "{unknown}");

@@ -1,6 +1,9 @@
 //! `garla render`: one episode of a run's policy, at a checkpoint, drawn headless as a GIF
 //! (and PNG frames): from a grasp the user names, the one the run's classifier rates best,
-//! or the best or worst grasp by the policy's ground truth (`garla truth`'s CSV).
+//! or the best or worst grasp by the policy's ground truth (`garla truth`'s CSV); and
+//! `garla render-grasps` ([`grasps`]), the candidates drawn in the scene.
+
+pub mod grasps;
 
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
