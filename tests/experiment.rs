@@ -106,7 +106,8 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
         serde_json::to_string(&ids).unwrap(),
     )
     .unwrap();
-    let body = "agents = [\"oracle\"]\nseeds = 1\nepisodes = 5\nactors = 1\noracle_file = \"oracle.json\"\n";
+    // (With `videos`: its run ends with a video, which summary.md links.)
+    let body = "agents = [\"oracle\"]\nseeds = 1\nepisodes = 5\nactors = 1\noracle_file = \"oracle.json\"\nvideos = true\n";
     let file = write_experiment(dir, "oracle.toml", body);
     let out = dir.join("oracle-out");
     let run = experiment(&file, &out);
@@ -118,6 +119,10 @@ fn a_tiny_experiment_runs_end_to_end_and_reproduces_its_seeds() {
     for g in grasps_of(&rows(&out), "oracle", "0") {
         assert!(ids.contains(&g.parse().unwrap()), "{g} not in {ids:?}");
     }
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    let link = "(runs/oracle-seed0/episode-failure.gif)";
+    assert!(summary.contains(link), "{summary}");
+    assert!(out.join("runs/oracle-seed0/episode-failure.gif").is_file());
 
     // An oracle without a file first runs its own source, garla with a seed that is none of
     // the evaluated ones; here (3 rad in 2 episodes) it never succeeds, and the error says

@@ -109,6 +109,11 @@ pub struct ExperimentConfig {
     /// the run is reported failed.
     #[serde(default = "default_max_attempts")]
     pub max_attempts: u32,
+    /// End every run with GIFs of a successful and a failed episode of its final policy
+    /// (`run.final_videos`), linked from `summary.md`. Off by default: a few seconds per run,
+    /// and the EGL packages of `scripts/setup.sh` on every host that runs one.
+    #[serde(default)]
+    pub videos: bool,
 }
 
 fn default_max_attempts() -> u32 {

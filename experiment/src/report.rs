@@ -99,6 +99,9 @@ struct RunFacts {
     grasp_dataset: u64,
     /// Seconds of the process that finished the run (not counting earlier resumes).
     wall_seconds: f64,
+    /// The GIFs of `run.final_videos` (none in summaries written before it existed).
+    #[serde(default)]
+    videos: Vec<String>,
 }
 
 /// Writes the experiment's outputs from the finished `runs` (and the `failed` ones' errors);
@@ -154,6 +157,7 @@ pub fn write_outputs(
         "\n| run | successes | final smoothed success | classifier trainings | grasps tried | \
          distinct grasps in the last 200 | wall seconds |\n|---|---|---|---|---|---|---|\n",
     );
+    let mut videos = String::new();
     let mut means_by_agent: Vec<(Agent, BTreeMap<u64, f64>)> = Vec::new();
     for &agent in &exp.agents {
         let mut per_seed = Vec::new();
@@ -188,6 +192,19 @@ pub fn write_outputs(
                 distinct_recent_grasps(&rows, SUCCESS_WINDOW),
                 run.wall_seconds
             );
+            for video in &run.videos {
+                let video = Path::new(video);
+                let name = video.file_name().map(Path::new).unwrap_or(video);
+                let dir = &runs[&(agent, k)];
+                let link = dir.strip_prefix(out).unwrap_or(dir).join(name);
+                let _ = writeln!(
+                    videos,
+                    "- {}-seed{k}: [{}]({})",
+                    agent.name(),
+                    name.display(),
+                    link.display()
+                );
+            }
             per_seed.push(curve);
         }
         if per_seed.is_empty() {
@@ -232,6 +249,13 @@ pub fn write_outputs(
         );
     }
     summary.push_str(&per_run);
+    if !videos.is_empty() {
+        summary.push_str(
+            "\nVideos of each run's final policy (`experiment.videos`: a successful and a \
+             failed episode where both were found):\n\n",
+        );
+        summary.push_str(&videos);
+    }
     summary.push_str(&comparisons(&means_by_agent));
     if !failed.is_empty() {
         summary.push_str("\nRuns that failed every attempt (not in the tables above):\n\n");

@@ -76,11 +76,12 @@ pub fn run_with<P: Placement>(
     exp.validate()
         .with_context(|| format!("in {}", file.display()))?;
     let here = file.parent().unwrap_or(Path::new("."));
-    let base = GarlaConfig::load_with_overrides(
+    let mut base = GarlaConfig::load_with_overrides(
         &here.join(&exp.base),
         &overrides,
         &format!("the [overrides] of {}", file.display()),
     )?;
+    base.run.final_videos |= exp.videos;
     std::fs::create_dir_all(out.join("runs"))
         .with_context(|| format!("cannot create {}", out.display()))?;
     let _lock = FolderLock::take(out)?;
