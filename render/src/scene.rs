@@ -24,6 +24,9 @@ pub struct View {
     pub camera: Option<String>,
     /// Grasp glyphs a picture can hold at most (each [`GEOMS_PER_GLYPH`] geoms).
     pub max_glyphs: usize,
+    /// Draw shadows. Off by default: on Mesa's software device they took 80 of a frame's
+    /// 90 ms at 480x360 (docs/benchmarks.md, "Rendering").
+    pub shadows: bool,
 }
 
 impl View {
@@ -34,6 +37,7 @@ impl View {
             height,
             camera: Some(name.to_owned()),
             max_glyphs: 0,
+            shadows: false,
         }
     }
 }
@@ -84,6 +88,16 @@ impl SceneRenderer {
                     })?;
                 MjvCamera::new_fixed(id)
             }
+        };
+        // Shadows are a property of the rendering context, which MuJoCo makes from the
+        // model's visual settings: without them the renderer draws a copy of the model with
+        // no shadow map (the same layout, so the states of `model` still copy into it).
+        let model = if view.shadows {
+            model
+        } else {
+            let mut copy = (*model).clone();
+            copy.vis_mut().quality.shadowsize = 0;
+            Arc::new(copy)
         };
         let renderer = MjRenderer::builder()
             .width(view.width)

@@ -73,8 +73,13 @@ pub struct RenderedEpisode {
     pub frames: usize,
     /// The folder of PNG frames, when asked for.
     pub frames_dir: Option<String>,
-    /// Frames drawn (and encoded) per wall second.
+    /// Frames drawn (and encoded) per wall second, the episode's physics and policy included.
     pub frames_per_second: f64,
+    /// Seconds MuJoCo's renderer took to draw the frames (state copy, scene, read-back).
+    pub draw_seconds: f64,
+    /// Seconds the captions, the GIF's colour quantization and encoding (and the PNG
+    /// frames) took.
+    pub encode_seconds: f64,
 }
 
 /// Plays a run's policy from its grasp candidates in a MuJoCo instance of its own.
@@ -151,6 +156,7 @@ impl EpisodePlayer {
         let mut step = 0usize;
         let mut succeeded = false;
         let mut failure: Option<RunError> = None;
+        let mut timing = StepTiming::default();
         let episode = self.play_with(choice, |env, transition| {
             step += 1;
             succeeded |= transition.terminated;
@@ -165,7 +171,15 @@ impl EpisodePlayer {
                     if succeeded { "yes" } else { "not yet" }
                 ),
             ];
-            let drawn = draw_step(renderer, env, &caption, &mut gif, frames_dir, step);
+            let drawn = draw_step(
+                renderer,
+                env,
+                &caption,
+                &mut gif,
+                frames_dir,
+                step,
+                &mut timing,
+            );
             if let Err(e) = drawn {
                 failure = Some(e);
             }
@@ -181,6 +195,8 @@ impl EpisodePlayer {
             frames,
             frames_dir: frames_dir.map(|d| d.display().to_string()),
             frames_per_second: frames as f64 / seconds.max(1e-9),
+            draw_seconds: timing.draw,
+            encode_seconds: timing.encode,
         })
     }
 
@@ -249,6 +265,13 @@ fn id_range(table: &GraspTable) -> String {
     }
 }
 
+/// Where a video's time goes, summed over its frames.
+#[derive(Debug, Default)]
+struct StepTiming {
+    draw: f64,
+    encode: f64,
+}
+
 fn draw_step(
     renderer: &mut SceneRenderer,
     env: &ManipulationEnv,
@@ -256,13 +279,18 @@ fn draw_step(
     gif: &mut GifVideo,
     frames_dir: Option<&Path>,
     step: usize,
+    timing: &mut StepTiming,
 ) -> Result<()> {
+    let started = Instant::now();
     let mut frame: Frame = renderer.frame(env.data())?;
+    let drawn = Instant::now();
+    timing.draw += (drawn - started).as_secs_f64();
     frame.caption(caption)?;
     gif.push(&frame)?;
     if let Some(dir) = frames_dir {
         frame.save_png(&dir.join(format!("frame-{step:04}.png")))?;
     }
+    timing.encode += drawn.elapsed().as_secs_f64();
     Ok(())
 }
 

@@ -44,6 +44,9 @@ pub struct GraspsPictureOptions {
     /// A camera of the task's MJCF.
     #[arg(long, default_value = "grasp")]
     pub camera: String,
+    /// Draw shadows (about 8x slower on a software renderer).
+    #[arg(long)]
+    pub shadows: bool,
     /// Width, pixels.
     #[arg(long, default_value_t = 640)]
     pub width: u32,
@@ -174,6 +177,7 @@ pub fn run(options: &GraspsPictureOptions) -> Result<GraspsPictureReport> {
     env.reset_to(&ArmStart::home(-1.0), 0)?;
     let view = View {
         max_glyphs: glyphs.len(),
+        shadows: options.shadows,
         ..View::camera(&options.camera, options.width, options.height)
     };
     let mut renderer = SceneRenderer::new(env.shared_model(), view)?;

@@ -11,7 +11,7 @@ use std::sync::Arc;
 
 use garla_actors::run_config::actor_seed;
 use garla_envs::CacheUse;
-use garla_render::SceneRenderer;
+use garla_render::{SceneRenderer, View};
 use garla_run::render::{
     DEFAULT_HEIGHT, DEFAULT_WIDTH, EpisodeChoice, EpisodePlayer, RenderedEpisode,
     classifier_ranking, default_video_path, episode_view,
@@ -88,6 +88,9 @@ pub struct RenderOptions {
     /// The GIF to write (default: RUN/render/episode-grasp<ID>.gif).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Draw shadows (about 8x slower on a software renderer).
+    #[arg(long)]
+    pub shadows: bool,
     /// Also write every frame as a PNG into this folder.
     #[arg(long)]
     pub frames: Option<PathBuf>,
@@ -139,7 +142,10 @@ pub fn run(options: &RenderOptions) -> Result<RenderReport> {
     };
     let mut player =
         EpisodePlayer::new(&config, Arc::clone(&table), &restored.td3.export_policy()?)?;
-    let view = episode_view(options.camera.as_deref(), options.width, options.height);
+    let view = View {
+        shadows: options.shadows,
+        ..episode_view(options.camera.as_deref(), options.width, options.height)
+    };
     let mut renderer = SceneRenderer::new(player.env().shared_model(), view)?;
     let out = options
         .out
