@@ -33,6 +33,7 @@ fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() 
     for task in ["door", "switch"] {
         let cache = dir.path().join(format!("{task}.json"));
         let png = dir.path().join(format!("{task}.png"));
+        let scene = dir.path().join(format!("{task}-scene.png"));
         let out = garla(&[
             "grasps",
             "--env",
@@ -42,6 +43,8 @@ fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() 
             "--label",
             "--png",
             png.to_str().unwrap(),
+            "--scene",
+            scene.to_str().unwrap(),
             "--json",
         ]);
         let r = report(&out);
@@ -56,8 +59,31 @@ fn both_tasks_have_enough_feasible_candidates_that_mostly_hold_and_mix_labels() 
             "{task}: positive fraction {positive}"
         );
         assert_eq!(png_size(&png), (1200, 760));
+        // The same labels as glyphs in the scene: green successes, and blue unreachable
+        // candidates (the lever and the panel are neither colour).
+        let (green, blue) = scene_colours(&scene);
+        assert!(
+            green > 200 && blue > 50,
+            "{task}: {green} green and {blue} blue pixels"
+        );
         assert_eq!(r["from_cache"], false);
     }
+}
+
+/// Pixels of `garla grasps --scene`'s picture that are clearly green and clearly blue.
+fn scene_colours(path: &std::path::Path) -> (usize, usize) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!((info.width, info.height), (640, 480));
+    let (mut green, mut blue) = (0, 0);
+    for p in buf[..info.buffer_size()].chunks_exact(3) {
+        let (r, g, b) = (f32::from(p[0]), f32::from(p[1]), f32::from(p[2]));
+        green += usize::from(g > 80.0 && g > 1.8 * r && g > 1.8 * b);
+        blue += usize::from(b > 100.0 && b > 2.0 * r && b > 2.0 * g);
+    }
+    (green, blue)
 }
 
 #[test]

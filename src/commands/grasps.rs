@@ -21,6 +21,13 @@ pub struct GraspsOptions {
     /// Draw the label map (cloud and candidates coloured by label) to this PNG.
     #[arg(long)]
     pub png: Option<PathBuf>,
+    /// Draw the candidates in the task's scene as gripper glyphs coloured by label (as the
+    /// label map: green success, red failure, blue unreachable, grey unlabelled) to this PNG.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// With --scene: draw at most this many, evenly spread over the candidates (0: all).
+    #[arg(long, default_value_t = 300)]
+    pub scene_glyphs: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -96,6 +103,9 @@ pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<Gras
         )
         .with_context(|| format!("cannot draw the label map to {}", png.display()))?;
     }
+    if let Some(scene) = &options.scene {
+        draw_scene(config, &task, &labelled.labels, options.scene_glyphs, scene)?;
+    }
     if options.json {
         println!("{}", serde_json::to_string(&report)?);
     } else {
@@ -125,4 +135,38 @@ pub fn run(config: &GarlaConfig, options: &GraspsOptions) -> anyhow::Result<Gras
         }
     }
     Ok(report)
+}
+
+/// `--scene`: the geometric candidates as glyphs in the scene, coloured by label.
+fn draw_scene(
+    config: &GarlaConfig,
+    task: &garla_envs::TaskCandidates,
+    labels: &[garla_grasps::Label],
+    max: usize,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    use garla_studies::render::grasps::{draw_glyph_scene, glyph_at, spread};
+    let candidates = &task.geometric.candidates;
+    let glyphs: Vec<_> = spread(candidates.len(), 0, max)
+        .into_iter()
+        .map(|i| {
+            let [r, g, b] = garla_plots::label_colour(labels[i]).map(|c| f32::from(c) / 255.0);
+            glyph_at(
+                &garla_envs::world_pose(&task.cloud, &candidates[i]),
+                [r, g, b, 1.0],
+            )
+        })
+        .collect();
+    let caption = [
+        format!(
+            "{} · {} of {} candidates by label",
+            config.env.task.name(),
+            glyphs.len(),
+            candidates.len()
+        ),
+        "green success · red failure · blue unreachable · grey unlabelled".to_owned(),
+    ];
+    let view = garla_render::View::camera("grasp", 640, 480);
+    draw_glyph_scene(&config.env, &glyphs, view, &caption, out)
+        .with_context(|| format!("cannot draw the scene to {}", out.display()))
 }

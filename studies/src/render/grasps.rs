@@ -5,9 +5,10 @@
 //! first, in blue.
 
 use std::collections::HashMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use garla_envs::{ArmStart, CacheUse, ManipulationEnv};
+use garla_envs::osc::Pose;
+use garla_envs::{ArmStart, CacheUse, EnvConfig, ManipulationEnv};
 use garla_render::{Glyph, SceneRenderer, View, success_colour};
 use garla_run::render::classifier_ranking;
 use garla_run::setup::task_setup_with;
@@ -160,29 +161,14 @@ pub fn run(options: &GraspsPictureOptions) -> Result<GraspsPictureReport> {
                 .get(u64::from(r.grasp_id))
                 .expect("ids from the table")
                 .world_pose;
-            let axes = pose.rotation.matrix();
-            Glyph {
-                centre: pose.position,
-                closing: axes.column(0).into_owned(),
-                approach: axes.column(2).into_owned(),
-                rgba: match r.score {
-                    _ if rank < top => TOP_COLOUR,
-                    Some(p) => success_colour(p),
-                    None => UNKNOWN_COLOUR,
-                },
-            }
+            let rgba = match r.score {
+                _ if rank < top => TOP_COLOUR,
+                Some(p) => success_colour(p),
+                None => UNKNOWN_COLOUR,
+            };
+            glyph_at(&pose, rgba)
         })
         .collect();
-    let mut env = ManipulationEnv::new(config.env.clone())?;
-    env.reset_to(&ArmStart::home(-1.0), 0)?;
-    let view = View {
-        max_glyphs: glyphs.len(),
-        shadows: options.shadows,
-        ..View::camera(&options.camera, options.width, options.height)
-    };
-    let mut renderer = SceneRenderer::new(env.shared_model(), view)?;
-    renderer.set_glyphs(&glyphs)?;
-    let mut frame = renderer.frame(env.data())?;
     let mut caption = vec![
         format!(
             "{} · {} of {} grasps · colour: {}",
@@ -196,12 +182,15 @@ pub fn run(options: &GraspsPictureOptions) -> Result<GraspsPictureReport> {
     if top > 0 {
         caption[1].push_str(&format!(" · blue: the {top} rated best"));
     }
-    frame.caption(&caption)?;
     let out = options
         .out
         .clone()
         .unwrap_or_else(|| options.run.join("render").join("grasps.png"));
-    frame.save_png(&out)?;
+    let view = View {
+        shadows: options.shadows,
+        ..View::camera(&options.camera, options.width, options.height)
+    };
+    draw_glyph_scene(&config.env, &glyphs, view, &caption, &out)?;
     Ok(GraspsPictureReport {
         checkpoint: dir.display().to_string(),
         coloured_by,
@@ -212,9 +201,44 @@ pub fn run(options: &GraspsPictureOptions) -> Result<GraspsPictureReport> {
     })
 }
 
+/// A glyph for the grasp at `pose` (world frame: hand x closing, z approach).
+pub fn glyph_at(pose: &Pose, rgba: [f32; 4]) -> Glyph {
+    let axes = pose.rotation.matrix();
+    Glyph {
+        centre: pose.position,
+        closing: axes.column(0).into_owned(),
+        approach: axes.column(2).into_owned(),
+        rgba,
+    }
+}
+
+/// Draws `glyphs` in the scene of the task `env` with the arm at home, from `view` (its
+/// `max_glyphs` is set here), with `caption`, into the PNG `out`: `garla render-grasps` and
+/// `garla grasps --scene`.
+pub fn draw_glyph_scene(
+    env: &EnvConfig,
+    glyphs: &[Glyph],
+    view: View,
+    caption: &[String],
+    out: &Path,
+) -> Result<()> {
+    let mut env = ManipulationEnv::new(env.clone())?;
+    env.reset_to(&ArmStart::home(-1.0), 0)?;
+    let view = View {
+        max_glyphs: glyphs.len(),
+        ..view
+    };
+    let mut renderer = SceneRenderer::new(env.shared_model(), view)?;
+    renderer.set_glyphs(glyphs)?;
+    let mut frame = renderer.frame(env.data())?;
+    frame.caption(caption)?;
+    frame.save_png(out)?;
+    Ok(())
+}
+
 /// The ranks (0 = best) to draw of `n`: the first `top`, then the rest evenly spread so that
 /// at most `max` are drawn in all (`max` 0: all).
-fn spread(n: usize, top: usize, max: usize) -> Vec<usize> {
+pub fn spread(n: usize, top: usize, max: usize) -> Vec<usize> {
     if max == 0 || n <= max {
         return (0..n).collect();
     }
