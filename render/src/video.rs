@@ -1,5 +1,6 @@
 //! Frames written as an animated GIF (the `gif` crate: pure Rust, no system codec), each
-//! shown for the control period, looping.
+//! shown for the control period, looping. After the first, a frame stores only the pixels
+//! that changed: the others are transparent over the frame before (kept, not disposed).
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -20,6 +21,8 @@ pub struct GifVideo {
     height: u32,
     delay_centiseconds: u16,
     frames: usize,
+    /// The RGB of the frame before, to find the pixels that did not change.
+    previous: Option<Vec<u8>>,
 }
 
 impl std::fmt::Debug for GifVideo {
@@ -61,6 +64,7 @@ impl GifVideo {
             height,
             delay_centiseconds: (frame_seconds * 100.0).round().clamp(1.0, 65535.0) as u16,
             frames: 0,
+            previous: None,
         })
     }
 
@@ -75,13 +79,30 @@ impl GifVideo {
                 height: self.height,
             });
         }
-        let mut gif_frame = gif::Frame::from_rgb_speed(
+        // Unchanged pixels transparent (alpha 0): the encoder gives them one palette entry,
+        // whose long runs LZW packs into little.
+        let mut rgba: Vec<u8> = Vec::with_capacity(frame.rgb.len() / 3 * 4);
+        match &self.previous {
+            Some(before) => {
+                for (now, was) in frame.rgb.chunks_exact(3).zip(before.chunks_exact(3)) {
+                    let alpha = if now == was { 0 } else { 0xFF };
+                    rgba.extend_from_slice(&[now[0], now[1], now[2], alpha]);
+                }
+            }
+            None => {
+                for now in frame.rgb.chunks_exact(3) {
+                    rgba.extend_from_slice(&[now[0], now[1], now[2], 0xFF]);
+                }
+            }
+        }
+        let mut gif_frame = gif::Frame::from_rgba_speed(
             self.width as u16,
             self.height as u16,
-            &frame.rgb,
+            &mut rgba,
             QUANTIZE_SPEED,
         );
         gif_frame.delay = self.delay_centiseconds;
+        gif_frame.dispose = gif::DisposalMethod::Keep;
         self.encoder
             .write_frame(&gif_frame)
             .map_err(|e| RenderError::Write {
@@ -89,6 +110,7 @@ impl GifVideo {
                 message: e.to_string(),
             })?;
         self.frames += 1;
+        self.previous = Some(frame.rgb.clone());
         Ok(())
     }
 
@@ -153,6 +175,50 @@ mod tests {
         }
         assert_eq!(video.finish().unwrap(), 3);
         assert_eq!(gif_frame_count(&path).unwrap(), (3, 32, 24));
+    }
+
+    #[test]
+    fn a_frame_that_changes_a_few_pixels_reads_back_as_the_whole_picture() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("v.gif");
+        let mut first = vec![0u8; 32 * 24 * 3];
+        for (i, v) in first.iter_mut().enumerate() {
+            *v = (i % 7 * 30) as u8;
+        }
+        let mut second = first.clone();
+        second[..6].copy_from_slice(&[255, 0, 0, 255, 0, 0]);
+        let mut video = GifVideo::create(&path, 32, 24, 0.02).unwrap();
+        for rgb in [&first, &second] {
+            video
+                .push(&Frame {
+                    width: 32,
+                    height: 24,
+                    rgb: rgb.clone(),
+                })
+                .unwrap();
+        }
+        video.finish().unwrap();
+        // Decode and composite as a viewer does.
+        let mut options = gif::DecodeOptions::new();
+        options.set_color_output(gif::ColorOutput::RGBA);
+        let mut decoder = options.read_info(File::open(&path).unwrap()).unwrap();
+        let mut canvas = vec![0u8; 32 * 24 * 4];
+        let mut pictures = Vec::new();
+        while let Some(f) = decoder.read_next_frame().unwrap() {
+            assert_eq!((f.left, f.top, f.width, f.height), (0, 0, 32, 24));
+            for (c, p) in canvas.chunks_exact_mut(4).zip(f.buffer.chunks_exact(4)) {
+                if p[3] != 0 {
+                    c.copy_from_slice(p);
+                }
+            }
+            let rgb: Vec<u8> = canvas
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect();
+            pictures.push(rgb);
+        }
+        // At most 256 colours per frame: these pictures have 7 grey levels and red, exact.
+        assert_eq!(pictures, [first, second]);
     }
 
     #[test]
