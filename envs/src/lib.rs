@@ -4,6 +4,7 @@
 //! the cylinders of the stability dataset). Every task implements [`garla_types::GoalEnv`]. A task's
 //! fixed grasp candidate set (depth views, GEN, reachability, cache) is [`candidates`].
 
+pub mod adaptive_hand;
 pub mod bench;
 pub mod candidates;
 mod config;
