@@ -58,6 +58,12 @@ pub struct RunConfig {
     /// folder (`garla_run::render::final_videos`; needs the EGL packages of
     /// `scripts/setup.sh`). Off by default: it adds seconds to a run's end.
     pub final_videos: bool,
+    /// How many nice steps (0–19) below the learner's compute threads the rest of a `garla
+    /// train` process runs (its rollout actors' episodes, the replay, the transport): with
+    /// embedded actors sharing the cores of a learner of several threads, the update's
+    /// shards then have the cores first and an env step fills the gaps between them
+    /// (docs/benchmarks.md, "Where a run's time goes"). 0 leaves every thread alike.
+    pub rollout_nice: u8,
 }
 
 /// How a run orders its episodes and updates (`run.schedule`).
@@ -95,6 +101,7 @@ impl Default for RunConfig {
             schedule: Schedule::Asynchronous,
             deterministic_lag: 2,
             final_videos: false,
+            rollout_nice: 0,
         }
     }
 }
@@ -110,6 +117,15 @@ impl RunConfig {
             return bad(
                 "actors",
                 format!("= {} must be between 1 and 256", self.actors),
+            );
+        }
+        if self.rollout_nice > 19 {
+            return bad(
+                "rollout_nice",
+                format!(
+                    "= {} is past the lowest priority: give 0 (off) to 19",
+                    self.rollout_nice
+                ),
             );
         }
         if self.runs_dir.is_empty() {
@@ -195,6 +211,13 @@ mod tests {
         .validate()
         .expect_err("slash");
         assert!(err.to_string().contains("run.id"), "{err}");
+        let err = RunConfig {
+            rollout_nice: 20,
+            ..RunConfig::default()
+        }
+        .validate()
+        .expect_err("past 19");
+        assert!(err.to_string().contains("run.rollout_nice"), "{err}");
         let err = toml::from_str::<RunConfig>("actorz = 3").expect_err("typo");
         assert!(err.to_string().contains("actorz"), "{err}");
     }

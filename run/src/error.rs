@@ -67,8 +67,90 @@ garla_support::error_context!(RunError);
 
 /// A multi-threaded tokio runtime for one of a run's processes.
 pub(crate) fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .context("cannot start the tokio runtime")
+    runtime_with_nice(0)
+}
+
+/// [`runtime`] whose threads (the roles' tasks, the rollout actors' episodes, the transport)
+/// run `nice` steps below the learner's compute threads (`run.rollout_nice`): rayon's pool,
+/// which the TD3 update's shards run on, is made first, at the process's own priority, so
+/// it does not inherit the lower one. Linux only (a thread's nice value is its own there);
+/// elsewhere `nice` is ignored with a warning.
+pub(crate) fn runtime_with_nice(nice: u8) -> Result<tokio::runtime::Runtime> {
+    let mut builder = tokio::runtime::Builder::new_multi_thread();
+    builder.enable_all();
+    if nice > 0 {
+        // Starts rayon's global pool now, on this thread, at its priority.
+        let threads = rayon::current_num_threads();
+        tracing::debug!(
+            threads,
+            nice,
+            "learner threads first: the others run at a lower priority"
+        );
+        // Absolute, from this thread's value: a runtime thread started by another inherits
+        // its lowered value, and adding to that would lower it twice.
+        let target = thread_nice() + i32::from(nice);
+        builder.on_thread_start(move || set_thread_nice(target));
+    }
+    builder.build().context("cannot start the tokio runtime")
+}
+
+/// The calling thread's nice value (0 where it cannot be read).
+fn thread_nice() -> i32 {
+    #[cfg(target_os = "linux")]
+    // SAFETY: getpriority of the calling thread (who = 0: on Linux a thread's own value)
+    // reads one integer; errno is cleared first because -1 is also a valid answer.
+    unsafe {
+        *libc::__errno_location() = 0;
+        let now = libc::getpriority(libc::PRIO_PROCESS, 0);
+        if *libc::__errno_location() == 0 {
+            now
+        } else {
+            0
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    0
+}
+
+/// Sets the calling thread's nice value to `target` (at most 19).
+fn set_thread_nice(target: i32) {
+    #[cfg(target_os = "linux")]
+    // SAFETY: setpriority of the calling thread (who = 0) writes one integer of the kernel's.
+    unsafe {
+        if libc::setpriority(libc::PRIO_PROCESS, 0, target.min(19)) != 0 {
+            tracing::warn!("cannot set a runtime thread's nice value to {target}");
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    tracing::warn!("run.rollout_nice is ignored on this system (Linux only): nice {target}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn runtime_threads_run_below_the_learner_pool() {
+        let base = thread_nice();
+        assert!(
+            base + 3 <= 19,
+            "the tests run at nice {base}: at most 16 leaves room to lower a thread by 3"
+        );
+        let rt = runtime_with_nice(3).unwrap();
+        let worker = rt.block_on(async { tokio::spawn(async { thread_nice() }).await.unwrap() });
+        let blocking =
+            rt.block_on(async { tokio::task::spawn_blocking(thread_nice).await.unwrap() });
+        // A thread the pool starts from a lowered thread is lowered once, not twice.
+        let nested = rt.block_on(async {
+            tokio::spawn(async { tokio::task::spawn_blocking(thread_nice).await.unwrap() })
+                .await
+                .unwrap()
+        });
+        let (tx, rx) = std::sync::mpsc::channel();
+        rayon::spawn(move || tx.send(thread_nice()).unwrap());
+        let learner = rx.recv().unwrap();
+        assert_eq!((worker, blocking, nested), (base + 3, base + 3, base + 3));
+        assert_eq!(learner, base, "rayon's pool keeps the process's priority");
+    }
 }

@@ -17,7 +17,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::GarlaConfig;
-use crate::error::{Context, Result, RunError, runtime};
+use crate::error::{Context, Result, RunError, runtime_with_nice};
 use crate::setup::{
     agent_name, check_exposure, metric_labels, open_io, rollout_config, sender_id, task_setup,
 };
@@ -211,7 +211,8 @@ pub fn deterministic_schedule(config: &GarlaConfig) -> Option<Arc<DeterministicS
 /// Runs the learner half (and the embedded rollout actors) until the episode target, a stop
 /// message or Ctrl-C; writes the final checkpoint and `summary.json`.
 pub fn run(options: TrainOptions) -> Result<Summary> {
-    runtime()?.block_on(run_async(options))
+    let nice = options.config.run.rollout_nice;
+    runtime_with_nice(nice)?.block_on(run_async(options))
 }
 
 async fn run_async(options: TrainOptions) -> Result<Summary> {
