@@ -167,7 +167,7 @@ impl EpisodePlayer {
                 header.clone(),
                 format!(
                     "step {step}/{max_steps} · distance to goal {:.2} · success: {}",
-                    goal_distance(transition),
+                    transition.goal_distance(),
                     if succeeded { "yes" } else { "not yet" }
                 ),
             ];
@@ -247,15 +247,6 @@ impl EpisodePlayer {
             final_goal_distance: episode.final_goal_distance(),
         })
     }
-}
-
-fn goal_distance(t: &Transition) -> f64 {
-    t.next_achieved_goal
-        .iter()
-        .zip(&t.desired_goal)
-        .map(|(a, d)| f64::from(a - d).powi(2))
-        .sum::<f64>()
-        .sqrt()
 }
 
 fn id_range(table: &GraspTable) -> String {
@@ -360,7 +351,7 @@ pub fn final_videos(
         .expect("RunFolder::open found a checkpoint");
     let files = RunFolder::read_checkpoint_dir(&dir)?;
     let restored = restore_bytes(&files.learner, &Device::flex())?;
-    let mut order: Vec<u32> = match classifier_ranking(&files.classifier, &table)? {
+    let order: Vec<u32> = match classifier_ranking(&files.classifier, &table)? {
         Some(ranked) => ranked.into_iter().map(|(id, _)| id).collect(),
         None => {
             let mut ids: Vec<u32> = table.ids().iter().map(|&id| id as u32).collect();
@@ -393,7 +384,6 @@ pub fn final_videos(
             *slot = Some(choice);
         }
     }
-    order.clear();
     let mut renderer = SceneRenderer::new(
         player.env().shared_model(),
         episode_view(None, DEFAULT_WIDTH, DEFAULT_HEIGHT),

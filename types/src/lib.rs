@@ -147,6 +147,16 @@ pub enum TransitionFault {
 }
 
 impl Transition {
+    /// `‖achieved − desired goal‖` after this step: how far from its goal it left the task.
+    pub fn goal_distance(&self) -> f64 {
+        self.next_achieved_goal
+            .iter()
+            .zip(&self.desired_goal)
+            .map(|(a, d)| f64::from(a - d).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
     /// Checks every vector's length against `dims`, then that every value (and the reward) is
     /// finite; returns the first fault, field by field in declaration order. The replay
     /// buffer and the message codec both refuse transitions with this one check.
@@ -211,14 +221,9 @@ impl Episode {
     /// `‖achieved − desired goal‖` after the last step (0 for an empty episode): how far from
     /// its goal the episode ended.
     pub fn final_goal_distance(&self) -> f64 {
-        self.transitions.last().map_or(0.0, |t| {
-            t.next_achieved_goal
-                .iter()
-                .zip(&t.desired_goal)
-                .map(|(a, d)| f64::from(a - d).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
+        self.transitions
+            .last()
+            .map_or(0.0, Transition::goal_distance)
     }
 
     /// Whether the episode holds no step.

@@ -10,20 +10,18 @@ use std::str::FromStr;
 use std::sync::Arc;
 
 use garla_actors::run_config::actor_seed;
-use garla_envs::CacheUse;
 use garla_render::{SceneRenderer, View};
 use garla_run::render::{
     DEFAULT_HEIGHT, DEFAULT_WIDTH, EpisodeChoice, EpisodePlayer, RenderedEpisode,
     classifier_ranking, default_video_path, episode_view,
 };
-use garla_run::setup::task_setup_with;
 use rand::Rng;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::error::{Result, StudyError, bail};
-use crate::truth::{OpenedCheckpoint, check_policy_fits, open_checkpoint, read_rows};
+use crate::truth::{OpenedCheckpoint, open_policy_checkpoint, read_rows};
 
 /// Which grasp `garla render` plays from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,15 +109,16 @@ pub struct RenderReport {
 
 /// Runs `garla render`.
 pub fn run(options: &RenderOptions) -> Result<RenderReport> {
-    let OpenedCheckpoint {
-        config_path,
-        config,
-        dir,
-        files,
-        restored,
-    } = open_checkpoint(&options.run, options.checkpoint.as_deref())?;
-    let task = task_setup_with(&config, CacheUse::MustExist)?;
-    check_policy_fits(&restored, &task, &dir, &config_path, &config)?;
+    let (
+        OpenedCheckpoint {
+            config,
+            dir,
+            files,
+            restored,
+            ..
+        },
+        task,
+    ) = open_policy_checkpoint(&options.run, options.checkpoint.as_deref())?;
     let table = task.table.clone();
     let (grasp_id, picked_by) = match options.grasp {
         GraspPick::Id(id) => (id, "named".to_owned()),

@@ -145,29 +145,30 @@ pub(crate) fn open_checkpoint(run: &Path, checkpoint: Option<&Path>) -> Result<O
     })
 }
 
-/// Fails unless the checkpoint's policy (restored from `dir`) takes the inputs and makes the
-/// actions of `task`, the task of the run's config `config` (read from `config_path`).
-pub(crate) fn check_policy_fits(
-    restored: &Restored,
-    task: &TaskSetup,
-    dir: &Path,
-    config_path: &Path,
-    config: &GarlaConfig,
-) -> Result<()> {
+/// [`open_checkpoint`], then the run's task (its candidate cache must exist), failing unless
+/// the checkpoint's policy takes that task's inputs and makes its actions: what `garla truth`
+/// and `garla render`, which play the policy, both start from.
+pub(crate) fn open_policy_checkpoint(
+    run: &Path,
+    checkpoint: Option<&Path>,
+) -> Result<(OpenedCheckpoint, TaskSetup)> {
+    let opened = open_checkpoint(run, checkpoint)?;
+    let task = task_setup_with(&opened.config, CacheUse::MustExist)?;
     let expected = task.dims.policy_input_dim();
-    if restored.td3.obs_dim() != expected || restored.td3.action_dim() != task.dims.action_dim {
+    let td3 = &opened.restored.td3;
+    if td3.obs_dim() != expected || td3.action_dim() != task.dims.action_dim {
         bail!(
             "checkpoint {} holds a policy for inputs of {} and actions of {}, but {} (task {}) \
              needs {expected} and {}: pass a checkpoint of this run",
-            dir.display(),
-            restored.td3.obs_dim(),
-            restored.td3.action_dim(),
-            config_path.display(),
-            config.env.task.name(),
+            opened.dir.display(),
+            td3.obs_dim(),
+            td3.action_dim(),
+            opened.config_path.display(),
+            opened.config.env.task.name(),
             task.dims.action_dim
         );
     }
-    Ok(())
+    Ok((opened, task))
 }
 
 /// Runs `garla truth`.
@@ -175,15 +176,16 @@ pub fn run(options: &TruthOptions) -> Result<TruthReport> {
     if options.repeats == 0 {
         bail!("--repeats is 0: give at least 1 episode per grasp and mode");
     }
-    let OpenedCheckpoint {
-        config_path,
-        config,
-        dir,
-        files,
-        restored,
-    } = open_checkpoint(&options.run, options.checkpoint.as_deref())?;
-    let task = task_setup_with(&config, CacheUse::MustExist)?;
-    check_policy_fits(&restored, &task, &dir, &config_path, &config)?;
+    let (
+        OpenedCheckpoint {
+            config,
+            dir,
+            files,
+            restored,
+            ..
+        },
+        task,
+    ) = open_policy_checkpoint(&options.run, options.checkpoint.as_deref())?;
     let started = Instant::now();
     let rows = measure_truth(
         &truth_config(&config, options.repeats, options.threads, options.seed),
