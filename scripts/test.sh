@@ -8,6 +8,14 @@
 # (scripts/fuzz.sh: fails on any crash), the cluster launcher's self-check, then the lints.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# fuzz/ is its own workspace with its own lock file, which a dependency change in the main
+# workspace makes stale; CI builds it with --locked, after the whole test suite. Checked
+# first, in seconds, so a stale lock fails before 40 minutes of tests rather than after.
+if ! cargo metadata --locked --offline --format-version 1 --manifest-path fuzz/Cargo.toml >/dev/null 2>&1; then
+  echo "test: fuzz/Cargo.lock is out of date with the workspace's dependencies;" >&2
+  echo "      run: (cd fuzz && cargo update --workspace --offline) and commit fuzz/Cargo.lock" >&2
+  exit 1
+fi
 bash scripts/setup.sh
 bash scripts/test-deps.sh
 cargo test --workspace
