@@ -14,21 +14,29 @@
   35° outward and its range 70°; the medial joint's range 0–90°; the distal joint's rest 25°
   inward of the medial link and its range 0–73°; B's and C's spread range -16°..+10°.
   The distal link's length (22 mm), the phalanges' radius (13 mm proximal, 11 mm outer), the
-  grip torque (1.5 N·m per joint) and the springs' preload (0.6 N·m) are garla's estimates
-  (the URDF gives the links as meshes only), chosen so that the hand's tests pass: with a
-  proximal radius of 11 mm its links stopped 1 mm short of a 6 cm can, the medial and distal
-  links touching it first. Not yet right (issue 25): a pincher grasp of a 2 cm cube from
-  above at the seed's d_f. At B's +10° the fingertips of B and C pass beside the cube, and
-  at d_f the open fingertips reach the plane the cube stands on and jam against it until the
-  preload gives.
+  springs' preload (0.6 N·m), the grip torque (1.5 N·m per joint, DEFAULT_GRIP) and the
+  joints' damping (0.3 N·m·s/rad) are garla's estimates (the URDF gives the links as meshes
+  only), chosen so that the hand's tests pass (envs/src/adaptive_hand_tests.rs): with a
+  proximal radius of 11 mm its links stopped 1 mm short of a 6 cm can.
+  Departure, pincher mode: B's spread is +34° (0.6 rad; joint limit 0.6109), not the URDF's +10°.
+  Measured (issue 25): at +10° B's and C's fingertips close 27-32 mm off the hand's centre line
+  and a 1.5-3 cm cube under the palm is pushed by the thumb alone and drops for every palm
+  distance tried (8.2-11 cm); at 0.6 rad the three tips meet it and hold it after the plane is
+  removed, from the seed's d_f = 8.22 cm for cubes of 2-4 cm (1.5 cm from 9 cm).
+  What made fingertip grips work at all (each measured on the 2 cm cube): a servo with a rate
+  instead of an integrated torque (with the torque ramp the fingertips stalled on the plane
+  until the springs' preload gave, then the fingers snapped shut in 50 ms and threw the cube
+  half a metre); damping 0.3 instead of 0.02 (the snap again, smaller); the phalanges' contact
+  parameters used against every object (priority 2: mixed with an object's default solref the
+  tips sank 3.4 mm and the grip crept away in a second); and a ratchet in the controller (B
+  and C together push twice what the thumb does, and a finger that gives way lost the cube).
 
   Underactuation (no linkage in MuJoCo): one actuator per finger pulls a fixed tendon over its
   three joints; the medial and distal joints are held against their open stops by preloaded
   springs (springref past the stop), so the proximal link closes first and the outer links
   bend only once the actuator's force passes the preload: when the proximal link is stopped by
-  the object, the rest wrap around it. The actuator integrates its command (dyntype
-  integrator), so the grip force ramps up as the real gripper's does (envs/src/adaptive_hand.rs
-  measures it). The spread actuator sets B's angle; C mirrors it by an equality.
+  the object, the rest wrap around it. The actuator is a servo on the tendon whose target
+  moves at the command's rate (the motors' comment below). The spread actuator sets B's angle; C mirrors it by an equality.
   Collision classes as jaco_like.xml: the hand (contype 1, conaffinity 2) touches objects
   (contype 2, conaffinity 1) and the plane, never itself.
 -->
@@ -41,8 +49,8 @@
       <geom type="box" contype="1" conaffinity="2" group="2" density="600" rgba="0.2 0.2 0.22 1"/>
     </default>
     <default class="phalanx">
-      <joint damping="0.02" armature="0.002" solreflimit="0.004 1"/>
-      <geom type="capsule" size="0.011" contype="1" conaffinity="2" group="2" condim="4" density="700"
+      <joint damping="0.3" armature="0.002" solreflimit="0.004 1"/>
+      <geom type="capsule" size="0.011" contype="1" conaffinity="2" group="2" condim="4" priority="2" density="700"
             friction="1.2 0.02 0.001" solref="0.005 1" solimp="0.95 0.99 0.001" rgba="0.35 0.35 0.38 1"/>
       <!-- Nested, so that they keep the phalanx's armature and stiff limits: a joint stop's
            stiffness scales with the joint's inertia, and without the armature the preload
@@ -80,7 +88,7 @@
       <!-- Finger B (+y): turned half a turn about z so that local x points to -x; its spread
            joint turns its closing plane about the palm normal. -->
       <body name="b_base" pos="0.0446 0.0365 -0.0095" quat="0 0 0 1">
-        <joint name="b_spread" axis="0 0 1" range="-0.2793 0.1745" damping="0.05" armature="0.001"/>
+        <joint name="b_spread" axis="0 0 1" range="-0.2793 0.6109" damping="0.05" armature="0.001"/>
         <geom name="b_knuckle" class="palm" size="0.012 0.012 0.008" pos="0 0 0"/>
         <body name="b_proximal" euler="0 -0.6109 0" childclass="phalanx">
           <joint name="b_proximal" axis="0 1 0" range="0 1.2217"/>
@@ -98,7 +106,7 @@
 
       <!-- Finger C (-y): as B, its spread mirrored. -->
       <body name="c_base" pos="0.0446 -0.0365 -0.0095" quat="0 0 0 1">
-        <joint name="c_spread" axis="0 0 1" range="-0.1745 0.2793" damping="0.05" armature="0.001"/>
+        <joint name="c_spread" axis="0 0 1" range="-0.6109 0.2793" damping="0.05" armature="0.001"/>
         <geom name="c_knuckle" class="palm" size="0.012 0.012 0.008" pos="0 0 0"/>
         <body name="c_proximal" euler="0 -0.6109 0" childclass="phalanx">
           <joint name="c_proximal" axis="0 1 0" range="0 1.2217"/>
@@ -127,11 +135,18 @@
   </equality>
 
   <actuator>
-    <!-- Command in [-1, 1] per second: the grip level (act) ramps between -0.25 (open) and 1
-         (closed, 1.5 N·m on each joint of the finger). -->
-    <general name="a_close" tendon="a_close" dyntype="integrator" gainprm="1.5" ctrlrange="-1 1" actlimited="true" actrange="-0.25 1"/>
-    <general name="b_close" tendon="b_close" dyntype="integrator" gainprm="1.5" ctrlrange="-1 1" actlimited="true" actrange="-0.25 1"/>
-    <general name="c_close" tendon="c_close" dyntype="integrator" gainprm="1.5" ctrlrange="-1 1" actlimited="true" actrange="-0.25 1"/>
-    <position name="spread" joint="b_spread" kp="4" ctrlrange="-0.2793 0.1745"/>
+    <!-- The finger motors: a servo on the finger's tendon whose target (act, radians of tendon
+         length) moves at the command's rate, ctrl in [-1, 1] rad/s; forcerange is what a held
+         finger resists before it gives (the real gripper's worm drive does not back-drive), and
+         the grip force while closing is set by the controller (HandGrip in
+         envs/src/adaptive_hand.rs), which keeps the target at most grip/kp ahead of the tendon
+         and never lets it fall back while closing. -->
+    <general name="a_close" tendon="a_close" dyntype="integrator" gainprm="300" biastype="affine" biasprm="0 -300 -0.3"
+             ctrlrange="-1 1" actlimited="true" actrange="-0.1 4.2" forcelimited="true" forcerange="-4 4"/>
+    <general name="b_close" tendon="b_close" dyntype="integrator" gainprm="300" biastype="affine" biasprm="0 -300 -0.3"
+             ctrlrange="-1 1" actlimited="true" actrange="-0.1 4.2" forcelimited="true" forcerange="-4 4"/>
+    <general name="c_close" tendon="c_close" dyntype="integrator" gainprm="300" biastype="affine" biasprm="0 -300 -0.3"
+             ctrlrange="-1 1" actlimited="true" actrange="-0.1 4.2" forcelimited="true" forcerange="-4 4"/>
+    <position name="spread" joint="b_spread" kp="4" ctrlrange="-0.2793 0.6109"/>
   </actuator>
 </mujoco>
