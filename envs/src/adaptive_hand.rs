@@ -154,9 +154,15 @@ pub fn remove_table(model: &MjModel, data: &mut HandData) -> Result<(), EnvError
 /// elements) in its world, and cameras `side` (looking along +y) and `front` (along +x) at
 /// the origin.
 pub fn hand_scene_xml(bodies: &str) -> String {
+    hand_scene_xml_with("", bodies)
+}
+
+/// [`hand_scene_xml`] with `assets` (MJCF `<asset>` entries, e.g. an object's meshes).
+pub fn hand_scene_xml_with(assets: &str, bodies: &str) -> String {
     format!(
         r#"<mujoco model="adaptive_hand_scene">
   <include file="adaptive_hand.xml"/>
+  <asset>{assets}</asset>
   <worldbody>
     <light pos="0 0 2" dir="0 0 -1"/>
     <camera name="side" pos="0 -0.55 0.12" xyaxes="1 0 0 0 0 1" fovy="40"/>
@@ -172,6 +178,16 @@ pub fn hand_scene_xml(bodies: &str) -> String {
 
 /// Loads [`hand_scene_xml`]`(bodies)`.
 pub fn load_hand_scene(bodies: &str) -> Result<Arc<MjModel>, EnvError> {
+    load_hand_scene_with("", bodies, &[])
+}
+
+/// Loads [`hand_scene_xml_with`]`(assets, bodies)` with `files` (name, bytes: mesh files the
+/// assets name) in its virtual file system. MuJoCo's message names a file it cannot read.
+pub fn load_hand_scene_with(
+    assets: &str,
+    bodies: &str,
+    files: &[(String, Vec<u8>)],
+) -> Result<Arc<MjModel>, EnvError> {
     let error = |message: String| EnvError::ModelLoad {
         path: PathBuf::from("<embedded>/adaptive_hand_scene.xml"),
         message,
@@ -179,7 +195,11 @@ pub fn load_hand_scene(bodies: &str) -> Result<Arc<MjModel>, EnvError> {
     let mut vfs = MjVfs::new();
     vfs.add_from_buffer("adaptive_hand.xml", HAND_XML.as_bytes())
         .map_err(|e| error(e.to_string()))?;
-    let scene = hand_scene_xml(bodies);
+    for (name, bytes) in files {
+        vfs.add_from_buffer(name, bytes)
+            .map_err(|e| error(format!("{name}: {e}")))?;
+    }
+    let scene = hand_scene_xml_with(assets, bodies);
     vfs.add_from_buffer("scene.xml", scene.as_bytes())
         .map_err(|e| error(e.to_string()))?;
     MjModel::from_xml_vfs("scene.xml", &vfs)

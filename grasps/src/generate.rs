@@ -34,17 +34,27 @@ pub enum GenError {
     },
 }
 
-/// Generates the candidate set for `cloud` (object frame) with `config` and `seed`.
-///
-/// For each of `config.num_centroids` sampled cloud points (seeded `ChaCha8Rng`), the
-/// [`darboux_frame`] gives variant 0 and the same frame turned 90° about the approach gives
-/// variant 1; each is placed with its grasp centre `grasp_depth` inside the surface and kept
-/// only if [`GripperModel::check`] passes. Same cloud, config and seed give the same set.
-pub fn generate_candidates(
+/// A candidate pose before the gripper test: a sampled cloud point and one of its frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CandidateFrame {
+    /// Index of the sampled point in the cloud.
+    pub centroid_index: usize,
+    /// 0 for the Darboux frame, 1 for the same frame turned 90° about the approach.
+    pub variant: u8,
+    /// Columns: the hand's closing (x), spread (y) and approach (z) axes.
+    pub rotation: Matrix3<f64>,
+}
+
+/// GEN's frames for `cloud` without the gripper test, with the number of sampled centroids and
+/// of degenerate ones (no frame): for each of `config.num_centroids` sampled cloud points
+/// (seeded `ChaCha8Rng`), the [`darboux_frame`] as variant 0 and the same frame turned 90° about
+/// the approach as variant 1. A hand other than `config.gripper` prunes these itself (the
+/// three-finger hand's five types, garla-mmgpd).
+pub fn candidate_frames(
     cloud: &PointCloud,
     config: &GenConfig,
     seed: u64,
-) -> Result<CandidateSet, GenError> {
+) -> Result<(Vec<CandidateFrame>, PruneStats), GenError> {
     config.validate()?;
     cloud.validate()?;
     if cloud.len() < config.min_neighbours {
@@ -55,17 +65,14 @@ pub fn generate_candidates(
         .into());
     }
     let tree = KdTree::new(&cloud.points);
-    let model = GripperModel::new(&config.gripper);
     let mut normals = NormalCache::new(cloud, &tree, config.normal_radius, config.min_neighbours);
     let centroids = sample_centroids(cloud.len(), config.num_centroids, seed);
-
     let mut stats = PruneStats {
         centroids: centroids.len(),
         ..PruneStats::default()
     };
-    let mut candidates = Vec::new();
+    let mut frames = Vec::with_capacity(2 * centroids.len());
     let mut scratch = Vec::new();
-    let min_points = config.min_points_in_closing_region;
     for &c in &centroids {
         let Some(frame) =
             frame_with_cache(&mut normals, &tree, c, config.axis_radius, &mut scratch)
@@ -74,19 +81,45 @@ pub fn generate_candidates(
             continue;
         };
         for (variant, rotation) in [(0u8, frame), (1u8, turn_about_approach(&frame))] {
-            stats.generated += 1;
-            let position = cloud.points[c] + config.grasp_depth * rotation.column(2);
-            match model.check(cloud, &tree, &position, &rotation, min_points) {
-                Err(PruneReason::Collision) => stats.collision += 1,
-                Err(PruneReason::EmptyClosingRegion) => stats.empty_closing_region += 1,
-                Ok(()) => candidates.push(Candidate {
-                    id: candidates.len() as u32,
-                    position,
-                    rotation,
-                    centroid_index: c,
-                    variant,
-                }),
-            }
+            frames.push(CandidateFrame {
+                centroid_index: c,
+                variant,
+                rotation,
+            });
+        }
+    }
+    stats.generated = frames.len();
+    Ok((frames, stats))
+}
+
+/// Generates the candidate set for `cloud` (object frame) with `config` and `seed`.
+///
+/// Each of [`candidate_frames`]' frames is placed with its grasp centre `grasp_depth` inside
+/// the surface and kept only if [`GripperModel::check`] passes. Same cloud, config and seed
+/// give the same set.
+pub fn generate_candidates(
+    cloud: &PointCloud,
+    config: &GenConfig,
+    seed: u64,
+) -> Result<CandidateSet, GenError> {
+    let (frames, mut stats) = candidate_frames(cloud, config, seed)?;
+    let tree = KdTree::new(&cloud.points);
+    let model = GripperModel::new(&config.gripper);
+    let mut candidates = Vec::new();
+    let min_points = config.min_points_in_closing_region;
+    for frame in frames {
+        let rotation = frame.rotation;
+        let position = cloud.points[frame.centroid_index] + config.grasp_depth * rotation.column(2);
+        match model.check(cloud, &tree, &position, &rotation, min_points) {
+            Err(PruneReason::Collision) => stats.collision += 1,
+            Err(PruneReason::EmptyClosingRegion) => stats.empty_closing_region += 1,
+            Ok(()) => candidates.push(Candidate {
+                id: candidates.len() as u32,
+                position,
+                rotation,
+                centroid_index: frame.centroid_index,
+                variant: frame.variant,
+            }),
         }
     }
     stats.feasible = candidates.len();

@@ -24,7 +24,8 @@ pub struct GripperBox {
 }
 
 impl GripperBox {
-    const fn new(centre: [f64; 3], half: [f64; 3]) -> Self {
+    /// A box of half-extents `half` centred at `centre`.
+    pub const fn new(centre: [f64; 3], half: [f64; 3]) -> Self {
         Self { centre, half }
     }
 
@@ -143,11 +144,14 @@ impl GripperModel {
     /// Builds the model from a validated config.
     pub fn new(config: &GripperConfig) -> Self {
         // Every box but the closing region, the last.
-        let solid: Vec<PlacedBox> = config.named_boxes()[..5]
-            .iter()
-            .map(|(_, b)| PlacedBox::new(b))
-            .collect();
-        let closing = PlacedBox::new(&config.closing_region);
+        let solid: Vec<GripperBox> = config.named_boxes()[..5].iter().map(|(_, b)| **b).collect();
+        Self::from_boxes(&solid, &config.closing_region)
+    }
+
+    /// A model of any hand: the open hand as `solid` boxes and the region its fingers sweep.
+    pub fn from_boxes(solid: &[GripperBox], closing_region: &GripperBox) -> Self {
+        let solid: Vec<PlacedBox> = solid.iter().map(PlacedBox::new).collect();
+        let closing = PlacedBox::new(closing_region);
         let mut lower = Vector3::repeat(f64::INFINITY);
         let mut upper = Vector3::repeat(f64::NEG_INFINITY);
         for b in solid.iter().chain([&closing]) {

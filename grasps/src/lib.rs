@@ -45,7 +45,9 @@ pub use cache::{CacheError, CacheKey, cache_key, load_cache, save_cache};
 pub use candidate::{Candidate, CandidateSet, PruneStats};
 pub use cloud::{CloudError, PointCloud};
 pub use config::{ConfigError, GenConfig};
-pub use generate::{GenError, darboux_frame, generate_candidates};
+pub use generate::{
+    CandidateFrame, GenError, candidate_frames, darboux_frame, generate_candidates,
+};
 pub use gripper::{GripperBox, GripperConfig, GripperModel, PruneReason};
 pub use kdtree::{Coordinate, KdTree};
 pub use label::Label;

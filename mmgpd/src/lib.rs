@@ -1,0 +1,15 @@
+//! MMGPD, the seed's Multi-Modal Grasp Pose Detector (chapter 3), for the three-finger adaptive
+//! hand of `garla_envs::adaptive_hand`: its five grasp types, each type's open hand for GEN's
+//! pruning, the procedural objects it is trained and tested on, and the labelled attempt
+//! dataset.
+
+#![warn(missing_docs)]
+
+mod error;
+pub mod grasp_type;
+pub mod hand_geometry;
+pub mod objects;
+
+pub use error::MmgpdError;
+pub use grasp_type::{GraspType, Grip};
+pub use hand_geometry::{HandGeometry, Pruned, TypeGeometry};
