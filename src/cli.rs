@@ -208,6 +208,12 @@ pub(crate) enum Command {
         #[command(subcommand)]
         command: AtogCommand,
     },
+    /// Chapter 3's MMGPD: the labelled attempt dataset of the three-finger hand's five grasp
+    /// types.
+    Mmgpd {
+        #[command(subcommand)]
+        command: MmgpdCommand,
+    },
     /// The ground truth of one policy: every feasible grasp executed R times with the
     /// policy's deterministic actions and R times with its training noise; writes each
     /// grasp's success rates as CSV.
@@ -350,6 +356,22 @@ impl TaskArgs {
     pub(crate) fn load(&self) -> anyhow::Result<GarlaConfig> {
         Ok(GarlaConfig::for_task(self.config.as_deref(), self.task)?)
     }
+}
+
+#[derive(Debug, Subcommand)]
+pub(crate) enum MmgpdCommand {
+    /// Builds (or loads from its cache, resuming a killed build) the labelled attempt
+    /// dataset: view pairs of each training object, GEN's candidates, all five grasp types
+    /// attempted at each; prints the candidates, attempts and per-type positive rates beside
+    /// the seed's.
+    Dataset {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print the report as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Debug, Subcommand)]

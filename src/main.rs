@@ -7,9 +7,11 @@ mod commands;
 use clap::Parser;
 use garla_experiment::placement::slurm;
 use garla_run::GarlaConfig;
-use garla_studies::{atog, critic_audit, truth, weighting};
+use garla_studies::{atog, critic_audit, mmgpd, truth, weighting};
 
-use crate::cli::{AtogCommand, BenchCommand, Cli, Command, EnvCommand, ExperimentAction};
+use crate::cli::{
+    AtogCommand, BenchCommand, Cli, Command, EnvCommand, ExperimentAction, MmgpdCommand,
+};
 
 fn print_summary(summary: &garla_run::Summary, json: bool) -> anyhow::Result<()> {
     if json {
@@ -66,7 +68,10 @@ fn init_logs(profile: Option<&std::sync::Arc<garla_run::profile::RoleClock>>) {
 fn main() -> anyhow::Result<()> {
     // Parsing starts no thread, so the allocator is still set before any does.
     let cli = Cli::parse();
-    bound_allocator(!matches!(cli.command, Command::Atog { .. }));
+    bound_allocator(!matches!(
+        cli.command,
+        Command::Atog { .. } | Command::Mmgpd { .. }
+    ));
     let profile = matches!(cli.command, Command::Train { profile: true, .. })
         .then(garla_run::profile::RoleClock::new);
     init_logs(profile.as_ref());
@@ -225,6 +230,17 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Grasps { task, options } => {
             commands::grasps::run(&task.load()?, &options)?;
+        }
+        Command::Mmgpd {
+            command: MmgpdCommand::Dataset { config, json },
+        } => {
+            let config = mmgpd::load_config(config.as_deref())?;
+            let (_, report) = mmgpd::dataset(&config)?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", mmgpd::report_text(&report));
+            }
         }
         Command::Atog {
             command: AtogCommand::Dataset { config },

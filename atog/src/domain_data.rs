@@ -16,8 +16,8 @@ use garla_support::parallel::{threads_or_cores, try_map};
 use serde::{Deserialize, Serialize};
 
 use crate::attempt::attempt;
-use crate::cache_file::{read_cache, write_cache};
 use crate::{AtogError, CropConfig};
+use garla_support::cache_file::{read_cache, write_cache};
 
 /// Layout of a domain's cache file; bump when [`DomainData`] changes.
 const FORMAT: u32 = 1;

@@ -69,3 +69,12 @@ impl AtogError {
         }
     }
 }
+
+impl From<garla_support::cache_file::CacheFileError> for AtogError {
+    fn from(e: garla_support::cache_file::CacheFileError) -> Self {
+        AtogError::Cache {
+            path: e.path,
+            problem: e.problem,
+        }
+    }
+}

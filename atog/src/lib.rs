@@ -11,7 +11,6 @@
 mod atog;
 mod attempt;
 pub mod branch;
-mod cache_file;
 pub mod compare;
 pub mod compare_summary;
 pub mod config;

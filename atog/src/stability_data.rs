@@ -18,8 +18,8 @@ use garla_support::parallel::{threads_or_cores, try_map};
 use serde::{Deserialize, Serialize};
 
 use crate::attempt::attempt;
-use crate::cache_file::{read_cache, write_cache};
 use crate::{AtogError, CropConfig};
+use garla_support::cache_file::{read_cache, write_cache};
 
 /// Format of a cylinder's cache file; bump when [`CylinderData`] changes.
 const FORMAT: u32 = 1;
@@ -350,7 +350,7 @@ pub fn build_dataset(
     let built = try_map(
         &indices,
         threads,
-        || Ok(()),
+        || Ok::<(), AtogError>(()),
         |_, &index| {
             let file = cylinder_cache_file(config, index);
             let key = cylinder_key(config, index);

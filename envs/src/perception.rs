@@ -231,7 +231,7 @@ pub fn capture(
 
 /// Unit ray directions through every pixel of a pinhole camera at `origin` looking at
 /// `target`, world z up.
-fn ray_directions(
+pub fn ray_directions(
     camera: &CameraConfig,
     origin: Vector3<f64>,
     target: Vector3<f64>,

@@ -49,3 +49,12 @@ impl MmgpdError {
         }
     }
 }
+
+impl From<garla_support::cache_file::CacheFileError> for MmgpdError {
+    fn from(e: garla_support::cache_file::CacheFileError) -> Self {
+        MmgpdError::File {
+            path: e.path,
+            problem: e.problem,
+        }
+    }
+}

@@ -5,11 +5,17 @@
 
 #![warn(missing_docs)]
 
+pub mod attempt;
+pub mod config;
+pub mod dataset;
 mod error;
 pub mod grasp_type;
 pub mod hand_geometry;
+pub mod mesh_folder;
 pub mod objects;
+pub mod views;
 
+pub use config::MmgpdConfig;
 pub use error::MmgpdError;
 pub use grasp_type::{GraspType, Grip};
 pub use hand_geometry::{HandGeometry, Pruned, TypeGeometry};

@@ -47,7 +47,7 @@ impl SizeClass {
 
 /// An object's shape, metres.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "kind")]
+#[serde(rename_all = "snake_case")]
 pub enum Shape {
     /// An upright cylinder.
     Cylinder {
@@ -132,8 +132,8 @@ pub struct ObjectSpec {
     pub shape: Shape,
     /// Mass, kg.
     pub mass: f64,
-    /// Sliding friction against the fingers (the fingers' own is 1.2; MuJoCo takes the
-    /// larger).
+    /// Sliding friction against the fingers and the table (the object's geoms outrank the
+    /// fingers', so this is the contacts' friction).
     pub friction: f64,
     /// The size class.
     pub class: SizeClass,
@@ -205,7 +205,7 @@ impl ObjectSpec {
             } => mesh_xml(prefix, &prism_vertices(6, *radius, *half_height)),
             Shape::Mesh { file, scale } => format!(
                 r#"<mesh name="{prefix}mesh" file="{}" scale="{scale} {scale} {scale}"/>"#,
-                mesh_file_name(file)
+                mesh_file_name(prefix, file)
             ),
             _ => String::new(),
         }
@@ -215,8 +215,11 @@ impl ObjectSpec {
     /// [`OBJECT_GROUP`], at `pos` with orientation `quat` (w, x, y, z); `prefix` as in
     /// [`ObjectSpec::assets_xml`].
     pub fn body_xml(&self, body: &str, prefix: &str, pos: [f64; 3], quat: [f64; 4]) -> String {
+        // Priority 3, above the fingers' 2: the object's own friction decides each contact
+        // (MuJoCo takes the higher-priority geom's), with the fingers' stiff contact parameters
+        // (mixed with MuJoCo's defaults the fingertips sank mm deep and the grip crept away).
         let class = format!(
-            r#"contype="2" conaffinity="1" condim="4" group="{OBJECT_GROUP}" friction="{} 0.02 0.001" rgba="0.8 0.45 0.2 1""#,
+            r#"contype="2" conaffinity="1" condim="4" group="{OBJECT_GROUP}" priority="3" friction="{} 0.02 0.001" solref="0.005 1" solimp="0.95 0.99 0.001" rgba="0.8 0.45 0.2 1""#,
             self.friction
         );
         // Each geom's share of the mass: MuJoCo then computes the inertia from the shapes.
@@ -333,14 +336,31 @@ impl ObjectSpec {
     }
 }
 
-/// The name a mesh file has in the scene's virtual file system.
-pub fn mesh_file_name(file: &std::path::Path) -> String {
+/// The name a mesh file has in the scene's virtual file system, under `prefix`.
+pub fn mesh_file_name(prefix: &str, file: &std::path::Path) -> String {
     let ext = file
         .extension()
         .and_then(|e| e.to_str())
         .unwrap_or("obj")
         .to_ascii_lowercase();
-    format!("user-mesh.{ext}")
+    format!("{prefix}mesh.{ext}")
+}
+
+impl ObjectSpec {
+    /// The files the object's assets name (a mesh object's file, read now), for the scene's
+    /// virtual file system; none for the other shapes.
+    pub fn asset_files(&self, prefix: &str) -> Result<Vec<(String, Vec<u8>)>, MmgpdError> {
+        match &self.shape {
+            Shape::Mesh { file, .. } => {
+                let bytes = std::fs::read(file).map_err(|e| MmgpdError::File {
+                    path: file.clone(),
+                    problem: format!("cannot be read ({e}): object `{}`", self.name),
+                })?;
+                Ok(vec![(mesh_file_name(prefix, file), bytes)])
+            }
+            _ => Ok(Vec::new()),
+        }
+    }
 }
 
 fn mesh_xml(prefix: &str, vertices: &[[f64; 3]]) -> String {
@@ -375,7 +395,8 @@ fn prism_vertices(sides: u32, radius: f64, half_height: f64) -> Vec<[f64; 3]> {
 
 /// The training family: `count` objects drawn with `seed`, the five primitives in turn and
 /// the size classes in turn (small, medium, large), densities 150–900 kg/m³ with masses
-/// clamped to 20 g–1.2 kg (a heavy bottle), friction 0.5–1.0.
+/// clamped to 20 g–2 kg (a full 2-litre bottle: the hand's pincher drops a 2 kg can that
+/// its power grasp holds, `attempt.rs`' tests), friction 0.5–1.0.
 pub fn training_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..count)
@@ -424,7 +445,7 @@ pub fn training_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
                 friction: rng.random_range(0.5..1.0),
                 class,
             };
-            spec.mass = (density * approximate_volume(&spec.shape)).clamp(0.02, 1.2);
+            spec.mass = (density * approximate_volume(&spec.shape)).clamp(0.02, 2.0);
             spec
         })
         .collect()
@@ -471,7 +492,7 @@ pub fn held_out_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
                 friction: rng.random_range(0.5..1.0),
                 class,
             };
-            spec.mass = (density * approximate_volume(&spec.shape)).clamp(0.02, 1.2);
+            spec.mass = (density * approximate_volume(&spec.shape)).clamp(0.02, 2.0);
             spec
         })
         .collect()

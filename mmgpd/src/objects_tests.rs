@@ -24,7 +24,7 @@ fn the_families_cover_every_class_within_the_masses_and_share_no_shape() {
     let held = held_out_objects(15, 7);
     for o in train.iter().chain(&held) {
         o.validate().unwrap();
-        assert!((0.02..=1.2).contains(&o.mass), "{}: {} kg", o.name, o.mass);
+        assert!((0.02..=2.0).contains(&o.mass), "{}: {} kg", o.name, o.mass);
         let (lo, hi) = o.class.extent();
         let extent = o.largest_extent();
         assert!(

@@ -38,6 +38,9 @@ pub enum StudyError {
     /// Chapter 4's data or networks.
     #[error(transparent)]
     Atog(#[from] garla_atog::AtogError),
+    /// Chapter 3's data or networks.
+    #[error(transparent)]
+    Mmgpd(#[from] garla_mmgpd::MmgpdError),
     /// A picture could not be drawn.
     #[error(transparent)]
     Plot(#[from] garla_plots::PlotError),

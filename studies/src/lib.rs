@@ -4,13 +4,15 @@
 //! critics against the returns its stored episodes earned ([`critic_audit`], `garla
 //! critic-audit`), episodes of a run's policy drawn as videos ([`render`], `garla render`)
 //! and chapter 4's drivers ([`atog`]: the stability dataset and its branch's pre-training, the
-//! task domains' labels, the §4.5 comparison: `garla atog …`).
+//! task domains' labels, the §4.5 comparison: `garla atog …`) and chapter 3's ([`mmgpd`]: the
+//! labelled attempt dataset, `garla mmgpd dataset`).
 
 #![warn(missing_docs)]
 
 pub mod atog;
 pub mod critic_audit;
 mod error;
+pub mod mmgpd;
 pub mod render;
 pub mod truth;
 pub mod weighting;

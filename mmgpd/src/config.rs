@@ -1,0 +1,57 @@
+//! `configs/mmgpd.toml`: chapter 3's settings, every table with defaults, validated in one
+//! place.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::MmgpdError;
+use crate::dataset::DatasetConfig;
+
+/// Chapter 3's settings.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MmgpdConfig {
+    /// The labelled attempt dataset.
+    pub dataset: DatasetConfig,
+}
+
+impl MmgpdConfig {
+    /// Parses and validates TOML `text`; `origin` names it in errors.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, MmgpdError> {
+        let config: MmgpdConfig =
+            toml::from_str(text).map_err(|e| MmgpdError::config(origin, e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Reads, parses and validates a file.
+    pub fn load(path: &Path) -> Result<Self, MmgpdError> {
+        let text = std::fs::read_to_string(path).map_err(|e| MmgpdError::File {
+            path: path.to_path_buf(),
+            problem: format!("cannot be read: {e}"),
+        })?;
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Checks every table.
+    pub fn validate(&self) -> Result<(), MmgpdError> {
+        self.dataset.validate()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shipped_config_parses_and_an_unknown_key_is_named() {
+        let shipped = include_str!("../../configs/mmgpd.toml");
+        let config = MmgpdConfig::parse(shipped, "configs/mmgpd.toml").unwrap();
+        assert_eq!(config.dataset.objects, 60);
+        let err = MmgpdConfig::parse("[dataset]\nobject = 3\n", "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("x.toml") && err.contains("object"), "{err}");
+    }
+}

@@ -1,0 +1,339 @@
+//! The labelled attempt dataset of §3.3.1 (issue 25 item 4): for each training object at rest
+//! on the table, view pairs 54° apart; GEN's frames on each pair's first cloud (both of its
+//! rotations); a frame kept by the `keep` rule is a candidate, and every one of the five types
+//! is attempted at it in simulation. Objects are built side by side, each cached in its own
+//! file as soon as it is done, so a killed build resumes where it stopped.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use garla_grasps::{CacheKey, GenConfig, KdTree, candidate_frames};
+use garla_support::cache_file::{read_cache, write_cache};
+use garla_support::parallel::{threads_or_cores, try_map};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::MmgpdError;
+use crate::attempt::{AttemptConfig, ObjectScene, Outcome};
+use crate::grasp_type::GraspType;
+use crate::hand_geometry::HandGeometry;
+use crate::objects::{ObjectSpec, training_objects};
+use crate::views::{ViewConfig, ViewPair, capture_pair};
+
+/// The layout of an object's cache file; a change renames every file.
+const FORMAT: u32 = 1;
+
+/// Which GEN frames become candidates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KeepRule {
+    /// The seed's (§3.3.1), the default: only where no type's open hand, placed in the
+    /// simulation, goes into the object or the table.
+    NoTypeCollides,
+    /// The seed's rule judged on the cloud instead, by the open-hand boxes of
+    /// `hand_geometry`. Measured: it keeps nothing (the links' boxes are conservative, and
+    /// the power types' open fingers reach 8.5 cm past c).
+    AllTypesFeasible,
+    /// Where at least one type passes the cloud test; all five are attempted (a colliding
+    /// type is labelled 0 without being simulated).
+    AnyTypeFeasible,
+}
+
+/// Everything that shapes the dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DatasetConfig {
+    /// How many objects of the training family.
+    pub objects: usize,
+    /// The training family's seed (`objects::training_objects`).
+    pub object_seed: u64,
+    /// View pairs per object.
+    pub view_pairs: usize,
+    /// The most candidates kept per view pair (GEN's frames are taken in their order).
+    pub candidates_per_pair: usize,
+    /// GEN (its `gripper` is unused: the hand's types prune; `grasp_depth` is unused: the
+    /// palm stands off by the type's d).
+    pub generator: GenConfig,
+    /// A type's closing region must hold this many cloud points.
+    pub min_closing_points: usize,
+    /// Which frames become candidates.
+    pub keep: KeepRule,
+    /// The cameras.
+    pub views: ViewConfig,
+    /// The attempts.
+    pub attempt: AttemptConfig,
+    /// Where each object's file goes.
+    pub cache_dir: PathBuf,
+    /// Objects built at once (0: one per core).
+    pub workers: usize,
+    /// Seed of the drops, the view azimuths, the depth noise and GEN.
+    pub seed: u64,
+}
+
+impl Default for DatasetConfig {
+    fn default() -> Self {
+        DatasetConfig {
+            objects: 60,
+            object_seed: 0,
+            view_pairs: 20,
+            candidates_per_pair: 30,
+            generator: GenConfig {
+                num_centroids: 40,
+                grasp_depth: 0.0,
+                ..GenConfig::default()
+            },
+            min_closing_points: 10,
+            keep: KeepRule::NoTypeCollides,
+            views: ViewConfig::default(),
+            attempt: AttemptConfig::default(),
+            cache_dir: PathBuf::from("runs/mmgpd/dataset-cache"),
+            workers: 0,
+            seed: 0,
+        }
+    }
+}
+
+impl DatasetConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), MmgpdError> {
+        let bad =
+            |key: &str, problem: &str| Err(MmgpdError::config(format!("dataset.{key}"), problem));
+        if self.objects == 0 || self.objects > 10_000 {
+            return bad("objects", "must be 1 to 10,000");
+        }
+        if self.view_pairs == 0 || self.view_pairs > 1_000 {
+            return bad("view_pairs", "must be 1 to 1,000");
+        }
+        if self.candidates_per_pair == 0 {
+            return bad("candidates_per_pair", "must be at least 1");
+        }
+        self.generator
+            .validate()
+            .map_err(|e| MmgpdError::config(format!("dataset.generator.{}", e.key), e.reason))?;
+        self.views.validate()?;
+        self.attempt.validate()
+    }
+
+    /// The objects of the dataset.
+    pub fn object_specs(&self) -> Vec<ObjectSpec> {
+        training_objects(self.objects, self.object_seed)
+    }
+}
+
+/// One candidate and its five attempts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Example {
+    /// The view pair's index in its object.
+    pub pair: u16,
+    /// The candidate point c (the sampled cloud point), world frame.
+    pub point: [f32; 3],
+    /// The hand axes, row-major (columns: closing, spread, approach).
+    pub rotation: [f32; 9],
+    /// GEN's variant (0: the Darboux frame, 1: turned 90° about the approach).
+    pub variant: u8,
+    /// Which types passed the geometric test on the cloud, in [`GraspType::ALL`]'s order.
+    pub feasible: [bool; 5],
+    /// The five attempts' outcomes, in [`GraspType::ALL`]'s order.
+    pub outcomes: [Outcome; 5],
+}
+
+impl Example {
+    /// The five labels.
+    pub fn labels(&self) -> [bool; 5] {
+        self.outcomes.map(Outcome::label)
+    }
+}
+
+/// One object's part of the dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ObjectData {
+    /// The object.
+    pub object: ObjectSpec,
+    /// Its view pairs (the network's input clouds).
+    pub pairs: Vec<ViewPair>,
+    /// GEN's frames over all pairs.
+    pub frames: usize,
+    /// Its candidates.
+    pub examples: Vec<Example>,
+    /// The seconds it took to build.
+    pub seconds: f64,
+}
+
+/// The dataset.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    /// Each object's data, in the config's order.
+    pub objects: Vec<ObjectData>,
+    /// How many came from their cache files.
+    pub from_cache: usize,
+}
+
+impl Dataset {
+    /// Every candidate.
+    pub fn examples(&self) -> impl Iterator<Item = &Example> {
+        self.objects.iter().flat_map(|o| o.examples.iter())
+    }
+
+    /// The share of positive labels of each type.
+    pub fn positive_rates(&self) -> [f64; 5] {
+        let n = self.examples().count().max(1) as f64;
+        std::array::from_fn(|i| self.examples().filter(|e| e.labels()[i]).count() as f64 / n)
+    }
+}
+
+/// The cache file of object `index`, named by a hash of everything that shapes its data.
+pub fn object_cache_file(config: &DatasetConfig, index: usize, object: &ObjectSpec) -> PathBuf {
+    config.cache_dir.join(format!(
+        "{}-{}.bin",
+        object.name,
+        object_key(config, index, object)
+    ))
+}
+
+fn object_key(config: &DatasetConfig, index: usize, object: &ObjectSpec) -> String {
+    let shaping = serde_json::to_vec(&(
+        FORMAT,
+        index,
+        object,
+        config.view_pairs,
+        config.candidates_per_pair,
+        &config.generator,
+        config.min_closing_points,
+        config.keep,
+        &config.views,
+        &config.attempt,
+        config.seed,
+    ))
+    .expect("configs serialise");
+    CacheKey::of(&shaping).to_string()
+}
+
+/// Builds object `index`: settles it, takes its view pairs, keeps GEN's frames by the rule,
+/// and attempts every type at each.
+pub fn build_object(
+    config: &DatasetConfig,
+    geometry: &HandGeometry,
+    index: usize,
+    object: &ObjectSpec,
+) -> Result<ObjectData, MmgpdError> {
+    let started = Instant::now();
+    object.validate()?;
+    let seed = config.seed ^ ((index as u64) << 20);
+    let files = object.asset_files("o_")?;
+    let scene = ObjectScene::settle(object, &files, seed, &config.attempt)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    let mut data = scene.parked_data();
+    let mut pairs = Vec::with_capacity(config.view_pairs);
+    let mut examples = Vec::new();
+    let mut frames_seen = 0;
+    for p in 0..config.view_pairs {
+        let azimuth = rng.random_range(0.0..360.0);
+        let elevation = config.views.elevations_deg[p % config.views.elevations_deg.len()];
+        let pair = capture_pair(
+            &mut data,
+            scene.centre(),
+            &config.views,
+            azimuth,
+            elevation,
+            rng.random(),
+            &object.name,
+        )?;
+        let frames = match candidate_frames(&pair.first, &config.generator, rng.random()) {
+            Ok((frames, _)) => frames,
+            // A view that shows too little of the object yields no frames.
+            Err(_) => Vec::new(),
+        };
+        frames_seen += frames.len();
+        let tree = KdTree::new(&pair.fused.points);
+        let mut kept = 0;
+        for frame in frames {
+            if kept == config.candidates_per_pair {
+                break;
+            }
+            let c = pair.first.points[frame.centroid_index];
+            let checks = geometry.check_each(
+                &pair.fused,
+                &tree,
+                &c,
+                &frame.rotation,
+                0.0,
+                config.min_closing_points,
+            );
+            let feasible = checks.map(|r| r.is_ok());
+            let keep = match config.keep {
+                KeepRule::NoTypeCollides => GraspType::ALL.iter().all(|&t| {
+                    scene
+                        .place(t, &c, &frame.rotation, &config.attempt)
+                        .is_some()
+                }),
+                KeepRule::AllTypesFeasible => feasible.iter().all(|&f| f),
+                KeepRule::AnyTypeFeasible => feasible.iter().any(|&f| f),
+            };
+            if !keep {
+                continue;
+            }
+            kept += 1;
+            let outcomes =
+                GraspType::ALL.map(|t| scene.attempt(t, &c, &frame.rotation, &config.attempt));
+            let r = frame.rotation;
+            examples.push(Example {
+                pair: p as u16,
+                point: [c.x as f32, c.y as f32, c.z as f32],
+                rotation: std::array::from_fn(|k| r[(k / 3, k % 3)] as f32),
+                variant: frame.variant,
+                feasible,
+                outcomes,
+            });
+        }
+        pairs.push(pair);
+    }
+    Ok(ObjectData {
+        object: object.clone(),
+        pairs,
+        frames: frames_seen,
+        examples,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Builds (or loads from the cache) every object, `workers` at a time, calling `progress` with
+/// each finished one (its index, its data, whether it came from the cache).
+pub fn build_dataset(
+    config: &DatasetConfig,
+    progress: &(dyn Fn(usize, &ObjectData, bool) + Sync),
+) -> Result<Dataset, MmgpdError> {
+    config.validate()?;
+    let geometry = HandGeometry::measure()?;
+    let objects = config.object_specs();
+    let indices: Vec<usize> = (0..objects.len()).collect();
+    let threads = threads_or_cores(Some(config.workers).filter(|&w| w > 0));
+    let built = try_map(
+        &indices,
+        threads,
+        || Ok::<(), MmgpdError>(()),
+        |_, &index| {
+            let object = &objects[index];
+            let file = object_cache_file(config, index, object);
+            let key = object_key(config, index, object);
+            let built = match read_cache::<ObjectData>(&file, FORMAT, &key, "the object")? {
+                Some(data) => (data, true),
+                None => {
+                    let data = build_object(config, &geometry, index, object)?;
+                    write_cache(&file, FORMAT, &key, &data)?;
+                    (data, false)
+                }
+            };
+            progress(index, &built.0, built.1);
+            Ok(built)
+        },
+    )?;
+    Ok(Dataset {
+        from_cache: built.iter().filter(|(_, cached)| *cached).count(),
+        objects: built.into_iter().map(|(data, _)| data).collect(),
+    })
+}
+
+#[cfg(test)]
+#[path = "dataset_tests.rs"]
+mod tests;

@@ -1,0 +1,183 @@
+//! `garla mmgpd`: chapter 3's MMGPD. `dataset` builds (or loads from its cache) the labelled
+//! attempt dataset of §3.3.1 and reports its size and per-type positive rates beside the
+//! seed's.
+
+use std::io::IsTerminal;
+use std::path::Path;
+use std::time::Instant;
+
+use garla_mmgpd::attempt::Outcome;
+use garla_mmgpd::dataset::{Dataset, build_dataset};
+use garla_mmgpd::{GraspType, MmgpdConfig};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::error::{Context, Result};
+
+/// The seed's share of positive labels per type, T1–T5 (§3.3.1).
+pub const SEED_POSITIVE_RATES: [f64; 5] = [0.79, 0.43, 0.81, 0.73, 0.58];
+
+/// The config of `--config`, or the shipped `configs/mmgpd.toml`.
+pub fn load_config(path: Option<&Path>) -> Result<MmgpdConfig> {
+    Ok(match path {
+        Some(p) => MmgpdConfig::load(p)?,
+        None => MmgpdConfig::parse(
+            include_str!("../../../configs/mmgpd.toml"),
+            "configs/mmgpd.toml",
+        )?,
+    })
+}
+
+/// One type's line of the dataset report.
+#[derive(Debug, Clone, Serialize)]
+pub struct TypeSummary {
+    /// The type.
+    pub grasp_type: GraspType,
+    /// Its share of positive labels.
+    pub positive_rate: f64,
+    /// The seed's.
+    pub seed_positive_rate: f64,
+    /// Attempts that held the object.
+    pub held: usize,
+    /// Attempts that dropped it.
+    pub dropped: usize,
+    /// Attempts whose open hand went into the object or the table when placed.
+    pub collides: usize,
+    /// Candidates where this type passed the geometric test on the cloud.
+    pub feasible: usize,
+}
+
+/// What `garla mmgpd dataset` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct DatasetReport {
+    /// Objects in the dataset.
+    pub objects: usize,
+    /// Of them, loaded from the cache.
+    pub from_cache: usize,
+    /// View pairs over all objects.
+    pub view_pairs: usize,
+    /// GEN's frames over all pairs.
+    pub frames: usize,
+    /// Candidates (kept frames).
+    pub candidates: usize,
+    /// Candidates at which every type passes the open-hand test on the cloud (the seed's rule
+    /// judged on the cloud, `keep = "all_types_feasible"`).
+    pub candidates_all_types_feasible: usize,
+    /// Simulated attempts (five per candidate).
+    pub attempts: usize,
+    /// Per type, in the seed's order.
+    pub types: Vec<TypeSummary>,
+    /// Wall seconds of this call.
+    pub seconds: f64,
+    /// Attempts per wall second, when this call built every object.
+    pub attempts_per_second: Option<f64>,
+    /// The sum of the objects' own build seconds (cached ones: when they were built).
+    pub build_seconds: f64,
+}
+
+/// Builds or loads the dataset with a progress bar on a terminal (a log line per object
+/// otherwise), and summarises it.
+pub fn dataset(config: &MmgpdConfig) -> Result<(Dataset, DatasetReport)> {
+    let started = Instant::now();
+    let total = config.dataset.objects as u64;
+    let bar = if std::io::stderr().is_terminal() {
+        ProgressBar::new(total)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} objects | {msg} | {elapsed_precise} ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    let data = build_dataset(&config.dataset, &|index, object, cached| {
+        bar.inc(1);
+        bar.set_message(format!(
+            "{} candidates from {}",
+            object.examples.len(),
+            object.object.name
+        ));
+        tracing::info!(
+            object = index,
+            name = %object.object.name,
+            candidates = object.examples.len(),
+            cached,
+            seconds = object.seconds,
+            "mmgpd dataset: object done"
+        );
+    })
+    .context("building the MMGPD dataset")?;
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    Ok((data.clone(), report(&data, seconds)))
+}
+
+fn report(data: &Dataset, seconds: f64) -> DatasetReport {
+    let candidates = data.examples().count();
+    let attempts = 5 * candidates;
+    let rates = data.positive_rates();
+    let types = GraspType::ALL
+        .into_iter()
+        .map(|t| {
+            let i = t.index();
+            let count = |o: Outcome| data.examples().filter(|e| e.outcomes[i] == o).count();
+            TypeSummary {
+                grasp_type: t,
+                positive_rate: rates[i],
+                seed_positive_rate: SEED_POSITIVE_RATES[i],
+                held: count(Outcome::Held),
+                dropped: count(Outcome::Dropped),
+                collides: count(Outcome::Collides),
+                feasible: data.examples().filter(|e| e.feasible[i]).count(),
+            }
+        })
+        .collect();
+    DatasetReport {
+        objects: data.objects.len(),
+        from_cache: data.from_cache,
+        view_pairs: data.objects.iter().map(|o| o.pairs.len()).sum(),
+        frames: data.objects.iter().map(|o| o.frames).sum(),
+        candidates,
+        candidates_all_types_feasible: data
+            .examples()
+            .filter(|e| e.feasible.iter().all(|&f| f))
+            .count(),
+        attempts,
+        types,
+        seconds,
+        attempts_per_second: (data.from_cache == 0 && attempts > 0)
+            .then(|| attempts as f64 / seconds),
+        build_seconds: data.objects.iter().map(|o| o.seconds).sum(),
+    }
+}
+
+/// The report as lines for a terminal.
+pub fn report_text(r: &DatasetReport) -> String {
+    let mut text = format!(
+        "{} objects ({} from the cache), {} view pairs, {} GEN frames -> {} candidates ({} pass \
+         every type's open-hand test on the cloud), {} attempts in {:.0} s\n",
+        r.objects,
+        r.from_cache,
+        r.view_pairs,
+        r.frames,
+        r.candidates,
+        r.candidates_all_types_feasible,
+        r.attempts,
+        r.seconds
+    );
+    text.push_str("type              positive  seed   held  dropped  collides  feasible\n");
+    for t in &r.types {
+        text.push_str(&format!(
+            "{:<16}  {:>6.1} %  {:>3.0} %  {:>5}  {:>7}  {:>8}  {:>8}\n",
+            t.grasp_type.name(),
+            100.0 * t.positive_rate,
+            100.0 * t.seed_positive_rate,
+            t.held,
+            t.dropped,
+            t.collides,
+            t.feasible
+        ));
+    }
+    text
+}
