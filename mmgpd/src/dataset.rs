@@ -28,16 +28,15 @@ const FORMAT: u32 = 1;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KeepRule {
-    /// The seed's (§3.3.1), the default: only where no type's open hand, placed in the
-    /// simulation, goes into the object or the table.
+    /// The seed's (§3.3.1): only where no type's open hand, placed in the simulation, goes
+    /// into the object or the table. With this hand it keeps nothing on a small object: the
+    /// power types' open fingers reach 8.5 cm past the candidate point, through the table.
     NoTypeCollides,
-    /// The seed's rule judged on the cloud instead, by the open-hand boxes of
-    /// `hand_geometry`. Measured: it keeps nothing (the links' boxes are conservative, and
-    /// the power types' open fingers reach 8.5 cm past c).
-    AllTypesFeasible,
-    /// Where at least one type passes the cloud test; all five are attempted (a colliding
-    /// type is labelled 0 without being simulated).
-    AnyTypeFeasible,
+    /// garla's default: where at least one type places without a collision; a type that
+    /// collides is labelled 0 without being simulated (it could not be executed), so the
+    /// small objects the pincher is for are in the data. The report gives the positive rates
+    /// of the seed's subset as well.
+    AnyTypePlaces,
 }
 
 /// Everything that shapes the dataset.
@@ -76,7 +75,7 @@ impl Default for DatasetConfig {
         DatasetConfig {
             objects: 60,
             object_seed: 0,
-            view_pairs: 20,
+            view_pairs: 24,
             candidates_per_pair: 30,
             generator: GenConfig {
                 num_centroids: 40,
@@ -84,7 +83,7 @@ impl Default for DatasetConfig {
                 ..GenConfig::default()
             },
             min_closing_points: 10,
-            keep: KeepRule::NoTypeCollides,
+            keep: KeepRule::AnyTypePlaces,
             views: ViewConfig::default(),
             attempt: AttemptConfig::default(),
             cache_dir: PathBuf::from("runs/mmgpd/dataset-cache"),
@@ -143,6 +142,11 @@ impl Example {
     pub fn labels(&self) -> [bool; 5] {
         self.outcomes.map(Outcome::label)
     }
+
+    /// Whether every type placed without a collision (the seed's keep rule).
+    pub fn no_type_collides(&self) -> bool {
+        !self.outcomes.contains(&Outcome::Collides)
+    }
 }
 
 /// One object's part of the dataset.
@@ -177,9 +181,24 @@ impl Dataset {
 
     /// The share of positive labels of each type.
     pub fn positive_rates(&self) -> [f64; 5] {
-        let n = self.examples().count().max(1) as f64;
-        std::array::from_fn(|i| self.examples().filter(|e| e.labels()[i]).count() as f64 / n)
+        rates(&self.examples().collect::<Vec<_>>())
     }
+
+    /// The share of positive labels of each type over the candidates the seed's rule keeps
+    /// (no type collides when placed): the rates to set beside the seed's.
+    pub fn seed_rule_positive_rates(&self) -> [f64; 5] {
+        rates(
+            &self
+                .examples()
+                .filter(|e| e.no_type_collides())
+                .collect::<Vec<_>>(),
+        )
+    }
+}
+
+fn rates(examples: &[&Example]) -> [f64; 5] {
+    let n = examples.len().max(1) as f64;
+    std::array::from_fn(|i| examples.iter().filter(|e| e.labels()[i]).count() as f64 / n)
 }
 
 /// The cache file of object `index`, named by a hash of everything that shapes its data.
@@ -261,21 +280,26 @@ pub fn build_object(
                 config.min_closing_points,
             );
             let feasible = checks.map(|r| r.is_ok());
+            let placed = GraspType::ALL.map(|t| {
+                scene
+                    .place(t, &c, &frame.rotation, &config.attempt)
+                    .is_some()
+            });
             let keep = match config.keep {
-                KeepRule::NoTypeCollides => GraspType::ALL.iter().all(|&t| {
-                    scene
-                        .place(t, &c, &frame.rotation, &config.attempt)
-                        .is_some()
-                }),
-                KeepRule::AllTypesFeasible => feasible.iter().all(|&f| f),
-                KeepRule::AnyTypeFeasible => feasible.iter().any(|&f| f),
+                KeepRule::NoTypeCollides => placed.iter().all(|&p| p),
+                KeepRule::AnyTypePlaces => placed.iter().any(|&p| p),
             };
             if !keep {
                 continue;
             }
             kept += 1;
-            let outcomes =
-                GraspType::ALL.map(|t| scene.attempt(t, &c, &frame.rotation, &config.attempt));
+            let outcomes = std::array::from_fn(|i| {
+                if placed[i] {
+                    scene.attempt(GraspType::ALL[i], &c, &frame.rotation, &config.attempt)
+                } else {
+                    Outcome::Collides
+                }
+            });
             let r = frame.rotation;
             examples.push(Example {
                 pair: p as u16,

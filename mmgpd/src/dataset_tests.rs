@@ -1,13 +1,13 @@
 use super::*;
 
-/// Two objects, one view pair each, at most four candidates per pair, in `dir`.
+/// Two objects, one view pair each, five GEN samples (ten frames) per pair, in `dir`.
 fn tiny(dir: &std::path::Path, seed: u64) -> DatasetConfig {
     DatasetConfig {
         objects: 2,
         view_pairs: 1,
-        candidates_per_pair: 4,
+        candidates_per_pair: 1000,
         generator: GenConfig {
-            num_centroids: 8,
+            num_centroids: 5,
             grasp_depth: 0.0,
             ..GenConfig::default()
         },
@@ -28,10 +28,25 @@ fn the_same_seed_gives_the_same_labels_and_a_second_build_reads_the_cache() {
     assert!(n > 0, "no candidate on two objects");
     for e in first.examples() {
         assert!(
-            !e.outcomes.contains(&Outcome::Collides),
-            "the seed's rule keeps no candidate where a type collides: {e:?}"
+            !e.outcomes.iter().all(|&o| o == Outcome::Collides),
+            "the default rule keeps a candidate where some type places: {e:?}"
         );
     }
+    let seed_rule = build_dataset(
+        &DatasetConfig {
+            keep: KeepRule::NoTypeCollides,
+            cache_dir: dir.path().join("seed-rule"),
+            ..config.clone()
+        },
+        &|_, _, _| {},
+    )
+    .unwrap();
+    assert!(seed_rule.examples().all(Example::no_type_collides));
+    assert_eq!(
+        seed_rule.examples().count(),
+        first.examples().filter(|e| e.no_type_collides()).count(),
+        "the seed's rule keeps the default's collision-free candidates"
+    );
     let again = build_dataset(&config, &|_, _, _| {}).unwrap();
     assert_eq!(again.from_cache, 2);
     assert_eq!(again.objects, first.objects);

@@ -35,6 +35,8 @@ pub struct TypeSummary {
     pub grasp_type: GraspType,
     /// Its share of positive labels.
     pub positive_rate: f64,
+    /// Its share over the candidates the seed's rule keeps (no type collides when placed).
+    pub seed_rule_positive_rate: f64,
     /// The seed's.
     pub seed_positive_rate: f64,
     /// Attempts that held the object.
@@ -60,8 +62,9 @@ pub struct DatasetReport {
     pub frames: usize,
     /// Candidates (kept frames).
     pub candidates: usize,
-    /// Candidates at which every type passes the open-hand test on the cloud (the seed's rule
-    /// judged on the cloud, `keep = "all_types_feasible"`).
+    /// Candidates at which no type collides when placed (the seed's keep rule).
+    pub candidates_seed_rule: usize,
+    /// Candidates at which every type passes the open-hand test on the cloud.
     pub candidates_all_types_feasible: usize,
     /// Simulated attempts (five per candidate).
     pub attempts: usize,
@@ -117,6 +120,7 @@ fn report(data: &Dataset, seconds: f64) -> DatasetReport {
     let candidates = data.examples().count();
     let attempts = 5 * candidates;
     let rates = data.positive_rates();
+    let seed_rule_rates = data.seed_rule_positive_rates();
     let types = GraspType::ALL
         .into_iter()
         .map(|t| {
@@ -125,6 +129,7 @@ fn report(data: &Dataset, seconds: f64) -> DatasetReport {
             TypeSummary {
                 grasp_type: t,
                 positive_rate: rates[i],
+                seed_rule_positive_rate: seed_rule_rates[i],
                 seed_positive_rate: SEED_POSITIVE_RATES[i],
                 held: count(Outcome::Held),
                 dropped: count(Outcome::Dropped),
@@ -139,6 +144,7 @@ fn report(data: &Dataset, seconds: f64) -> DatasetReport {
         view_pairs: data.objects.iter().map(|o| o.pairs.len()).sum(),
         frames: data.objects.iter().map(|o| o.frames).sum(),
         candidates,
+        candidates_seed_rule: data.examples().filter(|e| e.no_type_collides()).count(),
         candidates_all_types_feasible: data
             .examples()
             .filter(|e| e.feasible.iter().all(|&f| f))
@@ -155,23 +161,28 @@ fn report(data: &Dataset, seconds: f64) -> DatasetReport {
 /// The report as lines for a terminal.
 pub fn report_text(r: &DatasetReport) -> String {
     let mut text = format!(
-        "{} objects ({} from the cache), {} view pairs, {} GEN frames -> {} candidates ({} pass \
-         every type's open-hand test on the cloud), {} attempts in {:.0} s\n",
+        "{} objects ({} from the cache), {} view pairs, {} GEN frames -> {} candidates, {} of them \
+         kept by the seed's rule (no type collides), {} pass every type's open-hand test on the \
+         cloud; {} attempts in {:.0} s\n",
         r.objects,
         r.from_cache,
         r.view_pairs,
         r.frames,
         r.candidates,
+        r.candidates_seed_rule,
         r.candidates_all_types_feasible,
         r.attempts,
         r.seconds
     );
-    text.push_str("type              positive  seed   held  dropped  collides  feasible\n");
+    text.push_str(
+        "type              positive  seed's rule  seed   held  dropped  collides  feasible\n",
+    );
     for t in &r.types {
         text.push_str(&format!(
-            "{:<16}  {:>6.1} %  {:>3.0} %  {:>5}  {:>7}  {:>8}  {:>8}\n",
+            "{:<16}  {:>6.1} %  {:>9.1} %  {:>3.0} %  {:>5}  {:>7}  {:>8}  {:>8}\n",
             t.grasp_type.name(),
             100.0 * t.positive_rate,
+            100.0 * t.seed_rule_positive_rate,
             100.0 * t.seed_positive_rate,
             t.held,
             t.dropped,
