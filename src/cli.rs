@@ -372,6 +372,33 @@ pub(crate) enum MmgpdCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Trains the detector (the config's [train] table, these options over it) on the dataset
+    /// (built first), scoring the validation and test parts after every epoch; prints a JSON
+    /// summary with the test scores at the best test epoch and at the validation's choice.
+    Train {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// combined (the seed's MMGPD) or separate.
+        #[arg(long)]
+        architecture: Option<garla_mmgpd::detector::Architecture>,
+        /// random or object.
+        #[arg(long)]
+        split: Option<garla_mmgpd::train::Split>,
+        /// The split's, crops' and weights' seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Passes over the training part.
+        #[arg(long)]
+        epochs: Option<usize>,
+        /// Train on the objects already built (a dataset still being built) instead of
+        /// building the rest first.
+        #[arg(long)]
+        cached_only: bool,
+        /// A CSV of the epochs.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
 }
 
 #[derive(Debug, Subcommand)]

@@ -242,6 +242,36 @@ fn main() -> anyhow::Result<()> {
                 print!("{}", mmgpd::report_text(&report));
             }
         }
+        Command::Mmgpd {
+            command:
+                MmgpdCommand::Train {
+                    config,
+                    architecture,
+                    split,
+                    seed,
+                    epochs,
+                    cached_only,
+                    csv,
+                },
+        } => {
+            let mut config = mmgpd::load_config(config.as_deref())?;
+            if let Some(a) = architecture {
+                config.train.architecture = a;
+            }
+            if let Some(s) = split {
+                config.train.split = s;
+            }
+            if let Some(s) = seed {
+                config.train.seed = s;
+                config.train.branch.seed = s;
+            }
+            if let Some(e) = epochs {
+                config.train.epochs = e;
+            }
+            config.validate()?;
+            let report = mmgpd::train_detector(&config, cached_only, csv.as_deref())?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
         Command::Atog {
             command: AtogCommand::Dataset { config },
         } => {

@@ -110,9 +110,25 @@ pub struct StabilityNet {
 }
 
 impl StabilityNet {
-    /// A freshly initialised network.
+    /// A freshly initialised network with one pair of logits.
     pub fn new(config: &BranchConfig, device: &Device) -> Result<Self, AtogError> {
+        Self::with_pairs(config, 1, device)
+    }
+
+    /// A freshly initialised network with `pairs` pairs of logits (fails, succeeds) from the
+    /// one encoding: MMGPD's combined detector reads one pair per grasp type (§3.3).
+    pub fn with_pairs(
+        config: &BranchConfig,
+        pairs: usize,
+        device: &Device,
+    ) -> Result<Self, AtogError> {
         config.validate()?;
+        if pairs == 0 {
+            return Err(AtogError::config(
+                "branch.pairs",
+                "at least one pair of logits",
+            ));
+        }
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let mut input = 0;
         let mut encoder = Vec::with_capacity(config.layers.len());
@@ -125,11 +141,12 @@ impl StabilityNet {
         Ok(StabilityNet {
             encoder,
             head,
-            logits: Dense::new(last, 2, &mut rng, device),
+            logits: Dense::new(last, 2 * pairs, &mut rng, device),
         })
     }
 
-    /// `[clouds, 2]` logits (fails, succeeds) for the plans of a batch of clouds.
+    /// `[clouds, 2 × pairs]` logits (fails, succeeds; pair by pair) for the plans of a batch
+    /// of clouds.
     pub fn forward(&self, plans: &[&GroupingPlan], device: &Device) -> Tensor<2> {
         let mut features: Option<Tensor<2>> = None;
         for (l, layer) in self.encoder.iter().enumerate() {

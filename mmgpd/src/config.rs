@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
 use crate::dataset::DatasetConfig;
+use crate::train::TrainConfig;
 
 /// Chapter 3's settings.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -14,6 +15,8 @@ use crate::dataset::DatasetConfig;
 pub struct MmgpdConfig {
     /// The labelled attempt dataset.
     pub dataset: DatasetConfig,
+    /// The detector's training.
+    pub train: TrainConfig,
 }
 
 impl MmgpdConfig {
@@ -36,7 +39,8 @@ impl MmgpdConfig {
 
     /// Checks every table.
     pub fn validate(&self) -> Result<(), MmgpdError> {
-        self.dataset.validate()
+        self.dataset.validate()?;
+        self.train.validate()
     }
 }
 

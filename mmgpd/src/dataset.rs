@@ -358,6 +358,24 @@ pub fn build_dataset(
     })
 }
 
+/// The objects whose cache files exist (for training on a dataset still being built), in the
+/// config's order; a file of another config or layout is an error naming it.
+pub fn load_cached(config: &DatasetConfig) -> Result<Dataset, MmgpdError> {
+    config.validate()?;
+    let mut objects = Vec::new();
+    for (index, object) in config.object_specs().iter().enumerate() {
+        let file = object_cache_file(config, index, object);
+        let key = object_key(config, index, object);
+        if let Some(data) = read_cache::<ObjectData>(&file, FORMAT, &key, "the object")? {
+            objects.push(data);
+        }
+    }
+    Ok(Dataset {
+        from_cache: objects.len(),
+        objects,
+    })
+}
+
 #[cfg(test)]
 #[path = "dataset_tests.rs"]
 mod tests;

@@ -8,11 +8,13 @@
 pub mod attempt;
 pub mod config;
 pub mod dataset;
+pub mod detector;
 mod error;
 pub mod grasp_type;
 pub mod hand_geometry;
 pub mod mesh_folder;
 pub mod objects;
+pub mod train;
 pub mod views;
 
 pub use config::MmgpdConfig;

@@ -1,13 +1,14 @@
 //! `garla mmgpd`: chapter 3's MMGPD. `dataset` builds (or loads from its cache) the labelled
 //! attempt dataset of §3.3.1 and reports its size and per-type positive rates beside the
-//! seed's.
+//! seed's; `train` trains the detector on it and scores it per epoch (§3.4).
 
 use std::io::IsTerminal;
 use std::path::Path;
 use std::time::Instant;
 
 use garla_mmgpd::attempt::Outcome;
-use garla_mmgpd::dataset::{Dataset, build_dataset};
+use garla_mmgpd::dataset::{Dataset, build_dataset, load_cached};
+use garla_mmgpd::train::{EpochRow, Scores, Trained, train};
 use garla_mmgpd::{GraspType, MmgpdConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -191,4 +192,91 @@ pub fn report_text(r: &DatasetReport) -> String {
         ));
     }
     text
+}
+
+/// What `garla mmgpd train` prints.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainReport {
+    /// The run.
+    #[serde(flatten)]
+    pub trained: Trained,
+    /// Objects the dataset held.
+    pub objects: usize,
+    /// The test scores at the best test epoch (what the seed reports).
+    pub at_best_test_epoch: Scores,
+    /// The test scores at the epoch the validation part chose.
+    pub at_best_validation_epoch: Scores,
+}
+
+/// Trains the detector by `config.train` on the dataset (every object built first, or with
+/// `cached_only` the objects already built), writing each epoch to `csv` if given.
+pub fn train_detector(
+    config: &MmgpdConfig,
+    cached_only: bool,
+    csv: Option<&Path>,
+) -> Result<TrainReport> {
+    let data = if cached_only {
+        load_cached(&config.dataset).context("reading the built part of the MMGPD dataset")?
+    } else {
+        dataset(config)?.0
+    };
+    let trained = train(&data, &config.train, &|row| {
+        tracing::info!(
+            epoch = row.epoch,
+            loss = row.loss,
+            validation_accuracy = row.validation.accuracy,
+            test_accuracy = row.test.accuracy,
+            seconds = row.seconds,
+            "mmgpd train: epoch"
+        );
+    })
+    .context("training the MMGPD detector")?;
+    if let Some(path) = csv {
+        let rows: Vec<EpochCsv> = trained.epochs.iter().map(EpochCsv::from).collect();
+        crate::write_csv(path, &rows)?;
+    }
+    let at = |epoch: usize| trained.epochs[epoch - 1].test;
+    Ok(TrainReport {
+        objects: data.objects.len(),
+        at_best_test_epoch: at(trained.best_test_epoch),
+        at_best_validation_epoch: at(trained.best_validation_epoch),
+        trained,
+    })
+}
+
+/// One epoch as a CSV row.
+#[derive(Debug, Serialize)]
+struct EpochCsv {
+    epoch: usize,
+    loss: f64,
+    validation_accuracy: f64,
+    test_accuracy: f64,
+    test_precision: f64,
+    test_f1: f64,
+    test_wide_power: f64,
+    test_wide_precision: f64,
+    test_basic_power: f64,
+    test_basic_precision: f64,
+    test_pincher: f64,
+    seconds: f64,
+}
+
+impl From<&EpochRow> for EpochCsv {
+    fn from(r: &EpochRow) -> Self {
+        let [t1, t2, t3, t4, t5] = r.test.per_type_accuracy;
+        EpochCsv {
+            epoch: r.epoch,
+            loss: r.loss,
+            validation_accuracy: r.validation.accuracy,
+            test_accuracy: r.test.accuracy,
+            test_precision: r.test.precision,
+            test_f1: r.test.f1,
+            test_wide_power: t1,
+            test_wide_precision: t2,
+            test_basic_power: t3,
+            test_basic_precision: t4,
+            test_pincher: t5,
+            seconds: r.seconds,
+        }
+    }
 }

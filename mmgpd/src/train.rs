@@ -1,0 +1,383 @@
+//! Training and scoring the detector (§3.3.1, §3.4; issue 25 items 5–6): each candidate's
+//! crop of its view pair's fused cloud in the candidate's frame, the split (random 85/15, or
+//! 15 % of the objects held out), a validation share of the training part for choosing the
+//! epoch, Adam on eq. 3.3's summed cross-entropy, and after every epoch the accuracy,
+//! precision, F1 and per-type accuracy on the validation and test parts.
+
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::tensor::Device;
+use garla_atog::pointconv::GroupingPlan;
+use garla_atog::{BranchConfig, CropConfig, crop_for_grasp};
+use garla_nets::to_vec;
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::MmgpdError;
+use crate::dataset::{Dataset, Example};
+use crate::detector::{Architecture, Detector, TYPES, summed_cross_entropy};
+
+/// How the candidates are divided between training and test (§3.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Split {
+    /// Candidates drawn at random.
+    Random,
+    /// Whole objects held out.
+    Object,
+}
+
+impl std::str::FromStr for Split {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "random" => Ok(Split::Random),
+            "object" => Ok(Split::Object),
+            other => Err(format!("unknown split `{other}`: random or object")),
+        }
+    }
+}
+
+/// The training settings (the seed's: Adam, lr 1e-5, batch 16).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Combined (the seed's MMGPD) or separate.
+    pub architecture: Architecture,
+    /// How the test part is drawn.
+    pub split: Split,
+    /// The test part's share (the seed: 15 %).
+    pub test_share: f64,
+    /// The share of the training part kept for choosing the epoch.
+    pub validation_share: f64,
+    /// Passes over the training part.
+    pub epochs: usize,
+    /// Adam's learning rate (the seed: 1e-5).
+    pub lr: f64,
+    /// Minibatch size (the seed: 16).
+    pub batch_size: usize,
+    /// The network's shape (a CPU-sized PointConv branch by default).
+    pub branch: BranchConfig,
+    /// The crop in the candidate's frame (origin c, the hand's axes): from 3 cm behind c to
+    /// 10 cm ahead along the approach (a power palm and the fingertips), the open hand's width
+    /// across.
+    pub crop: CropConfig,
+    /// Seed of the split, the crops, the shuffling and (through `branch.seed`) the weights.
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            architecture: Architecture::Combined,
+            split: Split::Random,
+            test_share: 0.15,
+            validation_share: 0.1,
+            epochs: 30,
+            lr: 1e-5,
+            batch_size: 16,
+            branch: BranchConfig::default(),
+            crop: CropConfig {
+                centre: [0.0, 0.0, 0.035],
+                half: [0.09, 0.07, 0.065],
+                points: 256,
+                min_points: 16,
+            },
+            seed: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks every value; the error names the key.
+    pub fn validate(&self) -> Result<(), MmgpdError> {
+        let bad =
+            |key: &str, problem: &str| Err(MmgpdError::config(format!("train.{key}"), problem));
+        if !(0.01..=0.9).contains(&self.test_share) {
+            return bad("test_share", "must be between 0.01 and 0.9");
+        }
+        if !(0.0..=0.5).contains(&self.validation_share) {
+            return bad("validation_share", "must be between 0 and 0.5");
+        }
+        if self.epochs == 0 || self.batch_size == 0 {
+            return bad("epochs", "epochs and batch_size are at least 1");
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad("lr", "must be > 0");
+        }
+        self.branch
+            .validate()
+            .map_err(|e| MmgpdError::config("train.branch", e.to_string()))?;
+        self.crop
+            .validate()
+            .map_err(|e| MmgpdError::config("train.crop", e.to_string()))
+    }
+}
+
+/// Accuracy, precision and F1 over every (candidate, type) prediction, and accuracy per type.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// Share of correct predictions.
+    pub accuracy: f64,
+    /// Of the predicted successes, the share that succeeded (1 when none is predicted).
+    pub precision: f64,
+    /// Harmonic mean of precision and recall.
+    pub f1: f64,
+    /// Accuracy of each type, in the seed's order.
+    pub per_type_accuracy: [f64; TYPES],
+}
+
+/// `probabilities` against `labels` at threshold 0.5.
+pub fn score(probabilities: &[[f32; TYPES]], labels: &[[bool; TYPES]]) -> Scores {
+    let (mut tp, mut fp, mut fneg, mut correct) = (0usize, 0usize, 0usize, 0usize);
+    let mut per_type = [0usize; TYPES];
+    for (p, l) in probabilities.iter().zip(labels) {
+        for t in 0..TYPES {
+            let predicted = p[t] >= 0.5;
+            match (predicted, l[t]) {
+                (true, true) => tp += 1,
+                (true, false) => fp += 1,
+                (false, true) => fneg += 1,
+                (false, false) => {}
+            }
+            if predicted == l[t] {
+                correct += 1;
+                per_type[t] += 1;
+            }
+        }
+    }
+    let n = labels.len().max(1) as f64;
+    let precision = if tp + fp == 0 {
+        1.0
+    } else {
+        tp as f64 / (tp + fp) as f64
+    };
+    let recall = if tp + fneg == 0 {
+        1.0
+    } else {
+        tp as f64 / (tp + fneg) as f64
+    };
+    Scores {
+        accuracy: correct as f64 / (n * TYPES as f64),
+        precision,
+        f1: if precision + recall > 0.0 {
+            2.0 * precision * recall / (precision + recall)
+        } else {
+            0.0
+        },
+        per_type_accuracy: per_type.map(|c| c as f64 / n),
+    }
+}
+
+/// One epoch's row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRow {
+    /// 1 for the first.
+    pub epoch: usize,
+    /// The mean of eq. 3.3's loss over the epoch's batches.
+    pub loss: f64,
+    /// On the validation part.
+    pub validation: Scores,
+    /// On the test part.
+    pub test: Scores,
+    /// Seconds the epoch took (training and scoring).
+    pub seconds: f64,
+}
+
+/// What a training run found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Trained {
+    /// The architecture.
+    pub architecture: Architecture,
+    /// The split.
+    pub split: Split,
+    /// Learnable parameters.
+    pub parameters: usize,
+    /// Candidates in the training, validation and test parts.
+    pub sizes: [usize; 3],
+    /// Candidates whose crop held too few points (left out).
+    pub too_few_points: usize,
+    /// Every epoch.
+    pub epochs: Vec<EpochRow>,
+    /// The epoch with the best test accuracy (what the seed reports).
+    pub best_test_epoch: usize,
+    /// The epoch with the best validation accuracy (an honest choice).
+    pub best_validation_epoch: usize,
+}
+
+struct Encoded {
+    plan: GroupingPlan,
+    labels: [bool; TYPES],
+}
+
+/// The candidate's frame: origin c, rotation the hand's axes.
+fn frame(e: &Example) -> Isometry3<f64> {
+    let r = Matrix3::from_fn(|i, j| f64::from(e.rotation[3 * i + j]));
+    let c = Vector3::new(
+        f64::from(e.point[0]),
+        f64::from(e.point[1]),
+        f64::from(e.point[2]),
+    );
+    Isometry3::from_parts(
+        Translation3::from(c),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
+    )
+}
+
+/// Splits the dataset's candidates into (training, validation, test) by `config`.
+fn split(dataset: &Dataset, config: &TrainConfig) -> [Vec<(usize, usize)>; 3] {
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5_9117);
+    let all: Vec<(usize, usize)> = dataset
+        .objects
+        .iter()
+        .enumerate()
+        .flat_map(|(o, data)| (0..data.examples.len()).map(move |i| (o, i)))
+        .collect();
+    let (mut train, test): (Vec<_>, Vec<_>) = match config.split {
+        Split::Random => {
+            let mut shuffled = all;
+            shuffled.shuffle(&mut rng);
+            let cut = (config.test_share * shuffled.len() as f64).round() as usize;
+            let test = shuffled.split_off(shuffled.len() - cut);
+            (shuffled, test)
+        }
+        Split::Object => {
+            let mut objects: Vec<usize> = (0..dataset.objects.len()).collect();
+            objects.shuffle(&mut rng);
+            let held = ((config.test_share * objects.len() as f64).round() as usize).max(1);
+            let held: Vec<usize> = objects[..held].to_vec();
+            all.into_iter().partition(|(o, _)| !held.contains(o))
+        }
+    };
+    train.shuffle(&mut rng);
+    let cut = (config.validation_share * train.len() as f64).round() as usize;
+    let validation = train.split_off(train.len() - cut);
+    [train, validation, test]
+}
+
+fn encode(
+    dataset: &Dataset,
+    part: &[(usize, usize)],
+    config: &TrainConfig,
+    too_few: &mut usize,
+) -> Result<Vec<Encoded>, MmgpdError> {
+    let mut out = Vec::with_capacity(part.len());
+    for &(o, i) in part {
+        let object = &dataset.objects[o];
+        let e = &object.examples[i];
+        let cloud = &object.pairs[usize::from(e.pair)].fused.points;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ ((o as u64) << 32) ^ i as u64);
+        let crop = match crop_for_grasp(cloud, i as u32, &frame(e), &config.crop, &mut rng) {
+            Ok(crop) => crop,
+            Err(_) => {
+                *too_few += 1;
+                continue;
+            }
+        };
+        let plan = GroupingPlan::new(&crop, &config.branch.layers).map_err(|err| {
+            MmgpdError::object(&object.object.name, format!("candidate {i}: {err}"))
+        })?;
+        out.push(Encoded {
+            plan,
+            labels: e.labels(),
+        });
+    }
+    Ok(out)
+}
+
+fn evaluate(net: &Detector, part: &[Encoded], device: &Device) -> Scores {
+    let mut probabilities = Vec::with_capacity(part.len());
+    for chunk in part.chunks(64) {
+        let plans: Vec<&GroupingPlan> = chunk.iter().map(|e| &e.plan).collect();
+        probabilities.extend(net.probabilities(&plans, device));
+    }
+    let labels: Vec<[bool; TYPES]> = part.iter().map(|e| e.labels).collect();
+    score(&probabilities, &labels)
+}
+
+/// Trains a fresh detector on `dataset` by `config`, calling `progress` with each epoch.
+pub fn train(
+    dataset: &Dataset,
+    config: &TrainConfig,
+    progress: &dyn Fn(&EpochRow),
+) -> Result<Trained, MmgpdError> {
+    config.validate()?;
+    let parts = split(dataset, config);
+    let mut too_few = 0;
+    let [train, validation, test] =
+        [0, 1, 2].map(|k| encode(dataset, &parts[k], config, &mut too_few));
+    let (train, validation, test) = (train?, validation?, test?);
+    if train.is_empty() || test.is_empty() {
+        return Err(MmgpdError::config(
+            "train",
+            format!(
+                "needs candidates on both sides: {} training, {} test; build more of the dataset",
+                train.len(),
+                test.len()
+            ),
+        ));
+    }
+    let device = Device::flex();
+    let autodiff = device.clone().autodiff();
+    let mut net = Detector::new(config.architecture, &config.branch, &autodiff)?;
+    let parameters = net.num_params();
+    let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut order: Vec<usize> = (0..train.len()).collect();
+    let mut rows = Vec::with_capacity(config.epochs);
+    for epoch in 1..=config.epochs {
+        let started = Instant::now();
+        order.shuffle(&mut rng);
+        let mut total = 0.0f64;
+        for chunk in order.chunks(config.batch_size) {
+            let plans: Vec<&GroupingPlan> = chunk.iter().map(|&i| &train[i].plan).collect();
+            let labels: Vec<[bool; TYPES]> = chunk.iter().map(|&i| train[i].labels).collect();
+            let loss = summed_cross_entropy(net.forward(&plans, &autodiff), &labels);
+            let grads = GradientsParams::from_grads(loss.backward(), &net);
+            net = optimizer.step(config.lr, net, grads);
+            total += f64::from(to_vec(loss)[0]);
+        }
+        let loss = total / order.len().div_ceil(config.batch_size) as f64;
+        if !loss.is_finite() {
+            return Err(MmgpdError::config(
+                "train.lr",
+                format!("training diverged at epoch {epoch} (loss {loss}); lower it"),
+            ));
+        }
+        let valid = net.valid();
+        let row = EpochRow {
+            epoch,
+            loss,
+            validation: evaluate(&valid, &validation, &device),
+            test: evaluate(&valid, &test, &device),
+            seconds: started.elapsed().as_secs_f64(),
+        };
+        progress(&row);
+        rows.push(row);
+    }
+    let best = |key: fn(&EpochRow) -> f64| {
+        rows.iter()
+            .max_by(|a, b| key(a).total_cmp(&key(b)).then(b.epoch.cmp(&a.epoch)))
+            .map_or(1, |r| r.epoch)
+    };
+    Ok(Trained {
+        architecture: config.architecture,
+        split: config.split,
+        parameters,
+        sizes: [train.len(), validation.len(), test.len()],
+        too_few_points: too_few,
+        best_test_epoch: best(|r| r.test.accuracy),
+        best_validation_epoch: best(|r| r.validation.accuracy),
+        epochs: rows,
+    })
+}
+
+#[cfg(test)]
+#[path = "train_tests.rs"]
+mod tests;
