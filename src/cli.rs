@@ -372,6 +372,23 @@ pub(crate) enum MmgpdCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Draws each of the five grasp types at a candidate of the built dataset where it held
+    /// the object, replayed and drawn once the fingers have closed (the seed's Figure 3.9),
+    /// side by side in one PNG; prints each panel's candidate and outcome as JSON.
+    Pictures {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Each panel's width, pixels.
+        #[arg(long, default_value_t = 480)]
+        width: u32,
+        /// Each panel's height, pixels.
+        #[arg(long, default_value_t = 360)]
+        height: u32,
+    },
     /// Trains the detector (the config's [train] table, these options over it) on the dataset
     /// (built first), scoring the validation and test parts after every epoch; prints a JSON
     /// summary with the test scores at the best test epoch and at the validation's choice.

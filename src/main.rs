@@ -244,6 +244,19 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Mmgpd {
             command:
+                MmgpdCommand::Pictures {
+                    config,
+                    out,
+                    width,
+                    height,
+                },
+        } => {
+            let config = mmgpd::load_config(config.as_deref())?;
+            let panels = mmgpd::pictures::pictures(&config, &out, width, height)?;
+            println!("{}", serde_json::to_string(&panels)?);
+        }
+        Command::Mmgpd {
+            command:
                 MmgpdCommand::Train {
                     config,
                     architecture,

@@ -233,6 +233,19 @@ impl ObjectScene {
         rotation: &Matrix3<f64>,
         config: &AttemptConfig,
     ) -> Outcome {
+        self.attempt_observed(grasp_type, c, rotation, config, |_| {})
+    }
+
+    /// [`ObjectScene::attempt`], handing `closed` the state once the fingers have closed,
+    /// before the table is taken away (for pictures).
+    pub fn attempt_observed(
+        &self,
+        grasp_type: GraspType,
+        c: &Vector3<f64>,
+        rotation: &Matrix3<f64>,
+        config: &AttemptConfig,
+        mut closed: impl FnMut(&HandData),
+    ) -> Outcome {
         let Some(mut data) = self.place(grasp_type, c, rotation, config) else {
             return Outcome::Collides;
         };
@@ -255,6 +268,7 @@ impl ObjectScene {
                 break;
             }
         }
+        closed(&data);
         let before = data.xpos()[self.body][2];
         remove_table(&self.model, &mut data).expect("hand scenes carry the table");
         for _ in 0..(config.hold_seconds / dt).round() as usize {

@@ -228,6 +228,23 @@ fn object_key(config: &DatasetConfig, index: usize, object: &ObjectSpec) -> Stri
     CacheKey::of(&shaping).to_string()
 }
 
+/// The seed of object `index`'s drop, views and GEN.
+fn object_seed(config: &DatasetConfig, index: usize) -> u64 {
+    config.seed ^ ((index as u64) << 20)
+}
+
+/// Object `index` settled on the table as its part of the dataset was built: its examples'
+/// attempts replay there.
+pub fn object_scene(
+    config: &DatasetConfig,
+    index: usize,
+    object: &ObjectSpec,
+) -> Result<ObjectScene, MmgpdError> {
+    object.validate()?;
+    let files = object.asset_files("o_")?;
+    ObjectScene::settle(object, &files, object_seed(config, index), &config.attempt)
+}
+
 /// Builds object `index`: settles it, takes its view pairs, keeps GEN's frames by the rule,
 /// and attempts every type at each.
 pub fn build_object(
@@ -237,10 +254,8 @@ pub fn build_object(
     object: &ObjectSpec,
 ) -> Result<ObjectData, MmgpdError> {
     let started = Instant::now();
-    object.validate()?;
-    let seed = config.seed ^ ((index as u64) << 20);
-    let files = object.asset_files("o_")?;
-    let scene = ObjectScene::settle(object, &files, seed, &config.attempt)?;
+    let scene = object_scene(config, index, object)?;
+    let seed = object_seed(config, index);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
     let mut data = scene.parked_data();
     let mut pairs = Vec::with_capacity(config.view_pairs);
