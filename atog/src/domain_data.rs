@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::attempt::attempt;
 use crate::{AtogError, CropConfig};
-use garla_support::cache_file::{read_cache, write_cache};
+use garla_support::cache_file::load_or_build;
 
 /// Layout of a domain's cache file; bump when [`DomainData`] changes.
 const FORMAT: u32 = 1;
@@ -129,9 +129,19 @@ pub fn build_domain(
     };
     let file = spec.cache_file(cache_dir);
     let key = spec.key();
-    if let Some(data) = read_cache(&file, FORMAT, &key, "the domain's labels")? {
-        return Ok((data, true));
-    }
+    load_or_build(&file, FORMAT, &key, "the domain's labels", || {
+        build_domain_data(&spec, workers, progress, &env_error)
+    })
+}
+
+/// Labels every feasible candidate of `spec`'s domain, `workers` at a time.
+fn build_domain_data(
+    spec: &DomainSpec<'_>,
+    workers: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    env_error: &(dyn Fn(String) -> AtogError + Sync),
+) -> Result<DomainData, AtogError> {
+    let task = spec.env.task;
     let started = Instant::now();
     let mut env = ManipulationEnv::new(spec.env.clone()).map_err(|e| env_error(e.to_string()))?;
     let candidates = task_candidates(&mut env, spec.env, spec.grasps, None, CacheUse::LoadOrBuild)
@@ -175,6 +185,5 @@ pub fn build_domain(
         examples,
         seconds: started.elapsed().as_secs_f64(),
     };
-    write_cache(&file, FORMAT, &key, &data)?;
-    Ok((data, false))
+    Ok(data)
 }

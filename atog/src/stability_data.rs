@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::attempt::attempt;
 use crate::{AtogError, CropConfig};
-use garla_support::cache_file::{read_cache, write_cache};
+use garla_support::cache_file::load_or_build;
 
 /// Format of a cylinder's cache file; bump when [`CylinderData`] changes.
 const FORMAT: u32 = 1;
@@ -354,19 +354,12 @@ pub fn build_dataset(
         |_, &index| {
             let file = cylinder_cache_file(config, index);
             let key = cylinder_key(config, index);
-            let built = match read_cache::<CylinderData>(&file, FORMAT, &key, "the cylinder")? {
-                Some(mut data) => {
-                    // The file holds no top (see `object_in_cache`); its name, the key, vouches
-                    // for the config's object.
-                    data.object = config.cylinders[index].clone();
-                    (data, true)
-                }
-                None => {
-                    let data = build_cylinder(config, index)?;
-                    write_cache(&file, FORMAT, &key, &data)?;
-                    (data, false)
-                }
-            };
+            let mut built = load_or_build(&file, FORMAT, &key, "the cylinder", || {
+                build_cylinder(config, index)
+            })?;
+            // The file holds no top (see `object_in_cache`); its name, the key, vouches for the
+            // config's object.
+            built.0.object = config.cylinders[index].clone();
             progress(index, &built.0, built.1);
             Ok(built)
         },
@@ -380,6 +373,7 @@ pub fn build_dataset(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use garla_support::cache_file::{read_cache, write_cache};
 
     #[test]
     fn the_default_cylinders_share_no_radius_height_mass_or_friction() {

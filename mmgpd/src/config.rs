@@ -49,6 +49,27 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_shipped_values_are_the_defaults_so_a_partial_config_shares_the_dataset() {
+        let shipped =
+            MmgpdConfig::parse(include_str!("../../configs/mmgpd.toml"), "mmgpd.toml").unwrap();
+        assert_eq!(shipped, MmgpdConfig::default());
+        let seed_shape = MmgpdConfig::parse(
+            include_str!("../../configs/mmgpd-seed-shape.toml"),
+            "mmgpd-seed-shape.toml",
+        )
+        .unwrap();
+        assert_eq!(seed_shape.dataset, shipped.dataset);
+        assert_eq!(seed_shape.train.crop.points, 1024);
+        assert_eq!(seed_shape.train.branch.layers.len(), 4);
+        assert_eq!(seed_shape.train.branch.layers[0].centroids, Some(512));
+        assert_eq!(
+            seed_shape.train.branch.head.len() + 1,
+            5,
+            "five dense layers"
+        );
+    }
+
+    #[test]
     fn the_shipped_config_parses_and_an_unknown_key_is_named() {
         let shipped = include_str!("../../configs/mmgpd.toml");
         let config = MmgpdConfig::parse(shipped, "configs/mmgpd.toml").unwrap();

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use garla_grasps::{CacheKey, GenConfig, KdTree, candidate_frames};
-use garla_support::cache_file::{read_cache, write_cache};
+use garla_support::cache_file::{load_or_build, read_cache};
 use garla_support::parallel::{threads_or_cores, try_map};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -355,14 +355,9 @@ pub fn build_dataset(
             let object = &objects[index];
             let file = object_cache_file(config, index, object);
             let key = object_key(config, index, object);
-            let built = match read_cache::<ObjectData>(&file, FORMAT, &key, "the object")? {
-                Some(data) => (data, true),
-                None => {
-                    let data = build_object(config, &geometry, index, object)?;
-                    write_cache(&file, FORMAT, &key, &data)?;
-                    (data, false)
-                }
-            };
+            let built = load_or_build(&file, FORMAT, &key, "the object", || {
+                build_object(config, &geometry, index, object)
+            })?;
             progress(index, &built.0, built.1);
             Ok(built)
         },

@@ -398,24 +398,23 @@ fn prism_vertices(sides: u32, radius: f64, half_height: f64) -> Vec<[f64; 3]> {
 /// clamped to 20 g–2 kg (a full 2-litre bottle: the hand's pincher drops a 2 kg can that
 /// its power grasp holds, `attempt.rs`' tests), friction 0.5–1.0.
 pub fn training_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..count)
-        .map(|i| {
-            let class = [SizeClass::Small, SizeClass::Medium, SizeClass::Large][i % 3];
-            let (lo, hi) = class.extent();
-            let extent = rng.random_range(lo..hi);
+    family(
+        count,
+        ChaCha8Rng::seed_from_u64(seed),
+        "train",
+        |i, extent, rng| {
             // Graspable across: nothing wider than the open hand's reach (about 9 cm) in both
             // directions across the closing plane.
             let across = |rng: &mut ChaCha8Rng| rng.random_range(0.3..0.5) * extent.min(0.16);
-            let shape = match (i / 3) % 5 {
+            match (i / 3) % 5 {
                 0 => Shape::Cylinder {
-                    radius: across(&mut rng).min(0.045),
+                    radius: across(rng).min(0.045),
                     half_height: extent / 2.0,
                 },
                 1 => Shape::Cuboid {
                     half: [
                         extent / 2.0,
-                        across(&mut rng).min(0.045),
+                        across(rng).min(0.045),
                         rng.random_range(0.25..0.5) * extent,
                     ],
                 },
@@ -423,7 +422,7 @@ pub fn training_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
                     radius: (extent / 2.0).min(0.06),
                 },
                 3 => {
-                    let radius = across(&mut rng).min(0.04);
+                    let radius = across(rng).min(0.04);
                     Shape::Capsule {
                         radius,
                         half_length: (extent / 2.0 - radius).max(0.005),
@@ -432,68 +431,73 @@ pub fn training_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
                 _ => Shape::Ellipsoid {
                     radii: [
                         extent / 2.0,
-                        across(&mut rng).min(0.045),
+                        across(rng).min(0.045),
                         rng.random_range(0.3..0.5) * extent,
                     ],
                 },
-            };
-            let density = rng.random_range(150.0..900.0);
-            let mut spec = ObjectSpec {
-                name: format!("train-{i:03}"),
-                shape,
-                mass: 0.0,
-                friction: rng.random_range(0.5..1.0),
-                class,
-            };
-            spec.mass = (density * approximate_volume(&spec.shape)).clamp(0.02, 2.0);
-            spec
-        })
-        .collect()
+            }
+        },
+    )
 }
 
 /// The held-out family: `count` objects of shapes the training family lacks (cones,
 /// hexagonal prisms, mugs, dumbbells, L-blocks in turn), drawn with `seed` as
 /// [`training_objects`].
 pub fn held_out_objects(count: usize, seed: u64) -> Vec<ObjectSpec> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ HELD_OUT_STREAM);
+    let rng = ChaCha8Rng::seed_from_u64(seed ^ HELD_OUT_STREAM);
+    family(count, rng, "held-out", |i, extent, rng| {
+        let across = rng.random_range(0.3..0.5) * extent.min(0.16);
+        match (i / 3) % 5 {
+            0 => Shape::Cone {
+                radius: across.min(0.05),
+                height: extent,
+            },
+            1 => Shape::HexPrism {
+                radius: across.min(0.045),
+                half_height: extent / 2.0,
+            },
+            2 => Shape::Mug {
+                radius: (across * 0.9).min(0.04),
+                half_height: extent / 2.0,
+            },
+            3 => Shape::Dumbbell {
+                radius: (0.25 * extent).min(0.04),
+                half_length: 0.3 * extent,
+            },
+            _ => Shape::LBlock {
+                half_length: extent / 2.0,
+                half_thickness: (0.15 * extent).clamp(0.006, 0.02),
+            },
+        }
+    })
+}
+
+/// `count` objects named `{prefix}-NNN`: object i's class is small, medium, large in turn, its
+/// largest extent drawn in the class's range, its shape `shape(i, extent, rng)`, then its
+/// density (150–900 kg/m³, the mass clamped to 20 g–2 kg) and friction (0.5–1.0), in that
+/// order from `rng`.
+fn family(
+    count: usize,
+    mut rng: ChaCha8Rng,
+    prefix: &str,
+    shape: impl Fn(usize, f64, &mut ChaCha8Rng) -> Shape,
+) -> Vec<ObjectSpec> {
     (0..count)
         .map(|i| {
             let class = [SizeClass::Small, SizeClass::Medium, SizeClass::Large][i % 3];
             let (lo, hi) = class.extent();
             let extent = rng.random_range(lo..hi);
-            let across = rng.random_range(0.3..0.5) * extent.min(0.16);
-            let shape = match (i / 3) % 5 {
-                0 => Shape::Cone {
-                    radius: across.min(0.05),
-                    height: extent,
-                },
-                1 => Shape::HexPrism {
-                    radius: across.min(0.045),
-                    half_height: extent / 2.0,
-                },
-                2 => Shape::Mug {
-                    radius: (across * 0.9).min(0.04),
-                    half_height: extent / 2.0,
-                },
-                3 => Shape::Dumbbell {
-                    radius: (0.25 * extent).min(0.04),
-                    half_length: 0.3 * extent,
-                },
-                _ => Shape::LBlock {
-                    half_length: extent / 2.0,
-                    half_thickness: (0.15 * extent).clamp(0.006, 0.02),
-                },
-            };
+            let shape = shape(i, extent, &mut rng);
             let density = rng.random_range(150.0..900.0);
-            let mut spec = ObjectSpec {
-                name: format!("held-out-{i:03}"),
+            let friction = rng.random_range(0.5..1.0);
+            let mass = (density * approximate_volume(&shape)).clamp(0.02, 2.0);
+            ObjectSpec {
+                name: format!("{prefix}-{i:03}"),
                 shape,
-                mass: 0.0,
-                friction: rng.random_range(0.5..1.0),
+                mass,
+                friction,
                 class,
-            };
-            spec.mass = (density * approximate_volume(&spec.shape)).clamp(0.02, 2.0);
-            spec
+            }
         })
         .collect()
 }

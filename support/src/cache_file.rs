@@ -93,3 +93,25 @@ pub fn write_cache<T: Serialize>(
     }
     crate::fs::write_atomic(path, &bytes).map_err(|e| fail(format!("cannot be written: {e}")))
 }
+
+/// The data of `path` if it holds layout `format` and config hash `key` (`true`: from the
+/// cache), else `build()`'s, written there before it is returned (`false`). `what` names the
+/// data in a bad file's error.
+pub fn load_or_build<T, E>(
+    path: &Path,
+    format: u32,
+    key: &str,
+    what: &str,
+    build: impl FnOnce() -> Result<T, E>,
+) -> Result<(T, bool), E>
+where
+    T: Serialize + DeserializeOwned,
+    E: From<CacheFileError>,
+{
+    if let Some(data) = read_cache(path, format, key, what)? {
+        return Ok((data, true));
+    }
+    let data = build()?;
+    write_cache(path, format, key, &data)?;
+    Ok((data, false))
+}
