@@ -1,0 +1,73 @@
+//! `garla mmgpd` as a user runs it: a tiny dataset built and reported as JSON, read back from
+//! its cache by a second call, a bad config named.
+
+use std::process::Command;
+
+fn garla(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_garla"))
+        .args(args)
+        .output()
+        .expect("garla runs")
+}
+
+#[test]
+fn a_tiny_dataset_reports_its_candidates_attempts_and_rates_and_resumes_from_its_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("mmgpd.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[dataset]\nobjects = 2\nview_pairs = 1\ncandidates_per_pair = 3\nworkers = 2\n\
+             cache_dir = \"{}\"\n\n[dataset.generator]\nnum_centroids = 4\ngrasp_depth = 0.0\n",
+            dir.path().join("cache").display()
+        ),
+    )
+    .unwrap();
+    let config = config.to_str().unwrap();
+    let out = garla(&["mmgpd", "dataset", "--config", config, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let candidates = report["candidates"].as_u64().unwrap();
+    assert!(candidates > 0, "{report}");
+    assert_eq!(report["attempts"].as_u64().unwrap(), 5 * candidates);
+    assert_eq!(report["from_cache"], 0);
+    let types = report["types"].as_array().unwrap();
+    assert_eq!(types.len(), 5);
+    for t in types {
+        let rate = t["positive_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&rate), "{t}");
+        let counted = ["held", "dropped", "collides"]
+            .iter()
+            .map(|k| t[k].as_u64().unwrap())
+            .sum::<u64>();
+        assert_eq!(
+            counted, candidates,
+            "every candidate has one outcome per type: {t}"
+        );
+    }
+    assert_eq!(types[4]["seed_positive_rate"], 0.58);
+    let again = garla(&["mmgpd", "dataset", "--config", config, "--json"]);
+    let again: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(again["from_cache"], 2);
+    assert_eq!(again["candidates"], report["candidates"]);
+    assert_eq!(again["types"], report["types"]);
+}
+
+#[test]
+fn an_unknown_key_and_an_unknown_architecture_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("bad.toml");
+    std::fs::write(&config, "[dataset]\nobject = 2\n").unwrap();
+    let out = garla(&["mmgpd", "dataset", "--config", config.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("object"), "{err}");
+    let out = garla(&["mmgpd", "train", "--architecture", "combo"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("combo") && err.contains("separate"), "{err}");
+}
