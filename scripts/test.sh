@@ -10,10 +10,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 # fuzz/ is its own workspace with its own lock file, which a dependency change in the main
 # workspace makes stale; CI builds it with --locked, after the whole test suite. Checked
-# first, in seconds, so a stale lock fails before 40 minutes of tests rather than after.
-if ! cargo metadata --locked --offline --format-version 1 --manifest-path fuzz/Cargo.toml >/dev/null 2>&1; then
-  echo "test: fuzz/Cargo.lock is out of date with the workspace's dependencies;" >&2
-  echo "      run: (cd fuzz && cargo update --workspace --offline) and commit fuzz/Cargo.lock" >&2
+# first, in seconds (crates already fetched) or as long as fetching them takes, so a stale
+# lock fails before 40 minutes of tests rather than after.
+if ! lock_check=$(cargo metadata --locked --format-version 1 --manifest-path fuzz/Cargo.toml 2>&1 >/dev/null); then
+  echo "$lock_check" >&2
+  echo "test: fuzz/Cargo.lock cannot be used as it is (cargo's words above); if it is out of" >&2
+  echo "      date: (cd fuzz && cargo update --workspace --offline) and commit fuzz/Cargo.lock" >&2
   exit 1
 fi
 bash scripts/setup.sh
