@@ -10,6 +10,7 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::MjVfs;
 
 use crate::EnvError;
+use crate::model::find;
 
 /// The hand's MJCF (a floating hand, `hand` its mocap body).
 pub const HAND_XML: &str = include_str!("../assets/adaptive_hand.xml");
@@ -137,16 +138,42 @@ pub const TABLE_BODY: &str = "table";
 /// Takes the plane of a [`hand_scene_xml`] scene away (a metre down), as the seed's labelling
 /// does once a grasp has closed: what stays between the fingers is held.
 pub fn remove_table(model: &MjModel, data: &mut HandData) -> Result<(), EnvError> {
-    let missing = || EnvError::ModelLoad {
+    let body = find(model, MjtObjBase::mjOBJ_BODY, TABLE_BODY)?;
+    let mocap = usize::try_from(model.body_mocapid()[body]).map_err(|_| EnvError::ModelLoad {
         path: PathBuf::from("<embedded>/adaptive_hand_scene.xml"),
-        message: format!("no mocap body `{TABLE_BODY}`"),
-    };
-    let body = model
-        .name_to_id(MjtObjBase::mjOBJ_BODY, TABLE_BODY)
-        .ok_or_else(missing)?;
-    let mocap = usize::try_from(model.body_mocapid()[body]).map_err(|_| missing())?;
+        message: format!("`{TABLE_BODY}` is not a mocap body"),
+    })?;
     data.mocap_pos_mut()[mocap][2] -= 1.0;
     Ok(())
+}
+
+/// The position addresses of B's and C's spread joints, found once, to put the fingers in a
+/// mode's spread at once (a labelling attempt does not wait for the spread actuator).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SpreadJoints {
+    b: usize,
+    c: usize,
+}
+
+impl SpreadJoints {
+    /// Finds the joints in a hand scene's `model`.
+    pub fn new(model: &MjModel) -> Result<Self, EnvError> {
+        let qpos = |name: &str| {
+            find(model, MjtObjBase::mjOBJ_JOINT, name).map(|j| model.jnt_qposadr()[j] as usize)
+        };
+        Ok(SpreadJoints {
+            b: qpos("b_spread")?,
+            c: qpos("c_spread")?,
+        })
+    }
+
+    /// Sets B's spread to `angle`, C's to its mirror, and the spread actuator's command to
+    /// hold them there.
+    pub fn set(&self, data: &mut HandData, angle: f64) {
+        data.qpos_mut()[self.b] = angle;
+        data.qpos_mut()[self.c] = -angle;
+        data.ctrl_mut()[SPREAD_ACTUATOR] = angle;
+    }
 }
 
 /// A scene of the floating hand above a plane (`plane`, at z = 0, on the mocap body

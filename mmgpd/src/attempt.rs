@@ -4,9 +4,11 @@
 
 use std::sync::Arc;
 
+use garla_envs::EnvError;
 use garla_envs::adaptive_hand::{
-    DEFAULT_GRIP, HandData, HandGrip, SPREAD_ACTUATOR, load_hand_scene_with, remove_table,
+    DEFAULT_GRIP, HandData, HandGrip, SpreadJoints, load_hand_scene_with, remove_table,
 };
+use garla_envs::model::find;
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use rand::{Rng, SeedableRng};
@@ -110,6 +112,7 @@ pub struct ObjectScene {
     body: usize,
     hand_root: usize,
     plane: usize,
+    spread: SpreadJoints,
 }
 
 impl ObjectScene {
@@ -127,14 +130,11 @@ impl ObjectScene {
         let body = object.body_xml(OBJECT_BODY, "o_", [0.0, 0.0, height], [q.w, q.i, q.j, q.k]);
         let model = load_hand_scene_with(&object.assets_xml("o_"), &body, files)
             .map_err(|e| MmgpdError::object(&object.name, e.to_string()))?;
-        let find = |kind, name: &str| {
-            model
-                .name_to_id(kind, name)
-                .ok_or_else(|| MmgpdError::Hand(format!("the scene has no `{name}`")))
-        };
-        let body = find(MjtObjBase::mjOBJ_BODY, OBJECT_BODY)?;
-        let hand_root = find(MjtObjBase::mjOBJ_BODY, "hand")?;
-        let plane = find(MjtObjBase::mjOBJ_GEOM, "plane")?;
+        let hand = |e: EnvError| MmgpdError::Hand(e.to_string());
+        let body = find(&model, MjtObjBase::mjOBJ_BODY, OBJECT_BODY).map_err(hand)?;
+        let hand_root = find(&model, MjtObjBase::mjOBJ_BODY, "hand").map_err(hand)?;
+        let plane = find(&model, MjtObjBase::mjOBJ_GEOM, "plane").map_err(hand)?;
+        let spread = SpreadJoints::new(&model).map_err(hand)?;
         let joint = model.body_jntadr()[body] as usize;
         let qpos_adr = model.jnt_qposadr()[joint] as usize;
         let dof_adr = model.jnt_dofadr()[joint] as usize;
@@ -145,6 +145,7 @@ impl ObjectScene {
             body,
             hand_root,
             plane,
+            spread,
         };
         let mut data = scene.parked_data();
         let steps = (config.settle_seconds / model.opt().timestep).round() as usize;
@@ -211,14 +212,7 @@ impl ObjectScene {
         let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*rotation));
         data.mocap_pos_mut()[0] = [palm.x, palm.y, palm.z];
         data.mocap_quat_mut()[0] = [q.w, q.i, q.j, q.k];
-        let spread = grasp_type.mode().spread();
-        for (joint, angle) in [("b_spread", spread), ("c_spread", -spread)] {
-            if let Some(j) = self.model.name_to_id(MjtObjBase::mjOBJ_JOINT, joint) {
-                let adr = self.model.jnt_qposadr()[j] as usize;
-                data.qpos_mut()[adr] = angle;
-            }
-        }
-        data.ctrl_mut()[SPREAD_ACTUATOR] = spread;
+        self.spread.set(&mut data, grasp_type.mode().spread());
         data.forward();
         (self.deepest_hand_contact(&data) <= config.placement_penetration).then_some(data)
     }
@@ -244,11 +238,22 @@ impl ObjectScene {
         c: &Vector3<f64>,
         rotation: &Matrix3<f64>,
         config: &AttemptConfig,
+        closed: impl FnMut(&HandData),
+    ) -> Outcome {
+        match self.place(grasp_type, c, rotation, config) {
+            Some(placed) => self.execute(placed, config, closed),
+            None => Outcome::Collides,
+        }
+    }
+
+    /// Closes the fingers from a state [`ObjectScene::place`] returned, hands `closed` the
+    /// state once they have closed, takes the table away and judges the hold.
+    pub fn execute(
+        &self,
+        mut data: HandData,
+        config: &AttemptConfig,
         mut closed: impl FnMut(&HandData),
     ) -> Outcome {
-        let Some(mut data) = self.place(grasp_type, c, rotation, config) else {
-            return Outcome::Collides;
-        };
         let mut grip = HandGrip::new(&self.model, config.grip);
         grip.close(&mut data);
         let dt = self.model.opt().timestep;

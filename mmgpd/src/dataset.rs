@@ -295,25 +295,19 @@ pub fn build_object(
                 config.min_closing_points,
             );
             let feasible = checks.map(|r| r.is_ok());
-            let placed = GraspType::ALL.map(|t| {
-                scene
-                    .place(t, &c, &frame.rotation, &config.attempt)
-                    .is_some()
-            });
+            let placed =
+                GraspType::ALL.map(|t| scene.place(t, &c, &frame.rotation, &config.attempt));
             let keep = match config.keep {
-                KeepRule::NoTypeCollides => placed.iter().all(|&p| p),
-                KeepRule::AnyTypePlaces => placed.iter().any(|&p| p),
+                KeepRule::NoTypeCollides => placed.iter().all(Option::is_some),
+                KeepRule::AnyTypePlaces => placed.iter().any(Option::is_some),
             };
             if !keep {
                 continue;
             }
             kept += 1;
-            let outcomes = std::array::from_fn(|i| {
-                if placed[i] {
-                    scene.attempt(GraspType::ALL[i], &c, &frame.rotation, &config.attempt)
-                } else {
-                    Outcome::Collides
-                }
+            let outcomes = placed.map(|state| match state {
+                Some(state) => scene.execute(state, &config.attempt, |_| {}),
+                None => Outcome::Collides,
             });
             let r = frame.rotation;
             examples.push(Example {

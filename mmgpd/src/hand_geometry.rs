@@ -7,9 +7,11 @@
 //! Palm frame: origin at the centre of the palm's surface (the seed's p), z the approach, x the
 //! closing direction (thumb on −x), as `HAND_XML` and GEN's candidate frames.
 
-use std::collections::BTreeMap;
+use std::collections::HashMap;
 
-use garla_envs::adaptive_hand::{FINGER_LINKS, HandMode, load_hand_scene};
+use garla_envs::EnvError;
+use garla_envs::adaptive_hand::{FINGER_LINKS, HandMode, SpreadJoints, load_hand_scene};
+use garla_envs::model::find;
 use garla_grasps::{GripperBox, GripperModel, KdTree, PointCloud, PruneReason};
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, Vector3};
@@ -26,6 +28,9 @@ const MARGIN: f64 = 0.002;
 /// `garla_envs::adaptive_hand` pinch a 2 cm cube so), and the open tip's box is a little larger
 /// than the tip.
 const TABLE_TOLERANCE: f64 = 0.003;
+
+/// The boxes before the fingers' in an open hand's list: the palm and the two knuckles.
+const OPEN_HAND_FIXED_BOXES: usize = 3;
 
 /// The open hand of one grasp type, ready for point tests.
 #[derive(Debug, Clone)]
@@ -93,14 +98,14 @@ pub struct HandGeometry {
 impl HandGeometry {
     /// Measures the open hand in each mode from the hand's MJCF.
     pub fn measure() -> Result<Self, MmgpdError> {
-        let mut by_mode = BTreeMap::new();
+        let mut by_mode = HashMap::new();
         for mode in HandMode::ALL {
-            by_mode.insert(format!("{mode:?}"), open_hand_boxes(mode)?);
+            by_mode.insert(mode, open_hand_boxes(mode)?);
         }
         let types = GraspType::ALL
             .into_iter()
             .map(|t| {
-                let solid = by_mode[&format!("{:?}", t.mode())].clone();
+                let solid = by_mode[&t.mode()].clone();
                 let closing_region = closing_region(t, &solid);
                 let model = GripperModel::from_boxes(&solid, &closing_region);
                 TypeGeometry {
@@ -140,21 +145,12 @@ fn open_hand_boxes(mode: HandMode) -> Result<Vec<GripperBox>, MmgpdError> {
     let mut data = MjData::new(model.clone());
     data.mocap_pos_mut()[0] = [0.0; 3];
     data.mocap_quat_mut()[0] = [1.0, 0.0, 0.0, 0.0];
-    let joint = |name: &str| {
-        model
-            .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
-            .map(|j| model.jnt_qposadr()[j] as usize)
-            .ok_or_else(|| MmgpdError::Hand(format!("the hand model has no joint `{name}`")))
-    };
-    let (b, c) = (joint("b_spread")?, joint("c_spread")?);
-    data.qpos_mut()[b] = mode.spread();
-    data.qpos_mut()[c] = -mode.spread();
+    let hand = |e: EnvError| MmgpdError::Hand(e.to_string());
+    SpreadJoints::new(&model)
+        .map_err(hand)?
+        .set(&mut data, mode.spread());
     data.forward();
-    let geom = |name: &str| {
-        model
-            .name_to_id(MjtObjBase::mjOBJ_GEOM, name)
-            .ok_or_else(|| MmgpdError::Hand(format!("the hand model has no geom `{name}`")))
-    };
+    let geom = |name: &str| find(&model, MjtObjBase::mjOBJ_GEOM, name).map_err(hand);
     let mut boxes = Vec::new();
     for name in ["palm", "b_knuckle", "c_knuckle"] {
         let g = geom(name)?;
@@ -187,7 +183,7 @@ fn open_hand_boxes(mode: HandMode) -> Result<Vec<GripperBox>, MmgpdError> {
 /// fingers' inner faces across x and y, and along the approach from the palm to the fingertips
 /// for an encompassing grip, from half-way to the fingertips for a fingertip grip.
 fn closing_region(t: GraspType, solid: &[GripperBox]) -> GripperBox {
-    let fingers = &solid[3..];
+    let fingers = &solid[OPEN_HAND_FIXED_BOXES..];
     let reach = fingers
         .iter()
         .map(|b| b.centre[2] + b.half[2])

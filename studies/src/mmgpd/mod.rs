@@ -116,7 +116,8 @@ pub fn dataset(config: &MmgpdConfig) -> Result<(Dataset, DatasetReport)> {
     .context("building the MMGPD dataset")?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
-    Ok((data.clone(), report(&data, seconds)))
+    let report = report(&data, seconds);
+    Ok((data, report))
 }
 
 fn report(data: &Dataset, seconds: f64) -> DatasetReport {
