@@ -278,6 +278,12 @@ impl ObjectScene {
         remove_table(&self.model, &mut data).expect("hand scenes carry the table");
         for _ in 0..(config.hold_seconds / dt).round() as usize {
             grip.step(&mut data);
+            // An object sunk past `max_drop` has fallen out of the hand, and nothing lifts it
+            // back: the attempt ends there (the probe's 1,640 labels are the same with and
+            // without this early end: docs/results/mmgpd/README.md).
+            if before - data.xpos()[self.body][2] >= config.max_drop {
+                return Outcome::Dropped;
+            }
         }
         let drop = before - data.xpos()[self.body][2];
         if drop < config.max_drop && self.touches_hand(&data) {

@@ -3,6 +3,11 @@
 //! rotations); a frame kept by the `keep` rule is a candidate, and every one of the five types
 //! is attempted at it in simulation. Objects are built side by side, each cached in its own
 //! file as soon as it is done, so a killed build resumes where it stopped.
+//!
+//! A cache file holds what took simulation (the labels, the candidates' poses and each view
+//! pair's point counts), not the clouds: those are a function of the seed, and reading a file
+//! takes them again (settle the object, ray-cast the pairs), so a whole object's labels are
+//! tens of kilobytes and a finished dataset can be committed.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -22,7 +27,7 @@ use crate::objects::{ObjectSpec, training_objects};
 use crate::views::{ViewConfig, ViewPair, capture_pair};
 
 /// The layout of an object's cache file; a change renames every file.
-const FORMAT: u32 = 1;
+const FORMAT: u32 = 2;
 
 /// Which GEN frames become candidates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -86,7 +91,7 @@ impl Default for DatasetConfig {
             keep: KeepRule::AnyTypePlaces,
             views: ViewConfig::default(),
             attempt: AttemptConfig::default(),
-            cache_dir: PathBuf::from("runs/mmgpd/dataset-cache"),
+            cache_dir: PathBuf::from("docs/results/mmgpd/dataset"),
             workers: 0,
             seed: 0,
         }
@@ -164,6 +169,113 @@ pub struct ObjectData {
     pub seconds: f64,
 }
 
+/// What an object's cache file holds: [`ObjectData`] without its clouds, which
+/// [`retake_views`] takes again from the seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct CachedObject {
+    object: ObjectSpec,
+    /// Each pair's fused point count when it was built: a retaken pair of another count (a
+    /// build on another kind of CPU, whose floats differ) is reported.
+    pair_points: Vec<u32>,
+    frames: usize,
+    examples: Vec<Example>,
+    seconds: f64,
+}
+
+impl CachedObject {
+    /// `data` without its clouds, which are handed back.
+    fn split(data: ObjectData) -> (Self, Vec<ViewPair>) {
+        let cached = CachedObject {
+            object: data.object,
+            pair_points: data
+                .pairs
+                .iter()
+                .map(|p| p.fused.points.len() as u32)
+                .collect(),
+            frames: data.frames,
+            examples: data.examples,
+            seconds: data.seconds,
+        };
+        (cached, data.pairs)
+    }
+
+    fn with_pairs(self, pairs: Vec<ViewPair>) -> ObjectData {
+        ObjectData {
+            object: self.object,
+            pairs,
+            frames: self.frames,
+            examples: self.examples,
+            seconds: self.seconds,
+        }
+    }
+}
+
+/// Where one view pair is taken from, and GEN's seed on it: drawn from the object's seed in
+/// the order the pairs are taken, so that the views can be taken again without the attempts.
+struct PairPlan {
+    azimuth_deg: f64,
+    elevation_deg: f64,
+    noise_seed: u64,
+    gen_seed: u64,
+}
+
+fn pair_plans(config: &DatasetConfig, index: usize) -> Vec<PairPlan> {
+    let mut rng = ChaCha8Rng::seed_from_u64(object_seed(config, index) ^ 0x5eed);
+    (0..config.view_pairs)
+        .map(|p| PairPlan {
+            azimuth_deg: rng.random_range(0.0..360.0),
+            elevation_deg: config.views.elevations_deg[p % config.views.elevations_deg.len()],
+            noise_seed: rng.random(),
+            gen_seed: rng.random(),
+        })
+        .collect()
+}
+
+/// The view pairs of object `index` in `scene` (its settled scene), as its dataset build took
+/// them.
+fn take_views(
+    config: &DatasetConfig,
+    scene: &ObjectScene,
+    object: &ObjectSpec,
+    plans: &[PairPlan],
+) -> Result<Vec<ViewPair>, MmgpdError> {
+    let mut data = scene.parked_data();
+    plans
+        .iter()
+        .map(|plan| {
+            capture_pair(
+                &mut data,
+                scene.centre(),
+                &config.views,
+                plan.azimuth_deg,
+                plan.elevation_deg,
+                plan.noise_seed,
+                &object.name,
+            )
+        })
+        .collect()
+}
+
+/// Takes object `index`'s view pairs again (its clouds are not in its cache file): the same
+/// settled object, cameras and noise as its build. Returns the pairs and how many of them hold
+/// another point count than `built_points` says they had when it was built.
+pub fn retake_views(
+    config: &DatasetConfig,
+    index: usize,
+    object: &ObjectSpec,
+    built_points: &[u32],
+) -> Result<(Vec<ViewPair>, usize), MmgpdError> {
+    let scene = object_scene(config, index, object)?;
+    let pairs = take_views(config, &scene, object, &pair_plans(config, index))?;
+    let differing = pairs
+        .iter()
+        .zip(built_points)
+        .filter(|&(p, &n)| p.fused.points.len() as u32 != n)
+        .count()
+        + pairs.len().abs_diff(built_points.len());
+    Ok((pairs, differing))
+}
+
 /// The dataset.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Dataset {
@@ -171,6 +283,9 @@ pub struct Dataset {
     pub objects: Vec<ObjectData>,
     /// How many came from their cache files.
     pub from_cache: usize,
+    /// View pairs that, taken again for a cached object, hold another point count than when
+    /// the object was built (0 on the CPU kind that built it; see [`retake_views`]).
+    pub differing_pairs: usize,
 }
 
 impl Dataset {
@@ -255,25 +370,12 @@ pub fn build_object(
 ) -> Result<ObjectData, MmgpdError> {
     let started = Instant::now();
     let scene = object_scene(config, index, object)?;
-    let seed = object_seed(config, index);
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
-    let mut data = scene.parked_data();
-    let mut pairs = Vec::with_capacity(config.view_pairs);
+    let plans = pair_plans(config, index);
+    let pairs = take_views(config, &scene, object, &plans)?;
     let mut examples = Vec::new();
     let mut frames_seen = 0;
-    for p in 0..config.view_pairs {
-        let azimuth = rng.random_range(0.0..360.0);
-        let elevation = config.views.elevations_deg[p % config.views.elevations_deg.len()];
-        let pair = capture_pair(
-            &mut data,
-            scene.centre(),
-            &config.views,
-            azimuth,
-            elevation,
-            rng.random(),
-            &object.name,
-        )?;
-        let frames = match candidate_frames(&pair.first, &config.generator, rng.random()) {
+    for (p, (pair, plan)) in pairs.iter().zip(&plans).enumerate() {
+        let frames = match candidate_frames(&pair.first, &config.generator, plan.gen_seed) {
             Ok((frames, _)) => frames,
             // A view that shows too little of the object yields no frames.
             Err(_) => Vec::new(),
@@ -319,7 +421,6 @@ pub fn build_object(
                 outcomes,
             });
         }
-        pairs.push(pair);
     }
     Ok(ObjectData {
         object: object.clone(),
@@ -349,16 +450,26 @@ pub fn build_dataset(
             let object = &objects[index];
             let file = object_cache_file(config, index, object);
             let key = object_key(config, index, object);
-            let built = load_or_build(&file, FORMAT, &key, "the object", || {
-                build_object(config, &geometry, index, object)
+            let mut fresh_pairs = None;
+            let (cached, from_cache) = load_or_build(&file, FORMAT, &key, "the object", || {
+                let (cached, pairs) =
+                    CachedObject::split(build_object(config, &geometry, index, object)?);
+                fresh_pairs = Some(pairs);
+                Ok::<_, MmgpdError>(cached)
             })?;
-            progress(index, &built.0, built.1);
-            Ok(built)
+            let (pairs, differing) = match fresh_pairs {
+                Some(pairs) => (pairs, 0),
+                None => retake_views(config, index, object, &cached.pair_points)?,
+            };
+            let data = cached.with_pairs(pairs);
+            progress(index, &data, from_cache);
+            Ok((data, from_cache, differing))
         },
     )?;
     Ok(Dataset {
-        from_cache: built.iter().filter(|(_, cached)| *cached).count(),
-        objects: built.into_iter().map(|(data, _)| data).collect(),
+        from_cache: built.iter().filter(|(_, cached, _)| *cached).count(),
+        differing_pairs: built.iter().map(|(_, _, differing)| differing).sum(),
+        objects: built.into_iter().map(|(data, _, _)| data).collect(),
     })
 }
 
@@ -366,17 +477,31 @@ pub fn build_dataset(
 /// config's order; a file of another config or layout is an error naming it.
 pub fn load_cached(config: &DatasetConfig) -> Result<Dataset, MmgpdError> {
     config.validate()?;
-    let mut objects = Vec::new();
-    for (index, object) in config.object_specs().iter().enumerate() {
+    let objects = config.object_specs();
+    let mut cached = Vec::new();
+    for (index, object) in objects.iter().enumerate() {
         let file = object_cache_file(config, index, object);
         let key = object_key(config, index, object);
-        if let Some(data) = read_cache::<ObjectData>(&file, FORMAT, &key, "the object")? {
-            objects.push(data);
+        if let Some(data) = read_cache::<CachedObject>(&file, FORMAT, &key, "the object")? {
+            cached.push((index, data));
         }
     }
+    let threads = threads_or_cores(Some(config.workers).filter(|&w| w > 0));
+    let retaken = try_map(
+        &cached,
+        threads,
+        || Ok::<(), MmgpdError>(()),
+        |_, (index, data)| retake_views(config, *index, &objects[*index], &data.pair_points),
+    )?;
+    let differing_pairs = retaken.iter().map(|(_, d)| d).sum();
     Ok(Dataset {
-        from_cache: objects.len(),
-        objects,
+        from_cache: cached.len(),
+        differing_pairs,
+        objects: cached
+            .into_iter()
+            .zip(retaken)
+            .map(|((_, data), (pairs, _))| data.with_pairs(pairs))
+            .collect(),
     })
 }
 

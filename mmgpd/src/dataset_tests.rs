@@ -49,7 +49,28 @@ fn the_same_seed_gives_the_same_labels_and_a_second_build_reads_the_cache() {
     );
     let again = build_dataset(&config, &|_, _, _| {}).unwrap();
     assert_eq!(again.from_cache, 2);
-    assert_eq!(again.objects, first.objects);
+    assert_eq!(
+        again.objects, first.objects,
+        "the views retaken for the cached labels are the built ones, point for point"
+    );
+    assert_eq!(again.differing_pairs, 0);
+    assert_eq!(load_cached(&config).unwrap().objects, first.objects);
+    // The files hold the labels and poses, not the clouds.
+    let clouds: usize = first
+        .objects
+        .iter()
+        .flat_map(|o| &o.pairs)
+        .map(|p| p.fused.points.len() + p.first.points.len())
+        .sum();
+    let bytes: u64 = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.unwrap().metadata().ok().filter(|m| m.is_file()))
+        .map(|m| m.len())
+        .sum();
+    assert!(
+        bytes < 80 * n as u64 + 1024 && (bytes as usize) < 12 * clouds,
+        "{bytes} bytes for {n} candidates"
+    );
     let other = tempfile::tempdir().unwrap();
     let rebuilt = build_dataset(&tiny(other.path(), 3), &|_, _, _| {}).unwrap();
     let labels = |d: &Dataset| -> Vec<[bool; 5]> { d.examples().map(Example::labels).collect() };

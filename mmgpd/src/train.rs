@@ -120,6 +120,29 @@ impl TrainConfig {
     }
 }
 
+/// One type's predictions at threshold 0.5 against its labels.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Confusion {
+    /// Predicted success, succeeded.
+    pub true_positive: usize,
+    /// Predicted success, failed.
+    pub false_positive: usize,
+    /// Predicted failure, succeeded.
+    pub false_negative: usize,
+    /// Predicted failure, failed.
+    pub true_negative: usize,
+}
+
+impl Confusion {
+    fn total(&self) -> usize {
+        self.true_positive + self.false_positive + self.false_negative + self.true_negative
+    }
+
+    fn correct(&self) -> usize {
+        self.true_positive + self.true_negative
+    }
+}
+
 /// Accuracy, precision and F1 over every (candidate, type) prediction, and accuracy per type.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Scores {
@@ -131,48 +154,93 @@ pub struct Scores {
     pub f1: f64,
     /// Accuracy of each type, in the seed's order.
     pub per_type_accuracy: [f64; TYPES],
+    /// Each type's counts, from which the rest follows.
+    pub per_type: [Confusion; TYPES],
+}
+
+impl Scores {
+    /// The scores of five types' counts (each type's may come from another epoch: SEPARATE's
+    /// networks are independent).
+    pub fn from_confusions(per_type: [Confusion; TYPES]) -> Scores {
+        let sum = |f: fn(&Confusion) -> usize| per_type.iter().map(f).sum::<usize>();
+        let (tp, fp, fneg) = (
+            sum(|c| c.true_positive),
+            sum(|c| c.false_positive),
+            sum(|c| c.false_negative),
+        );
+        let ratio = |a: usize, b: usize| if b == 0 { 1.0 } else { a as f64 / b as f64 };
+        let precision = ratio(tp, tp + fp);
+        let recall = ratio(tp, tp + fneg);
+        Scores {
+            accuracy: ratio(sum(Confusion::correct), sum(Confusion::total)),
+            precision,
+            f1: if precision + recall > 0.0 {
+                2.0 * precision * recall / (precision + recall)
+            } else {
+                0.0
+            },
+            per_type_accuracy: per_type.map(|c| ratio(c.correct(), c.total())),
+            per_type,
+        }
+    }
 }
 
 /// `probabilities` against `labels` at threshold 0.5.
 pub fn score(probabilities: &[[f32; TYPES]], labels: &[[bool; TYPES]]) -> Scores {
-    let (mut tp, mut fp, mut fneg, mut correct) = (0usize, 0usize, 0usize, 0usize);
-    let mut per_type = [0usize; TYPES];
+    let mut per_type = [Confusion::default(); TYPES];
     for (p, l) in probabilities.iter().zip(labels) {
-        for t in 0..TYPES {
-            let predicted = p[t] >= 0.5;
-            match (predicted, l[t]) {
-                (true, true) => tp += 1,
-                (true, false) => fp += 1,
-                (false, true) => fneg += 1,
-                (false, false) => {}
-            }
-            if predicted == l[t] {
-                correct += 1;
-                per_type[t] += 1;
+        for (t, c) in per_type.iter_mut().enumerate() {
+            match (p[t] >= 0.5, l[t]) {
+                (true, true) => c.true_positive += 1,
+                (true, false) => c.false_positive += 1,
+                (false, true) => c.false_negative += 1,
+                (false, false) => c.true_negative += 1,
             }
         }
     }
-    let n = labels.len().max(1) as f64;
-    let precision = if tp + fp == 0 {
-        1.0
-    } else {
-        tp as f64 / (tp + fp) as f64
+    Scores::from_confusions(per_type)
+}
+
+/// SEPARATE's five networks are independent, so each can be taken at its own epoch: the seed
+/// reports SEPARATE so (each type at its best test epoch, §3.4); garla also chooses each type's
+/// epoch on the validation part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PerTypeEpochs {
+    /// Each type's epoch of best test accuracy.
+    pub best_test_epochs: [usize; TYPES],
+    /// Each type's epoch of best validation accuracy.
+    pub best_validation_epochs: [usize; TYPES],
+    /// The test scores with each type at its best test epoch (the seed's figure).
+    pub at_best_test_epochs: Scores,
+    /// The test scores with each type at its best validation epoch.
+    pub at_best_validation_epochs: Scores,
+}
+
+/// Each type at its own best epoch over `rows` (none for no rows).
+pub fn per_type_epochs(rows: &[EpochRow]) -> Option<PerTypeEpochs> {
+    let best = |t: usize, key: fn(&EpochRow) -> &Scores| {
+        rows.iter()
+            .max_by(|a, b| {
+                let (x, y) = (key(a).per_type_accuracy[t], key(b).per_type_accuracy[t]);
+                x.total_cmp(&y).then(b.epoch.cmp(&a.epoch))
+            })
+            .map(|r| r.epoch)
     };
-    let recall = if tp + fneg == 0 {
-        1.0
-    } else {
-        tp as f64 / (tp + fneg) as f64
+    let test_epochs: [usize; TYPES] =
+        std::array::from_fn(|t| best(t, |r| &r.test).unwrap_or_default());
+    let validation_epochs: [usize; TYPES] =
+        std::array::from_fn(|t| best(t, |r| &r.validation).unwrap_or_default());
+    let at = |epochs: &[usize; TYPES]| {
+        Scores::from_confusions(std::array::from_fn(|t| {
+            rows[epochs[t] - 1].test.per_type[t]
+        }))
     };
-    Scores {
-        accuracy: correct as f64 / (n * TYPES as f64),
-        precision,
-        f1: if precision + recall > 0.0 {
-            2.0 * precision * recall / (precision + recall)
-        } else {
-            0.0
-        },
-        per_type_accuracy: per_type.map(|c| c as f64 / n),
-    }
+    (!rows.is_empty()).then(|| PerTypeEpochs {
+        at_best_test_epochs: at(&test_epochs),
+        at_best_validation_epochs: at(&validation_epochs),
+        best_test_epochs: test_epochs,
+        best_validation_epochs: validation_epochs,
+    })
 }
 
 /// One epoch's row.
@@ -209,6 +277,8 @@ pub struct Trained {
     pub best_test_epoch: usize,
     /// The epoch with the best validation accuracy (an honest choice).
     pub best_validation_epoch: usize,
+    /// SEPARATE only: each type at its own best epoch.
+    pub per_type_epochs: Option<PerTypeEpochs>,
 }
 
 struct Encoded {
@@ -374,6 +444,10 @@ pub fn train(
         too_few_points: too_few,
         best_test_epoch: best(|r| r.test.accuracy),
         best_validation_epoch: best(|r| r.validation.accuracy),
+        per_type_epochs: match config.architecture {
+            Architecture::Separate => per_type_epochs(&rows),
+            Architecture::Combined => None,
+        },
         epochs: rows,
     })
 }

@@ -61,6 +61,7 @@ fn shapes_decide_the_labels() -> Dataset {
             object(1, plate, [D, H, D, H, D]),
         ],
         from_cache: 0,
+        differing_pairs: 0,
     }
 }
 
@@ -158,4 +159,37 @@ fn scores_by_hand() {
     let recall = 4.0 / 6.0;
     assert!((s.f1 - 2.0 * 0.8 * recall / (0.8 + recall)).abs() < 1e-12);
     assert_eq!(s.per_type_accuracy, [1.0, 1.0, 0.5, 0.5, 0.5]);
+}
+
+#[test]
+fn separate_takes_each_type_at_its_own_best_epoch() {
+    // Two epochs of 10 test candidates: types 0-2 are best at epoch 1, types 3-4 at epoch 2.
+    let confusion = |correct: usize| Confusion {
+        true_positive: correct,
+        true_negative: 0,
+        false_positive: 10 - correct,
+        false_negative: 0,
+    };
+    let row = |epoch: usize, correct: [usize; 5]| {
+        let scores = Scores::from_confusions(correct.map(confusion));
+        EpochRow {
+            epoch,
+            loss: 0.0,
+            validation: scores,
+            test: scores,
+            seconds: 0.0,
+        }
+    };
+    let rows = [row(1, [9, 8, 7, 2, 1]), row(2, [5, 5, 5, 6, 7])];
+    let picked = per_type_epochs(&rows).unwrap();
+    assert_eq!(picked.best_test_epochs, [1, 1, 1, 2, 2]);
+    assert_eq!(picked.best_validation_epochs, [1, 1, 1, 2, 2]);
+    // (9 + 8 + 7 + 6 + 7) / 50 correct; every prediction a success, so precision = accuracy.
+    assert!((picked.at_best_test_epochs.accuracy - 37.0 / 50.0).abs() < 1e-12);
+    assert!((picked.at_best_test_epochs.precision - 37.0 / 50.0).abs() < 1e-12);
+    assert_eq!(
+        picked.at_best_test_epochs.per_type_accuracy,
+        [0.9, 0.8, 0.7, 0.6, 0.7]
+    );
+    assert!(per_type_epochs(&[]).is_none());
 }

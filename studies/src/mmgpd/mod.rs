@@ -59,6 +59,9 @@ pub struct DatasetReport {
     pub objects: usize,
     /// Of them, loaded from the cache.
     pub from_cache: usize,
+    /// View pairs of cached objects that, taken again, hold another point count than when
+    /// built (a cache built on another kind of CPU; its labels still hold for the poses).
+    pub differing_pairs: usize,
     /// View pairs over all objects.
     pub view_pairs: usize,
     /// GEN's frames over all pairs.
@@ -145,6 +148,7 @@ fn report(data: &Dataset, seconds: f64) -> DatasetReport {
     DatasetReport {
         objects: data.objects.len(),
         from_cache: data.from_cache,
+        differing_pairs: data.differing_pairs,
         view_pairs: data.objects.iter().map(|o| o.pairs.len()).sum(),
         frames: data.objects.iter().map(|o| o.frames).sum(),
         candidates,
@@ -178,6 +182,14 @@ pub fn report_text(r: &DatasetReport) -> String {
         r.attempts,
         r.seconds
     );
+    if r.differing_pairs > 0 {
+        text.push_str(&format!(
+            "{} view pairs of cached objects, taken again, hold another point count than when \
+             built (a cache from another kind of CPU: the labels stand, the clouds differ \
+             slightly)\n",
+            r.differing_pairs
+        ));
+    }
     text.push_str(
         "type              positive  seed's rule  seed   held  dropped  collides  feasible\n",
     );
