@@ -412,9 +412,33 @@ pub(crate) enum MmgpdCommand {
         /// building the rest first.
         #[arg(long)]
         cached_only: bool,
-        /// A CSV of the epochs.
+        /// A CSV of the epochs (rewritten after each one).
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// Write the detector of the epoch the validation part chose here (for `garla mmgpd
+        /// latency` and clutter runs).
+        #[arg(long)]
+        save: Option<PathBuf>,
+    },
+    /// Times one grasp decision stage by stage (views, GEN, the five open-hand tests, crops,
+    /// detector) on held-out objects: a benchmark that prints medians and ranges.
+    Latency {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// A detector `garla mmgpd train --save` wrote (default: an untrained one of the
+        /// config's shape; the time does not depend on the weights).
+        #[arg(long)]
+        detector: Option<PathBuf>,
+        /// Held-out objects to decide on.
+        #[arg(long, default_value_t = 3)]
+        objects: usize,
+        /// Decisions per object, from view pairs spread round it.
+        #[arg(long, default_value_t = 5)]
+        repeats: usize,
+        /// Print the report as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
     },
 }
 

@@ -265,6 +265,7 @@ fn main() -> anyhow::Result<()> {
                     epochs,
                     cached_only,
                     csv,
+                    save,
                 },
         } => {
             let mut config = mmgpd::load_config(config.as_deref())?;
@@ -282,8 +283,27 @@ fn main() -> anyhow::Result<()> {
                 config.train.epochs = e;
             }
             config.validate()?;
-            let report = mmgpd::train_detector(&config, cached_only, csv.as_deref())?;
+            let report =
+                mmgpd::train_detector(&config, cached_only, csv.as_deref(), save.as_deref())?;
             println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::Mmgpd {
+            command:
+                MmgpdCommand::Latency {
+                    config,
+                    detector,
+                    objects,
+                    repeats,
+                    json,
+                },
+        } => {
+            let config = mmgpd::load_config(config.as_deref())?;
+            let report = mmgpd::latency::latency(&config, detector.as_deref(), objects, repeats)?;
+            if json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else {
+                print!("{}", mmgpd::latency::latency_text(&report));
+            }
         }
         Command::Atog {
             command: AtogCommand::Dataset { config },

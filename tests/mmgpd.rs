@@ -1,5 +1,6 @@
 //! `garla mmgpd` as a user runs it: a tiny dataset built and reported as JSON, read back from
-//! its cache by a second call, a bad config named.
+//! its cache by a second call, a detector trained on it and saved, a decision timed with it, a
+//! bad config named.
 
 use std::process::Command;
 
@@ -55,6 +56,58 @@ fn a_tiny_dataset_reports_its_candidates_attempts_and_rates_and_resumes_from_its
     assert_eq!(again["from_cache"], 2);
     assert_eq!(again["candidates"], report["candidates"]);
     assert_eq!(again["types"], report["types"]);
+
+    // A detector trained on it, saved, and timed deciding on a held-out object.
+    let (detector, csv) = (dir.path().join("d.bin"), dir.path().join("epochs.csv"));
+    let out = garla(&[
+        "mmgpd",
+        "train",
+        "--config",
+        config,
+        "--cached-only",
+        "--epochs",
+        "2",
+        "--save",
+        detector.to_str().unwrap(),
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let trained: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(trained["epochs"].as_array().unwrap().len(), 2, "{trained}");
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3);
+    let out = garla(&[
+        "mmgpd",
+        "latency",
+        "--config",
+        config,
+        "--detector",
+        detector.to_str().unwrap(),
+        "--objects",
+        "1",
+        "--repeats",
+        "2",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let latency: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(latency["decisions"], 2, "{latency}");
+    let stages = latency["stages"].as_array().unwrap();
+    let names: Vec<&str> = stages.iter().map(|s| s["stage"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["views", "generate", "prune", "crop", "detect", "decision"]
+    );
+    let median = |i: usize| stages[i]["median_ms"].as_f64().unwrap();
+    assert!(median(5) >= median(0) && median(0) > 0.0, "{latency}");
 }
 
 #[test]

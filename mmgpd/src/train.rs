@@ -21,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::MmgpdError;
 use crate::dataset::{Dataset, Example};
 use crate::detector::{Architecture, Detector, TYPES, summed_cross_entropy};
+use crate::detector_file::TrainedDetector;
 
 /// How the candidates are divided between training and test (§3.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -279,6 +280,9 @@ pub struct Trained {
     pub best_validation_epoch: usize,
     /// SEPARATE only: each type at its own best epoch.
     pub per_type_epochs: Option<PerTypeEpochs>,
+    /// The detector at the best validation epoch (the one a clutter run uses).
+    #[serde(skip)]
+    pub chosen: TrainedDetector,
 }
 
 struct Encoded {
@@ -400,7 +404,8 @@ pub fn train(
     let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut order: Vec<usize> = (0..train.len()).collect();
-    let mut rows = Vec::with_capacity(config.epochs);
+    let mut rows: Vec<EpochRow> = Vec::with_capacity(config.epochs);
+    let mut chosen = None;
     for epoch in 1..=config.epochs {
         let started = Instant::now();
         order.shuffle(&mut rng);
@@ -429,6 +434,12 @@ pub fn train(
             seconds: started.elapsed().as_secs_f64(),
         };
         progress(&row);
+        let best_so_far = rows
+            .iter()
+            .all(|r| r.validation.accuracy < row.validation.accuracy);
+        if best_so_far {
+            chosen = Some(valid);
+        }
         rows.push(row);
     }
     let best = |key: fn(&EpochRow) -> f64| {
@@ -447,6 +458,11 @@ pub fn train(
         per_type_epochs: match config.architecture {
             Architecture::Separate => per_type_epochs(&rows),
             Architecture::Combined => None,
+        },
+        chosen: TrainedDetector {
+            net: chosen.expect("at least one epoch"),
+            branch: config.branch.clone(),
+            crop: config.crop,
         },
         epochs: rows,
     })

@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use crate::error::{Context, Result};
 
+pub mod latency;
 pub mod pictures;
 
 /// The seed's share of positive labels per type, T1–T5 (§3.3.1).
@@ -224,17 +225,24 @@ pub struct TrainReport {
 }
 
 /// Trains the detector by `config.train` on the dataset (every object built first, or with
-/// `cached_only` the objects already built), writing each epoch to `csv` if given.
+/// `cached_only` the objects already built), rewriting `csv` (if given) after every epoch so a
+/// killed run keeps its epochs, and writing the detector of the validation's epoch to `save`.
 pub fn train_detector(
     config: &MmgpdConfig,
     cached_only: bool,
     csv: Option<&Path>,
+    save: Option<&Path>,
 ) -> Result<TrainReport> {
     let data = if cached_only {
         load_cached(&config.dataset).context("reading the built part of the MMGPD dataset")?
     } else {
         dataset(config)?.0
     };
+    let rows = std::sync::Mutex::new(Vec::<EpochCsv>::new());
+    if let Some(path) = csv {
+        // An unwritable path fails now, not after the training.
+        crate::write_csv(path, &Vec::<EpochCsv>::new())?;
+    }
     let trained = train(&data, &config.train, &|row| {
         tracing::info!(
             epoch = row.epoch,
@@ -244,11 +252,20 @@ pub fn train_detector(
             seconds = row.seconds,
             "mmgpd train: epoch"
         );
+        let mut rows = rows.lock().expect("no panic while held");
+        rows.push(EpochCsv::from(row));
+        if let Some(path) = csv
+            && let Err(e) = crate::write_csv(path, &rows)
+        {
+            tracing::warn!(error = %e, "mmgpd train: the epochs' CSV (written again at the end)");
+        }
     })
     .context("training the MMGPD detector")?;
     if let Some(path) = csv {
-        let rows: Vec<EpochCsv> = trained.epochs.iter().map(EpochCsv::from).collect();
-        crate::write_csv(path, &rows)?;
+        crate::write_csv(path, &rows.into_inner().expect("no panic while held"))?;
+    }
+    if let Some(path) = save {
+        trained.chosen.save(path)?;
     }
     let at = |epoch: usize| trained.epochs[epoch - 1].test;
     Ok(TrainReport {
