@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod attempt;
+pub mod clutter_trial;
 pub mod config;
 pub mod dataset;
 pub mod decide;
