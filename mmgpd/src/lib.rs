@@ -17,6 +17,7 @@ pub mod grasp_type;
 pub mod hand_geometry;
 pub mod mesh_folder;
 pub mod objects;
+pub mod pile;
 pub mod train;
 pub mod views;
 

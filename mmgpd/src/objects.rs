@@ -215,11 +215,13 @@ impl ObjectSpec {
     /// [`OBJECT_GROUP`], at `pos` with orientation `quat` (w, x, y, z); `prefix` as in
     /// [`ObjectSpec::assets_xml`].
     pub fn body_xml(&self, body: &str, prefix: &str, pos: [f64; 3], quat: [f64; 4]) -> String {
+        // Collision bits: 2 with the hand (contype 1, conaffinity 2) and the plane, 4 with the
+        // other objects of a pile (the hand never touches itself: 1 & 2 = 0).
         // Priority 3, above the fingers' 2: the object's own friction decides each contact
         // (MuJoCo takes the higher-priority geom's), with the fingers' stiff contact parameters
         // (mixed with MuJoCo's defaults the fingertips sank mm deep and the grip crept away).
         let class = format!(
-            r#"contype="2" conaffinity="1" condim="4" group="{OBJECT_GROUP}" priority="3" friction="{} 0.02 0.001" solref="0.005 1" solimp="0.95 0.99 0.001" rgba="0.8 0.45 0.2 1""#,
+            r#"contype="6" conaffinity="5" condim="4" group="{OBJECT_GROUP}" priority="3" friction="{} 0.02 0.001" solref="0.005 1" solimp="0.95 0.99 0.001" rgba="0.8 0.45 0.2 1""#,
             self.friction
         );
         // Each geom's share of the mass: MuJoCo then computes the inertia from the shapes.
