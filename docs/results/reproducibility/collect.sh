@@ -18,7 +18,14 @@ for name in quick-switch-rerun-a quick-switch-rerun-b quick-switch-deterministic
   done
   for run in "$src"/runs/*; do
     [ -f "$run/summary.json" ] || continue  # finished runs only
-    mkdir -p "$dst/runs/$(basename "$run")"
-    cp "$run"/{config.toml,episodes.csv,learner.csv,weights.csv,summary.json} "$dst/runs/$(basename "$run")/"
+    out="$dst/runs/$(basename "$run")"
+    mkdir -p "$out"
+    cp "$run"/{config.toml,episodes.csv,learner.csv,weights.csv,summary.json} "$out/"
+    # The deterministic schedule reproduces a run on one kind of CPU only (floats differ
+    # across kinds): the CPU of the machine that collected it, the first time (a run whose
+    # summary.json counts resumes may have started on another machine).
+    if [ ! -f "$out/cpu.txt" ]; then
+      grep -m1 "model name" /proc/cpuinfo | sed 's/.*: //' > "$out/cpu.txt"
+    fi
   done
 done
