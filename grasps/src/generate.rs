@@ -113,7 +113,7 @@ pub fn generate_candidates(
         match model.check(cloud, &tree, &position, &rotation, min_points) {
             Err(PruneReason::Collision) => stats.collision += 1,
             Err(PruneReason::EmptyClosingRegion) => stats.empty_closing_region += 1,
-            Ok(()) => candidates.push(Candidate {
+            Ok(_) => candidates.push(Candidate {
                 id: candidates.len() as u32,
                 position,
                 rotation,

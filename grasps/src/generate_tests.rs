@@ -127,10 +127,8 @@ fn a_finger_through_the_cloud_is_pruned_as_collision() {
     let c = set.candidates.iter().find(|c| c.variant == 0).unwrap();
     let tree = KdTree::new(&cloud.points);
     let model = GripperModel::new(&config.gripper);
-    assert_eq!(
-        model.check(&cloud, &tree, &c.position, &c.rotation, 10),
-        Ok(())
-    );
+    let closing = model.check(&cloud, &tree, &c.position, &c.rotation, 10);
+    assert!(matches!(closing, Ok(n) if n >= 10), "{closing:?}");
 
     // A wall of points where finger 1 goes (hand x = 0.05, y = 0.025, z = 0.01).
     let mut walled = cloud.clone();

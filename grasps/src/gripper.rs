@@ -175,7 +175,8 @@ impl GripperModel {
 
     /// Tests the open hand at `position` with `rotation` (columns = hand x, y, z in the object
     /// frame) against the cloud: `Err(Collision)` if any point is inside a solid box, else
-    /// `Err(EmptyClosingRegion)` if fewer than `min_closing_points` lie in the closing region.
+    /// `Err(EmptyClosingRegion)` if fewer than `min_closing_points` lie in the closing region,
+    /// else the number of points in the closing region.
     pub fn check(
         &self,
         cloud: &PointCloud,
@@ -183,7 +184,7 @@ impl GripperModel {
         position: &Vector3<f64>,
         rotation: &Matrix3<f64>,
         min_closing_points: usize,
-    ) -> Result<(), PruneReason> {
+    ) -> Result<usize, PruneReason> {
         let (centre, radius) = self.bounding_ball();
         let near = tree.within_radius(&(position + rotation * centre), radius);
         let to_hand = rotation.transpose();
@@ -204,7 +205,7 @@ impl GripperModel {
         if in_closing < min_closing_points {
             return Err(PruneReason::EmptyClosingRegion);
         }
-        Ok(())
+        Ok(in_closing)
     }
 }
 

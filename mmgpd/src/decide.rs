@@ -2,7 +2,9 @@
 //! each type's open hand tested on the cloud, the detector's five success probabilities at
 //! every candidate where some type passes, and the candidates ranked by (candidate, type) for
 //! the types a system may use, most probable first: the first is the decision, the next ones
-//! what the top-25 replanning falls back on. Each stage is timed, for the latency benchmark.
+//! what the top-25 replanning falls back on. The no-learning baseline ([`Scorer::
+//! ClosingPoints`]) ranks by the points in each type's closing region instead. Each stage is
+//! timed, for the latency benchmark.
 
 use std::time::Instant;
 
@@ -33,8 +35,16 @@ pub struct DecisionConfig {
     pub types: Vec<GraspType>,
 }
 
-/// One candidate: its pose, which types passed the cloud test, and the detector's
-/// probabilities (0 for a type that did not pass).
+/// How candidates are rated.
+#[derive(Debug, Clone, Copy)]
+pub enum Scorer<'a> {
+    /// A trained detector's success probability (5Type, 2Type, 1Type).
+    Detector(&'a TrainedDetector),
+    /// The no-learning baseline: the most cloud points in the type's closing region.
+    ClosingPoints,
+}
+
+/// One candidate: its pose, which types passed the cloud test, and each type's rating.
 #[derive(Debug, Clone)]
 pub struct Candidate {
     /// The candidate point c (a cloud point), world frame.
@@ -43,8 +53,11 @@ pub struct Candidate {
     pub rotation: Matrix3<f64>,
     /// Which types passed the open-hand test, in [`GraspType::ALL`]'s order.
     pub feasible: [bool; TYPES],
-    /// The detector's success probability per type.
-    pub probabilities: [f32; TYPES],
+    /// The points in each type's closing region (0 where it did not pass).
+    pub closing_points: [usize; TYPES],
+    /// The rating per type: the detector's success probability, or for the baseline the
+    /// closing points (0 where the type did not pass).
+    pub scores: [f32; TYPES],
 }
 
 /// How long each stage took, seconds.
@@ -95,12 +108,12 @@ fn frame(point: &Vector3<f64>, rotation: &Matrix3<f64>) -> Isometry3<f64> {
     )
 }
 
-/// Decides on `cloud` (a scene's fused views, table removed) with `detector`; `seed` draws
+/// Decides on `cloud` (a scene's fused views, table removed) rated by `scorer`; `seed` draws
 /// GEN's samples and the crops' subsampling.
 pub fn decide(
     cloud: &PointCloud,
     geometry: &HandGeometry,
-    detector: &TrainedDetector,
+    scorer: Scorer,
     config: &DecisionConfig,
     seed: u64,
 ) -> Result<Decision, MmgpdError> {
@@ -136,12 +149,57 @@ pub fn decide(
                 point: c,
                 rotation: f.rotation,
                 feasible,
-                probabilities: [0.0; TYPES],
+                closing_points: checks.map(|r| r.unwrap_or(0)),
+                scores: [0.0; TYPES],
             });
         }
     }
     seconds.prune = started.elapsed().as_secs_f64();
 
+    let kept = match scorer {
+        Scorer::Detector(detector) => {
+            rate_by_detector(cloud, detector, candidates, seed, &mut seconds)?
+        }
+        Scorer::ClosingPoints => {
+            for c in &mut candidates {
+                c.scores = c.closing_points.map(|n| n as f32);
+            }
+            candidates
+        }
+    };
+
+    let mut ranked: Vec<(usize, GraspType)> = kept
+        .iter()
+        .enumerate()
+        .flat_map(|(i, c)| {
+            config
+                .types
+                .iter()
+                .filter(|t| c.feasible[t.index()])
+                .map(move |&t| (i, t))
+        })
+        .collect();
+    ranked.sort_by(|a, b| {
+        let p = |&(i, t): &(usize, GraspType)| kept[i].scores[t.index()];
+        p(b).total_cmp(&p(a)).then(a.cmp(b))
+    });
+    Ok(Decision {
+        frames: frames.len(),
+        candidates: kept,
+        ranked,
+        seconds,
+    })
+}
+
+/// The detector's probabilities at the candidates whose crop holds enough points (the others
+/// are dropped), timing the crops and the forward pass.
+fn rate_by_detector(
+    cloud: &PointCloud,
+    detector: &TrainedDetector,
+    candidates: Vec<Candidate>,
+    seed: u64,
+    seconds: &mut StageSeconds,
+) -> Result<Vec<Candidate>, MmgpdError> {
     let started = Instant::now();
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xc409);
     let mut plans = Vec::with_capacity(candidates.len());
@@ -171,32 +229,11 @@ pub fn decide(
             .iter_mut()
             .zip(detector.net.probabilities(&refs, &device))
         {
-            c.probabilities = std::array::from_fn(|t| if c.feasible[t] { p[t] } else { 0.0 });
+            c.scores = std::array::from_fn(|t| if c.feasible[t] { p[t] } else { 0.0 });
         }
     }
     seconds.detect = started.elapsed().as_secs_f64();
-
-    let mut ranked: Vec<(usize, GraspType)> = kept
-        .iter()
-        .enumerate()
-        .flat_map(|(i, c)| {
-            config
-                .types
-                .iter()
-                .filter(|t| c.feasible[t.index()])
-                .map(move |&t| (i, t))
-        })
-        .collect();
-    ranked.sort_by(|a, b| {
-        let p = |&(i, t): &(usize, GraspType)| kept[i].probabilities[t.index()];
-        p(b).total_cmp(&p(a)).then(a.cmp(b))
-    });
-    Ok(Decision {
-        frames: frames.len(),
-        candidates: kept,
-        ranked,
-        seconds,
-    })
+    Ok(kept)
 }
 
 #[cfg(test)]
@@ -257,16 +294,17 @@ mod tests {
         )
         .unwrap();
         let cloud = ball();
+        let scorer = Scorer::Detector(&detector);
         let all = decide(
             &cloud,
             &geometry,
-            &detector,
+            scorer,
             &config(GraspType::ALL.to_vec()),
             1,
         )
         .unwrap();
         assert!(all.frames > 0 && !all.ranked.is_empty(), "{}", all.frames);
-        let p = |&(i, t): &(usize, GraspType)| all.candidates[i].probabilities[t.index()];
+        let p = |&(i, t): &(usize, GraspType)| all.candidates[i].scores[t.index()];
         for pair in all.ranked.windows(2) {
             assert!(p(&pair[0]) >= p(&pair[1]));
         }
@@ -276,7 +314,7 @@ mod tests {
         let pincher = decide(
             &cloud,
             &geometry,
-            &detector,
+            scorer,
             &config(vec![GraspType::Pincher]),
             1,
         )
@@ -291,7 +329,28 @@ mod tests {
             "the same candidates, fewer types"
         );
         assert!(all.seconds.total() > 0.0);
-        let none = decide(&cloud, &geometry, &detector, &config(vec![]), 1)
+        let baseline = decide(
+            &cloud,
+            &geometry,
+            Scorer::ClosingPoints,
+            &config(GraspType::ALL.to_vec()),
+            1,
+        )
+        .unwrap();
+        let (best, t) = baseline.best().unwrap();
+        let most = baseline
+            .candidates
+            .iter()
+            .flat_map(|c| c.closing_points)
+            .max()
+            .unwrap();
+        assert_eq!(
+            best.closing_points[t.index()],
+            most,
+            "the baseline takes the fullest"
+        );
+        assert_eq!(baseline.seconds.detect, 0.0);
+        let none = decide(&cloud, &geometry, scorer, &config(vec![]), 1)
             .unwrap_err()
             .to_string();
         assert!(none.contains("decision.types"), "{none}");

@@ -64,7 +64,7 @@ impl TypeGeometry {
         rotation: &Matrix3<f64>,
         table_z: f64,
         min_points: usize,
-    ) -> Result<(), Pruned> {
+    ) -> Result<usize, Pruned> {
         let palm = self
             .grasp_type
             .palm_position(c, &rotation.column(2).into_owned());
@@ -133,7 +133,7 @@ impl HandGeometry {
         rotation: &Matrix3<f64>,
         table_z: f64,
         min_points: usize,
-    ) -> [Result<(), Pruned>; 5] {
+    ) -> [Result<usize, Pruned>; 5] {
         std::array::from_fn(|i| self.types[i].check(cloud, tree, c, rotation, table_z, min_points))
     }
 }
@@ -254,7 +254,7 @@ mod tests {
         for (t, result) in GraspType::ALL.into_iter().zip(each) {
             match t.grip() {
                 Grip::Encompassing => assert_eq!(result, Err(Pruned::Table), "{t}"),
-                Grip::Fingertip => assert_eq!(result, Ok(()), "{t}"),
+                Grip::Fingertip => assert!(matches!(result, Ok(n) if n >= 5), "{t}"),
             }
         }
         let sideways = Matrix3::from_columns(&[Vector3::z(), -Vector3::y(), Vector3::x()]);

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use garla_mmgpd::attempt::ObjectScene;
-use garla_mmgpd::decide::{DecisionConfig, decide};
+use garla_mmgpd::decide::{DecisionConfig, Scorer, decide};
 use garla_mmgpd::detector_file::TrainedDetector;
 use garla_mmgpd::objects::held_out_objects;
 use garla_mmgpd::views::capture_pair;
@@ -107,7 +107,13 @@ pub fn latency(
                 &object.name,
             )?;
             let views = started.elapsed().as_secs_f64();
-            let decision = decide(&pair.fused, &geometry, &net, &decision_config, seed)?;
+            let decision = decide(
+                &pair.fused,
+                &geometry,
+                Scorer::Detector(&net),
+                &decision_config,
+                seed,
+            )?;
             let s = decision.seconds;
             for (k, v) in [views, s.generate, s.prune, s.crop, s.detect]
                 .into_iter()
