@@ -415,6 +415,10 @@ pub(crate) enum MmgpdCommand {
         /// A CSV of the epochs (rewritten after each one).
         #[arg(long)]
         csv: Option<PathBuf>,
+        /// A checkpoint written after every epoch; where it holds epochs of this config and
+        /// dataset, training goes on from the last of them (a killed run resumes).
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
         /// Write the detector of the epoch the validation part chose here (for `garla mmgpd
         /// latency` and clutter runs).
         #[arg(long)]

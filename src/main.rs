@@ -265,6 +265,7 @@ fn main() -> anyhow::Result<()> {
                     epochs,
                     cached_only,
                     csv,
+                    checkpoint,
                     save,
                 },
         } => {
@@ -283,8 +284,13 @@ fn main() -> anyhow::Result<()> {
                 config.train.epochs = e;
             }
             config.validate()?;
-            let report =
-                mmgpd::train_detector(&config, cached_only, csv.as_deref(), save.as_deref())?;
+            let report = mmgpd::train_detector(
+                &config,
+                cached_only,
+                csv.as_deref(),
+                checkpoint.as_deref(),
+                save.as_deref(),
+            )?;
             println!("{}", serde_json::to_string(&report)?);
         }
         Command::Mmgpd {

@@ -71,6 +71,8 @@ fn a_tiny_dataset_reports_its_candidates_attempts_and_rates_and_resumes_from_its
         detector.to_str().unwrap(),
         "--csv",
         csv.to_str().unwrap(),
+        "--checkpoint",
+        dir.path().join("train.ckpt").to_str().unwrap(),
     ]);
     assert!(
         out.status.success(),
@@ -80,6 +82,7 @@ fn a_tiny_dataset_reports_its_candidates_attempts_and_rates_and_resumes_from_its
     let trained: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(trained["epochs"].as_array().unwrap().len(), 2, "{trained}");
     assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3);
+    assert!(dir.path().join("train.ckpt").is_file());
     let out = garla(&[
         "mmgpd",
         "latency",
@@ -101,7 +104,10 @@ fn a_tiny_dataset_reports_its_candidates_attempts_and_rates_and_resumes_from_its
     let latency: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(latency["decisions"], 2, "{latency}");
     let stages = latency["stages"].as_array().unwrap();
-    let names: Vec<&str> = stages.iter().map(|s| s["stage"].as_str().unwrap()).collect();
+    let names: Vec<&str> = stages
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
     assert_eq!(
         names,
         ["views", "generate", "prune", "crop", "detect", "decision"]

@@ -8,10 +8,12 @@ use std::time::Instant;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::tensor::Device;
+use burn::store::ModuleRecord;
+use burn::tensor::{Bytes, Device};
 use garla_atog::pointconv::GroupingPlan;
 use garla_atog::{BranchConfig, CropConfig, crop_for_grasp};
 use garla_nets::to_vec;
+use garla_support::cache_file::{read_cache, write_cache};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
@@ -375,11 +377,81 @@ fn evaluate(net: &Detector, part: &[Encoded], device: &Device) -> Scores {
     score(&probabilities, &labels)
 }
 
-/// Trains a fresh detector on `dataset` by `config`, calling `progress` with each epoch.
+/// Trains a fresh detector on `dataset` by `config`, calling `progress` after each epoch with
+/// every epoch so far.
 pub fn train(
     dataset: &Dataset,
     config: &TrainConfig,
-    progress: &dyn Fn(&EpochRow),
+    progress: &dyn Fn(&[EpochRow]),
+) -> Result<Trained, MmgpdError> {
+    train_resumable(dataset, config, None, progress)
+}
+
+/// The layout of a training checkpoint; a change refuses older files.
+const CHECKPOINT_FORMAT: u32 = 1;
+
+/// What a training checkpoint holds after an epoch: the epochs so far, the network, Adam's
+/// state and the validation's choice so far. The epoch order is drawn from the seed and the
+/// epoch alone, so nothing else is needed for the continuation to equal the uninterrupted run.
+#[derive(Serialize, Deserialize)]
+struct TrainState {
+    rows: Vec<EpochRow>,
+    net: Vec<u8>,
+    optimizer: Vec<u8>,
+    chosen: Vec<u8>,
+}
+
+/// The checkpoint's key: the config but its epoch count (a run may be extended), and the
+/// dataset's size per object.
+fn checkpoint_key(dataset: &Dataset, config: &TrainConfig) -> String {
+    let shaping = serde_json::to_vec(&(
+        TrainConfig {
+            epochs: 0,
+            ..config.clone()
+        },
+        dataset
+            .objects
+            .iter()
+            .map(|o| (o.object.name.as_str(), o.examples.len()))
+            .collect::<Vec<_>>(),
+    ))
+    .expect("configs serialise");
+    garla_grasps::CacheKey::of(&shaping).to_string()
+}
+
+fn net_bytes(net: &Detector, path: &std::path::Path) -> Result<Vec<u8>, MmgpdError> {
+    net.clone()
+        .into_record()
+        .into_bytes()
+        .map(|b| b.to_vec())
+        .map_err(|e| MmgpdError::File {
+            path: path.to_path_buf(),
+            problem: format!("cannot encode the weights: {e}"),
+        })
+}
+
+fn load_net(net: Detector, bytes: &[u8], path: &std::path::Path) -> Result<Detector, MmgpdError> {
+    let fail = |problem: String| MmgpdError::File {
+        path: path.to_path_buf(),
+        problem,
+    };
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(|e| {
+        fail(format!(
+            "has unreadable weights ({e}); delete it to start again"
+        ))
+    })?;
+    net.try_load_record(record)
+        .map_err(|e| fail(format!("holds weights of another shape ({e}); delete it")))
+}
+
+/// [`train`], writing `checkpoint` (if given) after every epoch and, where it already holds
+/// epochs of this config and dataset, going on from the last of them: a killed run resumes
+/// and ends as the uninterrupted one would. A checkpoint of another config is an error.
+pub fn train_resumable(
+    dataset: &Dataset,
+    config: &TrainConfig,
+    checkpoint: Option<&std::path::Path>,
+    progress: &dyn Fn(&[EpochRow]),
 ) -> Result<Trained, MmgpdError> {
     config.validate()?;
     let parts = split(dataset, config);
@@ -402,12 +474,39 @@ pub fn train(
     let mut net = Detector::new(config.architecture, &config.branch, &autodiff)?;
     let parameters = net.num_params();
     let mut optimizer = AdamConfig::new().with_epsilon(1e-8).init();
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let mut order: Vec<usize> = (0..train.len()).collect();
     let mut rows: Vec<EpochRow> = Vec::with_capacity(config.epochs);
     let mut chosen = None;
-    for epoch in 1..=config.epochs {
+    let key = checkpoint.map(|_| checkpoint_key(dataset, config));
+    if let (Some(path), Some(key)) = (checkpoint, &key)
+        && let Some(state) = read_cache::<TrainState>(path, CHECKPOINT_FORMAT, key, "the training")?
+    {
+        net = load_net(net, &state.net, path)?;
+        let fresh = Detector::new(config.architecture, &config.branch, &device)?;
+        chosen = Some(load_net(fresh, &state.chosen, path)?);
+        optimizer = optimizer
+            .from_bytes(Bytes::from_bytes_vec(state.optimizer))
+            .map_err(|e| MmgpdError::File {
+                path: path.to_path_buf(),
+                problem: format!("has an unreadable optimizer state ({e}); delete it"),
+            })?;
+        if state.rows.len() > config.epochs {
+            return Err(MmgpdError::File {
+                path: path.to_path_buf(),
+                problem: format!(
+                    "holds {} epochs, more than the {} asked for: ask for at least as many, or \
+                     delete it to start again",
+                    state.rows.len(),
+                    config.epochs
+                ),
+            });
+        }
+        rows = state.rows;
+    }
+    for epoch in rows.len() + 1..=config.epochs {
         let started = Instant::now();
+        // Each epoch's order from the seed and the epoch alone (a resumed run draws the same).
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ ((epoch as u64) << 40));
+        let mut order: Vec<usize> = (0..train.len()).collect();
         order.shuffle(&mut rng);
         let mut total = 0.0f64;
         for chunk in order.chunks(config.batch_size) {
@@ -433,7 +532,6 @@ pub fn train(
             test: evaluate(&valid, &test, &device),
             seconds: started.elapsed().as_secs_f64(),
         };
-        progress(&row);
         let best_so_far = rows
             .iter()
             .all(|r| r.validation.accuracy < row.validation.accuracy);
@@ -441,6 +539,22 @@ pub fn train(
             chosen = Some(valid);
         }
         rows.push(row);
+        progress(&rows);
+        if let (Some(path), Some(key)) = (checkpoint, &key) {
+            let state = TrainState {
+                rows: rows.clone(),
+                net: net_bytes(&net, path)?,
+                optimizer: optimizer
+                    .into_bytes()
+                    .map_err(|e| MmgpdError::File {
+                        path: path.to_path_buf(),
+                        problem: format!("cannot encode the optimizer state: {e}"),
+                    })?
+                    .to_vec(),
+                chosen: net_bytes(chosen.as_ref().expect("chosen at the first epoch"), path)?,
+            };
+            write_cache(path, CHECKPOINT_FORMAT, key, &state)?;
+        }
     }
     let best = |key: fn(&EpochRow) -> f64| {
         rows.iter()

@@ -193,3 +193,58 @@ fn separate_takes_each_type_at_its_own_best_epoch() {
     );
     assert!(per_type_epochs(&[]).is_none());
 }
+
+#[test]
+fn a_killed_training_resumes_from_its_checkpoint_and_ends_as_the_uninterrupted_one() {
+    let dataset = shapes_decide_the_labels();
+    let config = |epochs| TrainConfig {
+        epochs,
+        batch_size: 8,
+        lr: 1e-3,
+        branch: small_branch(),
+        crop: CropConfig {
+            points: 128,
+            ..TrainConfig::default().crop
+        },
+        ..TrainConfig::default()
+    };
+    let without_times = |t: &Trained| -> Vec<EpochRow> {
+        t.epochs
+            .iter()
+            .map(|r| EpochRow {
+                seconds: 0.0,
+                ..r.clone()
+            })
+            .collect()
+    };
+    let whole = train(&dataset, &config(3), &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("train.ckpt");
+    let first = train_resumable(&dataset, &config(2), Some(&file), &|_| {}).unwrap();
+    assert_eq!(first.epochs.len(), 2);
+    let seen = std::sync::Mutex::new(Vec::new());
+    let resumed = train_resumable(&dataset, &config(3), Some(&file), &|rows| {
+        seen.lock().unwrap().push(rows.len())
+    })
+    .unwrap();
+    assert_eq!(*seen.lock().unwrap(), [3], "only the third epoch ran again");
+    assert_eq!(without_times(&resumed), without_times(&whole));
+    assert_eq!(resumed.best_validation_epoch, whole.best_validation_epoch);
+
+    // Fewer epochs than the file holds, or another config: refused, naming the file.
+    let err = train_resumable(&dataset, &config(2), Some(&file), &|_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("train.ckpt") && err.contains("3 epochs"),
+        "{err}"
+    );
+    let other = TrainConfig {
+        lr: 2e-3,
+        ..config(4)
+    };
+    let err = train_resumable(&dataset, &other, Some(&file), &|_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("another config"), "{err}");
+}

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use garla_mmgpd::attempt::Outcome;
 use garla_mmgpd::dataset::{Dataset, build_dataset, load_cached};
-use garla_mmgpd::train::{EpochRow, Scores, Trained, train};
+use garla_mmgpd::train::{EpochRow, Scores, Trained, train_resumable};
 use garla_mmgpd::{GraspType, MmgpdConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -226,11 +226,13 @@ pub struct TrainReport {
 
 /// Trains the detector by `config.train` on the dataset (every object built first, or with
 /// `cached_only` the objects already built), rewriting `csv` (if given) after every epoch so a
-/// killed run keeps its epochs, and writing the detector of the validation's epoch to `save`.
+/// killed run keeps its epochs, resuming from and writing to `checkpoint` (if given) after
+/// every epoch, and writing the detector of the validation's epoch to `save`.
 pub fn train_detector(
     config: &MmgpdConfig,
     cached_only: bool,
     csv: Option<&Path>,
+    checkpoint: Option<&Path>,
     save: Option<&Path>,
 ) -> Result<TrainReport> {
     let data = if cached_only {
@@ -238,12 +240,12 @@ pub fn train_detector(
     } else {
         dataset(config)?.0
     };
-    let rows = std::sync::Mutex::new(Vec::<EpochCsv>::new());
     if let Some(path) = csv {
         // An unwritable path fails now, not after the training.
         crate::write_csv(path, &Vec::<EpochCsv>::new())?;
     }
-    let trained = train(&data, &config.train, &|row| {
+    let trained = train_resumable(&data, &config.train, checkpoint, &|rows| {
+        let row = rows.last().expect("called after an epoch");
         tracing::info!(
             epoch = row.epoch,
             loss = row.loss,
@@ -252,8 +254,7 @@ pub fn train_detector(
             seconds = row.seconds,
             "mmgpd train: epoch"
         );
-        let mut rows = rows.lock().expect("no panic while held");
-        rows.push(EpochCsv::from(row));
+        let rows: Vec<EpochCsv> = rows.iter().map(EpochCsv::from).collect();
         if let Some(path) = csv
             && let Err(e) = crate::write_csv(path, &rows)
         {
@@ -262,7 +263,8 @@ pub fn train_detector(
     })
     .context("training the MMGPD detector")?;
     if let Some(path) = csv {
-        crate::write_csv(path, &rows.into_inner().expect("no panic while held"))?;
+        let rows: Vec<EpochCsv> = trained.epochs.iter().map(EpochCsv::from).collect();
+        crate::write_csv(path, &rows)?;
     }
     if let Some(path) = save {
         trained.chosen.save(path)?;
