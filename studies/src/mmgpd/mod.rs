@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use garla_mmgpd::attempt::Outcome;
 use garla_mmgpd::dataset::{Dataset, build_dataset, load_cached};
+use garla_mmgpd::objects::SizeClass;
 use garla_mmgpd::train::{EpochRow, Scores, Trained, train_resumable};
 use garla_mmgpd::{GraspType, MmgpdConfig};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -53,6 +54,56 @@ pub struct TypeSummary {
     pub feasible: usize,
 }
 
+/// One size class's line of the dataset report.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClassSummary {
+    /// The class.
+    pub class: SizeClass,
+    /// Its objects.
+    pub objects: usize,
+    /// Their candidates.
+    pub candidates: usize,
+    /// Each type's share of positive labels, in the seed's order.
+    pub positive_rates: [f64; 5],
+    /// Of them, the candidates the seed's rule keeps.
+    pub candidates_seed_rule: usize,
+    /// Each type's share over those.
+    pub seed_rule_positive_rates: [f64; 5],
+}
+
+fn class_summaries(data: &Dataset) -> Vec<ClassSummary> {
+    [SizeClass::Small, SizeClass::Medium, SizeClass::Large]
+        .into_iter()
+        .map(|class| {
+            let objects: Vec<_> = data
+                .objects
+                .iter()
+                .filter(|o| o.object.class == class)
+                .collect();
+            let all: Vec<_> = objects.iter().flat_map(|o| &o.examples).collect();
+            let kept: Vec<_> = all
+                .iter()
+                .copied()
+                .filter(|e| e.no_type_collides())
+                .collect();
+            let rates = |examples: &[&garla_mmgpd::dataset::Example]| -> [f64; 5] {
+                std::array::from_fn(|t| {
+                    examples.iter().filter(|e| e.labels()[t]).count() as f64
+                        / examples.len().max(1) as f64
+                })
+            };
+            ClassSummary {
+                class,
+                objects: objects.len(),
+                candidates: all.len(),
+                positive_rates: rates(&all),
+                candidates_seed_rule: kept.len(),
+                seed_rule_positive_rates: rates(&kept),
+            }
+        })
+        .collect()
+}
+
 /// What `garla mmgpd dataset` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct DatasetReport {
@@ -77,6 +128,9 @@ pub struct DatasetReport {
     pub attempts: usize,
     /// Per type, in the seed's order.
     pub types: Vec<TypeSummary>,
+    /// Per size class: its candidates and each type's positive rate, over all candidates and
+    /// over those the seed's rule keeps.
+    pub by_class: Vec<ClassSummary>,
     /// Wall seconds of this call.
     pub seconds: f64,
     /// Attempts per wall second, when this call built every object.
@@ -160,6 +214,7 @@ fn report(data: &Dataset, seconds: f64) -> DatasetReport {
             .count(),
         attempts,
         types,
+        by_class: class_summaries(data),
         seconds,
         attempts_per_second: (data.from_cache == 0 && attempts > 0)
             .then(|| attempts as f64 / seconds),
