@@ -274,6 +274,9 @@ pub struct Trained {
     pub sizes: [usize; 3],
     /// Candidates whose crop held too few points (left out).
     pub too_few_points: usize,
+    /// The test accuracy of predicting each type's more common label everywhere: the bar a
+    /// detector must clear to have learned anything from the clouds.
+    pub majority_test_accuracy: f64,
     /// Every epoch.
     pub epochs: Vec<EpochRow>,
     /// The epoch with the best test accuracy (what the seed reports).
@@ -365,6 +368,18 @@ fn encode(
         });
     }
     Ok(out)
+}
+
+/// The accuracy of predicting each type's more common label in `part` everywhere.
+fn majority_accuracy(part: &[Encoded]) -> f64 {
+    let n = part.len().max(1) as f64;
+    (0..TYPES)
+        .map(|t| {
+            let positive = part.iter().filter(|e| e.labels[t]).count() as f64 / n;
+            positive.max(1.0 - positive)
+        })
+        .sum::<f64>()
+        / TYPES as f64
 }
 
 fn evaluate(net: &Detector, part: &[Encoded], device: &Device) -> Scores {
@@ -567,6 +582,7 @@ pub fn train_resumable(
         parameters,
         sizes: [train.len(), validation.len(), test.len()],
         too_few_points: too_few,
+        majority_test_accuracy: majority_accuracy(&test),
         best_test_epoch: best(|r| r.test.accuracy),
         best_validation_epoch: best(|r| r.validation.accuracy),
         per_type_epochs: match config.architecture {

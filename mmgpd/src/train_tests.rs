@@ -120,6 +120,12 @@ fn the_detector_learns_labels_that_the_cloud_decides_where_chance_is_a_half() {
             "{architecture:?}: the loss fell"
         );
         assert_eq!(trained.sizes.iter().sum::<usize>(), 80);
+        assert!(
+            last.test.accuracy > trained.majority_test_accuracy + 0.2,
+            "{architecture:?}: {} against the majority's {}",
+            last.test.accuracy,
+            trained.majority_test_accuracy
+        );
     }
 }
 
