@@ -302,17 +302,8 @@ pub fn save_branch(
         .into_record()
         .into_bytes()
         .map_err(|e| fail(format!("cannot encode the weights: {e}")))?;
-    let mut bytes = Vec::with_capacity(MAGIC.len() + 8 + header.len() + weights.len());
-    bytes.extend_from_slice(MAGIC);
-    bytes.extend_from_slice(&(header.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(&header);
-    bytes.extend_from_slice(&weights);
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| fail(format!("cannot create its folder: {e}")))?;
-    }
     // Whole or not at all: a comparison or a run may load it after a crash.
-    garla_support::fs::write_atomic(path, &bytes)
-        .map_err(|e| fail(format!("cannot be written: {e}")))
+    garla_support::framed_file::write_framed(path, MAGIC, &header, &weights).map_err(fail)
 }
 
 /// Loads a branch checkpoint. With `expect`, its architecture and crop must be those (a
@@ -324,18 +315,12 @@ pub fn load_branch(
 ) -> Result<(StabilityNet, BranchConfig, CropConfig), AtogError> {
     let fail = AtogError::file(path);
     let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot be read: {e}")))?;
-    let Some(rest) = bytes.strip_prefix(MAGIC.as_slice()) else {
-        return Err(fail(
-            "is not a garla branch checkpoint (no garla-branch header)".into(),
-        ));
-    };
-    let (length, rest) = rest
-        .split_at_checked(8)
-        .ok_or_else(|| fail("is truncated".into()))?;
-    let length = u64::from_le_bytes(length.try_into().expect("8 bytes")) as usize;
-    let (header, weights) = rest
-        .split_at_checked(length)
-        .ok_or_else(|| fail("is truncated".into()))?;
+    let (header, weights) = garla_support::framed_file::split_framed(
+        &bytes,
+        MAGIC,
+        "a garla branch checkpoint (no garla-branch header)",
+    )
+    .map_err(&fail)?;
     let header: CheckpointHeader = serde_json::from_slice(header)
         .map_err(|e| fail(format!("has an unreadable header: {e}")))?;
     if header.format != CHECKPOINT_FORMAT {

@@ -73,17 +73,7 @@ impl TrainedDetector {
             .into_record()
             .into_bytes()
             .map_err(|e| fail(format!("cannot encode the weights: {e}")))?;
-        let mut bytes = Vec::with_capacity(MAGIC.len() + 8 + header.len() + weights.len());
-        bytes.extend_from_slice(MAGIC);
-        bytes.extend_from_slice(&(header.len() as u64).to_le_bytes());
-        bytes.extend_from_slice(&header);
-        bytes.extend_from_slice(&weights);
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| fail(format!("cannot create its folder: {e}")))?;
-        }
-        garla_support::fs::write_atomic(path, &bytes)
-            .map_err(|e| fail(format!("cannot be written: {e}")))
+        garla_support::framed_file::write_framed(path, MAGIC, &header, &weights).map_err(fail)
     }
 
     /// Reads a detector [`TrainedDetector::save`] wrote; a file of another kind, layout or
@@ -98,16 +88,12 @@ impl TrainedDetector {
                 "cannot be read ({e}); train one with `garla mmgpd train --save FILE`"
             ))
         })?;
-        let rest = bytes.strip_prefix(MAGIC).ok_or_else(|| {
-            fail("is not a garla MMGPD detector (written by `garla mmgpd train --save`)".into())
-        })?;
-        let (length, rest) = rest
-            .split_at_checked(8)
-            .ok_or_else(|| fail("is truncated".into()))?;
-        let length = u64::from_le_bytes(length.try_into().expect("8 bytes")) as usize;
-        let (header, weights) = rest
-            .split_at_checked(length)
-            .ok_or_else(|| fail("is truncated".into()))?;
+        let (header, weights) = garla_support::framed_file::split_framed(
+            &bytes,
+            MAGIC,
+            "a garla MMGPD detector (written by `garla mmgpd train --save`)",
+        )
+        .map_err(fail)?;
         let header: Header = serde_json::from_slice(header)
             .map_err(|e| fail(format!("has an unreadable header: {e}")))?;
         if header.format != FORMAT {

@@ -2,7 +2,8 @@
 //! there is one of each: [`fs::write_atomic`] (a file a reader may load after a crash),
 //! [`hash::Fnv1a`] (digests that must be the same in every build), [`parallel::try_map`]
 //! (a parallel map over worker threads with per-worker state, errors as a `Result`),
-//! [`cache_file`] (versioned, keyed cache files of built data) and
+//! [`cache_file`] (versioned, keyed cache files of built data), [`framed_file`] (a network's
+//! file with the header its loader checks) and
 //! [`stats`] (means, Student-t and bootstrap intervals, power) and [`serde_fmt`] (how a few
 //! CSV fields are written).
 
@@ -10,6 +11,7 @@
 
 pub mod cache_file;
 pub mod error;
+pub mod framed_file;
 pub mod fs;
 pub mod hash;
 pub mod parallel;
