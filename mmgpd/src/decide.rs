@@ -2,9 +2,9 @@
 //! each type's open hand tested on the cloud, the detector's five success probabilities at
 //! every candidate where some type passes, and the candidates ranked by (candidate, type) for
 //! the types a system may use, most probable first: the first is the decision, the next ones
-//! what the top-25 replanning falls back on. The no-learning baseline ([`Scorer::
-//! ClosingPoints`]) ranks by the points in each type's closing region instead. Each stage is
-//! timed, for the latency benchmark.
+//! what the top-25 replanning falls back on. The no-learning baseline
+//! ([`Scorer::ClosingPoints`]) ranks by the points in each type's closing region instead. Each
+//! stage is timed, for the latency benchmark.
 
 use std::time::Instant;
 
