@@ -15,6 +15,7 @@ use std::time::Instant;
 use garla_grasps::{CacheKey, GenConfig, KdTree, candidate_frames};
 use garla_support::cache_file::{load_or_build, read_cache};
 use garla_support::parallel::{threads_or_cores, try_map};
+use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -152,6 +153,16 @@ impl Example {
     pub fn no_type_collides(&self) -> bool {
         !self.outcomes.contains(&Outcome::Collides)
     }
+
+    /// The candidate point c as a vector.
+    pub fn point(&self) -> Vector3<f64> {
+        Vector3::from(self.point.map(f64::from))
+    }
+
+    /// The hand axes as a matrix (columns: closing, spread, approach).
+    pub fn rotation(&self) -> Matrix3<f64> {
+        Matrix3::from_fn(|i, j| f64::from(self.rotation[3 * i + j]))
+    }
 }
 
 /// One object's part of the dataset.
@@ -271,8 +282,7 @@ pub fn retake_views(
         .iter()
         .zip(built_points)
         .filter(|&(p, &n)| p.fused.points.len() as u32 != n)
-        .count()
-        + pairs.len().abs_diff(built_points.len());
+        .count();
     Ok((pairs, differing))
 }
 
@@ -296,13 +306,13 @@ impl Dataset {
 
     /// The share of positive labels of each type.
     pub fn positive_rates(&self) -> [f64; 5] {
-        rates(&self.examples().collect::<Vec<_>>())
+        type_positive_rates(&self.examples().collect::<Vec<_>>())
     }
 
     /// The share of positive labels of each type over the candidates the seed's rule keeps
     /// (no type collides when placed): the rates to set beside the seed's.
     pub fn seed_rule_positive_rates(&self) -> [f64; 5] {
-        rates(
+        type_positive_rates(
             &self
                 .examples()
                 .filter(|e| e.no_type_collides())
@@ -311,7 +321,8 @@ impl Dataset {
     }
 }
 
-fn rates(examples: &[&Example]) -> [f64; 5] {
+/// Each type's share of positive labels among `examples` (0 for none).
+pub fn type_positive_rates(examples: &[&Example]) -> [f64; 5] {
     let n = examples.len().max(1) as f64;
     std::array::from_fn(|i| examples.iter().filter(|e| e.labels()[i]).count() as f64 / n)
 }

@@ -100,8 +100,8 @@ impl Decision {
     }
 }
 
-/// The candidate's frame: origin c, rotation the hand's axes.
-fn frame(point: &Vector3<f64>, rotation: &Matrix3<f64>) -> Isometry3<f64> {
+/// A candidate's frame: origin c, rotation the hand's axes (what its crop is taken in).
+pub(crate) fn hand_frame(point: &Vector3<f64>, rotation: &Matrix3<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::from(*point),
         UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*rotation)),
@@ -208,7 +208,7 @@ fn rate_by_detector(
         let Ok(crop) = crop_for_grasp(
             &cloud.points,
             i as u32,
-            &frame(&c.point, &c.rotation),
+            &hand_frame(&c.point, &c.rotation),
             &detector.crop,
             &mut rng,
         ) else {

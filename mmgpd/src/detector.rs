@@ -4,8 +4,9 @@
 //! baseline), trained with the summed cross-entropy of eq. 3.3.
 
 use burn::module::Module;
+use burn::store::ModuleRecord;
 use burn::tensor::activation::softmax;
-use burn::tensor::{Device, Tensor};
+use burn::tensor::{Bytes, Device, Tensor};
 use garla_atog::BranchConfig;
 use garla_atog::branch::StabilityNet;
 use garla_atog::pointconv::GroupingPlan;
@@ -79,6 +80,25 @@ impl Detector {
         } else {
             Architecture::Separate
         }
+    }
+
+    /// The weights as burn's record bytes (what detector files and training checkpoints
+    /// hold); `Err` says why they cannot be encoded.
+    pub fn record_bytes(&self) -> Result<Vec<u8>, String> {
+        self.clone()
+            .into_record()
+            .into_bytes()
+            .map(|b| b.to_vec())
+            .map_err(|e| format!("cannot encode the weights: {e}"))
+    }
+
+    /// This detector with the weights of `bytes` ([`Detector::record_bytes`]' output); `Err`
+    /// says why they cannot be read or do not fit its shape.
+    pub fn with_record_bytes(self, bytes: &[u8]) -> Result<Self, String> {
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+            .map_err(|e| format!("has unreadable weights ({e})"))?;
+        self.try_load_record(record)
+            .map_err(|e| format!("holds weights of another shape ({e})"))
     }
 
     /// `[clouds, 2 × 5]` logits, type by type (fails, succeeds).

@@ -5,9 +5,7 @@
 
 use std::path::Path;
 
-use burn::module::Module;
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, Device};
+use burn::tensor::Device;
 use garla_atog::{BranchConfig, CropConfig};
 use serde::{Deserialize, Serialize};
 
@@ -67,12 +65,7 @@ impl TrainedDetector {
             crop: self.crop,
         })
         .expect("configs serialise");
-        let weights = self
-            .net
-            .clone()
-            .into_record()
-            .into_bytes()
-            .map_err(|e| fail(format!("cannot encode the weights: {e}")))?;
+        let weights = self.net.record_bytes().map_err(fail)?;
         garla_support::framed_file::write_framed(path, MAGIC, &header, &weights).map_err(fail)
     }
 
@@ -109,12 +102,9 @@ impl TrainedDetector {
             )));
         }
         let device = Device::flex();
-        let net = Detector::new(header.architecture, &header.branch, &device)?;
-        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(weights.to_vec()))
-            .map_err(|e| fail(format!("has unreadable weights: {e}")))?;
-        let net = net
-            .try_load_record(record)
-            .map_err(|e| fail(format!("weights do not fit its architecture: {e}")))?;
+        let net = Detector::new(header.architecture, &header.branch, &device)?
+            .with_record_bytes(weights)
+            .map_err(|problem| fail(format!("{problem}; train it again")))?;
         Ok(TrainedDetector {
             net,
             branch: header.branch,

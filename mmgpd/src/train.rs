@@ -8,20 +8,19 @@ use std::time::Instant;
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams};
-use burn::store::ModuleRecord;
 use burn::tensor::{Bytes, Device};
 use garla_atog::pointconv::GroupingPlan;
 use garla_atog::{BranchConfig, CropConfig, crop_for_grasp};
 use garla_nets::to_vec;
 use garla_support::cache_file::{read_cache, write_cache};
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
-use crate::dataset::{Dataset, Example};
+use crate::dataset::Dataset;
+use crate::decide::hand_frame;
 use crate::detector::{Architecture, Detector, TYPES, summed_cross_entropy};
 use crate::detector_file::TrainedDetector;
 
@@ -295,20 +294,6 @@ struct Encoded {
     labels: [bool; TYPES],
 }
 
-/// The candidate's frame: origin c, rotation the hand's axes.
-fn frame(e: &Example) -> Isometry3<f64> {
-    let r = Matrix3::from_fn(|i, j| f64::from(e.rotation[3 * i + j]));
-    let c = Vector3::new(
-        f64::from(e.point[0]),
-        f64::from(e.point[1]),
-        f64::from(e.point[2]),
-    );
-    Isometry3::from_parts(
-        Translation3::from(c),
-        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r)),
-    )
-}
-
 /// Splits the dataset's candidates into (training, validation, test) by `config`.
 fn split(dataset: &Dataset, config: &TrainConfig) -> [Vec<(usize, usize)>; 3] {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ 0x5_9117);
@@ -352,7 +337,13 @@ fn encode(
         let e = &object.examples[i];
         let cloud = &object.pairs[usize::from(e.pair)].fused.points;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ ((o as u64) << 32) ^ i as u64);
-        let crop = match crop_for_grasp(cloud, i as u32, &frame(e), &config.crop, &mut rng) {
+        let crop = match crop_for_grasp(
+            cloud,
+            i as u32,
+            &hand_frame(&e.point(), &e.rotation()),
+            &config.crop,
+            &mut rng,
+        ) {
             Ok(crop) => crop,
             Err(_) => {
                 *too_few += 1;
@@ -435,28 +426,18 @@ fn checkpoint_key(dataset: &Dataset, config: &TrainConfig) -> String {
 }
 
 fn net_bytes(net: &Detector, path: &std::path::Path) -> Result<Vec<u8>, MmgpdError> {
-    net.clone()
-        .into_record()
-        .into_bytes()
-        .map(|b| b.to_vec())
-        .map_err(|e| MmgpdError::File {
-            path: path.to_path_buf(),
-            problem: format!("cannot encode the weights: {e}"),
-        })
+    net.record_bytes().map_err(|problem| MmgpdError::File {
+        path: path.to_path_buf(),
+        problem,
+    })
 }
 
 fn load_net(net: Detector, bytes: &[u8], path: &std::path::Path) -> Result<Detector, MmgpdError> {
-    let fail = |problem: String| MmgpdError::File {
-        path: path.to_path_buf(),
-        problem,
-    };
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec())).map_err(|e| {
-        fail(format!(
-            "has unreadable weights ({e}); delete it to start again"
-        ))
-    })?;
-    net.try_load_record(record)
-        .map_err(|e| fail(format!("holds weights of another shape ({e}); delete it")))
+    net.with_record_bytes(bytes)
+        .map_err(|problem| MmgpdError::File {
+            path: path.to_path_buf(),
+            problem: format!("{problem}; delete it to start again"),
+        })
 }
 
 /// [`train`], writing `checkpoint` (if given) after every epoch and, where it already holds
@@ -495,15 +476,6 @@ pub fn train_resumable(
     if let (Some(path), Some(key)) = (checkpoint, &key)
         && let Some(state) = read_cache::<TrainState>(path, CHECKPOINT_FORMAT, key, "the training")?
     {
-        net = load_net(net, &state.net, path)?;
-        let fresh = Detector::new(config.architecture, &config.branch, &device)?;
-        chosen = Some(load_net(fresh, &state.chosen, path)?);
-        optimizer = optimizer
-            .from_bytes(Bytes::from_bytes_vec(state.optimizer))
-            .map_err(|e| MmgpdError::File {
-                path: path.to_path_buf(),
-                problem: format!("has an unreadable optimizer state ({e}); delete it"),
-            })?;
         if state.rows.len() > config.epochs {
             return Err(MmgpdError::File {
                 path: path.to_path_buf(),
@@ -515,6 +487,15 @@ pub fn train_resumable(
                 ),
             });
         }
+        net = load_net(net, &state.net, path)?;
+        let fresh = Detector::new(config.architecture, &config.branch, &device)?;
+        chosen = Some(load_net(fresh, &state.chosen, path)?);
+        optimizer = optimizer
+            .from_bytes(Bytes::from_bytes_vec(state.optimizer))
+            .map_err(|e| MmgpdError::File {
+                path: path.to_path_buf(),
+                problem: format!("has an unreadable optimizer state ({e}); delete it"),
+            })?;
         rows = state.rows;
     }
     for epoch in rows.len() + 1..=config.epochs {

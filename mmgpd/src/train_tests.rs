@@ -1,9 +1,10 @@
 use super::*;
 use crate::attempt::Outcome;
-use crate::dataset::ObjectData;
+use crate::dataset::{Example, ObjectData};
 use crate::objects::training_objects;
 use crate::views::ViewPair;
 use garla_grasps::PointCloud;
+use nalgebra::Vector3;
 
 /// A dataset of two objects whose clouds differ in shape (a ball, a flat plate) and whose
 /// labels follow the shape: the ball's candidates succeed for types 0, 2, 4, the plate's for

@@ -7,7 +7,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use garla_mmgpd::attempt::Outcome;
-use garla_mmgpd::dataset::{Dataset, build_dataset, load_cached};
+use garla_mmgpd::dataset::{Dataset, build_dataset, load_cached, type_positive_rates};
 use garla_mmgpd::objects::SizeClass;
 use garla_mmgpd::train::{EpochRow, Scores, Trained, train_resumable};
 use garla_mmgpd::{GraspType, MmgpdConfig};
@@ -86,19 +86,13 @@ fn class_summaries(data: &Dataset) -> Vec<ClassSummary> {
                 .copied()
                 .filter(|e| e.no_type_collides())
                 .collect();
-            let rates = |examples: &[&garla_mmgpd::dataset::Example]| -> [f64; 5] {
-                std::array::from_fn(|t| {
-                    examples.iter().filter(|e| e.labels()[t]).count() as f64
-                        / examples.len().max(1) as f64
-                })
-            };
             ClassSummary {
                 class,
                 objects: objects.len(),
                 candidates: all.len(),
-                positive_rates: rates(&all),
+                positive_rates: type_positive_rates(&all),
                 candidates_seed_rule: kept.len(),
-                seed_rule_positive_rates: rates(&kept),
+                seed_rule_positive_rates: type_positive_rates(&kept),
             }
         })
         .collect()

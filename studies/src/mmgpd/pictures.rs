@@ -8,7 +8,6 @@ use garla_mmgpd::attempt::Outcome;
 use garla_mmgpd::dataset::{Example, load_cached, object_scene};
 use garla_mmgpd::{GraspType, MmgpdConfig};
 use garla_render::{Frame, SceneRenderer, View};
-use nalgebra::{Matrix3, Vector3};
 use serde::Serialize;
 
 use crate::error::{Result, bail};
@@ -59,12 +58,7 @@ pub fn pictures(config: &MmgpdConfig, out: &Path, width: u32, height: u32) -> Re
         };
         let scene = object_scene(&config.dataset, index, &object.object)?;
         let e: &Example = &object.examples[k];
-        let c = Vector3::new(
-            f64::from(e.point[0]),
-            f64::from(e.point[1]),
-            f64::from(e.point[2]),
-        );
-        let rotation = Matrix3::from_fn(|r, col| f64::from(e.rotation[3 * r + col]));
+        let (c, rotation) = (e.point(), e.rotation());
         let mut renderer =
             SceneRenderer::new(scene.model().clone(), View::camera("side", width, height))?;
         let mut closed = None;
