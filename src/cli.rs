@@ -444,6 +444,34 @@ pub(crate) enum MmgpdCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Clears cluttered tables (§3.5): each system on the same piles, the arm carrying the
+    /// hand, the detector deciding; trials cached as they finish (a stopped run resumes);
+    /// prints success rate, attempts and removal rate per system, type usage, failure causes
+    /// and the per-pile differences from 5type with 95 % intervals.
+    Clutter {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Piles per system (over [clutter] piles).
+        #[arg(long)]
+        piles: Option<usize>,
+        /// The systems, comma-separated: 5type, 2type, 1type, geometric (5type first).
+        #[arg(long, value_delimiter = ',')]
+        systems: Option<Vec<String>>,
+        /// The detector file (over [clutter] detector).
+        #[arg(long)]
+        detector: Option<PathBuf>,
+        /// Your own objects: a folder of OBJ/STL meshes with an objects.toml of masses (over
+        /// [clutter.pile] objects_dir).
+        #[arg(long)]
+        objects: Option<PathBuf>,
+        /// Write the whole report (every trial) as JSON here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the report as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 #[derive(Debug, Subcommand)]

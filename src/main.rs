@@ -311,6 +311,42 @@ fn main() -> anyhow::Result<()> {
                 print!("{}", mmgpd::latency::latency_text(&report));
             }
         }
+        Command::Mmgpd {
+            command:
+                MmgpdCommand::Clutter {
+                    config,
+                    piles,
+                    systems,
+                    detector,
+                    objects,
+                    out,
+                    json,
+                },
+        } => {
+            let mut config = mmgpd::load_config(config.as_deref())?;
+            if let Some(p) = piles {
+                config.clutter.piles = p;
+            }
+            if let Some(s) = systems {
+                config.clutter.systems = s;
+            }
+            if let Some(d) = detector {
+                config.clutter.detector = d.display().to_string();
+            }
+            if let Some(o) = objects {
+                config.clutter.pile.objects_dir = o.display().to_string();
+            }
+            config.validate()?;
+            let report = mmgpd::clutter::clutter(&config, out.as_deref())?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&mmgpd::clutter::summary(&report))?
+                );
+            } else {
+                print!("{}", mmgpd::clutter::clutter_text(&report));
+            }
+        }
         Command::Atog {
             command: AtogCommand::Dataset { config },
         } => {

@@ -130,3 +130,89 @@ fn an_unknown_key_and_an_unknown_architecture_are_named() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("combo") && err.contains("separate"), "{err}");
 }
+
+#[test]
+fn a_tiny_clutter_run_reports_each_system_on_the_same_pile_and_resumes_from_its_cache() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("mmgpd.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[clutter]\npiles = 1\nsystems = [\"5type\", \"geometric\"]\nsamples = 40\n\
+             max_attempts = 3\ncache_dir = \"{}\"\n\n[clutter.pile]\ndropped = 2\nlarge = 0\n\n\
+             [clutter.views]\nwidth = 320\nheight = 240\n",
+            dir.path().join("trials").display()
+        ),
+    )
+    .unwrap();
+    let config = config.to_str().unwrap();
+    let out_file = dir.path().join("report.json");
+    let args = [
+        "mmgpd",
+        "clutter",
+        "--config",
+        config,
+        "--json",
+        "--out",
+        out_file.to_str().unwrap(),
+    ];
+    let out = garla(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let systems = report["systems"].as_array().unwrap();
+    let names: Vec<&str> = systems
+        .iter()
+        .map(|s| s["system"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["5type", "geometric"], "{report}");
+    for s in systems {
+        let attempts = s["attempts_per_pile"].as_f64().unwrap();
+        let success = s["success_rate"].as_f64().unwrap();
+        let removal = s["removal_rate"].as_f64().unwrap();
+        assert!((0.0..=3.0).contains(&attempts), "{s}");
+        assert!(
+            (0.0..=1.0).contains(&success) && (0.0..=1.0).contains(&removal),
+            "{s}"
+        );
+        let used: u64 = s["type_usage"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|n| n.as_u64().unwrap())
+            .sum();
+        assert_eq!(used as f64, attempts, "one type per attempt: {s}");
+    }
+    assert_eq!(report["paired"].as_array().unwrap().len(), 2, "{report}");
+    // The whole report names the same pile's objects for both systems.
+    let whole: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    let trials = whole["trials"].as_array().unwrap();
+    assert_eq!(trials.len(), 2);
+    assert_eq!(trials[0]["pile"], trials[1]["pile"]);
+    assert_eq!(
+        trials[0]["result"]["initial_objects"],
+        trials[1]["result"]["initial_objects"]
+    );
+    // A second call reads both trials back.
+    let again = garla(&args);
+    assert!(again.status.success());
+    let again: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(again["from_cache"], 2, "{again}");
+    assert_eq!(again["systems"], report["systems"]);
+    // An unknown system is named, with the known ones.
+    let bad = garla(&[
+        "mmgpd",
+        "clutter",
+        "--config",
+        config,
+        "--systems",
+        "5type,3type",
+    ]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("3type") && err.contains("geometric"), "{err}");
+}

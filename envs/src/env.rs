@@ -453,6 +453,13 @@ impl ManipulationEnv {
         let model = self.model.ffi();
         // SAFETY: `data` is this env's own mjData, borrowed only for this method.
         let data = unsafe { self.data.ffi_mut() };
-        crate::ik::solve(model, data, &self.robot, target, initial, options)
+        crate::ik::solve(
+            model,
+            data,
+            &crate::ik::ArmChain::of_robot(&self.robot),
+            target,
+            initial,
+            options,
+        )
     }
 }

@@ -5,8 +5,32 @@ use mujoco_rs::mujoco_c::{mj_comPos, mj_kinematics, mjData, mjModel};
 use nalgebra::{Matrix6, Vector6};
 
 use crate::EnvError;
-use crate::model::RobotIndex;
-use crate::osc::{Pose, arm_columns, site_jacobian};
+use crate::model::{JointIndex, RobotIndex};
+use crate::osc::{Pose, site_jacobian};
+
+/// The joints the solver moves and the site it places: the GARLA robot's arm and `ee`
+/// ([`ArmChain::of_robot`]), or the arm carrying the adaptive hand and its palm
+/// (`arm_hand::ArmHand`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ArmChain {
+    /// The six arm joints, base first.
+    pub arm: [JointIndex; 6],
+    /// The site placed at the target.
+    pub ee_site: usize,
+    /// The model's degrees of freedom (the Jacobian's width).
+    pub nv: usize,
+}
+
+impl ArmChain {
+    /// The GARLA robot's arm and end-effector site.
+    pub fn of_robot(robot: &RobotIndex) -> Self {
+        ArmChain {
+            arm: robot.arm,
+            ee_site: robot.ee_site,
+            nv: robot.nv,
+        }
+    }
+}
 
 /// Settings of the solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -35,13 +59,13 @@ impl Default for IkOptions {
     }
 }
 
-/// Finds arm joint positions that put the end-effector site at `target`, starting from
+/// Finds arm joint positions that put the chain's site at `target`, starting from
 /// `initial`. Overwrites the arm's `qpos` and the kinematics in `data`; the other joints keep
 /// their positions. Returns the joint positions, within the joint limits.
 pub fn solve(
     model: &mjModel,
     data: &mut mjData,
-    robot: &RobotIndex,
+    robot: &ArmChain,
     target: &Pose,
     initial: [f64; 6],
     options: &IkOptions,
@@ -81,7 +105,7 @@ pub fn solve(
         }
         // SAFETY: as above.
         unsafe { site_jacobian(model, data, robot.ee_site, &mut jac_full) };
-        let jac = arm_columns(&jac_full, nv, robot);
+        let jac = Matrix6::from_fn(|r, c| jac_full[r * nv + robot.arm[c].dof]);
         let damped = jac * jac.transpose() + Matrix6::identity() * options.damping.powi(2);
         let Some(solved) = damped.cholesky().map(|c| c.solve(&error)) else {
             break;

@@ -5,6 +5,7 @@
 //! fixed grasp candidate set (depth views, GEN, reachability, cache) is [`candidates`].
 
 pub mod adaptive_hand;
+pub mod arm_hand;
 pub mod bench;
 pub mod candidates;
 mod config;

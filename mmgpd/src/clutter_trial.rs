@@ -32,7 +32,7 @@ pub struct Proposal {
 }
 
 /// Why a grasp failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FailureCause {
     /// More than one object was lifted or disturbed at once (the seed's common failure).
@@ -66,6 +66,9 @@ pub enum GraspResult {
 pub trait ClutterWorld {
     /// Objects still on the table.
     fn objects_left(&self) -> usize;
+    /// Objects carried off to the bin so far (an object knocked off the table is neither
+    /// left nor removed).
+    fn objects_removed(&self) -> usize;
     /// Views the scene, generates candidates from `samples` GEN samples and returns the
     /// (candidate, type) pairs of the system's types, most probable first.
     fn propose(&mut self, samples: usize) -> Result<Vec<Proposal>, MmgpdError>;
@@ -77,7 +80,7 @@ pub trait ClutterWorld {
 }
 
 /// Why a trial ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
     /// Every object was removed.
@@ -110,6 +113,8 @@ pub struct TrialResult {
     pub initial_objects: usize,
     /// Objects on the table at the end.
     pub objects_left: usize,
+    /// Objects carried to the bin.
+    pub objects_removed: usize,
     /// Every executed grasp, in order.
     pub attempts: Vec<AttemptRecord>,
     /// Decisions that found no reachable grasp.
@@ -129,9 +134,9 @@ impl TrialResult {
         successes as f64 / self.attempts.len().max(1) as f64
     }
 
-    /// Objects removed over objects at the start (the seed's removal rate).
+    /// Objects carried to the bin over objects at the start (the seed's removal rate).
     pub fn removal_rate(&self) -> f64 {
-        (self.initial_objects - self.objects_left) as f64 / self.initial_objects.max(1) as f64
+        self.objects_removed as f64 / self.initial_objects.max(1) as f64
     }
 
     /// Executed grasps per type, in the seed's order (its type-usage histogram).
@@ -217,6 +222,7 @@ pub fn run_trial(
     Ok(TrialResult {
         initial_objects,
         objects_left: world.objects_left(),
+        objects_removed: world.objects_removed(),
         attempts,
         unreachable_decisions,
         stop,

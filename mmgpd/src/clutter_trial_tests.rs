@@ -5,6 +5,7 @@ use super::*;
 /// and execution results taken from `results` in turn (a success removes one object).
 struct Scripted {
     objects: usize,
+    removed: usize,
     grasp_type: GraspType,
     proposals: usize,
     reachable_from: usize,
@@ -19,6 +20,7 @@ impl Scripted {
     fn new(objects: usize, results: Vec<GraspResult>) -> Self {
         Scripted {
             objects,
+            removed: 0,
             grasp_type: GraspType::Pincher,
             proposals: 30,
             reachable_from: 0,
@@ -34,6 +36,10 @@ impl Scripted {
 impl ClutterWorld for Scripted {
     fn objects_left(&self) -> usize {
         self.objects
+    }
+
+    fn objects_removed(&self) -> usize {
+        self.removed
     }
 
     fn propose(&mut self, samples: usize) -> Result<Vec<Proposal>, MmgpdError> {
@@ -64,6 +70,7 @@ impl ClutterWorld for Scripted {
         };
         if let GraspResult::Success { objects } = &result {
             self.objects -= objects.len();
+            self.removed += objects.len();
         }
         Ok(result)
     }

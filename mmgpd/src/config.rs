@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
+use crate::clutter::ClutterConfig;
 use crate::dataset::DatasetConfig;
 use crate::train::TrainConfig;
 
@@ -17,6 +18,8 @@ pub struct MmgpdConfig {
     pub dataset: DatasetConfig,
     /// The detector's training.
     pub train: TrainConfig,
+    /// The clutter-clearing benchmark.
+    pub clutter: ClutterConfig,
 }
 
 impl MmgpdConfig {
@@ -40,7 +43,8 @@ impl MmgpdConfig {
     /// Checks every table.
     pub fn validate(&self) -> Result<(), MmgpdError> {
         self.dataset.validate()?;
-        self.train.validate()
+        self.train.validate()?;
+        self.clutter.validate()
     }
 }
 

@@ -6,7 +6,9 @@
 #![warn(missing_docs)]
 
 pub mod attempt;
+pub mod clutter;
 pub mod clutter_trial;
+pub mod clutter_world;
 pub mod config;
 pub mod dataset;
 pub mod decide;

@@ -1,10 +1,13 @@
 //! A clutter pile (§3.5; issue 25 item 7): small and medium held-out objects dropped from a box
 //! above the table's centre and settled, and large ones placed upright in a ring round the
-//! pile, all drawn from one seed, so that every system of a comparison faces the same pile.
+//! pile, all drawn from one seed, so that every system of a comparison faces the same pile,
+//! in the scene of the arm carrying the hand (`garla_envs::arm_hand`).
 
+use std::path::Path;
 use std::sync::Arc;
 
-use garla_envs::adaptive_hand::{HandData, load_hand_scene_with};
+use garla_envs::adaptive_hand::HandData;
+use garla_envs::arm_hand::{ARM_HOME, ArmHand, load_arm_hand_scene};
 use garla_envs::model::find;
 use mujoco_rs::prelude::*;
 use nalgebra::UnitQuaternion;
@@ -14,6 +17,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
+use crate::mesh_folder::load_mesh_folder;
 use crate::objects::{ObjectSpec, SizeClass, held_out_objects};
 
 /// The drop box's mocap body.
@@ -42,6 +46,9 @@ pub struct PileConfig {
     pub family_size: usize,
     /// The held-out family's seed.
     pub family_seed: u64,
+    /// A user's own objects instead of the held-out family: a folder of OBJ/STL meshes and
+    /// its `objects.toml` (`crate::mesh_folder`); empty for the held-out family.
+    pub objects_dir: String,
 }
 
 impl Default for PileConfig {
@@ -55,6 +62,7 @@ impl Default for PileConfig {
             settle_seconds: 2.0,
             family_size: 60,
             family_seed: 0,
+            objects_dir: String::new(),
         }
     }
 }
@@ -120,7 +128,7 @@ pub struct Pile {
     pub objects: Vec<ObjectSpec>,
     /// The scene.
     pub model: Arc<MjModel>,
-    /// The state once settled (the hand parked two metres up).
+    /// The state once settled (the arm parked at `ARM_HOME`).
     pub settled: HandData,
     /// Each object's body index.
     pub bodies: Vec<usize>,
@@ -148,15 +156,25 @@ impl Pile {
 pub fn build_pile(config: &PileConfig, seed: u64) -> Result<Pile, MmgpdError> {
     config.validate()?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9113);
-    let family = held_out_objects(config.family_size, config.family_seed);
+    let (family, source) = if config.objects_dir.is_empty() {
+        (
+            held_out_objects(config.family_size, config.family_seed),
+            format!("the held-out family of {}", config.family_size),
+        )
+    } else {
+        (
+            load_mesh_folder(Path::new(&config.objects_dir))?,
+            format!("the folder {}", config.objects_dir),
+        )
+    };
     let mut pick = |wanted: &dyn Fn(SizeClass) -> bool, n: usize, what: &str| {
         let mut pool: Vec<&ObjectSpec> = family.iter().filter(|o| wanted(o.class)).collect();
         if pool.len() < n {
             return Err(MmgpdError::config(
-                "pile.family_size",
+                "pile.dropped",
                 format!(
-                    "the held-out family of {} has {} {what} objects, the pile needs {n}",
-                    config.family_size,
+                    "{source} has {} {what} objects, the pile needs {n}: lower pile.dropped or \
+                     pile.large, or add objects",
                     pool.len()
                 ),
             ));
@@ -233,7 +251,7 @@ pub fn build_pile(config: &PileConfig, seed: u64) -> Result<Pile, MmgpdError> {
     bodies.push_str(&format!(
         r#"<body name="{BOX_BODY}" mocap="true">{walls}</body>"#
     ));
-    let model = load_hand_scene_with(&assets, &bodies, &files)
+    let model = load_arm_hand_scene(&assets, &bodies, &files)
         .map_err(|e| MmgpdError::object("pile", e.to_string()))?;
     let body_ids = (0..objects.len())
         .map(|i| {
@@ -245,7 +263,9 @@ pub fn build_pile(config: &PileConfig, seed: u64) -> Result<Pile, MmgpdError> {
         .map_err(|e| MmgpdError::Hand(e.to_string()))?;
     let box_mocap = model.body_mocapid()[box_body] as usize;
     let mut data = MjData::new(model.clone());
-    data.mocap_pos_mut()[0] = [0.0, 0.0, 2.0];
+    ArmHand::new(&model)
+        .map_err(|e| MmgpdError::Hand(e.to_string()))?
+        .place(&mut data, ARM_HOME);
     data.forward();
     let steps = (config.settle_seconds / model.opt().timestep).round() as usize;
     for _ in 0..steps {
@@ -275,7 +295,9 @@ pub fn build_pile(config: &PileConfig, seed: u64) -> Result<Pile, MmgpdError> {
             return Err(MmgpdError::object(
                 &objects[i].name,
                 format!(
-                    "in pile {seed}, it left the table's ±{:.2} × ±{:.2} m again after being put                      back {PUT_BACK_ROUNDS} times (now at ({x:.3}, {y:.3}, {z:.3})): enlarge                      pile.table_half or shrink pile.box_half",
+                    "in pile {seed}, it left the table's ±{:.2} × ±{:.2} m again after being put \
+                     back {PUT_BACK_ROUNDS} times (now at ({x:.3}, {y:.3}, {z:.3})): enlarge \
+                     pile.table_half or shrink pile.box_half",
                     config.table_half[0], config.table_half[1]
                 ),
             ));

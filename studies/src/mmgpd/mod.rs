@@ -16,6 +16,7 @@ use serde::Serialize;
 
 use crate::error::{Context, Result};
 
+pub mod clutter;
 pub mod latency;
 pub mod pictures;
 
