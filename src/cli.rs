@@ -444,6 +444,46 @@ pub(crate) enum MmgpdCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Scores a trained detector on singulated held-out objects (shapes it never trained on),
+    /// labelled by the dataset's protocol: accuracy, precision, F1, the majority baseline and
+    /// each type's mean predicted probability beside its positive rate, as JSON.
+    HeldOut {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The detector file.
+        #[arg(
+            long,
+            default_value = "docs/results/mmgpd/train/combined-random-seed0.detector"
+        )]
+        detector: PathBuf,
+        /// Held-out objects to label.
+        #[arg(long, default_value_t = 12)]
+        objects: usize,
+        /// View pairs per object.
+        #[arg(long, default_value_t = 4)]
+        view_pairs: usize,
+    },
+    /// Draws chapter 3's pictures from the committed results: per-type accuracy beside the
+    /// seed's Table 3.1, clutter outcomes beside its Table 3.3, 5type's type usage beside its
+    /// histogram.
+    Figures {
+        /// A `garla mmgpd train` report.
+        #[arg(
+            long,
+            default_value = "docs/results/mmgpd/train/combined-random-seed0.json"
+        )]
+        train: PathBuf,
+        /// A `garla mmgpd held-out` report.
+        #[arg(long, default_value = "docs/results/mmgpd/held-out-check.json")]
+        held_out: PathBuf,
+        /// A `garla mmgpd clutter --out` report.
+        #[arg(long, default_value = "docs/results/mmgpd/clutter/report.json")]
+        clutter: PathBuf,
+        /// The folder the PNGs are written to.
+        #[arg(long, default_value = "docs/results/mmgpd/figures")]
+        out_dir: PathBuf,
+    },
     /// Clears cluttered tables (§3.5): each system on the same piles, the arm carrying the
     /// hand, the detector deciding; trials cached as they finish (a stopped run resumes);
     /// prints success rate, attempts and removal rate per system, type usage, failure causes
@@ -465,6 +505,9 @@ pub(crate) enum MmgpdCommand {
         /// [clutter.pile] objects_dir).
         #[arg(long)]
         objects: Option<PathBuf>,
+        /// Report the trials already cached, running none (a run still going, so far).
+        #[arg(long)]
+        cached_only: bool,
         /// Write the whole report (every trial) as JSON here.
         #[arg(long)]
         out: Option<PathBuf>,

@@ -313,12 +313,39 @@ fn main() -> anyhow::Result<()> {
         }
         Command::Mmgpd {
             command:
+                MmgpdCommand::Figures {
+                    train,
+                    held_out,
+                    clutter,
+                    out_dir,
+                },
+        } => {
+            for path in mmgpd::figures::figures(&train, &held_out, &clutter, &out_dir)? {
+                println!("{}", path.display());
+            }
+        }
+        Command::Mmgpd {
+            command:
+                MmgpdCommand::HeldOut {
+                    config,
+                    detector,
+                    objects,
+                    view_pairs,
+                },
+        } => {
+            let config = mmgpd::load_config(config.as_deref())?;
+            let report = mmgpd::held_out::held_out(&config, &detector, objects, view_pairs)?;
+            println!("{}", serde_json::to_string(&report)?);
+        }
+        Command::Mmgpd {
+            command:
                 MmgpdCommand::Clutter {
                     config,
                     piles,
                     systems,
                     detector,
                     objects,
+                    cached_only,
                     out,
                     json,
                 },
@@ -337,7 +364,7 @@ fn main() -> anyhow::Result<()> {
                 config.clutter.pile.objects_dir = o.display().to_string();
             }
             config.validate()?;
-            let report = mmgpd::clutter::clutter(&config, out.as_deref())?;
+            let report = mmgpd::clutter::clutter(&config, cached_only, out.as_deref())?;
             if json {
                 println!(
                     "{}",

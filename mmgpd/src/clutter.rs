@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use garla_grasps::GenConfig;
-use garla_support::cache_file::load_or_build;
+use garla_support::cache_file::{read_cache, write_cache};
 use garla_support::hash::Fnv1a;
 use garla_support::stats::paired_interval;
 use serde::{Deserialize, Serialize};
@@ -279,7 +279,7 @@ pub struct PairedDifference {
 /// What `garla mmgpd clutter` reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct ClutterReport {
-    /// Piles per system.
+    /// Piles reported (every pile asked for, unless only the cached trials were).
     pub piles: usize,
     /// The detector used.
     pub detector: String,
@@ -375,11 +375,62 @@ fn paired(rows: &[TrialRow], systems: &[System]) -> Vec<PairedDifference> {
     out
 }
 
+/// Runs `system` on pile `pile` (built once into `built` for all the systems of a pile).
+fn run_one(
+    config: &ClutterConfig,
+    generator: &GenConfig,
+    detector: &TrainedDetector,
+    geometry: &HandGeometry,
+    pile: u64,
+    built: &mut Option<crate::pile::Pile>,
+    system: System,
+) -> Result<TrialRow, MmgpdError> {
+    let t = Instant::now();
+    if built.is_none() {
+        *built = Some(build_pile(&config.pile, pile)?);
+    }
+    let scorer = match system {
+        System::Geometric => Scorer::ClosingPoints,
+        _ => Scorer::Detector(detector),
+    };
+    let parts = WorldParts {
+        geometry,
+        scorer,
+        generator: generator.clone(),
+        min_closing_points: config.min_closing_points,
+        types: system.types(),
+        views: config.views.clone(),
+        robot: config.robot.clone(),
+    };
+    let mut world = MujocoClutterWorld::new(
+        built.as_ref().expect("built above"),
+        &config.pile,
+        pile,
+        parts,
+    )?;
+    let rules = TrialRules {
+        samples: config.samples,
+        max_attempts: config.max_attempts,
+    };
+    let result = run_trial(&mut world, &rules)?;
+    Ok(TrialRow {
+        system,
+        pile,
+        result,
+        details: world.details().to_vec(),
+        reach: world.reach_counts(),
+        put_back: world.put_back(),
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
 /// Runs (or loads from the cache) every system on `config.piles` piles, `progress` told of
-/// each finished trial, and reports. GEN's other settings are `generator`'s (the dataset's).
+/// each finished trial, and reports; with `cached_only`, only the trials already cached (a run
+/// still going, reported so far). GEN's other settings are `generator`'s (the dataset's).
 pub fn run_clutter(
     config: &ClutterConfig,
     generator: &GenConfig,
+    cached_only: bool,
     progress: &(dyn Fn(&TrialRow, bool) + Sync),
 ) -> Result<ClutterReport, MmgpdError> {
     config.validate()?;
@@ -414,45 +465,26 @@ pub fn run_clutter(
                 let path = Path::new(&config.cache_dir)
                     .join(format!("{}-pile{pile:05}.bin", system.name()));
                 let key = config.trial_key(detector_hash, generator, system);
-                let (row, cached) = load_or_build(&path, FORMAT, &key, "this trial", || {
-                    let t = Instant::now();
-                    if built.is_none() {
-                        built = Some(build_pile(&config.pile, pile)?);
+                let found = read_cache::<TrialRow>(&path, FORMAT, &key, "this trial").map_err(
+                    |e| MmgpdError::File {
+                        path: e.path,
+                        problem: format!(
+                            "{} (a changed [clutter] config needs a clutter.cache_dir of its own)",
+                            e.problem
+                        ),
+                    },
+                )?;
+                let (row, cached) = match found {
+                    Some(row) => (row, true),
+                    None if cached_only => continue,
+                    None => {
+                        let row = run_one(
+                            config, generator, detector, geometry, pile, &mut built, system,
+                        )?;
+                        write_cache(&path, FORMAT, &key, &row)?;
+                        (row, false)
                     }
-                    let scorer = match system {
-                        System::Geometric => Scorer::ClosingPoints,
-                        _ => Scorer::Detector(detector),
-                    };
-                    let parts = WorldParts {
-                        geometry,
-                        scorer,
-                        generator: generator.clone(),
-                        min_closing_points: config.min_closing_points,
-                        types: system.types(),
-                        views: config.views.clone(),
-                        robot: config.robot.clone(),
-                    };
-                    let mut world = MujocoClutterWorld::new(
-                        built.as_ref().expect("built above"),
-                        &config.pile,
-                        pile,
-                        parts,
-                    )?;
-                    let rules = TrialRules {
-                        samples: config.samples,
-                        max_attempts: config.max_attempts,
-                    };
-                    let result = run_trial(&mut world, &rules)?;
-                    Ok::<_, MmgpdError>(TrialRow {
-                        system,
-                        pile,
-                        result,
-                        details: world.details().to_vec(),
-                        reach: world.reach_counts(),
-                        put_back: world.put_back(),
-                        seconds: t.elapsed().as_secs_f64(),
-                    })
-                })?;
+                };
                 progress(&row, cached);
                 rows.push((row, cached));
             }
@@ -470,8 +502,11 @@ pub fn run_clutter(
             )
         })
         .collect();
+    let mut reported: Vec<u64> = trials.iter().map(|r| r.pile).collect();
+    reported.sort_unstable();
+    reported.dedup();
     Ok(ClutterReport {
-        piles: config.piles,
+        piles: reported.len(),
         detector: config.detector.clone(),
         systems: summaries,
         paired: paired(&trials, &systems),

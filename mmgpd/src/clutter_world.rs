@@ -16,13 +16,12 @@ use garla_envs::adaptive_hand::{HandData, HandGrip, SPREAD_ACTUATOR, SpreadJoint
 use garla_envs::arm_hand::{ARM_HOME, ArmHand, BIN_CENTRE, BIN_HALF, BIN_HEIGHT};
 use garla_envs::ik::IkOptions;
 use garla_envs::osc::Pose;
-use garla_envs::perception::{CameraConfig, ray_directions};
+use garla_envs::perception::CameraConfig;
 use garla_grasps::{GenConfig, KdTree, PointCloud};
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
@@ -30,9 +29,8 @@ use crate::clutter_trial::{ClutterWorld, FailureCause, GraspResult, Proposal};
 use crate::decide::{Decision, DecisionConfig, Scorer, decide};
 use crate::grasp_type::GraspType;
 use crate::hand_geometry::HandGeometry;
-use crate::objects::OBJECT_GROUP;
 use crate::pile::{Pile, PileConfig};
-use crate::views::PAIR_ANGLE_DEG;
+use crate::views::{PAIR_ANGLE_DEG, ViewPose, cast_view};
 
 /// The scene's two cameras: 54° apart in azimuth round the table's centre.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -301,51 +299,40 @@ impl<'a> MujocoClutterWorld<'a> {
 
     /// The two views of the objects on the table, fused, with each point's object.
     fn capture(&mut self) -> Result<(PointCloud, Vec<usize>), MmgpdError> {
-        let v = &self.views;
+        let v = self.views.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ (self.decisions << 20) ^ 0xc1u64);
-        let noise = Normal::new(0.0, v.depth_noise.max(0.0)).expect("a finite noise");
         let camera = CameraConfig {
             offset: [0.0; 3],
             width: v.width,
             height: v.height,
             fov_y_deg: v.fov_y_deg,
         };
-        let mut group = [0u8; 6];
-        group[OBJECT_GROUP] = 1;
-        let centre = Vector3::new(0.0, 0.0, 0.05);
+        let on_table: Vec<bool> = (0..self.pile.objects.len())
+            .map(|i| self.on_table(i))
+            .collect();
+        let model = self.pile.model.clone();
+        let object_of_geom = |geom: usize| self.object_of_body[model.geom_bodyid()[geom] as usize];
+        let object_of_geom: Vec<Option<usize>> = (0..model.ffi().ngeom as usize)
+            .map(object_of_geom)
+            .collect();
         let (mut points, mut owners, mut origins) = (Vec::new(), Vec::new(), Vec::new());
         for azimuth in [v.azimuth_deg, v.azimuth_deg + PAIR_ANGLE_DEG] {
-            let (a, e) = (azimuth.to_radians(), v.elevation_deg.to_radians());
-            let origin =
-                centre + v.distance * Vector3::new(e.cos() * a.cos(), e.cos() * a.sin(), e.sin());
-            let directions = ray_directions(&camera, origin, centre);
-            let (hits, distances) = self.data.multi_ray(
-                &origin.into(),
-                &directions,
-                Some(&group),
-                true,
-                None,
-                4.0 * v.distance,
-                None,
+            let view = cast_view(
+                &mut self.data,
+                &ViewPose {
+                    centre: Vector3::new(0.0, 0.0, 0.05),
+                    distance: v.distance,
+                    azimuth_deg: azimuth,
+                    elevation_deg: v.elevation_deg,
+                },
+                &camera,
+                v.depth_noise,
+                &mut rng,
+                &mut |geom| object_of_geom[geom].is_some_and(|o| on_table[o]),
             );
-            for ((hit, &d), dir) in hits.iter().zip(&distances).zip(&directions) {
-                let Some(geom) = hit else { continue };
-                let body = self.pile.model.geom_bodyid()[*geom as usize] as usize;
-                let Some(object) = self.object_of_body[body] else {
-                    continue;
-                };
-                if d < 0.0 || !self.on_table(object) {
-                    continue;
-                }
-                let depth = d + if v.depth_noise > 0.0 {
-                    noise.sample(&mut rng)
-                } else {
-                    0.0
-                };
-                points.push(origin + Vector3::from(*dir) * depth);
-                owners.push(object);
-            }
-            origins.push(origin);
+            owners.extend(view.geoms.iter().map(|&g| object_of_geom[g].expect("kept")));
+            points.extend(view.points);
+            origins.push(view.origin);
         }
         let cloud = PointCloud::new(points, origins)
             .map_err(|e| MmgpdError::object("pile", format!("the cameras see no object: {e}")))?;

@@ -365,6 +365,58 @@ mod tests {
     }
 
     #[test]
+    fn a_pile_of_a_users_own_meshes_is_built_and_too_few_of_them_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        // Two 4 cm cubes as OBJ files, in millimetres.
+        let mut cube = String::new();
+        for x in [-20, 20] {
+            for y in [-20, 20] {
+                for z in [-20, 20] {
+                    cube.push_str(&format!("v {x} {y} {z}\n"));
+                }
+            }
+        }
+        for f in [
+            "1 2 4 3", "5 7 8 6", "1 5 6 2", "3 4 8 7", "1 3 7 5", "2 6 8 4",
+        ] {
+            cube.push_str(&format!("f {f}\n"));
+        }
+        std::fs::write(dir.path().join("a.obj"), &cube).unwrap();
+        std::fs::write(dir.path().join("b.obj"), &cube).unwrap();
+        std::fs::write(
+            dir.path().join("objects.toml"),
+            "[[object]]\nfile = \"a.obj\"\nmass = 0.1\nscale = 0.001\n\n\
+             [[object]]\nfile = \"b.obj\"\nmass = 0.2\nscale = 0.001\n",
+        )
+        .unwrap();
+        let config = PileConfig {
+            dropped: 2,
+            large: 0,
+            objects_dir: dir.path().display().to_string(),
+            ..PileConfig::default()
+        };
+        let pile = build_pile(&config, 1).unwrap();
+        let mut masses: Vec<f64> = pile.objects.iter().map(|o| o.mass).collect();
+        masses.sort_by(f64::total_cmp);
+        assert_eq!(masses, [0.1, 0.2]);
+        for p in pile.positions() {
+            assert!(p[0].abs() < 0.4 && p[1].abs() < 0.4 && p[2] > 0.0, "{p:?}");
+        }
+        let three = PileConfig {
+            dropped: 3,
+            ..config
+        };
+        let Err(err) = build_pile(&three, 1) else {
+            panic!("a pile of three was built from two objects");
+        };
+        let err = err.to_string();
+        assert!(
+            err.contains("pile.dropped") && err.contains("has 2"),
+            "{err}"
+        );
+    }
+
+    #[test]
     fn a_pile_that_does_not_fit_the_table_is_named() {
         let config = PileConfig {
             table_half: [0.25, 0.4],

@@ -383,6 +383,62 @@ fn evaluate(net: &Detector, part: &[Encoded], device: &Device) -> Scores {
     score(&probabilities, &labels)
 }
 
+/// A trained detector scored on every candidate of a dataset it did not train on (e.g.
+/// held-out shapes), beside the majority baseline, with each type's mean predicted
+/// probability set against its share of positive labels (how far it is calibrated).
+#[derive(Debug, Clone, Serialize)]
+pub struct DetectorCheck {
+    /// Candidates scored (those whose crop held enough points).
+    pub candidates: usize,
+    /// The scores at threshold 0.5.
+    pub scores: Scores,
+    /// The accuracy of predicting each type's more common label everywhere.
+    pub majority_accuracy: f64,
+    /// Each type's mean predicted success probability, in the seed's order.
+    pub mean_probability: [f64; TYPES],
+    /// Each type's share of positive labels.
+    pub positive_rate: [f64; TYPES],
+}
+
+/// Scores `detector` on every candidate of `dataset`, its crops drawn from `seed`.
+pub fn check_detector(
+    detector: &TrainedDetector,
+    dataset: &Dataset,
+    seed: u64,
+) -> Result<DetectorCheck, MmgpdError> {
+    let config = TrainConfig {
+        branch: detector.branch.clone(),
+        crop: detector.crop,
+        seed,
+        ..TrainConfig::default()
+    };
+    let all: Vec<(usize, usize)> = dataset
+        .objects
+        .iter()
+        .enumerate()
+        .flat_map(|(o, object)| (0..object.examples.len()).map(move |i| (o, i)))
+        .collect();
+    let mut too_few = 0;
+    let encoded = encode(dataset, &all, &config, &mut too_few)?;
+    let device = Device::flex();
+    let mut probabilities = Vec::with_capacity(encoded.len());
+    for chunk in encoded.chunks(64) {
+        let plans: Vec<&GroupingPlan> = chunk.iter().map(|e| &e.plan).collect();
+        probabilities.extend(detector.net.probabilities(&plans, &device));
+    }
+    let labels: Vec<[bool; TYPES]> = encoded.iter().map(|e| e.labels).collect();
+    let n = encoded.len().max(1) as f64;
+    Ok(DetectorCheck {
+        candidates: encoded.len(),
+        scores: score(&probabilities, &labels),
+        majority_accuracy: majority_accuracy(&encoded),
+        mean_probability: std::array::from_fn(|t| {
+            probabilities.iter().map(|p| f64::from(p[t])).sum::<f64>() / n
+        }),
+        positive_rate: std::array::from_fn(|t| labels.iter().filter(|l| l[t]).count() as f64 / n),
+    })
+}
+
 /// Trains a fresh detector on `dataset` by `config`, calling `progress` after each epoch with
 /// every epoch so far.
 pub fn train(

@@ -103,45 +103,28 @@ pub fn capture_pair(
     object: &str,
 ) -> Result<ViewPair, MmgpdError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let noise = Normal::new(0.0, config.depth_noise).expect("validated noise");
     let camera = CameraConfig {
         offset: [0.0; 3],
         width: config.width,
         height: config.height,
         fov_y_deg: config.fov_y_deg,
     };
-    let mut group = [0u8; 6];
-    group[OBJECT_GROUP] = 1;
     let mut clouds = Vec::with_capacity(2);
     for azimuth in [azimuth_deg, azimuth_deg + PAIR_ANGLE_DEG] {
-        let (a, e) = (azimuth.to_radians(), elevation_deg.to_radians());
-        let origin =
-            centre + config.distance * Vector3::new(e.cos() * a.cos(), e.cos() * a.sin(), e.sin());
-        let directions = ray_directions(&camera, origin, centre);
-        let (hits, distances) = data.multi_ray(
-            &origin.into(),
-            &directions,
-            Some(&group),
-            true,
-            None,
-            4.0 * config.distance,
-            None,
+        let view = cast_view(
+            data,
+            &ViewPose {
+                centre,
+                distance: config.distance,
+                azimuth_deg: azimuth,
+                elevation_deg,
+            },
+            &camera,
+            config.depth_noise,
+            &mut rng,
+            &mut |_| true,
         );
-        let points: Vec<Vector3<f64>> = hits
-            .iter()
-            .zip(&distances)
-            .zip(&directions)
-            .filter(|((hit, d), _)| hit.is_some() && **d >= 0.0)
-            .map(|((_, d), dir)| {
-                let depth = d + if config.depth_noise > 0.0 {
-                    noise.sample(&mut rng)
-                } else {
-                    0.0
-                };
-                origin + Vector3::from(*dir) * depth
-            })
-            .collect();
-        if points.is_empty() {
+        if view.points.is_empty() {
             return Err(MmgpdError::object(
                 object,
                 format!(
@@ -150,7 +133,7 @@ pub fn capture_pair(
                 ),
             ));
         }
-        clouds.push((points, origin));
+        clouds.push((view.points, view.origin));
     }
     let (second, second_origin) = clouds.pop().expect("two views");
     let (first, first_origin) = clouds.pop().expect("two views");
@@ -164,4 +147,83 @@ pub fn capture_pair(
         first: cloud(first, vec![first_origin])?,
         fused: cloud(fused_points, vec![first_origin, second_origin])?,
     })
+}
+
+/// Where a camera stands: `distance` from `centre` at an azimuth and an elevation, looking at
+/// `centre`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewPose {
+    /// The point looked at, world frame.
+    pub centre: Vector3<f64>,
+    /// The camera's distance from it, metres.
+    pub distance: f64,
+    /// Azimuth, degrees (0: from +x).
+    pub azimuth_deg: f64,
+    /// Elevation above the table, degrees.
+    pub elevation_deg: f64,
+}
+
+/// One camera's view of the objects' geom group: where it stood, and its kept hits' points
+/// with the geom each one hit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraView {
+    /// The camera's origin, world frame.
+    pub origin: Vector3<f64>,
+    /// The kept hits' points, world frame, with depth noise.
+    pub points: Vec<Vector3<f64>>,
+    /// The geom each point is on.
+    pub geoms: Vec<usize>,
+}
+
+/// Casts one camera at `pose` through `camera`'s rays (one per pixel), seeing the objects'
+/// geom group only; keeps the hits whose geom `keep` accepts, each depth with Gaussian noise of
+/// standard deviation `depth_noise` drawn from `rng` (one draw per kept hit, in ray order).
+pub fn cast_view(
+    data: &mut HandData,
+    pose: &ViewPose,
+    camera: &CameraConfig,
+    depth_noise: f64,
+    rng: &mut ChaCha8Rng,
+    keep: &mut dyn FnMut(usize) -> bool,
+) -> CameraView {
+    let noise = Normal::new(0.0, depth_noise.max(0.0)).expect("a finite noise");
+    let mut group = [0u8; 6];
+    group[OBJECT_GROUP] = 1;
+    let (a, e) = (
+        pose.azimuth_deg.to_radians(),
+        pose.elevation_deg.to_radians(),
+    );
+    let origin =
+        pose.centre + pose.distance * Vector3::new(e.cos() * a.cos(), e.cos() * a.sin(), e.sin());
+    let directions = ray_directions(camera, origin, pose.centre);
+    let (hits, distances) = data.multi_ray(
+        &origin.into(),
+        &directions,
+        Some(&group),
+        true,
+        None,
+        4.0 * pose.distance,
+        None,
+    );
+    let (mut points, mut geoms) = (Vec::new(), Vec::new());
+    for ((hit, &d), dir) in hits.iter().zip(&distances).zip(&directions) {
+        let Some(geom) = hit.map(|g| g as usize) else {
+            continue;
+        };
+        if d < 0.0 || !keep(geom) {
+            continue;
+        }
+        let depth = d + if depth_noise > 0.0 {
+            noise.sample(rng)
+        } else {
+            0.0
+        };
+        points.push(origin + Vector3::from(*dir) * depth);
+        geoms.push(geom);
+    }
+    CameraView {
+        origin,
+        points,
+        geoms,
+    }
 }

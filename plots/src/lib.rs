@@ -1,9 +1,11 @@
 //! Pictures for garla's reports, drawn with plotters into an RGB buffer and written as PNG:
-//! learning curves ([`draw_curves`]), grasp label maps ([`draw_label_map`]) and grids of
-//! metric panels against the training-set size ([`draw_panels`]).
+//! learning curves ([`draw_curves`]), grasp label maps ([`draw_label_map`]), grids of
+//! metric panels against the training-set size ([`draw_panels`]) and grouped bar charts
+//! ([`draw_bars`]).
 
 #![warn(missing_docs)]
 
+mod bars;
 mod curves;
 mod label_map;
 mod panels;
@@ -11,6 +13,7 @@ mod panels;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
+pub use bars::{BarChart, BarSeries, draw_bars};
 pub use curves::{Curve, draw_curves};
 pub use label_map::{draw_label_map, label_colour};
 pub use panels::{Panel, PanelLine, PanelPoint, draw_panels};

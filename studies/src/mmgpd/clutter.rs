@@ -51,8 +51,13 @@ pub fn summary(report: &ClutterReport) -> ClutterSummary<'_> {
     }
 }
 
-/// Runs the benchmark of `config.clutter` and writes the whole report to `out`, if given.
-pub fn clutter(config: &MmgpdConfig, out: Option<&Path>) -> Result<ClutterReport> {
+/// Runs the benchmark of `config.clutter` (with `cached_only`, reports the trials cached so
+/// far) and writes the whole report to `out`, if given.
+pub fn clutter(
+    config: &MmgpdConfig,
+    cached_only: bool,
+    out: Option<&Path>,
+) -> Result<ClutterReport> {
     let c = &config.clutter;
     let total = (c.piles * c.systems.len()) as u64;
     let bar = if std::io::stderr().is_terminal() {
@@ -66,7 +71,7 @@ pub fn clutter(config: &MmgpdConfig, out: Option<&Path>) -> Result<ClutterReport
         )
         .expect("valid template"),
     );
-    let report = run_clutter(c, &config.dataset.generator, &|row, cached| {
+    let report = run_clutter(c, &config.dataset.generator, cached_only, &|row, cached| {
         let r = &row.result;
         let line = format!(
             "{} pile {}: {} attempts, removal {:.2}{}",

@@ -17,6 +17,8 @@ use serde::Serialize;
 use crate::error::{Context, Result};
 
 pub mod clutter;
+pub mod figures;
+pub mod held_out;
 pub mod latency;
 pub mod pictures;
 
