@@ -216,3 +216,73 @@ fn a_tiny_clutter_run_reports_each_system_on_the_same_pile_and_resumes_from_its_
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("3type") && err.contains("geometric"), "{err}");
 }
+
+#[test]
+fn the_held_out_check_scores_the_committed_detector_and_the_figures_are_drawn_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = garla(&["mmgpd", "held-out", "--objects", "1", "--view-pairs", "1"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let check = &report["check"];
+    let candidates = check["candidates"].as_u64().unwrap();
+    assert!(candidates > 0, "{report}");
+    let counted: u64 = check["scores"]["per_type"][0]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(
+        counted, candidates,
+        "every candidate scored for each type: {report}"
+    );
+    for t in 0..5 {
+        let p = check["mean_probability"][t].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&p), "{report}");
+    }
+    let held_out = dir.path().join("held-out.json");
+    std::fs::write(&held_out, &out.stdout).unwrap();
+    let figures = dir.path().join("figures");
+    let out = garla(&[
+        "mmgpd",
+        "figures",
+        "--held-out",
+        held_out.to_str().unwrap(),
+        "--clutter",
+        dir.path().join("none.json").to_str().unwrap(),
+        "--out-dir",
+        figures.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let written = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        written.lines().count(),
+        1,
+        "no clutter report, one picture: {written}"
+    );
+    assert!(figures.join("per-type-accuracy.png").exists());
+    // A report that is not JSON is named.
+    std::fs::write(&held_out, "not json").unwrap();
+    let out = garla(&[
+        "mmgpd",
+        "figures",
+        "--held-out",
+        held_out.to_str().unwrap(),
+        "--out-dir",
+        figures.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("held-out.json") && err.contains("not JSON"),
+        "{err}"
+    );
+}
