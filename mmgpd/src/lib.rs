@@ -7,6 +7,7 @@
 
 pub mod attempt;
 pub mod clutter;
+pub mod clutter_settings;
 pub mod clutter_trial;
 pub mod clutter_world;
 pub mod config;

@@ -108,6 +108,15 @@ pub fn figures(
             values: acc.into_iter().map(Some).collect(),
             intervals: Vec::new(),
         });
+        let positive = five(
+            &h["check"]["positive_rate"],
+            "the held-out check's positive rates",
+        )?;
+        series.push(BarSeries {
+            name: "majority label, held-out shapes".into(),
+            values: positive.into_iter().map(|p| Some(p.max(1.0 - p))).collect(),
+            intervals: Vec::new(),
+        });
     }
     series.push(BarSeries {
         name: "the seed (Table 3.1, COMBINED)".into(),
@@ -119,7 +128,7 @@ pub fn figures(
         &BarChart {
             title: "Detector accuracy per grasp type".into(),
             y_label: "accuracy".into(),
-            y_max: 1.0,
+            y_max: 1.3,
             categories: categories.clone(),
             series,
         },
