@@ -159,13 +159,14 @@ impl ClutterConfig {
             );
         }
         let v = &self.views;
-        if !(v.distance.is_finite() && v.distance > 0.1)
-            || !(5.0..=90.0).contains(&v.elevation_deg)
-            || v.width * v.height == 0
-            || v.width * v.height > 4_000_000
-            || !(1.0..=120.0).contains(&v.fov_y_deg)
-            || !(v.depth_noise.is_finite() && v.depth_noise >= 0.0)
-        {
+        let views_ok = v.distance.is_finite()
+            && v.distance > 0.1
+            && (5.0..=90.0).contains(&v.elevation_deg)
+            && (1..=4_000_000).contains(&(v.width * v.height))
+            && (1.0..=120.0).contains(&v.fov_y_deg)
+            && v.depth_noise.is_finite()
+            && v.depth_noise >= 0.0;
+        if !views_ok {
             return bad(
                 "views",
                 "distance > 0.1 m, elevation 5–90°, 1 to 4,000,000 pixels, fov 1–120°, noise ≥ 0"
@@ -251,6 +252,8 @@ pub struct SystemSummary {
     pub removal_rate: f64,
     /// Executed grasps per type, the seed's order (its histogram: 3 / 33 / 6 / 38 / 45).
     pub type_usage: [usize; 5],
+    /// Of them, the successful ones per type.
+    pub successes_by_type: [usize; 5],
     /// Failed grasps by cause.
     pub failures: BTreeMap<FailureCause, usize>,
     /// Trials by why they ended.
@@ -309,6 +312,7 @@ fn summarise(system: System, rows: &[&TrialRow]) -> SystemSummary {
         .filter(|a| matches!(a.result, GraspResult::Success { .. }))
         .count();
     let mut type_usage = [0; 5];
+    let mut successes_by_type = [0; 5];
     let mut failures = BTreeMap::new();
     let mut stops = BTreeMap::new();
     for r in rows {
@@ -316,8 +320,9 @@ fn summarise(system: System, rows: &[&TrialRow]) -> SystemSummary {
             *u += n;
         }
         for a in &r.result.attempts {
-            if let GraspResult::Failure { cause, .. } = a.result {
-                *failures.entry(cause).or_insert(0) += 1;
+            match a.result {
+                GraspResult::Failure { cause, .. } => *failures.entry(cause).or_insert(0) += 1,
+                GraspResult::Success { .. } => successes_by_type[a.grasp_type.index()] += 1,
             }
         }
         *stops.entry(r.result.stop).or_insert(0) += 1;
@@ -330,6 +335,7 @@ fn summarise(system: System, rows: &[&TrialRow]) -> SystemSummary {
         attempts_per_pile: mean(&|t| t.attempts.len() as f64),
         removal_rate: mean(&|t| t.removal_rate()),
         type_usage,
+        successes_by_type,
         failures,
         stops,
     }

@@ -207,7 +207,7 @@ pub fn cast_view(
     );
     let (mut points, mut geoms) = (Vec::new(), Vec::new());
     for ((hit, &d), dir) in hits.iter().zip(&distances).zip(&directions) {
-        let Some(geom) = hit.map(|g| g as usize) else {
+        let Some(geom) = *hit else {
             continue;
         };
         if d < 0.0 || !keep(geom) {

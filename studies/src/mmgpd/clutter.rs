@@ -120,9 +120,11 @@ pub fn clutter_text(r: &ClutterReport) -> String {
     for s in &r.systems {
         text.push_str(&format!(
             "{} type usage (wide power, wide precision, basic power, basic precision, pincher): \
-             {:?} (the seed's 5type: {SEED_TYPE_USAGE:?}); failures {:?}; stops {:?}\n",
+             {:?} (the seed's 5type: {SEED_TYPE_USAGE:?}), of them successful {:?}; failures {:?}; \
+             stops {:?}\n",
             s.system.name(),
             s.type_usage,
+            s.successes_by_type,
             s.failures,
             s.stops
         ));
