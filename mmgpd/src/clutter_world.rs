@@ -228,8 +228,9 @@ impl<'a> MujocoClutterWorld<'a> {
             && p.z < BIN_HEIGHT + 0.1
     }
 
-    /// The two views of the objects on the table, fused, with each point's object.
-    fn capture(&mut self) -> Result<(PointCloud, Vec<usize>), MmgpdError> {
+    /// The two views of the objects on the table, fused, with each point's object; `None`
+    /// where the cameras see none (an object left out of view: no grasp is proposed).
+    fn capture(&mut self) -> Result<Option<(PointCloud, Vec<usize>)>, MmgpdError> {
         let v = self.views.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ (self.decisions << 20) ^ 0xc1u64);
         let camera = CameraConfig {
@@ -265,9 +266,12 @@ impl<'a> MujocoClutterWorld<'a> {
             points.extend(view.points);
             origins.push(view.origin);
         }
+        if points.is_empty() {
+            return Ok(None);
+        }
         let cloud = PointCloud::new(points, origins)
-            .map_err(|e| MmgpdError::object("pile", format!("the cameras see no object: {e}")))?;
-        Ok((cloud, owners))
+            .map_err(|e| MmgpdError::object("pile", format!("the scene's views: {e}")))?;
+        Ok(Some((cloud, owners)))
     }
 
     /// Robot contacts in the scratch state: the deepest with anything, and the deepest of an
@@ -446,7 +450,10 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
     }
 
     fn propose(&mut self, samples: usize) -> Result<Vec<Proposal>, MmgpdError> {
-        let (cloud, owners) = self.capture()?;
+        let Some((cloud, owners)) = self.capture()? else {
+            self.decision = None;
+            return Ok(Vec::new());
+        };
         let config = DecisionConfig {
             generator: GenConfig {
                 num_centroids: samples,
