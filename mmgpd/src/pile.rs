@@ -23,8 +23,14 @@ use crate::objects::{ObjectSpec, SizeClass, held_out_objects};
 /// The drop box's mocap body.
 const BOX_BODY: &str = "pile_box";
 
-/// How many times objects that left the table are put back before the pile is refused.
+/// How many times objects that left the table are put back as they lay.
 const PUT_BACK_ROUNDS: usize = 3;
+
+/// How many more times such objects are put back standing upright (a cone on its side rolls
+/// in circles and can leave again however often it is put back) before the pile is refused.
+/// These rounds come after the first ones, so a pile that settled within
+/// [`PUT_BACK_ROUNDS`] is the same pile as before they existed.
+const UPRIGHT_ROUNDS: usize = 2;
 
 /// How a pile is made.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -282,21 +288,22 @@ pub fn build_pile(config: &PileConfig, seed: u64) -> Result<Pile, MmgpdError> {
         p[0].abs() <= config.table_half[0] && p[1].abs() <= config.table_half[1] && p[2] > 0.0
     };
     let mut put_back = 0;
-    for round in 0..=PUT_BACK_ROUNDS {
+    let rounds = PUT_BACK_ROUNDS + UPRIGHT_ROUNDS;
+    for round in 0..=rounds {
         let off: Vec<usize> = (0..body_ids.len())
             .filter(|&i| !on_table(data.xpos()[body_ids[i]]))
             .collect();
         if off.is_empty() {
             break;
         }
-        if round == PUT_BACK_ROUNDS {
+        if round == rounds {
             let i = off[0];
             let [x, y, z] = data.xpos()[body_ids[i]];
             return Err(MmgpdError::object(
                 &objects[i].name,
                 format!(
                     "in pile {seed}, it left the table's ±{:.2} × ±{:.2} m again after being put \
-                     back {PUT_BACK_ROUNDS} times (now at ({x:.3}, {y:.3}, {z:.3})): enlarge \
+                     back {rounds} times (now at ({x:.3}, {y:.3}, {z:.3})): enlarge \
                      pile.table_half or shrink pile.box_half",
                     config.table_half[0], config.table_half[1]
                 ),
@@ -317,6 +324,9 @@ pub fn build_pile(config: &PileConfig, seed: u64) -> Result<Pile, MmgpdError> {
                 back * y / r,
                 0.5 * objects[i].largest_extent() + 0.01,
             ]);
+            if round >= PUT_BACK_ROUNDS {
+                data.qpos_mut()[qpos + 3..qpos + 7].copy_from_slice(&[1.0, 0.0, 0.0, 0.0]);
+            }
             data.qvel_mut()[dof..dof + 6].fill(0.0);
         }
         data.forward();
@@ -414,6 +424,17 @@ mod tests {
             err.contains("pile.dropped") && err.contains("has 2"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_pile_whose_rolling_object_leaves_again_settles_once_it_is_stood_upright() {
+        // Pile 21 of the shipped config: a held-out object on its side left the table again
+        // after each of the first three put-backs (the clutter run stopped there).
+        let pile = build_pile(&PileConfig::default(), 21).unwrap();
+        assert!(pile.put_back > PUT_BACK_ROUNDS, "{}", pile.put_back);
+        for p in pile.positions() {
+            assert!(p[0].abs() <= 0.4 && p[1].abs() <= 0.4 && p[2] > 0.0, "{p:?}");
+        }
     }
 
     #[test]
