@@ -433,7 +433,10 @@ mod tests {
         let pile = build_pile(&PileConfig::default(), 21).unwrap();
         assert!(pile.put_back > PUT_BACK_ROUNDS, "{}", pile.put_back);
         for p in pile.positions() {
-            assert!(p[0].abs() <= 0.4 && p[1].abs() <= 0.4 && p[2] > 0.0, "{p:?}");
+            assert!(
+                p[0].abs() <= 0.4 && p[1].abs() <= 0.4 && p[2] > 0.0,
+                "{p:?}"
+            );
         }
     }
 
