@@ -7,11 +7,9 @@ mod commands;
 use clap::Parser;
 use garla_experiment::placement::slurm;
 use garla_run::GarlaConfig;
-use garla_studies::{atog, critic_audit, mmgpd, truth, weighting};
+use garla_studies::{atog, critic_audit, truth, weighting};
 
-use crate::cli::{
-    AtogCommand, BenchCommand, Cli, Command, EnvCommand, ExperimentAction, MmgpdCommand,
-};
+use crate::cli::{AtogCommand, BenchCommand, Cli, Command, EnvCommand, ExperimentAction};
 
 fn print_summary(summary: &garla_run::Summary, json: bool) -> anyhow::Result<()> {
     if json {
@@ -231,149 +229,7 @@ fn main() -> anyhow::Result<()> {
         Command::Grasps { task, options } => {
             commands::grasps::run(&task.load()?, &options)?;
         }
-        Command::Mmgpd {
-            command: MmgpdCommand::Dataset { config, json },
-        } => {
-            let config = mmgpd::load_config(config.as_deref())?;
-            let (_, report) = mmgpd::dataset(&config)?;
-            if json {
-                println!("{}", serde_json::to_string(&report)?);
-            } else {
-                print!("{}", mmgpd::report_text(&report));
-            }
-        }
-        Command::Mmgpd {
-            command:
-                MmgpdCommand::Pictures {
-                    config,
-                    out,
-                    width,
-                    height,
-                },
-        } => {
-            let config = mmgpd::load_config(config.as_deref())?;
-            let panels = mmgpd::pictures::pictures(&config, &out, width, height)?;
-            println!("{}", serde_json::to_string(&panels)?);
-        }
-        Command::Mmgpd {
-            command:
-                MmgpdCommand::Train {
-                    config,
-                    architecture,
-                    split,
-                    seed,
-                    epochs,
-                    cached_only,
-                    csv,
-                    checkpoint,
-                    save,
-                },
-        } => {
-            let mut config = mmgpd::load_config(config.as_deref())?;
-            if let Some(a) = architecture {
-                config.train.architecture = a;
-            }
-            if let Some(s) = split {
-                config.train.split = s;
-            }
-            if let Some(s) = seed {
-                config.train.seed = s;
-                config.train.branch.seed = s;
-            }
-            if let Some(e) = epochs {
-                config.train.epochs = e;
-            }
-            config.validate()?;
-            let report = mmgpd::train_detector(
-                &config,
-                cached_only,
-                csv.as_deref(),
-                checkpoint.as_deref(),
-                save.as_deref(),
-            )?;
-            println!("{}", serde_json::to_string(&report)?);
-        }
-        Command::Mmgpd {
-            command:
-                MmgpdCommand::Latency {
-                    config,
-                    detector,
-                    objects,
-                    repeats,
-                    json,
-                },
-        } => {
-            let config = mmgpd::load_config(config.as_deref())?;
-            let report = mmgpd::latency::latency(&config, detector.as_deref(), objects, repeats)?;
-            if json {
-                println!("{}", serde_json::to_string(&report)?);
-            } else {
-                print!("{}", mmgpd::latency::latency_text(&report));
-            }
-        }
-        Command::Mmgpd {
-            command:
-                MmgpdCommand::Figures {
-                    train,
-                    held_out,
-                    clutter,
-                    out_dir,
-                },
-        } => {
-            for path in mmgpd::figures::figures(&train, &held_out, &clutter, &out_dir)? {
-                println!("{}", path.display());
-            }
-        }
-        Command::Mmgpd {
-            command:
-                MmgpdCommand::HeldOut {
-                    config,
-                    detector,
-                    objects,
-                    view_pairs,
-                },
-        } => {
-            let config = mmgpd::load_config(config.as_deref())?;
-            let report = mmgpd::held_out::held_out(&config, &detector, objects, view_pairs)?;
-            println!("{}", serde_json::to_string(&report)?);
-        }
-        Command::Mmgpd {
-            command:
-                MmgpdCommand::Clutter {
-                    config,
-                    piles,
-                    systems,
-                    detector,
-                    objects,
-                    cached_only,
-                    out,
-                    json,
-                },
-        } => {
-            let mut config = mmgpd::load_config(config.as_deref())?;
-            if let Some(p) = piles {
-                config.clutter.piles = p;
-            }
-            if let Some(s) = systems {
-                config.clutter.systems = s;
-            }
-            if let Some(d) = detector {
-                config.clutter.detector = d.display().to_string();
-            }
-            if let Some(o) = objects {
-                config.clutter.pile.objects_dir = o.display().to_string();
-            }
-            config.validate()?;
-            let report = mmgpd::clutter::clutter(&config, cached_only, out.as_deref())?;
-            if json {
-                println!(
-                    "{}",
-                    serde_json::to_string(&mmgpd::clutter::summary(&report))?
-                );
-            } else {
-                print!("{}", mmgpd::clutter::clutter_text(&report));
-            }
-        }
+        Command::Mmgpd { command } => commands::mmgpd::run(command)?,
         Command::Atog {
             command: AtogCommand::Dataset { config },
         } => {

@@ -286,3 +286,57 @@ fn the_held_out_check_scores_the_committed_detector_and_the_figures_are_drawn_fr
         "{err}"
     );
 }
+
+#[test]
+fn the_tables_average_a_committed_train_report_and_name_an_empty_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let committed = "docs/results/mmgpd/train/combined-random-seed0.json";
+    std::fs::copy(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/docs/results/mmgpd/train/combined-random-seed0.json"
+        ),
+        dir.path().join("run.json"),
+    )
+    .unwrap();
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("run.json")).unwrap())
+            .unwrap();
+    let dir_arg = dir.path().to_str().unwrap();
+    let out = garla(&["mmgpd", "tables", "--dir", dir_arg, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let tables: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let row = &tables["rows"][0];
+    assert_eq!(row["split"], "random", "{tables}");
+    assert_eq!(row["architecture"], "combined", "{tables}");
+    let accuracy = &row["at_best_test_epoch"]["accuracy"];
+    assert_eq!(
+        accuracy["mean"], run["at_best_test_epoch"]["accuracy"],
+        "one run's mean is its own figure ({committed})"
+    );
+    assert_eq!(accuracy["half_width"], 0.0);
+    assert_eq!(
+        row["seed"]["scores"][0], 0.867,
+        "the seed's Table 3.1 beside it"
+    );
+    // A run still going (more epochs asked than it has) is left out and listed.
+    let out = garla(&[
+        "mmgpd", "tables", "--dir", dir_arg, "--epochs", "31", "--json",
+    ]);
+    let tables: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(tables["rows"].as_array().unwrap().len(), 0, "{tables}");
+    assert_eq!(
+        tables["unfinished"].as_array().unwrap().len(),
+        1,
+        "{tables}"
+    );
+    let empty = tempfile::tempdir().unwrap();
+    let out = garla(&["mmgpd", "tables", "--dir", empty.path().to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("holds no train reports"), "{err}");
+}

@@ -7,4 +7,5 @@ pub mod bench_run;
 pub mod bench_transport;
 pub mod env_check;
 pub mod grasps;
+pub mod mmgpd;
 pub mod torch_reference;

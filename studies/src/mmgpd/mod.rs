@@ -21,6 +21,7 @@ pub mod figures;
 pub mod held_out;
 pub mod latency;
 pub mod pictures;
+pub mod tables;
 
 /// The seed's share of positive labels per type, T1–T5 (§3.3.1).
 pub const SEED_POSITIVE_RATES: [f64; 5] = [0.79, 0.43, 0.81, 0.73, 0.58];
