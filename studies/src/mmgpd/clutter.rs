@@ -1,12 +1,10 @@
 //! `garla mmgpd clutter` (issue 25 item 7): runs the benchmark of `garla_mmgpd::clutter` with
 //! a progress bar, writes the whole report, and sets the figures beside the seed's Table 3.3.
 
-use std::io::IsTerminal;
 use std::path::Path;
 
 use garla_mmgpd::MmgpdConfig;
 use garla_mmgpd::clutter::{ClutterReport, PairedDifference, SystemSummary, run_clutter};
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::error::{Context, Result};
@@ -60,17 +58,7 @@ pub fn clutter(
 ) -> Result<ClutterReport> {
     let c = &config.clutter;
     let total = (c.piles * c.systems.len()) as u64;
-    let bar = if std::io::stderr().is_terminal() {
-        ProgressBar::new(total)
-    } else {
-        ProgressBar::hidden()
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} trials | {msg} | {elapsed_precise} ETA {eta}",
-        )
-        .expect("valid template"),
-    );
+    let bar = super::progress_bar(total, "trials");
     let report = run_clutter(c, &config.dataset.generator, cached_only, &|row, cached| {
         let r = &row.result;
         let line = format!(

@@ -137,22 +137,29 @@ pub struct DatasetReport {
     pub build_seconds: f64,
 }
 
-/// Builds or loads the dataset with a progress bar on a terminal (a log line per object
-/// otherwise), and summarises it.
-pub fn dataset(config: &MmgpdConfig) -> Result<(Dataset, DatasetReport)> {
-    let started = Instant::now();
-    let total = config.dataset.objects as u64;
+/// A progress bar of `total` `unit`s on a terminal, a hidden one otherwise (the callers log a
+/// line per item instead).
+fn progress_bar(total: u64, unit: &str) -> ProgressBar {
     let bar = if std::io::stderr().is_terminal() {
         ProgressBar::new(total)
     } else {
         ProgressBar::hidden()
     };
     bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} objects | {msg} | {elapsed_precise} ETA {eta}",
-        )
+        ProgressStyle::with_template(&format!(
+            "{{bar:30}} {{pos}}/{{len}} {unit} | {{msg}} | {{elapsed_precise}} ETA {{eta}}"
+        ))
         .expect("valid template"),
     );
+    bar
+}
+
+/// Builds or loads the dataset with a progress bar on a terminal (a log line per object
+/// otherwise), and summarises it.
+pub fn dataset(config: &MmgpdConfig) -> Result<(Dataset, DatasetReport)> {
+    let started = Instant::now();
+    let total = config.dataset.objects as u64;
+    let bar = progress_bar(total, "objects");
     let data = build_dataset(&config.dataset, &|index, object, cached| {
         bar.inc(1);
         bar.set_message(format!(
