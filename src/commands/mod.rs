@@ -8,4 +8,5 @@ pub mod bench_transport;
 pub mod env_check;
 pub mod grasps;
 pub mod mmgpd;
+pub mod mmgpd_options;
 pub mod torch_reference;
