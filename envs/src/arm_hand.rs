@@ -33,13 +33,15 @@ pub const ARM_BASE: [f64; 3] = [-0.55, 0.0, 0.0];
 /// out of the drop zone and the cameras' way.
 pub const ARM_HOME: [f64; 6] = [0.0, -0.3, 2.2, 0.0, 1.2, 0.0];
 
-/// The bin's centre on the floor (x, y), its inner half-width and its walls' height, metres:
-/// beside the table (whose objects stay within ±0.4 m), within the arm's reach.
-pub const BIN_CENTRE: [f64; 2] = [-0.45, 0.55];
-/// The bin's inner half-width, metres.
-pub const BIN_HALF: f64 = 0.1;
+/// The bin's centre on the floor (x, y), metres: beside the table (whose objects stay within
+/// ±0.4 m; the bin's near wall is 5 cm clear of it), within the arm's reach.
+pub const BIN_CENTRE: [f64; 2] = [-0.45, 0.65];
+/// The bin's inner half-width, metres: 40 cm inside, so the largest object (25 cm, the
+/// seed's large class) lies flat in it. (A 20 cm bin made 8–15 % of the first clutter run's
+/// grasps fail: large objects toppled over its walls.)
+pub const BIN_HALF: f64 = 0.2;
 /// The bin's walls' height, metres.
-pub const BIN_HEIGHT: f64 = 0.1;
+pub const BIN_HEIGHT: f64 = 0.12;
 
 /// The site at the centre of the palm's surface (the seed's p): the pose a grasp places.
 pub const PALM_SITE: &str = "palm_centre";

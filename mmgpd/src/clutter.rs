@@ -126,7 +126,7 @@ impl Default for ClutterConfig {
             max_attempts: 30,
             min_closing_points: 10,
             detector: "docs/results/mmgpd/train/combined-random-seed0.detector".into(),
-            cache_dir: "docs/results/mmgpd/clutter/trials".into(),
+            cache_dir: "docs/results/mmgpd/clutter-lowered/trials".into(),
             workers: 0,
             pile: PileConfig::default(),
             views: SceneViews::default(),
@@ -181,6 +181,7 @@ impl ClutterConfig {
             ("joint_speed", r.joint_speed),
             ("close_seconds", r.close_seconds),
             ("heavy_mass", r.heavy_mass),
+            ("release_clearance", r.release_clearance),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return bad(
@@ -299,7 +300,7 @@ pub struct ClutterReport {
 }
 
 /// The cache's layout version.
-const FORMAT: u32 = 2;
+const FORMAT: u32 = 3;
 
 fn summarise(system: System, rows: &[&TrialRow]) -> SystemSummary {
     let mean = |f: &dyn Fn(&TrialResult) -> f64| {

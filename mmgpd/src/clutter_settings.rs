@@ -57,6 +57,11 @@ pub struct RobotConfig {
     pub placement_penetration: f64,
     /// An object this heavy that did not come up is a heavy-object failure, kg.
     pub heavy_mass: f64,
+    /// Over the bin the hand is lowered until the lowest point of what it holds (half an
+    /// object's largest extent below its centre) is this far above the rim, then opens,
+    /// metres; the palm stays between 8 and 25 cm above the rim (25 cm: not lowered, as
+    /// the first clutter run was).
+    pub release_clearance: f64,
 }
 
 impl Default for RobotConfig {
@@ -69,6 +74,7 @@ impl Default for RobotConfig {
             close_seconds: 3.0,
             placement_penetration: 0.002,
             heavy_mass: 1.0,
+            release_clearance: 0.03,
         }
     }
 }

@@ -19,7 +19,7 @@ use garla_envs::osc::Pose;
 use garla_envs::perception::CameraConfig;
 use garla_grasps::{GenConfig, KdTree, PointCloud};
 use mujoco_rs::prelude::*;
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Rotation3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -32,6 +32,7 @@ use crate::grasp_type::GraspType;
 use crate::hand_geometry::HandGeometry;
 use crate::pile::{Pile, PileConfig};
 use crate::views::{PAIR_ANGLE_DEG, ViewPose, cast_view};
+pub use release::{CARRY_HEIGHT, LOWEST_PALM, StrayLanding};
 
 /// Why the proposals a trial asked about were or were not reachable.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -70,6 +71,14 @@ pub struct ExecutionDetail {
     pub arrived: usize,
     /// The palm's distance from its planned grasp pose when the fingers closed, metres.
     pub tracking_error: f64,
+    /// The palm's height above the bin's rim when the fingers opened, metres (0 in reports
+    /// written before it was recorded).
+    #[serde(default)]
+    pub palm_above_rim: f64,
+    /// Where each lifted object that missed the bin came to rest (before it was put back;
+    /// empty in reports written before it was recorded).
+    #[serde(default)]
+    pub strays: Vec<StrayLanding>,
 }
 
 /// A grasp's joint plan, found by [`ClutterWorld::reachable`].
@@ -423,19 +432,6 @@ impl<'a> MujocoClutterWorld<'a> {
     pub fn details(&self) -> &[ExecutionDetail] {
         &self.details
     }
-
-    /// The parked posture's palm over the bin, palm down, for the carry.
-    fn bin_posture(&mut self) -> Option<[f64; 6]> {
-        let target = Pose {
-            position: Vector3::new(BIN_CENTRE[0], BIN_CENTRE[1], BIN_HEIGHT + 0.25),
-            rotation: Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
-                Vector3::x(),
-                -Vector3::y(),
-                -Vector3::z(),
-            ])),
-        };
-        self.solve(&target, ARM_HOME)
-    }
 }
 
 impl ClutterWorld for MujocoClutterWorld<'_> {
@@ -588,28 +584,7 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
                 !self.in_bin[i] && self.position(i).z - heights[i] > 0.5 * self.robot.lift_height
             })
             .collect();
-        if let Some(bin) = self.bin_posture() {
-            self.move_arm_at_speed(&mut grip, bin, 1.0);
-            self.move_arm(&mut grip, bin, 0.3);
-        }
-        let carried = lifted
-            .iter()
-            .filter(|&&i| self.position(i).z > BIN_HEIGHT + 0.05)
-            .count();
-        // Open all the way (the fingers' targets run back at 1 rad/s from where they closed),
-        // then let what was held fall.
-        grip.open(&mut self.data);
-        let here = self.arm.posture(&self.data);
-        for _ in 0..(5.0 / dt).round() as usize {
-            if self.data.act().iter().all(|&a| a <= 0.0) {
-                break;
-            }
-            self.arm.command(&mut self.data, here);
-            grip.step(&mut self.data);
-        }
-        self.move_arm(&mut grip, here, 0.5);
-        self.move_arm_at_speed(&mut grip, ARM_HOME, 0.8);
-        self.move_arm(&mut grip, ARM_HOME, 0.5);
+        let release = self.carry_and_release(&mut grip, &lifted);
         let arrived: Vec<usize> = (0..objects)
             .filter(|&i| !self.in_bin[i] && self.inside_bin(i))
             .collect();
@@ -627,9 +602,11 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
                 mass: object.mass,
                 touched: touched_target,
                 lifted: lifted.len(),
-                carried,
+                carried: release.carried,
                 arrived: arrived.len(),
                 tracking_error,
+                palm_above_rim: release.palm_above_rim,
+                strays: release.strays,
             });
         }
         if !arrived.is_empty() && !dropped {
@@ -652,6 +629,9 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
         })
     }
 }
+
+#[path = "clutter_release.rs"]
+mod release;
 
 #[cfg(test)]
 #[path = "clutter_world_tests.rs"]

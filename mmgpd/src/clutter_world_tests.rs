@@ -43,6 +43,19 @@ fn a_tiny_clutter_trial_carries_an_object_off_the_table_into_the_bin() {
         trial.objects_removed >= 1 && world.objects_in_bin() == trial.objects_removed,
         "{trial:#?}"
     );
+    for d in world.details() {
+        assert!(
+            d.strays.len() <= d.lifted,
+            "a stray is a lifted object: {d:#?}"
+        );
+        if d.carried > 0 {
+            // What was carried is let go low over the bin, not from the carry height.
+            assert!(
+                d.palm_above_rim < CARRY_HEIGHT - 0.01 && d.palm_above_rim > LOWEST_PALM - 0.02,
+                "{d:#?}"
+            );
+        }
+    }
     assert_eq!(
         trial.objects_left + trial.objects_removed,
         2,
