@@ -1,7 +1,8 @@
 """Breakdowns of a clutter report: success by target size, by the detector's probability,
-where failed grasps failed, and the palm's tracking error.
+where failed grasps failed, the palm's tracking error, and (in reports that record them)
+how high the hand opened over the bin and where the objects that missed it landed.
 
-python3 - < docs/results/mmgpd/clutter/analyse.py [report.json]
+python3 docs/results/mmgpd/clutter/analyse.py [report.json]
 """
 import collections
 import json
@@ -16,6 +17,8 @@ for system in ["5type", "2type", "1type", "geometric"]:
     by_probability = collections.defaultdict(lambda: [0, 0])
     stages = collections.Counter()
     tracking = []
+    release = []
+    strays = []
     unreachable = asked = 0
     for trial in trials:
         unreachable += trial["reach"]["no_pregrasp_solution"]
@@ -25,6 +28,11 @@ for system in ["5type", "2type", "1type", "geometric"]:
             by_class[detail["class"]][0] += ok
             by_class[detail["class"]][1] += 1
             tracking.append(detail["tracking_error"])
+            if detail["carried"] and "palm_above_rim" in detail:
+                release.append(detail["palm_above_rim"])
+            for stray in detail.get("strays", []):
+                x, y, _ = stray["from_bin_centre"]
+                strays.append((x * x + y * y) ** 0.5)
             bin_ = min(int(attempt["probability"] * 5), 4)
             by_probability[bin_][0] += ok
             by_probability[bin_][1] += 1
@@ -45,3 +53,9 @@ for system in ["5type", "2type", "1type", "geometric"]:
     print("  failures:", dict(stages))
     print(f"  palm tracking error: median {statistics.median(tracking) * 1000:.1f} mm, 90th percentile {tracking[int(0.9 * len(tracking))] * 1000:.1f} mm")
     print(f"  pairs asked about with no pre-grasp solution: {unreachable} of {asked}")
+    if release:
+        release.sort()
+        print(f"  palm above the rim when it opened (carried grasps): median {statistics.median(release) * 100:.1f} cm, {release[0] * 100:.1f}-{release[-1] * 100:.1f}")
+        strays.sort()
+        far = f", {strays[0] * 100:.0f}-{strays[-1] * 100:.0f} cm from the bin's centre" if strays else ""
+        print(f"  lifted objects that landed outside the bin: {len(strays)}{far}")
