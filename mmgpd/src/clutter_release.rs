@@ -38,6 +38,18 @@ pub(super) struct Release {
     pub strays: Vec<StrayLanding>,
 }
 
+/// The palm's height above the rim at which the lowest of the held objects' lowest points
+/// (`lowest`, each above the rim, with the palm at `palm` above it) is `clearance` above the
+/// rim, kept between [`LOWEST_PALM`] and [`CARRY_HEIGHT`]; [`CARRY_HEIGHT`] when nothing is
+/// held.
+pub fn release_height(palm: f64, lowest: &[f64], clearance: f64) -> f64 {
+    let lowest = lowest.iter().copied().fold(f64::INFINITY, f64::min);
+    if !lowest.is_finite() {
+        return CARRY_HEIGHT;
+    }
+    (palm - (lowest - clearance)).clamp(LOWEST_PALM, CARRY_HEIGHT)
+}
+
 impl MujocoClutterWorld<'_> {
     /// The palm over the bin's centre at `above_rim`, palm down, solved from `initial`.
     fn over_bin(&mut self, above_rim: f64, initial: [f64; 6]) -> Option<[f64; 6]> {
@@ -52,19 +64,14 @@ impl MujocoClutterWorld<'_> {
         self.solve(&target, initial)
     }
 
-    /// The palm height above the rim at which the lowest point of the `carried` objects
-    /// (each bounded by half its largest extent below its centre) is `release_clearance`
-    /// above the rim, between [`LOWEST_PALM`] and [`CARRY_HEIGHT`].
-    fn release_height(&self, carried: &[usize]) -> f64 {
+    /// [`release_height`] for the `carried` objects as they hang now.
+    fn release_height_now(&self, carried: &[usize]) -> f64 {
         let palm = self.arm.palm(&self.data).position.z - BIN_HEIGHT;
-        let lowest = carried
+        let lowest: Vec<f64> = carried
             .iter()
             .map(|&i| self.position(i).z - BIN_HEIGHT - 0.5 * self.pile.objects[i].largest_extent())
-            .fold(f64::INFINITY, f64::min);
-        if !lowest.is_finite() {
-            return CARRY_HEIGHT;
-        }
-        (palm - (lowest - self.robot.release_clearance)).clamp(LOWEST_PALM, CARRY_HEIGHT)
+            .collect();
+        release_height(palm, &lowest, self.robot.release_clearance)
     }
 
     /// Carries the `lifted` objects over the bin, lowers and opens the hand, raises it and
@@ -84,7 +91,7 @@ impl MujocoClutterWorld<'_> {
         let mut palm_above_rim = self.arm.palm(&self.data).position.z - BIN_HEIGHT;
         let mut lowered = false;
         if let Some(bin) = carry {
-            let height = self.release_height(&carried);
+            let height = self.release_height_now(&carried);
             if height < palm_above_rim - 0.01 {
                 let top = self.arm.palm(&self.data);
                 let down = Vector3::new(BIN_CENTRE[0], BIN_CENTRE[1], BIN_HEIGHT + height);
@@ -134,5 +141,26 @@ impl MujocoClutterWorld<'_> {
             palm_above_rim,
             strays,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hand_goes_down_until_the_lowest_held_point_is_the_clearance_above_the_rim() {
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        // Palm 25 cm above the rim, two objects hanging with their lowest points 12 and 9 cm
+        // above it: lowered 6 cm, so the lower one ends 3 cm above the rim.
+        assert!(close(release_height(0.25, &[0.12, 0.09], 0.03), 0.19));
+        // A small object just under the palm (lowest point 22 cm up) would take the palm to
+        // 6 cm: it stops at the lowest it goes.
+        assert!(close(release_height(0.25, &[0.22], 0.03), LOWEST_PALM));
+        // A large object already hanging into the bin: not lowered, and never raised.
+        assert!(close(release_height(0.25, &[-0.02], 0.03), CARRY_HEIGHT));
+        // Nothing held, or a clearance of a metre (the first clutter run's release): stays.
+        assert!(close(release_height(0.25, &[], 0.03), CARRY_HEIGHT));
+        assert!(close(release_height(0.25, &[0.05], 1.0), CARRY_HEIGHT));
     }
 }
