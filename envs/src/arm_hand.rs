@@ -34,7 +34,7 @@ pub const ARM_BASE: [f64; 3] = [-0.55, 0.0, 0.0];
 pub const ARM_HOME: [f64; 6] = [0.0, -0.3, 2.2, 0.0, 1.2, 0.0];
 
 /// The bin's centre on the floor (x, y), metres: beside the table (whose objects stay within
-/// ±0.4 m; the bin's near wall is 5 cm clear of it), within the arm's reach.
+/// ±0.4 m; the bin's near wall is 4.5 cm clear of it), within the arm's reach.
 pub const BIN_CENTRE: [f64; 2] = [-0.45, 0.65];
 /// The bin's inner half-width, metres: 40 cm inside, so the largest object (25 cm, the
 /// seed's large class) lies flat in it. (A 20 cm bin made 8–15 % of the first clutter run's
