@@ -64,14 +64,18 @@ impl MujocoClutterWorld<'_> {
         self.solve(&target, initial)
     }
 
+    /// The palm's height above the bin's rim now, metres.
+    fn palm_above_rim(&self) -> f64 {
+        self.arm.palm(&self.data).position.z - BIN_HEIGHT
+    }
+
     /// [`release_height`] for the `carried` objects as they hang now.
     fn release_height_now(&self, carried: &[usize]) -> f64 {
-        let palm = self.arm.palm(&self.data).position.z - BIN_HEIGHT;
         let lowest: Vec<f64> = carried
             .iter()
             .map(|&i| self.position(i).z - BIN_HEIGHT - 0.5 * self.pile.objects[i].largest_extent())
             .collect();
-        release_height(palm, &lowest, self.robot.release_clearance)
+        release_height(self.palm_above_rim(), &lowest, self.robot.release_clearance)
     }
 
     /// Carries the `lifted` objects over the bin, lowers and opens the hand, raises it and
@@ -88,7 +92,7 @@ impl MujocoClutterWorld<'_> {
             .copied()
             .filter(|&i| self.position(i).z > BIN_HEIGHT + 0.05)
             .collect();
-        let mut palm_above_rim = self.arm.palm(&self.data).position.z - BIN_HEIGHT;
+        let mut palm_above_rim = self.palm_above_rim();
         let mut lowered = false;
         if let Some(bin) = carry {
             let height = self.release_height_now(&carried);
@@ -102,7 +106,7 @@ impl MujocoClutterWorld<'_> {
                 }
                 // Let what is held stop swinging before the fingers open.
                 self.move_arm(grip, self.arm.posture(&self.data), 0.3);
-                palm_above_rim = self.arm.palm(&self.data).position.z - BIN_HEIGHT;
+                palm_above_rim = self.palm_above_rim();
                 lowered = true;
             }
         }
@@ -125,9 +129,10 @@ impl MujocoClutterWorld<'_> {
         }
         self.move_arm_at_speed(grip, ARM_HOME, 0.8);
         self.move_arm(grip, ARM_HOME, 0.5);
+        // (No lifted object is in the bin's record yet: the caller updates it after this.)
         let strays = lifted
             .iter()
-            .filter(|&&i| !self.in_bin[i] && !self.inside_bin(i))
+            .filter(|&&i| !self.inside_bin(i))
             .map(|&i| {
                 let p = self.position(i);
                 StrayLanding {
