@@ -87,3 +87,36 @@ fn a_grasp_from_above_at_the_tables_centre_is_solved_and_tracked() {
             .is_err()
     );
 }
+
+/// The clutter planner solves each pose once, from `ARM_HOME`: this measures that one start
+/// finds nearly every pose the arm can reach over the table (poses made by forward kinematics
+/// of random joint positions within the limits, approaching down or sideways), so a grasp the
+/// planner calls unreachable is out of the arm's reach, not missed by the solver. Measured:
+/// 397 of 400 solved from home; 2 more with up to 7 random restarts.
+#[test]
+fn one_start_from_home_solves_the_poses_the_arm_can_reach_over_the_table() {
+    use rand::{Rng, SeedableRng};
+    let (model, arm, _) = scene();
+    let mut scratch = MjData::new(model.clone());
+    let limits = arm.chain.arm.map(|j| model.jnt_range()[j.id]);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (mut reachable, mut solved) = (0, 0);
+    while reachable < 400 {
+        let q = limits.map(|[lo, hi]| rng.random_range(lo..hi));
+        arm.place(&mut scratch, q);
+        scratch.forward();
+        let target = arm.palm(&scratch);
+        let p = target.position;
+        let approach_up = target.rotation.matrix()[(2, 2)];
+        if !(0.03..0.4).contains(&p.z) || p.x.abs() > 0.4 || p.y.abs() > 0.4 || approach_up > 0.2 {
+            continue;
+        }
+        reachable += 1;
+        let found = arm.solve(&mut scratch, &target, ARM_HOME, &IkOptions::default());
+        solved += usize::from(found.is_ok());
+    }
+    assert!(
+        solved >= 390,
+        "{solved} of {reachable} reachable poses solved from home"
+    );
+}
