@@ -24,7 +24,7 @@ pub mod pile;
 pub mod train;
 pub mod views;
 
-pub use config::MmgpdConfig;
+pub use config::{MmgpdConfig, Overrides};
 pub use error::MmgpdError;
 pub use grasp_type::{GraspType, Grip};
 pub use hand_geometry::{HandGeometry, Pruned, TypeGeometry};

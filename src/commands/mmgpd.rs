@@ -2,6 +2,7 @@
 //! the clutter runs, the pictures), each parsing its options into a `garla-studies` call and
 //! printing the result.
 
+use garla_mmgpd::Overrides;
 use garla_studies::mmgpd;
 
 pub use super::mmgpd_options::MmgpdCommand;
@@ -39,21 +40,13 @@ pub fn run(command: MmgpdCommand) -> anyhow::Result<()> {
             checkpoint,
             save,
         } => {
-            let mut config = mmgpd::load_config(config.as_deref())?;
-            if let Some(a) = architecture {
-                config.train.architecture = a;
-            }
-            if let Some(s) = split {
-                config.train.split = s;
-            }
-            if let Some(s) = seed {
-                config.train.seed = s;
-                config.train.branch.seed = s;
-            }
-            if let Some(e) = epochs {
-                config.train.epochs = e;
-            }
-            config.validate()?;
+            let config = mmgpd::load_config(config.as_deref())?.overridden(Overrides {
+                architecture,
+                split,
+                seed,
+                epochs,
+                ..Overrides::default()
+            })?;
             let report = mmgpd::train_detector(
                 &config,
                 cached_only,
@@ -108,20 +101,13 @@ pub fn run(command: MmgpdCommand) -> anyhow::Result<()> {
             out,
             json,
         } => {
-            let mut config = mmgpd::load_config(config.as_deref())?;
-            if let Some(p) = piles {
-                config.clutter.piles = p;
-            }
-            if let Some(s) = systems {
-                config.clutter.systems = s;
-            }
-            if let Some(d) = detector {
-                config.clutter.detector = d.display().to_string();
-            }
-            if let Some(o) = objects {
-                config.clutter.pile.objects_dir = o.display().to_string();
-            }
-            config.validate()?;
+            let config = mmgpd::load_config(config.as_deref())?.overridden(Overrides {
+                piles,
+                systems,
+                detector,
+                objects,
+                ..Overrides::default()
+            })?;
             let report = mmgpd::clutter::clutter(&config, cached_only, out.as_deref())?;
             if json {
                 println!(
