@@ -15,6 +15,7 @@ use garla_support::stats::paired_interval;
 use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
+use crate::calibration::Calibration;
 use crate::clutter_trial::{
     FailureCause, GraspResult, StopReason, TrialResult, TrialRules, run_trial,
 };
@@ -104,6 +105,9 @@ pub struct ClutterConfig {
     pub min_closing_points: usize,
     /// The trained detector (`garla mmgpd train --save`).
     pub detector: String,
+    /// A per-type scaling of the detector's probabilities (`garla mmgpd calibrate --out`;
+    /// `crate::calibration`), or empty for none: the seed's method, the default.
+    pub calibration: String,
     /// Where each finished trial is cached.
     pub cache_dir: String,
     /// Trials run side by side (0: one per core).
@@ -126,6 +130,7 @@ impl Default for ClutterConfig {
             max_attempts: 30,
             min_closing_points: 10,
             detector: "docs/results/mmgpd/train/combined-random-seed0.detector".into(),
+            calibration: String::new(),
             cache_dir: "docs/results/mmgpd/clutter-lowered/trials".into(),
             workers: 0,
             pile: PileConfig::default(),
@@ -199,8 +204,8 @@ impl ClutterConfig {
     }
 
     /// What a cached trial must share with this run: everything but the piles' count, the
-    /// workers and the folder.
-    fn trial_key(&self, detector_hash: u64, generator: &GenConfig, system: System) -> String {
+    /// workers and the folders, with the detector's and the calibration's bytes by hash.
+    fn trial_key(&self, files_hash: u64, generator: &GenConfig, system: System) -> String {
         let mut h = Fnv1a::new();
         let shape = ClutterConfig {
             piles: 0,
@@ -209,10 +214,14 @@ impl ClutterConfig {
             workers: 0,
             cache_dir: String::new(),
             detector: String::new(),
+            calibration: String::new(),
             ..self.clone()
         };
-        h.write(format!("{shape:?}{generator:?}{}", system.name()).as_bytes());
-        h.write_u64(detector_hash);
+        // The key predates `calibration`: its empty field is left out of the text so that the
+        // caches written before it stay valid (a set one enters through `files_hash`).
+        let shape = format!("{shape:?}").replacen("calibration: \"\", ", "", 1);
+        h.write(format!("{shape}{generator:?}{}", system.name()).as_bytes());
+        h.write_u64(files_hash);
         format!("{:016x}", h.finish())
     }
 }
@@ -451,7 +460,20 @@ pub fn run_clutter(
              clutter.detector"
         ),
     })?;
-    let detector_hash = Fnv1a::of(&detector_bytes);
+    let calibration = (!config.calibration.is_empty())
+        .then(|| {
+            let path = Path::new(&config.calibration);
+            let bytes = std::fs::read(path).map_err(|e| MmgpdError::File {
+                path: path.to_path_buf(),
+                problem: format!("cannot be read ({e}): write one with `garla mmgpd calibrate`"),
+            })?;
+            Ok::<_, MmgpdError>((Calibration::load(path)?, Fnv1a::of(&bytes)))
+        })
+        .transpose()?;
+    let files_hash = match &calibration {
+        None => Fnv1a::of(&detector_bytes),
+        Some((_, calibration_hash)) => Fnv1a::of(&detector_bytes) ^ calibration_hash,
+    };
     TrainedDetector::load(&detector_path)?;
     let piles: Vec<u64> = (0..config.piles as u64)
         .map(|k| config.first_pile + k)
@@ -459,10 +481,11 @@ pub fn run_clutter(
     let workers =
         garla_support::parallel::threads_or_cores((config.workers > 0).then_some(config.workers));
     let init = || -> Result<(TrainedDetector, HandGeometry), MmgpdError> {
-        Ok((
-            TrainedDetector::load(&detector_path)?,
-            HandGeometry::measure()?,
-        ))
+        let detector = TrainedDetector {
+            calibration: calibration.as_ref().map(|(c, _)| c.clone()),
+            ..TrainedDetector::load(&detector_path)?
+        };
+        Ok((detector, HandGeometry::measure()?))
     };
     let per_pile =
         garla_support::parallel::try_map(&piles, workers, init, |(detector, geometry), &pile| {
@@ -471,7 +494,7 @@ pub fn run_clutter(
             for &system in &systems {
                 let path = Path::new(&config.cache_dir)
                     .join(format!("{}-pile{pile:05}.bin", system.name()));
-                let key = config.trial_key(detector_hash, generator, system);
+                let key = config.trial_key(files_hash, generator, system);
                 let found = read_cache::<TrialRow>(&path, FORMAT, &key, "this trial").map_err(
                     |e| MmgpdError::File {
                         path: e.path,
@@ -521,4 +544,27 @@ pub fn run_clutter(
         trials,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trials_key_without_a_calibration_is_the_one_the_committed_caches_were_written_with() {
+        // Computed before `calibration` existed: a change here makes every committed trial
+        // cache (docs/results/mmgpd/clutter-lowered/trials) unreadable.
+        let config = ClutterConfig::default();
+        let key = |c: &ClutterConfig| c.trial_key(0, &GenConfig::default(), System::FiveType);
+        assert_eq!(key(&config), "12341c79df33818b");
+        let calibrated = ClutterConfig {
+            calibration: "c.json".into(),
+            ..config.clone()
+        };
+        assert_eq!(key(&calibrated), key(&config), "its bytes enter by hash");
+        assert_ne!(
+            config.trial_key(1, &GenConfig::default(), System::FiveType),
+            key(&config)
+        );
+    }
 }

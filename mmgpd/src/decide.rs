@@ -225,10 +225,7 @@ fn rate_by_detector(
     let device = burn::tensor::Device::flex();
     for (chunk, out) in plans.chunks(64).zip(kept.chunks_mut(64)) {
         let refs: Vec<&GroupingPlan> = chunk.iter().collect();
-        for (c, p) in out
-            .iter_mut()
-            .zip(detector.net.probabilities(&refs, &device))
-        {
+        for (c, p) in out.iter_mut().zip(detector.probabilities(&refs, &device)) {
             c.scores = std::array::from_fn(|t| if c.feasible[t] { p[t] } else { 0.0 });
         }
     }
@@ -279,10 +276,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_ranking_holds_only_allowed_feasible_types_most_probable_first() {
-        let geometry = HandGeometry::measure().unwrap();
-        let detector = TrainedDetector::untrained(
+    fn untrained() -> TrainedDetector {
+        TrainedDetector::untrained(
             Architecture::Combined,
             &BranchConfig::default(),
             &CropConfig {
@@ -292,7 +287,54 @@ mod tests {
                 min_points: 16,
             },
         )
-        .unwrap();
+        .unwrap()
+    }
+
+    #[test]
+    fn a_calibration_rescales_its_types_scores_and_leaves_the_others() {
+        let geometry = HandGeometry::measure().unwrap();
+        let plain = untrained();
+        let mut calibration = crate::calibration::Calibration::fit("by hand", &[], &[]);
+        for (t, c) in calibration.per_type.iter_mut().enumerate() {
+            c.scaling = crate::calibration::PlattScaling::IDENTITY;
+            if t == GraspType::BasicPrecision.index() {
+                c.scaling.b = -20.0;
+            }
+        }
+        let calibrated = TrainedDetector {
+            calibration: Some(calibration),
+            ..plain.clone()
+        };
+        let types = config(GraspType::ALL.to_vec());
+        let cloud = ball();
+        let before = decide(&cloud, &geometry, Scorer::Detector(&plain), &types, 1).unwrap();
+        let after = decide(&cloud, &geometry, Scorer::Detector(&calibrated), &types, 1).unwrap();
+        let basic = GraspType::BasicPrecision.index();
+        for (b, a) in before.candidates.iter().zip(&after.candidates) {
+            for t in 0..TYPES {
+                if t == basic && b.feasible[t] {
+                    assert!(a.scores[t] < 1e-6 && b.scores[t] > 1e-3, "{:?}", a.scores);
+                } else {
+                    assert!((a.scores[t] - b.scores[t]).abs() < 1e-6);
+                }
+            }
+        }
+        let top = after.ranked.iter().position(|&(_, t)| t.index() == basic);
+        let others = after
+            .ranked
+            .iter()
+            .filter(|&&(_, t)| t.index() != basic)
+            .count();
+        assert!(
+            top.is_none_or(|at| at >= others),
+            "basic precision ranks last"
+        );
+    }
+
+    #[test]
+    fn the_ranking_holds_only_allowed_feasible_types_most_probable_first() {
+        let geometry = HandGeometry::measure().unwrap();
+        let detector = untrained();
         let cloud = ball();
         let scorer = Scorer::Detector(&detector);
         let all = decide(

@@ -6,10 +6,12 @@
 use std::path::Path;
 
 use burn::tensor::Device;
+use garla_atog::pointconv::GroupingPlan;
 use garla_atog::{BranchConfig, CropConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
+use crate::calibration::Calibration;
 use crate::detector::{Architecture, Detector, TYPES};
 
 const MAGIC: &[u8] = b"garla-mmgpd-detector\n";
@@ -33,6 +35,9 @@ pub struct TrainedDetector {
     pub branch: BranchConfig,
     /// The crop it reads round a candidate.
     pub crop: CropConfig,
+    /// A per-type scaling of its probabilities (`clutter.calibration`; none by default, as
+    /// the seed).
+    pub calibration: Option<Calibration>,
 }
 
 impl TrainedDetector {
@@ -48,7 +53,17 @@ impl TrainedDetector {
             net: Detector::new(architecture, branch, &Device::flex())?,
             branch: branch.clone(),
             crop: *crop,
+            calibration: None,
         })
+    }
+
+    /// Each plan's five success probabilities, scaled where a calibration is set.
+    pub fn probabilities(&self, plans: &[&GroupingPlan], device: &Device) -> Vec<[f32; TYPES]> {
+        let raw = self.net.probabilities(plans, device);
+        match &self.calibration {
+            Some(c) => raw.into_iter().map(|p| c.apply(p)).collect(),
+            None => raw,
+        }
     }
 
     /// Writes the detector to `path` whole (its folder created).
@@ -109,6 +124,7 @@ impl TrainedDetector {
             net,
             branch: header.branch,
             crop: header.crop,
+            calibration: None,
         })
     }
 }
@@ -116,7 +132,6 @@ impl TrainedDetector {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use garla_atog::pointconv::GroupingPlan;
 
     fn crop() -> Vec<[f32; 3]> {
         (0..256)

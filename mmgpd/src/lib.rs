@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod attempt;
+pub mod calibration;
 pub mod clutter;
 pub mod clutter_settings;
 pub mod clutter_trial;

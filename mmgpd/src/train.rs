@@ -373,14 +373,48 @@ fn majority_accuracy(part: &[Encoded]) -> f64 {
         / TYPES as f64
 }
 
-fn evaluate(net: &Detector, part: &[Encoded], device: &Device) -> Scores {
+/// A detector's probabilities on a part, row by row beside the part's labels.
+pub struct Predictions {
+    /// Each candidate's five success probabilities.
+    pub probabilities: Vec<[f32; TYPES]>,
+    /// Its five labels.
+    pub labels: Vec<[bool; TYPES]>,
+}
+
+fn predict(net: &Detector, part: &[Encoded], device: &Device) -> Predictions {
     let mut probabilities = Vec::with_capacity(part.len());
     for chunk in part.chunks(64) {
         let plans: Vec<&GroupingPlan> = chunk.iter().map(|e| &e.plan).collect();
         probabilities.extend(net.probabilities(&plans, device));
     }
-    let labels: Vec<[bool; TYPES]> = part.iter().map(|e| e.labels).collect();
-    score(&probabilities, &labels)
+    Predictions {
+        probabilities,
+        labels: part.iter().map(|e| e.labels).collect(),
+    }
+}
+
+fn evaluate(net: &Detector, part: &[Encoded], device: &Device) -> Scores {
+    let p = predict(net, part, device);
+    score(&p.probabilities, &p.labels)
+}
+
+/// `detector`'s (uncalibrated) probabilities on the validation part of the run `config`
+/// describes (its split, shares and seed; the crops drawn as that run drew them), for fitting
+/// a calibration on data the detector did not train on and the tables do not test on.
+pub fn validation_predictions(
+    detector: &TrainedDetector,
+    dataset: &Dataset,
+    config: &TrainConfig,
+) -> Result<Predictions, MmgpdError> {
+    let config = TrainConfig {
+        branch: detector.branch.clone(),
+        crop: detector.crop,
+        ..config.clone()
+    };
+    let [_, validation, _] = split(dataset, &config);
+    let mut too_few = 0;
+    let encoded = encode(dataset, &validation, &config, &mut too_few)?;
+    Ok(predict(&detector.net, &encoded, &Device::flex()))
 }
 
 /// A trained detector scored on every candidate of a dataset it did not train on (e.g.
@@ -420,13 +454,10 @@ pub fn check_detector(
         .collect();
     let mut too_few = 0;
     let encoded = encode(dataset, &all, &config, &mut too_few)?;
-    let device = Device::flex();
-    let mut probabilities = Vec::with_capacity(encoded.len());
-    for chunk in encoded.chunks(64) {
-        let plans: Vec<&GroupingPlan> = chunk.iter().map(|e| &e.plan).collect();
-        probabilities.extend(detector.net.probabilities(&plans, &device));
-    }
-    let labels: Vec<[bool; TYPES]> = encoded.iter().map(|e| e.labels).collect();
+    let Predictions {
+        probabilities,
+        labels,
+    } = predict(&detector.net, &encoded, &Device::flex());
     let n = encoded.len().max(1) as f64;
     Ok(DetectorCheck {
         candidates: encoded.len(),
@@ -630,6 +661,7 @@ pub fn train_resumable(
             net: chosen.expect("at least one epoch"),
             branch: config.branch.clone(),
             crop: config.crop,
+            calibration: None,
         },
         epochs: rows,
     })

@@ -56,6 +56,26 @@ pub fn run(command: MmgpdCommand) -> anyhow::Result<()> {
             )?;
             println!("{}", serde_json::to_string(&report)?);
         }
+        MmgpdCommand::Calibrate {
+            config,
+            detector,
+            split,
+            seed,
+            out,
+            json,
+        } => {
+            let config = mmgpd::load_config(config.as_deref())?.overridden(Overrides {
+                split,
+                seed,
+                ..Overrides::default()
+            })?;
+            let calibration = mmgpd::calibrate::calibrate(&config, &detector, &out)?;
+            if json {
+                println!("{}", serde_json::to_string(&calibration)?);
+            } else {
+                print!("{}", mmgpd::calibrate::calibration_text(&calibration));
+            }
+        }
         MmgpdCommand::Latency {
             config,
             detector,

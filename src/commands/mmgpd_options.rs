@@ -71,6 +71,34 @@ pub enum MmgpdCommand {
         #[arg(long)]
         save: Option<PathBuf>,
     },
+    /// Fits a per-type Platt scaling of a trained detector's probabilities on the validation
+    /// part of the run that trained it (give that run's --split and --seed), writes it as
+    /// JSON for `clutter.calibration`, and prints each type's positive rate, mean
+    /// probability and log loss before and after. Not the seed's method: an investigation of
+    /// how 5type ranks one type against another.
+    Calibrate {
+        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The detector file.
+        #[arg(
+            long,
+            default_value = "docs/results/mmgpd/train/combined-random-seed0.detector"
+        )]
+        detector: PathBuf,
+        /// The split it was trained on: random or object.
+        #[arg(long)]
+        split: Option<garla_mmgpd::train::Split>,
+        /// The seed it was trained with.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// The calibration file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Print the calibration as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Times one grasp decision stage by stage (views, GEN, the five open-hand tests, crops,
     /// detector) on held-out objects: a benchmark that prints medians and ranges.
     Latency {

@@ -16,6 +16,7 @@ use serde::Serialize;
 
 use crate::error::{Context, Result};
 
+pub mod calibrate;
 pub mod clutter;
 pub mod figures;
 pub mod held_out;
