@@ -131,7 +131,7 @@ impl Default for ClutterConfig {
             min_closing_points: 10,
             detector: "docs/results/mmgpd/train/combined-random-seed0.detector".into(),
             calibration: String::new(),
-            cache_dir: "docs/results/mmgpd/clutter-lowered/trials".into(),
+            cache_dir: "docs/results/mmgpd/clutter-causes/trials".into(),
             workers: 0,
             pile: PileConfig::default(),
             views: SceneViews::default(),
@@ -217,10 +217,7 @@ impl ClutterConfig {
             calibration: String::new(),
             ..self.clone()
         };
-        // The key predates `calibration`: its empty field is left out of the text so that the
-        // caches written before it stay valid (a set one enters through `files_hash`).
-        let shape = format!("{shape:?}").replacen("calibration: \"\", ", "", 1);
-        h.write(format!("{shape}{generator:?}{}", system.name()).as_bytes());
+        h.write(format!("{shape:?}{generator:?}{}", system.name()).as_bytes());
         h.write_u64(files_hash);
         format!("{:016x}", h.finish())
     }
@@ -308,8 +305,10 @@ pub struct ClutterReport {
     pub seconds: f64,
 }
 
-/// The cache's layout version.
-const FORMAT: u32 = 3;
+/// The cache's layout version: 4 since a grasp whose closing fingers pushed the target away
+/// is told from one that never touched it (`FailureCause::PushedAway`), which changes the
+/// stop rule's streaks.
+const FORMAT: u32 = 4;
 
 fn summarise(system: System, rows: &[&TrialRow]) -> SystemSummary {
     let mean = |f: &dyn Fn(&TrialResult) -> f64| {
@@ -551,20 +550,23 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_trials_key_without_a_calibration_is_the_one_the_committed_caches_were_written_with() {
-        // Computed before `calibration` existed: a change here makes every committed trial
-        // cache (docs/results/mmgpd/clutter-lowered/trials) unreadable.
+    fn a_trials_key_holds_the_files_bytes_by_hash_and_not_their_paths() {
         let config = ClutterConfig::default();
-        let key = |c: &ClutterConfig| c.trial_key(0, &GenConfig::default(), System::FiveType);
-        assert_eq!(key(&config), "12341c79df33818b");
-        let calibrated = ClutterConfig {
+        let key = |c: &ClutterConfig, files: u64| {
+            c.trial_key(files, &GenConfig::default(), System::FiveType)
+        };
+        let elsewhere = ClutterConfig {
             calibration: "c.json".into(),
+            detector: "d.detector".into(),
+            cache_dir: "elsewhere".into(),
             ..config.clone()
         };
-        assert_eq!(key(&calibrated), key(&config), "its bytes enter by hash");
-        assert_ne!(
-            config.trial_key(1, &GenConfig::default(), System::FiveType),
-            key(&config)
-        );
+        assert_eq!(key(&elsewhere, 0), key(&config, 0));
+        assert_ne!(key(&config, 1), key(&config, 0));
+        let fewer_samples = ClutterConfig {
+            samples: 50,
+            ..config.clone()
+        };
+        assert_ne!(key(&fewer_samples, 0), key(&config, 0));
     }
 }

@@ -41,8 +41,42 @@ pub enum FailureCause {
     Slip,
     /// A heavy object would not come up (it stayed or fell at the lift).
     HeavyObject,
-    /// The fingers closed on nothing.
+    /// The fingers closed without touching the target.
     Missed,
+    /// The closing fingers touched the target and pushed it out of the hand: nothing came up
+    /// and the hand held nothing at the end of the close. (Until cache format 4 these counted
+    /// as [`FailureCause::Missed`]: in the second run's piles 0–3, 25 of the 26 so counted
+    /// had been touched during the close and pushed 12–208 mm.)
+    PushedAway,
+}
+
+/// What a failed grasp did, as [`FailureCause::of`] reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FailedGrasp {
+    /// Objects that came up at the lift.
+    pub lifted: usize,
+    /// Whether the hand touched the target at any moment of the close.
+    pub touched_in_close: bool,
+    /// Whether it still touched it when the fingers had stopped.
+    pub held_at_close: bool,
+    /// Whether the target weighs `robot.heavy_mass` or more.
+    pub heavy: bool,
+}
+
+impl FailureCause {
+    /// The cause of a failed grasp: several objects lifted, then one lifted and lost (a
+    /// slip), then nothing lifted: never touched (missed), touched and pushed out by the
+    /// close, held but too heavy, or held and not lifted (a slip at the lift).
+    pub fn of(grasp: &FailedGrasp) -> FailureCause {
+        match grasp {
+            g if g.lifted >= 2 => FailureCause::SeveralObjects,
+            g if g.lifted == 1 => FailureCause::Slip,
+            g if !g.touched_in_close => FailureCause::Missed,
+            g if !g.held_at_close => FailureCause::PushedAway,
+            g if g.heavy => FailureCause::HeavyObject,
+            _ => FailureCause::Slip,
+        }
+    }
 }
 
 /// What executing one grasp did.

@@ -174,3 +174,22 @@ fn a_cleared_table_ends_the_trial_and_the_cap_ends_a_trial_that_never_does() {
         (StopReason::AttemptLimit, 7)
     );
 }
+
+#[test]
+fn a_target_pushed_out_by_the_close_is_told_from_one_never_touched() {
+    let grasp = |lifted, touched_in_close, held_at_close, heavy| {
+        FailureCause::of(&FailedGrasp {
+            lifted,
+            touched_in_close,
+            held_at_close,
+            heavy,
+        })
+    };
+    assert_eq!(grasp(0, false, false, false), FailureCause::Missed);
+    assert_eq!(grasp(0, true, false, false), FailureCause::PushedAway);
+    assert_eq!(grasp(0, true, false, true), FailureCause::PushedAway);
+    assert_eq!(grasp(0, true, true, true), FailureCause::HeavyObject);
+    assert_eq!(grasp(0, true, true, false), FailureCause::Slip);
+    assert_eq!(grasp(1, true, false, false), FailureCause::Slip);
+    assert_eq!(grasp(2, false, false, false), FailureCause::SeveralObjects);
+}

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::MmgpdError;
 pub use crate::clutter_settings::{RobotConfig, SceneViews};
-use crate::clutter_trial::{ClutterWorld, FailureCause, GraspResult, Proposal};
+use crate::clutter_trial::{ClutterWorld, FailedGrasp, FailureCause, GraspResult, Proposal};
 use crate::decide::{Decision, DecisionConfig, Scorer, decide};
 use crate::grasp_type::GraspType;
 use crate::hand_geometry::HandGeometry;
@@ -543,6 +543,9 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
         };
         let target = self.decision.as_ref().map(|(_, on)| on[proposal.candidate]);
         let model = self.pile.model.clone();
+        let start: Vec<Vector3<f64>> = (0..self.pile.objects.len())
+            .map(|i| self.position(i))
+            .collect();
         let mut grip = HandGrip::new(&model, self.robot.grip);
         self.data.ctrl_mut()[SPREAD_ACTUATOR] = proposal.grasp_type.mode().spread();
         self.move_arm_at_speed(&mut grip, plan.pre, 0.8);
@@ -550,13 +553,16 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
             self.move_arm(&mut grip, plan.grasp, 0.6);
         }
         self.move_arm(&mut grip, plan.grasp, 0.2);
+        let before_close = target.map(|t| (self.position(t) - start[t], self.hand_touches(t)));
         // Close until the fingers stop (0.1 s without the targets moving).
         grip.close(&mut self.data);
         let dt = model.opt().timestep;
         let (patience, mut still) = ((0.1 / dt).round() as usize, 0usize);
         let mut last = self.data.act().to_vec();
+        let mut touched_in_close = false;
         for _ in 0..(self.robot.close_seconds / dt).round() as usize {
             grip.step(&mut self.data);
+            touched_in_close |= target.is_some_and(|t| self.hand_touches(t));
             let moved = self
                 .data
                 .act()
@@ -570,6 +576,23 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
             }
         }
         let touched_target = target.is_some_and(|t| self.hand_touches(t));
+        if let (Some(t), Some((moved, touching))) = (target, before_close) {
+            let candidate = self
+                .decision
+                .as_ref()
+                .map(|(d, _)| d.candidates[proposal.candidate].point);
+            tracing::debug!(
+                grasp_type = proposal.grasp_type.name(),
+                target = %self.pile.objects[t].name,
+                moved_before_close_mm = 1e3 * moved.norm(),
+                touching_before_close = touching,
+                touched_in_close,
+                moved_by_close_mm = 1e3 * (self.position(t) - start[t] - moved).norm(),
+                touching_after_close = touched_target,
+                candidate_to_centre_mm = candidate.map(|c| 1e3 * (c - start[t]).norm()),
+                "clutter grasp"
+            );
+        }
         let tracking_error = (self.arm.palm(&self.data).position - plan.grasp_pose.position).norm();
         let objects = self.pile.objects.len();
         let heights: Vec<f64> = (0..objects).map(|i| self.position(i).z).collect();
@@ -612,17 +635,12 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
         if !arrived.is_empty() && !dropped {
             return Ok(GraspResult::Success { objects: arrived });
         }
-        let cause = if lifted.len() >= 2 {
-            FailureCause::SeveralObjects
-        } else if !lifted.is_empty() {
-            FailureCause::Slip
-        } else if !touched_target {
-            FailureCause::Missed
-        } else if target.is_some_and(|t| self.pile.objects[t].mass >= self.robot.heavy_mass) {
-            FailureCause::HeavyObject
-        } else {
-            FailureCause::Slip
-        };
+        let cause = FailureCause::of(&FailedGrasp {
+            lifted: lifted.len(),
+            touched_in_close,
+            held_at_close: touched_target,
+            heavy: target.is_some_and(|t| self.pile.objects[t].mass >= self.robot.heavy_mass),
+        });
         Ok(GraspResult::Failure {
             object: target,
             cause,

@@ -16,6 +16,7 @@ for system in ["5type", "2type", "1type", "geometric"]:
     by_class = collections.defaultdict(lambda: [0, 0])
     by_probability = collections.defaultdict(lambda: [0, 0])
     stages = collections.Counter()
+    causes = collections.Counter()
     tracking = []
     release = []
     strays = []
@@ -38,8 +39,11 @@ for system in ["5type", "2type", "1type", "geometric"]:
             by_probability[bin_][1] += 1
             if ok:
                 continue
+            causes[attempt["result"]["Failure"]["cause"]] += 1
             if not detail["touched"]:
-                stages["missed (not touched)"] += 1
+                # Before cache format 4 most of these were pushed out by the close, and were
+                # counted as `missed` (see the results README).
+                stages["not touching the target when the close ended"] += 1
             elif detail["lifted"] == 0:
                 stages["touched, nothing came up"] += 1
             elif detail["carried"] == 0:
@@ -51,6 +55,7 @@ for system in ["5type", "2type", "1type", "geometric"]:
     print("  success by size:", {k: f"{s}/{n} = {s / n:.2f}" for k, (s, n) in sorted(by_class.items())})
     print("  success by probability:", {f"{k / 5:.1f}-{(k + 1) / 5:.1f}": f"{s}/{n} = {s / n:.2f}" for k, (s, n) in sorted(by_probability.items())})
     print("  failures:", dict(stages))
+    print("  failure causes:", dict(causes))
     print(f"  palm tracking error: median {statistics.median(tracking) * 1000:.1f} mm, 90th percentile {tracking[int(0.9 * len(tracking))] * 1000:.1f} mm")
     print(f"  pairs asked about with no pre-grasp solution: {unreachable} of {asked}")
     if release:
