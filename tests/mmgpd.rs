@@ -83,6 +83,46 @@ fn a_tiny_dataset_reports_its_candidates_attempts_and_rates_and_resumes_from_its
     assert_eq!(trained["epochs"].as_array().unwrap().len(), 2, "{trained}");
     assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 3);
     assert!(dir.path().join("train.ckpt").is_file());
+    // Its calibration is fitted on the same validation part the run scored.
+    let calibration = dir.path().join("calibration.json");
+    let out = garla(&[
+        "mmgpd",
+        "calibrate",
+        "--config",
+        config,
+        "--detector",
+        detector.to_str().unwrap(),
+        "--out",
+        calibration.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let fitted: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let per_type = fitted["per_type"].as_array().unwrap();
+    assert_eq!(per_type.len(), 5);
+    assert_eq!(per_type[0]["candidates"], trained["sizes"][1], "{fitted}");
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&calibration).unwrap()).unwrap();
+    assert_eq!(written, fitted);
+    let missing = garla(&[
+        "mmgpd",
+        "calibrate",
+        "--config",
+        config,
+        "--detector",
+        dir.path().join("none.bin").to_str().unwrap(),
+        "--out",
+        calibration.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&missing.stderr);
+    assert!(
+        !missing.status.success() && err.contains("none.bin"),
+        "{err}"
+    );
     let out = garla(&[
         "mmgpd",
         "latency",

@@ -15,8 +15,8 @@ use crate::error::{Context, Result};
 /// Fits `detector`'s calibration on the validation part of `config.train`'s split and seed
 /// (they must be the ones it was trained with), writes it to `out` and returns it.
 pub fn calibrate(config: &MmgpdConfig, detector: &Path, out: &Path) -> Result<Calibration> {
-    let data = super::dataset(config)?.0;
     let trained = TrainedDetector::load(detector)?;
+    let data = super::dataset(config)?.0;
     let predictions = validation_predictions(&trained, &data, &config.train)
         .context("scoring the validation part")?;
     let fitted_on = format!(
