@@ -5,6 +5,7 @@
 use garla_mmgpd::Overrides;
 use garla_studies::mmgpd;
 
+use super::mmgpd_options::CommittedDetector;
 pub use super::mmgpd_options::MmgpdCommand;
 
 /// Runs one `garla mmgpd` subcommand.
@@ -57,8 +58,7 @@ pub fn run(command: MmgpdCommand) -> anyhow::Result<()> {
             println!("{}", serde_json::to_string(&report)?);
         }
         MmgpdCommand::Calibrate {
-            config,
-            detector,
+            on: CommittedDetector { config, detector },
             split,
             seed,
             out,
@@ -102,8 +102,7 @@ pub fn run(command: MmgpdCommand) -> anyhow::Result<()> {
             }
         }
         MmgpdCommand::HeldOut {
-            config,
-            detector,
+            on: CommittedDetector { config, detector },
             objects,
             view_pairs,
         } => {

@@ -2,7 +2,21 @@
 
 use std::path::PathBuf;
 
-use clap::Subcommand;
+use clap::{Args, Subcommand};
+
+/// A config and a trained detector, the committed one by default.
+#[derive(Debug, Args)]
+pub struct CommittedDetector {
+    /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The detector file.
+    #[arg(
+        long,
+        default_value = "docs/results/mmgpd/train/combined-random-seed0.detector"
+    )]
+    pub detector: PathBuf,
+}
 
 /// The `garla mmgpd` subcommands and their options.
 #[derive(Debug, Subcommand)]
@@ -77,15 +91,8 @@ pub enum MmgpdCommand {
     /// probability and log loss before and after. Not the seed's method: an investigation of
     /// how 5type ranks one type against another.
     Calibrate {
-        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// The detector file.
-        #[arg(
-            long,
-            default_value = "docs/results/mmgpd/train/combined-random-seed0.detector"
-        )]
-        detector: PathBuf,
+        #[command(flatten)]
+        on: CommittedDetector,
         /// The split it was trained on: random or object.
         #[arg(long)]
         split: Option<garla_mmgpd::train::Split>,
@@ -123,15 +130,8 @@ pub enum MmgpdCommand {
     /// labelled by the dataset's protocol: accuracy, precision, F1, the majority baseline and
     /// each type's mean predicted probability beside its positive rate, as JSON.
     HeldOut {
-        /// Chapter-3 config (default: the shipped configs/mmgpd.toml).
-        #[arg(long)]
-        config: Option<PathBuf>,
-        /// The detector file.
-        #[arg(
-            long,
-            default_value = "docs/results/mmgpd/train/combined-random-seed0.detector"
-        )]
-        detector: PathBuf,
+        #[command(flatten)]
+        on: CommittedDetector,
         /// Held-out objects to label.
         #[arg(long, default_value_t = 12)]
         objects: usize,
