@@ -204,7 +204,8 @@ impl ClutterConfig {
     }
 
     /// What a cached trial must share with this run: everything but the piles' count, the
-    /// workers and the folders, with the detector's and the calibration's bytes by hash.
+    /// workers and the folders, with the detector's bytes and the calibration's scalings by
+    /// hash.
     fn trial_key(&self, files_hash: u64, generator: &GenConfig, system: System) -> String {
         let mut h = Fnv1a::new();
         let shape = ClutterConfig {
@@ -460,18 +461,14 @@ pub fn run_clutter(
         ),
     })?;
     let calibration = (!config.calibration.is_empty())
-        .then(|| {
-            let path = Path::new(&config.calibration);
-            let bytes = std::fs::read(path).map_err(|e| MmgpdError::File {
-                path: path.to_path_buf(),
-                problem: format!("cannot be read ({e}): write one with `garla mmgpd calibrate`"),
-            })?;
-            Ok::<_, MmgpdError>((Calibration::load(path)?, Fnv1a::of(&bytes)))
-        })
+        .then(|| Calibration::load(Path::new(&config.calibration)))
         .transpose()?;
     let files_hash = match &calibration {
         None => Fnv1a::of(&detector_bytes),
-        Some((_, calibration_hash)) => Fnv1a::of(&detector_bytes) ^ calibration_hash,
+        Some(c) => {
+            let scalings: Vec<_> = c.per_type.iter().map(|t| t.scaling).collect();
+            Fnv1a::of(&detector_bytes) ^ Fnv1a::of(format!("{scalings:?}").as_bytes())
+        }
     };
     TrainedDetector::load(&detector_path)?;
     let piles: Vec<u64> = (0..config.piles as u64)
@@ -481,7 +478,7 @@ pub fn run_clutter(
         garla_support::parallel::threads_or_cores((config.workers > 0).then_some(config.workers));
     let init = || -> Result<(TrainedDetector, HandGeometry), MmgpdError> {
         let detector = TrainedDetector {
-            calibration: calibration.as_ref().map(|(c, _)| c.clone()),
+            calibration: calibration.clone(),
             ..TrainedDetector::load(&detector_path)?
         };
         Ok((detector, HandGeometry::measure()?))
