@@ -153,7 +153,7 @@ pub enum MmgpdCommand {
         #[arg(long, default_value = "docs/results/mmgpd/held-out-check.json")]
         held_out: PathBuf,
         /// A `garla mmgpd clutter --out` report.
-        #[arg(long, default_value = "docs/results/mmgpd/clutter-lowered/report.json")]
+        #[arg(long, default_value = "docs/results/mmgpd/clutter-causes/report.json")]
         clutter: PathBuf,
         /// The folder the PNGs are written to.
         #[arg(long, default_value = "docs/results/mmgpd/figures")]
