@@ -543,9 +543,7 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
         };
         let target = self.decision.as_ref().map(|(_, on)| on[proposal.candidate]);
         let model = self.pile.model.clone();
-        let start: Vec<Vector3<f64>> = (0..self.pile.objects.len())
-            .map(|i| self.position(i))
-            .collect();
+        let start = target.map(|t| self.position(t));
         let mut grip = HandGrip::new(&model, self.robot.grip);
         self.data.ctrl_mut()[SPREAD_ACTUATOR] = proposal.grasp_type.mode().spread();
         self.move_arm_at_speed(&mut grip, plan.pre, 0.8);
@@ -553,7 +551,9 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
             self.move_arm(&mut grip, plan.grasp, 0.6);
         }
         self.move_arm(&mut grip, plan.grasp, 0.2);
-        let before_close = target.map(|t| (self.position(t) - start[t], self.hand_touches(t)));
+        let before_close = target
+            .zip(start)
+            .map(|(t, at)| (self.position(t) - at, self.hand_touches(t)));
         // Close until the fingers stop (0.1 s without the targets moving).
         grip.close(&mut self.data);
         let dt = model.opt().timestep;
@@ -562,7 +562,8 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
         let mut touched_in_close = false;
         for _ in 0..(self.robot.close_seconds / dt).round() as usize {
             grip.step(&mut self.data);
-            touched_in_close |= target.is_some_and(|t| self.hand_touches(t));
+            // Once touched, the contacts need not be read again.
+            touched_in_close = touched_in_close || target.is_some_and(|t| self.hand_touches(t));
             let moved = self
                 .data
                 .act()
@@ -576,7 +577,7 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
             }
         }
         let touched_target = target.is_some_and(|t| self.hand_touches(t));
-        if let (Some(t), Some((moved, touching))) = (target, before_close) {
+        if let (Some(t), Some(at), Some((moved, touching))) = (target, start, before_close) {
             let candidate = self
                 .decision
                 .as_ref()
@@ -587,9 +588,9 @@ impl ClutterWorld for MujocoClutterWorld<'_> {
                 moved_before_close_mm = 1e3 * moved.norm(),
                 touching_before_close = touching,
                 touched_in_close,
-                moved_by_close_mm = 1e3 * (self.position(t) - start[t] - moved).norm(),
+                moved_by_close_mm = 1e3 * (self.position(t) - at - moved).norm(),
                 touching_after_close = touched_target,
-                candidate_to_centre_mm = candidate.map(|c| 1e3 * (c - start[t]).norm()),
+                candidate_to_centre_mm = candidate.map(|c| 1e3 * (c - at).norm()),
                 "clutter grasp"
             );
         }
